@@ -1,0 +1,20 @@
+//! Default capacities and thresholds, in one place.
+//!
+//! Capacities are const-generic parameters of the stages; these are their
+//! defaults. A board fixes its own by type alias (`type P = Pipeline<512, 16, 5>`).
+
+/// Zone points kept per frame (pixels that passed the zone tests).
+pub const MAX_POINTS: usize = 2048;
+/// Blobs (connected components) examined per frame.
+pub const MAX_BLOBS: usize = 32;
+/// Touches tracked at once.
+pub const MAX_TRACKS: usize = 10;
+/// Events produced by one frame.
+pub const MAX_EVENTS: usize = 32;
+/// Vertices of the workspace polygon Q.
+pub const MAX_POLYGON: usize = 16;
+
+/// Frames a new touch must be seen before its `start` (TR-459: 4).
+pub const DWELL_FRAMES: u8 = 4;
+/// Frames a lost touch coasts on its prediction before its `end` (TR-459: ~5).
+pub const COAST_FRAMES: u8 = 5;

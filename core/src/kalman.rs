@@ -1,0 +1,1 @@
+//! Constant-velocity Kalman filter (being written).

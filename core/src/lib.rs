@@ -1,0 +1,25 @@
+//! omnisurf-core: touch detection on depth images, in fixed memory.
+//!
+//! The per-frame path is a chain of plain functions over borrowed data
+//! (see `DESIGN.md`): [`frame`] → `zone` → `ccl` → `blob` →
+//! [`tracker`] → [`event`]. `pipeline::Pipeline` ties them together with
+//! const-generic capacities whose defaults live in [`config`].
+//!
+//! The crate is `no_std`, never allocates and never panics: every input is
+//! validated once at the edge (`new_checked`), capacities that are reached are
+//! counted in [`stats::FrameStats`] and the frame goes on.
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod camera;
+pub mod config;
+pub mod event;
+pub mod frame;
+pub mod geometry;
+pub mod io;
+pub mod kalman;
+pub mod stats;
+pub mod tracker;
+
+pub use nalgebra;

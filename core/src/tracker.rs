@@ -1,0 +1,1 @@
+//! Touch tracker (being written).

@@ -1,0 +1,2 @@
+//! The omnisurf program's library: calibration, running, evaluation.
+pub mod fit;
