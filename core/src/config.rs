@@ -18,3 +18,6 @@ pub const MAX_POLYGON: usize = 16;
 pub const DWELL_FRAMES: u8 = 4;
 /// Frames a lost touch coasts on its prediction before its `end` (TR-459: ~5).
 pub const COAST_FRAMES: u8 = 5;
+
+/// Widest image a zone can span (a RealSense's 1280-pixel rows).
+pub const MAX_ZONE_WIDTH: usize = 1280;

@@ -12,7 +12,9 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod blob;
 pub mod camera;
+pub mod ccl;
 pub mod config;
 pub mod event;
 pub mod frame;
@@ -21,5 +23,6 @@ pub mod io;
 pub mod kalman;
 pub mod stats;
 pub mod tracker;
+pub mod zone;
 
 pub use nalgebra;
