@@ -31,7 +31,13 @@ pub struct BlobThresholds {
 
 impl Default for BlobThresholds {
     fn default() -> Self {
-        Self { min_width_mm: 8.0, max_width_mm: 45.0, min_points: 4, touch_height_mm: 2.0, tip_band_mm: 10.0 }
+        Self {
+            min_width_mm: 8.0,
+            max_width_mm: 45.0,
+            min_points: 4,
+            touch_height_mm: 2.0,
+            tip_band_mm: 10.0,
+        }
     }
 }
 
@@ -127,10 +133,19 @@ pub fn analyse<const P: usize, const B: usize>(
         let centroid = s.xy / f32::from(s.count.max(1));
         let sight = centroid - camera_xy;
         let n = sight.norm();
-        if n > 0.0 { Vector2::new(-sight.y / n, sight.x / n) } else { Vector2::new(1.0, 0.0) }
+        if n > 0.0 {
+            Vector2::new(-sight.y / n, sight.x / n)
+        } else {
+            Vector2::new(1.0, 0.0)
+        }
     });
     for (p, &label) in points.iter().zip(labels.as_slice()) {
-        let (Some(s), Some(dir)) = (sums.get_mut(usize::from(label)), across.get(usize::from(label))) else { continue };
+        let (Some(s), Some(dir)) = (
+            sums.get_mut(usize::from(label)),
+            across.get(usize::from(label)),
+        ) else {
+            continue;
+        };
         let offset = p.surface.xy().dot(dir);
         s.lo = s.lo.min(offset);
         s.hi = s.hi.max(offset);

@@ -72,7 +72,15 @@ const UNDISTORT_ITERATIONS: usize = 8;
 impl Intrinsics {
     /// Intrinsics of an ideal pinhole camera without distortion.
     pub const fn pinhole(width: u16, height: u16, fx: f32, fy: f32, cx: f32, cy: f32) -> Self {
-        Self { width, height, fx, fy, cx, cy, distortion: None }
+        Self {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+            distortion: None,
+        }
     }
 
     /// Checks that every field is usable, so later arithmetic cannot go wrong.
@@ -153,6 +161,7 @@ fn undistort(d: &Distortion, xd: f32, yd: f32) -> (f32, f32) {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -172,11 +181,20 @@ mod tests {
     #[test]
     fn distortion_round_trips_to_a_hundredth_of_a_pixel() {
         let mut cam = xtion();
-        cam.distortion = Some(Distortion { k1: 0.12, k2: -0.2, p1: 0.001, p2: -0.002, k3: 0.05 });
+        cam.distortion = Some(Distortion {
+            k1: 0.12,
+            k2: -0.2,
+            p1: 0.001,
+            p2: -0.002,
+            k3: 0.05,
+        });
         for &(u, v) in &[(0.0, 0.0), (639.0, 479.0), (320.0, 10.0), (50.0, 300.0)] {
             let p = cam.deproject(u, v, 1000.0);
             let (u2, v2) = cam.project(&p).unwrap_or((f32::NAN, f32::NAN));
-            assert!((u2 - u).abs() < 0.01 && (v2 - v).abs() < 0.01, "{u},{v} -> {u2},{v2}");
+            assert!(
+                (u2 - u).abs() < 0.01 && (v2 - v).abs() < 0.01,
+                "{u},{v} -> {u2},{v2}"
+            );
         }
     }
 

@@ -28,7 +28,11 @@ pub struct Labels<const P: usize> {
 impl<const P: usize> Labels<P> {
     /// Empty labels.
     pub const fn new() -> Self {
-        Self { parent: Vec::new(), labels: Vec::new(), count: 0 }
+        Self {
+            parent: Vec::new(),
+            labels: Vec::new(),
+            count: 0,
+        }
     }
 
     /// Component of point `i`.
@@ -156,7 +160,13 @@ mod tests {
     use nalgebra::Vector3;
 
     fn point(col: u16, level: u16, depth: f32) -> ZonePoint {
-        ZonePoint { col, level, row: 100 - level, depth_mm: depth, surface: Vector3::new(f32::from(col) * 2.0, depth, f32::from(level) * 2.0) }
+        ZonePoint {
+            col,
+            level,
+            row: 100 - level,
+            depth_mm: depth,
+            surface: Vector3::new(f32::from(col) * 2.0, depth, f32::from(level) * 2.0),
+        }
     }
 
     fn sorted(mut pts: std::vec::Vec<ZonePoint>) -> std::vec::Vec<ZonePoint> {
@@ -186,7 +196,12 @@ mod tests {
 
     #[test]
     fn gaps_split_components_and_levels_must_be_adjacent() {
-        let pts = sorted(std::vec![point(0, 0, 1000.0), point(2, 0, 1000.0), point(0, 2, 1000.0), point(1, 1, 1000.0)]);
+        let pts = sorted(std::vec![
+            point(0, 0, 1000.0),
+            point(2, 0, 1000.0),
+            point(0, 2, 1000.0),
+            point(1, 1, 1000.0)
+        ]);
         let mut labels = Labels::<8>::new();
         label(&pts, 15.0, &mut labels);
         // (0,0) and (2,0) both touch (1,1) diagonally, (0,2) touches (1,1) diagonally.

@@ -66,7 +66,13 @@ impl<'a> DepthFrame<'a> {
         if !(depth_unit_mm.is_finite() && depth_unit_mm > 0.0) {
             return Err(FrameError::BadDepthUnit);
         }
-        Ok(Self { pixels, width, height, stride, depth_unit_mm })
+        Ok(Self {
+            pixels,
+            width,
+            height,
+            stride,
+            depth_unit_mm,
+        })
     }
 
     /// Image width in pixels.
@@ -114,6 +120,7 @@ impl<'a> DepthFrame<'a> {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -136,10 +143,22 @@ mod tests {
     #[test]
     fn refuses_bad_shapes() {
         let px = [0u16; 6];
-        assert_eq!(DepthFrame::new_checked(&px, 0, 2, 3, 1.0).err(), Some(FrameError::Empty));
-        assert_eq!(DepthFrame::new_checked(&px, 3, 2, 2, 1.0).err(), Some(FrameError::StrideTooSmall));
-        assert_eq!(DepthFrame::new_checked(&px, 3, 3, 3, 1.0).err(), Some(FrameError::TooShort));
-        assert_eq!(DepthFrame::new_checked(&px, 3, 2, 3, 0.0).err(), Some(FrameError::BadDepthUnit));
+        assert_eq!(
+            DepthFrame::new_checked(&px, 0, 2, 3, 1.0).err(),
+            Some(FrameError::Empty)
+        );
+        assert_eq!(
+            DepthFrame::new_checked(&px, 3, 2, 2, 1.0).err(),
+            Some(FrameError::StrideTooSmall)
+        );
+        assert_eq!(
+            DepthFrame::new_checked(&px, 3, 3, 3, 1.0).err(),
+            Some(FrameError::TooShort)
+        );
+        assert_eq!(
+            DepthFrame::new_checked(&px, 3, 2, 3, 0.0).err(),
+            Some(FrameError::BadDepthUnit)
+        );
         assert_eq!(
             DepthFrame::new_checked(&px, 3, 2, usize::MAX, 1.0).err(),
             Some(FrameError::TooShort),

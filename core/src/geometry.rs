@@ -54,19 +54,34 @@ pub struct RigidTransform {
 impl RigidTransform {
     /// The transform that changes nothing.
     pub fn identity() -> Self {
-        Self { rotation: Matrix3::identity(), translation: Vector3::zeros() }
+        Self {
+            rotation: Matrix3::identity(),
+            translation: Vector3::zeros(),
+        }
     }
 
     /// Checks R is a proper rotation (to 1e-3) and every number is finite.
-    pub fn new_checked(rotation: Matrix3<f32>, translation: Vector3<f32>) -> Result<Self, GeometryError> {
-        if !rotation.iter().chain(translation.iter()).all(|v| v.is_finite()) {
+    pub fn new_checked(
+        rotation: Matrix3<f32>,
+        translation: Vector3<f32>,
+    ) -> Result<Self, GeometryError> {
+        if !rotation
+            .iter()
+            .chain(translation.iter())
+            .all(|v| v.is_finite())
+        {
             return Err(GeometryError::NotFinite);
         }
-        let err = (rotation.transpose() * rotation - Matrix3::identity()).abs().max();
+        let err = (rotation.transpose() * rotation - Matrix3::identity())
+            .abs()
+            .max();
         if err > 1e-3 || rotation.determinant() < 0.0 {
             return Err(GeometryError::NotARotation);
         }
-        Ok(Self { rotation, translation })
+        Ok(Self {
+            rotation,
+            translation,
+        })
     }
 
     /// The point in the surface frame.
@@ -140,7 +155,8 @@ impl<const N: usize> Polygon<N> {
         if !vertices.iter().all(|v| v.x.is_finite() && v.y.is_finite()) {
             return Err(GeometryError::NotFinite);
         }
-        let vertices: Vec<_, N> = Vec::from_slice(vertices).map_err(|_| GeometryError::TooManyVertices)?;
+        let vertices: Vec<_, N> =
+            Vec::from_slice(vertices).map_err(|_| GeometryError::TooManyVertices)?;
         let polygon = Self { vertices };
         if polygon.self_intersects() {
             return Err(GeometryError::SelfIntersecting);
@@ -163,7 +179,10 @@ impl<const N: usize> Polygon<N> {
 
     /// Shoelace area, positive for counter-clockwise order.
     pub fn signed_area(&self) -> f32 {
-        self.edges().map(|(a, b)| a.x * b.y - b.x * a.y).sum::<f32>() / 2.0
+        self.edges()
+            .map(|(a, b)| a.x * b.y - b.x * a.y)
+            .sum::<f32>()
+            / 2.0
     }
 
     fn self_intersects(&self) -> bool {
@@ -202,15 +221,26 @@ fn segments_cross(a: Vector2<f32>, b: Vector2<f32>, c: Vector2<f32>, d: Vector2<
     let d2 = cross(c, d, b);
     let d3 = cross(a, b, c);
     let d4 = cross(a, b, d);
-    (d1 > 0.0) != (d2 > 0.0) && (d3 > 0.0) != (d4 > 0.0) && d1 != 0.0 && d2 != 0.0 && d3 != 0.0 && d4 != 0.0
+    (d1 > 0.0) != (d2 > 0.0)
+        && (d3 > 0.0) != (d4 > 0.0)
+        && d1 != 0.0
+        && d2 != 0.0
+        && d3 != 0.0
+        && d4 != 0.0
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
     use super::*;
 
     fn square() -> Polygon {
-        let v = [Vector2::new(0.0, 0.0), Vector2::new(10.0, 0.0), Vector2::new(10.0, 10.0), Vector2::new(0.0, 10.0)];
+        let v = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(10.0, 0.0),
+            Vector2::new(10.0, 10.0),
+            Vector2::new(0.0, 10.0),
+        ];
         Polygon::new_checked(&v).unwrap_or_else(|_| unreachable!())
     }
 
@@ -225,21 +255,42 @@ mod tests {
 
     #[test]
     fn bow_tie_is_refused() {
-        let v = [Vector2::new(0.0, 0.0), Vector2::new(10.0, 10.0), Vector2::new(10.0, 0.0), Vector2::new(0.0, 10.0)];
-        assert_eq!(Polygon::<8>::new_checked(&v), Err(GeometryError::SelfIntersecting));
+        let v = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(10.0, 10.0),
+            Vector2::new(10.0, 0.0),
+            Vector2::new(0.0, 10.0),
+        ];
+        assert_eq!(
+            Polygon::<8>::new_checked(&v),
+            Err(GeometryError::SelfIntersecting)
+        );
     }
 
     #[test]
     fn degenerate_and_oversized_polygons_are_refused() {
-        let line = [Vector2::new(0.0, 0.0), Vector2::new(1.0, 1.0), Vector2::new(2.0, 2.0)];
-        assert_eq!(Polygon::<8>::new_checked(&line), Err(GeometryError::Degenerate));
+        let line = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 1.0),
+            Vector2::new(2.0, 2.0),
+        ];
+        assert_eq!(
+            Polygon::<8>::new_checked(&line),
+            Err(GeometryError::Degenerate)
+        );
         let many = [Vector2::new(0.0, 0.0); 9];
-        assert_eq!(Polygon::<8>::new_checked(&many), Err(GeometryError::TooManyVertices));
+        assert_eq!(
+            Polygon::<8>::new_checked(&many),
+            Err(GeometryError::TooManyVertices)
+        );
     }
 
     #[test]
     fn singular_homography_is_refused() {
-        assert_eq!(Homography::new_checked(Matrix3::zeros()), Err(GeometryError::SingularHomography));
+        assert_eq!(
+            Homography::new_checked(Matrix3::zeros()),
+            Err(GeometryError::SingularHomography)
+        );
         let mut m = Matrix3::identity();
         m[(0, 0)] = f32::NAN;
         assert_eq!(Homography::new_checked(m), Err(GeometryError::NotFinite));
@@ -251,13 +302,19 @@ mod tests {
         let h = Homography::new_checked(m).unwrap_or_else(|_| unreachable!());
         let inv = h.inverse().unwrap_or_else(|| unreachable!());
         let p = Vector2::new(120.0, -40.0);
-        let back = h.apply(&p).and_then(|q| inv.apply(&q)).unwrap_or_else(Vector2::zeros);
+        let back = h
+            .apply(&p)
+            .and_then(|q| inv.apply(&q))
+            .unwrap_or_else(Vector2::zeros);
         assert!((back - p).norm() < 1e-2);
     }
 
     #[test]
     fn reflection_is_not_a_rotation() {
         let r = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
-        assert_eq!(RigidTransform::new_checked(r, Vector3::zeros()), Err(GeometryError::NotARotation));
+        assert_eq!(
+            RigidTransform::new_checked(r, Vector3::zeros()),
+            Err(GeometryError::NotARotation)
+        );
     }
 }

@@ -13,6 +13,7 @@
 #![warn(missing_docs)]
 
 pub mod blob;
+pub mod calib;
 pub mod camera;
 pub mod ccl;
 pub mod config;
@@ -21,6 +22,7 @@ pub mod frame;
 pub mod geometry;
 pub mod io;
 pub mod kalman;
+pub mod pipeline;
 pub mod stats;
 pub mod tracker;
 pub mod zone;

@@ -99,10 +99,16 @@ impl Zone {
         if spec.rows == 0 {
             return Err(ZoneError::NoRows);
         }
-        if !(spec.min_depth_mm > 0.0 && spec.min_depth_mm < spec.max_depth_mm && spec.max_depth_mm.is_finite()) {
+        if !(spec.min_depth_mm > 0.0
+            && spec.min_depth_mm < spec.max_depth_mm
+            && spec.max_depth_mm.is_finite())
+        {
             return Err(ZoneError::BadDepthRange);
         }
-        if !(spec.band_low_mm.is_finite() && spec.band_high_mm.is_finite() && spec.band_low_mm < spec.band_high_mm) {
+        if !(spec.band_low_mm.is_finite()
+            && spec.band_high_mm.is_finite()
+            && spec.band_low_mm < spec.band_high_mm)
+        {
             return Err(ZoneError::BadHeightBand);
         }
         let slope = (y1 - y0) / (x1 - x0);
@@ -136,7 +142,11 @@ impl Zone {
     /// Number of image pixels in the zone for images of `height` rows.
     pub fn pixel_count(&self, height: u16) -> u32 {
         (0..self.spec.rows)
-            .map(|level| (0..self.width()).filter(|&c| self.row_of(c, level, height).is_some()).count() as u32)
+            .map(|level| {
+                (0..self.width())
+                    .filter(|&c| self.row_of(c, level, height).is_some())
+                    .count() as u32
+            })
             .sum()
     }
 }
@@ -173,12 +183,18 @@ pub fn extract<const P: usize, const Q: usize>(
     let cam = geometry.intrinsics;
     let r = &geometry.to_surface.rotation;
     let t = &geometry.to_surface.translation;
-    let (col_x, col_y, col_z) = (r.column(0).into_owned(), r.column(1).into_owned(), r.column(2).into_owned());
+    let (col_x, col_y, col_z) = (
+        r.column(0).into_owned(),
+        r.column(1).into_owned(),
+        r.column(2).into_owned(),
+    );
     let bounds = Bounds::of(geometry.workspace.vertices());
 
     for level in 0..spec.rows {
         for col in 0..zone.width() {
-            let Some(row) = zone.row_of(col, level, frame.height()) else { continue };
+            let Some(row) = zone.row_of(col, level, frame.height()) else {
+                continue;
+            };
             stats.pixels_read = stats.pixels_read.saturating_add(1);
             let raw = frame.raw(col, row);
             if raw < min_raw || raw > max_raw {
@@ -187,7 +203,10 @@ pub fn extract<const P: usize, const Q: usize>(
             stats.in_range = stats.in_range.saturating_add(1);
             let depth_mm = f32::from(raw) * unit;
             let (rx, ry) = match cam.distortion {
-                None => ((f32::from(col) - cam.cx) / cam.fx, (f32::from(row) - cam.cy) / cam.fy),
+                None => (
+                    (f32::from(col) - cam.cx) / cam.fx,
+                    (f32::from(row) - cam.cy) / cam.fy,
+                ),
                 Some(_) => cam.ray(f32::from(col), f32::from(row)),
             };
             // R * (rx, ry, 1) * depth + t, without building the camera-frame point.
@@ -199,7 +218,13 @@ pub fn extract<const P: usize, const Q: usize>(
             if !bounds.contains(&xy) || !geometry.workspace.contains(&xy) {
                 continue;
             }
-            let point = ZonePoint { col, level, row, depth_mm, surface };
+            let point = ZonePoint {
+                col,
+                level,
+                row,
+                depth_mm,
+                surface,
+            };
             if points.push(point).is_err() {
                 stats.points_dropped = stats.points_dropped.saturating_add(1);
             } else {
@@ -217,7 +242,10 @@ struct Bounds {
 
 impl Bounds {
     fn of(vertices: &[Vector2<f32>]) -> Self {
-        let mut b = Self { min: Vector2::repeat(f32::INFINITY), max: Vector2::repeat(f32::NEG_INFINITY) };
+        let mut b = Self {
+            min: Vector2::repeat(f32::INFINITY),
+            max: Vector2::repeat(f32::NEG_INFINITY),
+        };
         for v in vertices {
             b.min = b.min.inf(v);
             b.max = b.max.sup(v);
@@ -247,15 +275,32 @@ mod tests {
 
     /// A level camera 50 mm above the surface, looking along the surface's +y.
     fn level() -> RigidTransform {
-        RigidTransform::new_checked(Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0), Vector3::new(0.0, 0.0, 50.0)).unwrap()
+        RigidTransform::new_checked(
+            Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0),
+            Vector3::new(0.0, 0.0, 50.0),
+        )
+        .unwrap()
     }
 
     fn spec() -> ZoneSpec {
-        ZoneSpec { line: [(0.0, 25.0), (63.0, 24.0)], rows: 4, min_depth_mm: 500.0, max_depth_mm: 2000.0, band_low_mm: -10.0, band_high_mm: 100.0 }
+        ZoneSpec {
+            line: [(0.0, 25.0), (63.0, 24.0)],
+            rows: 4,
+            min_depth_mm: 500.0,
+            max_depth_mm: 2000.0,
+            band_low_mm: -10.0,
+            band_high_mm: 100.0,
+        }
     }
 
     fn square(half: f32) -> Polygon<4> {
-        Polygon::new_checked(&[Vector2::new(-half, 0.0), Vector2::new(half, 0.0), Vector2::new(half, 5000.0), Vector2::new(-half, 5000.0)]).unwrap()
+        Polygon::new_checked(&[
+            Vector2::new(-half, 0.0),
+            Vector2::new(half, 0.0),
+            Vector2::new(half, 5000.0),
+            Vector2::new(-half, 5000.0),
+        ])
+        .unwrap()
     }
 
     #[test]
@@ -264,20 +309,56 @@ mod tests {
         assert_eq!(zone.row_of(0, 0, H), Some(25));
         assert_eq!(zone.row_of(0, 3, H), Some(22));
         assert_eq!(zone.row_of(63, 0, H), Some(24));
-        assert_eq!(zone.row_of(32, 0, H), Some(24), "L's row is rounded per column");
+        assert_eq!(
+            zone.row_of(32, 0, H),
+            Some(24),
+            "L's row is rounded per column"
+        );
         assert_eq!(zone.pixel_count(H), 4 * 64);
-        assert_eq!(zone.row_of(0, 0, 20), None, "rows outside the image are not in the zone");
-        assert_eq!(zone.pixel_count(24), 32 + 64 + 64, "only the image's part of the band is read");
+        assert_eq!(
+            zone.row_of(0, 0, 20),
+            None,
+            "rows outside the image are not in the zone"
+        );
+        assert_eq!(
+            zone.pixel_count(24),
+            32 + 64 + 64,
+            "only the image's part of the band is read"
+        );
     }
 
     #[test]
     fn bad_zones_are_refused() {
         let cam = camera();
-        let vertical = ZoneSpec { line: [(5.0, 0.0), (5.0, 40.0)], ..spec() };
+        let vertical = ZoneSpec {
+            line: [(5.0, 0.0), (5.0, 40.0)],
+            ..spec()
+        };
         assert_eq!(Zone::new_checked(vertical, &cam), Err(ZoneError::BadLine));
-        assert_eq!(Zone::new_checked(ZoneSpec { rows: 0, ..spec() }, &cam), Err(ZoneError::NoRows));
-        assert_eq!(Zone::new_checked(ZoneSpec { min_depth_mm: 3000.0, ..spec() }, &cam), Err(ZoneError::BadDepthRange));
-        assert_eq!(Zone::new_checked(ZoneSpec { band_low_mm: f32::NAN, ..spec() }, &cam), Err(ZoneError::BadHeightBand));
+        assert_eq!(
+            Zone::new_checked(ZoneSpec { rows: 0, ..spec() }, &cam),
+            Err(ZoneError::NoRows)
+        );
+        assert_eq!(
+            Zone::new_checked(
+                ZoneSpec {
+                    min_depth_mm: 3000.0,
+                    ..spec()
+                },
+                &cam
+            ),
+            Err(ZoneError::BadDepthRange)
+        );
+        assert_eq!(
+            Zone::new_checked(
+                ZoneSpec {
+                    band_low_mm: f32::NAN,
+                    ..spec()
+                },
+                &cam
+            ),
+            Err(ZoneError::BadHeightBand)
+        );
     }
 
     #[test]
@@ -286,7 +367,9 @@ mod tests {
         let zone = Zone::new_checked(spec(), &cam).unwrap();
         let to_surface = level();
         let mut pixels = std::vec![0u16; usize::from(W) * usize::from(H)];
-        let mut set = |col: u16, row: u16, d: u16| pixels[usize::from(row) * usize::from(W) + usize::from(col)] = d;
+        let mut set = |col: u16, row: u16, d: u16| {
+            pixels[usize::from(row) * usize::from(W) + usize::from(col)] = d
+        };
         let row0 = |col: u16| zone.row_of(col, 0, H).unwrap();
         set(28, row0(28), 1000); // kept
         set(29, row0(29) - 1, 1000); // kept (level 1)
@@ -296,7 +379,11 @@ mod tests {
         set(60, row0(60), 1000); // outside Q (x ≈ +480 mm)
         let frame = DepthFrame::new_checked(&pixels, W, H, usize::from(W), 1.0).unwrap();
         let workspace = square(300.0);
-        let geometry = SurfaceGeometry { intrinsics: &cam, to_surface: &to_surface, workspace: &workspace };
+        let geometry = SurfaceGeometry {
+            intrinsics: &cam,
+            to_surface: &to_surface,
+            workspace: &workspace,
+        };
         let mut points: Vec<ZonePoint, 16> = Vec::new();
         let mut stats = FrameStats::default();
         extract(&frame, &zone, &geometry, &mut points, &mut stats);
@@ -311,7 +398,14 @@ mod tests {
         assert!((points[0].surface.y - 1000.0).abs() < 1e-3);
 
         // A narrower height band drops them; a full point buffer counts the overflow.
-        let narrow = Zone::new_checked(ZoneSpec { band_high_mm: expected_z - 1.0, ..spec() }, &cam).unwrap();
+        let narrow = Zone::new_checked(
+            ZoneSpec {
+                band_high_mm: expected_z - 1.0,
+                ..spec()
+            },
+            &cam,
+        )
+        .unwrap();
         extract(&frame, &narrow, &geometry, &mut points, &mut stats);
         assert!(points.iter().all(|p| p.surface.z <= expected_z - 1.0));
         let mut tiny: Vec<ZonePoint, 1> = Vec::new();
