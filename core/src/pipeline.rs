@@ -209,3 +209,168 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         }
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::blob::BlobThresholds;
+    use crate::camera::Intrinsics;
+    use crate::event::Phase;
+    use crate::geometry::{Homography, Polygon, RigidTransform};
+    use crate::tracker::TrackerConfig;
+    use crate::zone::ZoneSpec;
+    use nalgebra::{Matrix3, Vector3};
+
+    extern crate std;
+
+    const W: u16 = 64;
+    const H: u16 = 48;
+
+    /// A level camera 2.5 mm above the surface line seen on row 25 at 1 m.
+    fn calibration() -> LateralCalibration {
+        let level = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0);
+        let square = [
+            Vector2::new(-500.0, 0.0),
+            Vector2::new(500.0, 0.0),
+            Vector2::new(500.0, 3000.0),
+            Vector2::new(-500.0, 3000.0),
+        ];
+        LateralCalibration {
+            intrinsics: Intrinsics::pinhole(W, H, 600.0, 600.0, 31.5, 23.5),
+            zone: ZoneSpec {
+                line: [(0.0, 25.0), (63.0, 25.0)],
+                rows: 6,
+                min_depth_mm: 500.0,
+                max_depth_mm: 2000.0,
+                band_low_mm: -10.0,
+                band_high_mm: 25.0,
+            },
+            to_surface: RigidTransform::new_checked(level, Vector3::new(0.0, 0.0, 2.5)).unwrap(),
+            homography: Homography::new_checked(Matrix3::identity()).unwrap(),
+            workspace: Polygon::new_checked(&square).unwrap(),
+            merge_distance_mm: 15.0,
+            blobs: BlobThresholds::default(),
+            tracker: TrackerConfig::default(),
+        }
+    }
+
+    /// A frame with a block of `depth` at columns `cols`, on rows 20..=25.
+    fn frame_with(blocks: &[(core::ops::Range<u16>, u16)]) -> std::vec::Vec<u16> {
+        let mut px = std::vec![0u16; usize::from(W) * usize::from(H)];
+        for (cols, depth) in blocks {
+            for row in 20..=25u16 {
+                for col in cols.clone() {
+                    px[usize::from(row) * usize::from(W) + usize::from(col)] = *depth;
+                }
+            }
+        }
+        px
+    }
+
+    fn run(p: &mut Pipeline, px: &[u16], index: u32) -> (FrameStats, std::vec::Vec<TouchEvent>) {
+        let frame = DepthFrame::new_checked(px, W, H, usize::from(W), 1.0).unwrap();
+        let mut events: Vec<TouchEvent, 16> = Vec::new();
+        let stats = p
+            .process(
+                &frame,
+                FrameInfo {
+                    index,
+                    t_us: u64::from(index) * 33_333,
+                },
+                &mut events,
+            )
+            .unwrap();
+        (stats, events.iter().copied().collect())
+    }
+
+    #[test]
+    fn a_touching_fingertip_starts_after_the_dwell_and_ends_after_the_coast() {
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        let finger = frame_with(&[(28..36, 1000)]);
+        let empty = frame_with(&[]);
+        let mut phases = std::vec::Vec::new();
+        for i in 0..4 {
+            let (stats, events) = run(&mut p, &finger, i);
+            assert_eq!(stats.contacts, 1, "frame {i}: {stats:?}");
+            phases.extend(events.iter().map(|e| e.phase));
+        }
+        assert_eq!(phases, [Phase::Start]);
+        let (_, events) = run(&mut p, &finger, 4);
+        let e = events[0];
+        assert_eq!(e.phase, Phase::Move);
+        // Identity H: display coordinates are surface mm; the finger is centred on x = 0, 1 m out.
+        assert!(e.u.abs() < 3.0 && (e.v - 1000.0).abs() < 3.0, "{e:?}");
+        let mut ends = 0;
+        for i in 5..12 {
+            let (_, events) = run(&mut p, &empty, i);
+            ends += events.iter().filter(|e| e.phase == Phase::End).count();
+        }
+        assert_eq!(ends, 1);
+    }
+
+    #[test]
+    fn paper_fig4_two_fingers_adjacent_in_the_image_far_apart_in_depth() {
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        let (stats, _) = run(&mut p, &frame_with(&[(20..30, 1000), (30..38, 1300)]), 0);
+        assert_eq!(stats.blobs_found, 2);
+        assert_eq!(stats.contacts, 2);
+    }
+
+    #[test]
+    fn hovering_wide_and_narrow_blobs_are_rejected_and_counted() {
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        let (stats, _) = run(&mut p, &frame_with(&[(2..60, 1000)]), 0);
+        assert_eq!((stats.rejected_wide, stats.contacts), (1, 0));
+        let (stats, _) = run(&mut p, &frame_with(&[(30..32, 1000)]), 1);
+        assert_eq!((stats.rejected_narrow, stats.contacts), (1, 0));
+        // Hovering: the same finger, but its lowest rows missing (about 5 mm up).
+        let mut px = frame_with(&[(28..36, 1000)]);
+        for row in 23..=25usize {
+            for col in 28..36usize {
+                px[row * usize::from(W) + col] = 0;
+            }
+        }
+        let (stats, _) = run(&mut p, &px, 2);
+        assert_eq!((stats.rejected_hovering, stats.contacts), (1, 0));
+    }
+
+    #[test]
+    fn a_frame_of_the_wrong_size_is_refused_and_losing_the_source_cancels() {
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        let small = [0u16; 16];
+        let frame = DepthFrame::new_checked(&small, 4, 4, 4, 1.0).unwrap();
+        let mut events: Vec<TouchEvent, 16> = Vec::new();
+        assert_eq!(
+            p.process(&frame, FrameInfo { index: 0, t_us: 0 }, &mut events)
+                .err(),
+            Some(FrameError::WrongSize)
+        );
+        let finger = frame_with(&[(28..36, 1000)]);
+        for i in 0..5 {
+            run(&mut p, &finger, i);
+        }
+        let stats = p.source_lost(
+            FrameInfo {
+                index: 5,
+                t_us: 200_000,
+            },
+            &mut events,
+        );
+        assert_eq!(
+            events.iter().filter(|e| e.phase == Phase::Cancel).count(),
+            1
+        );
+        assert_eq!(stats.touches_down, 0);
+    }
+
+    #[test]
+    fn pipeline_state_size() {
+        let bytes = core::mem::size_of::<Pipeline>();
+        std::println!("size_of::<Pipeline>() = {bytes} bytes");
+        assert!(
+            bytes < 96 * 1024,
+            "default pipeline state grew to {bytes} bytes"
+        );
+    }
+}
