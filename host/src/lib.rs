@@ -1,2 +1,13 @@
-//! The omnisurf program's library: calibration, running, evaluation.
+//! The omnisurf program's library: calibration, running, evaluation, pictures.
+pub mod bench;
+pub mod calib_file;
+pub mod calibrate;
+pub mod cli;
 pub mod fit;
+pub mod frames;
+pub mod jsonl;
+pub mod picture;
+pub mod run;
+pub mod demo;
+pub mod eval;
+pub mod scenarios;

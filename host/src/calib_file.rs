@@ -1,0 +1,319 @@
+//! The calibration file: one versioned TOML document holding, per sensor,
+//! everything `omnisurf run` needs (DESIGN.md, "Calibration").
+//!
+//! Loading checks every field twice: serde names a missing or mistyped key,
+//! and the core's `new_checked` names a value out of range. Either way the
+//! error names the file.
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use omnisurf_core::blob::BlobThresholds;
+use omnisurf_core::calib::LateralCalibration;
+use omnisurf_core::camera::{Distortion, Intrinsics};
+use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
+use omnisurf_core::tracker::TrackerConfig;
+use omnisurf_core::zone::ZoneSpec;
+use serde::{Deserialize, Serialize};
+
+/// The version this program writes and reads.
+pub const VERSION: u32 = 1;
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationFile {
+    /// Format version.
+    pub version: u32,
+    /// One entry per sensor.
+    pub sensor: Vec<SensorCalibration>,
+}
+
+/// One sensor's calibration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorCalibration {
+    /// Sensor number, as in events.
+    pub id: u8,
+    /// Detection method.
+    pub mode: Mode,
+    /// Depth unit of the frames this was made from, mm.
+    pub depth_unit_mm: f32,
+    /// Camera intrinsics.
+    pub camera: CameraSection,
+    /// Zone Z.
+    pub zone: ZoneSection,
+    /// Plane P in the camera frame (n · p + offset = 0), for reference.
+    pub plane: PlaneSection,
+    /// {R, t}.
+    pub to_surface: TransformSection,
+    /// H and its fit.
+    pub homography: HomographySection,
+    /// Q.
+    pub workspace: WorkspaceSection,
+    /// Blob thresholds.
+    pub thresholds: ThresholdSection,
+    /// Tracker settings.
+    pub tracker: TrackerSection,
+}
+
+/// Detection method of a sensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// TR-459: camera along the surface.
+    Lateral,
+}
+
+/// `[sensor.camera]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct CameraSection {
+    pub width: u16,
+    pub height: u16,
+    pub fx: f32,
+    pub fy: f32,
+    pub cx: f32,
+    pub cy: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distortion: Option<[f32; 5]>,
+}
+
+/// `[sensor.zone]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ZoneSection {
+    pub line: [[f32; 2]; 2],
+    pub rows: u16,
+    pub min_depth_mm: f32,
+    pub max_depth_mm: f32,
+    pub band_low_mm: f32,
+    pub band_high_mm: f32,
+}
+
+/// `[sensor.plane]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PlaneSection {
+    pub normal: [f32; 3],
+    pub offset_mm: f32,
+    pub inliers: u32,
+}
+
+/// `[sensor.to_surface]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct TransformSection {
+    pub rotation: [[f32; 3]; 3],
+    pub translation: [f32; 3],
+}
+
+/// `[sensor.homography]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct HomographySection {
+    pub matrix: [[f32; 3]; 3],
+    pub rms_px: f32,
+    pub targets: u32,
+}
+
+/// `[sensor.workspace]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct WorkspaceSection {
+    pub polygon_mm: Vec<[f32; 2]>,
+}
+
+/// `[sensor.thresholds]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ThresholdSection {
+    pub merge_distance_mm: f32,
+    pub min_width_mm: f32,
+    pub max_width_mm: f32,
+    pub min_points: u16,
+    pub touch_height_mm: f32,
+    pub tip_band_mm: f32,
+}
+
+/// `[sensor.tracker]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct TrackerSection {
+    pub gate_px: f32,
+    pub dwell_frames: u8,
+    pub coast_frames: u8,
+    pub process_noise: f32,
+    pub measurement_noise: f32,
+}
+
+/// A calibration file that could not be used.
+#[derive(Debug)]
+pub struct CalibFileError {
+    /// The file.
+    pub path: std::path::PathBuf,
+    /// What is wrong, naming the field.
+    pub message: String,
+}
+
+impl std::fmt::Display for CalibFileError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.message)
+    }
+}
+
+impl std::error::Error for CalibFileError {}
+
+fn rows3(m: &Matrix3<f32>) -> [[f32; 3]; 3] {
+    [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
+}
+
+fn matrix3(rows: &[[f32; 3]; 3]) -> Matrix3<f32> {
+    Matrix3::from_fn(|r, c| rows[r][c])
+}
+
+impl SensorCalibration {
+    /// The core's runtime calibration, checked; the error names the field.
+    pub fn to_core(&self) -> Result<LateralCalibration, String> {
+        let c = &self.camera;
+        let intrinsics = Intrinsics {
+            distortion: c.distortion.map(|[k1, k2, p1, p2, k3]| Distortion { k1, k2, p1, p2, k3 }),
+            ..Intrinsics::pinhole(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
+        }
+        .new_checked()
+        .map_err(|e| format!("sensor {}: camera: {e}", self.id))?;
+        let z = &self.zone;
+        let zone = ZoneSpec {
+            line: [(z.line[0][0], z.line[0][1]), (z.line[1][0], z.line[1][1])],
+            rows: z.rows,
+            min_depth_mm: z.min_depth_mm,
+            max_depth_mm: z.max_depth_mm,
+            band_low_mm: z.band_low_mm,
+            band_high_mm: z.band_high_mm,
+        };
+        let to_surface = RigidTransform::new_checked(
+            matrix3(&self.to_surface.rotation),
+            Vector3::from(self.to_surface.translation),
+        )
+        .map_err(|e| format!("sensor {}: to_surface: {e}", self.id))?;
+        let homography = Homography::new_checked(matrix3(&self.homography.matrix))
+            .map_err(|e| format!("sensor {}: homography.matrix: {e}", self.id))?;
+        let vertices: Vec<Vector2<f32>> = self.workspace.polygon_mm.iter().map(|&[x, y]| Vector2::new(x, y)).collect();
+        let workspace = Polygon::new_checked(&vertices)
+            .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
+        let t = &self.thresholds;
+        let k = &self.tracker;
+        let calib = LateralCalibration {
+            intrinsics,
+            zone,
+            to_surface,
+            homography,
+            workspace,
+            merge_distance_mm: t.merge_distance_mm,
+            blobs: BlobThresholds {
+                min_width_mm: t.min_width_mm,
+                max_width_mm: t.max_width_mm,
+                min_points: t.min_points,
+                touch_height_mm: t.touch_height_mm,
+                tip_band_mm: t.tip_band_mm,
+            },
+            tracker: TrackerConfig {
+                gate: k.gate_px,
+                dwell_frames: k.dwell_frames,
+                coast_frames: k.coast_frames,
+                process_noise: k.process_noise,
+                measurement_noise: k.measurement_noise,
+            },
+        };
+        calib.clone().new_checked().map_err(|e| format!("sensor {}: {e}", self.id))?;
+        Ok(calib)
+    }
+
+    /// Sections for a core calibration (plane and fit figures given apart).
+    pub fn from_core(id: u8, depth_unit_mm: f32, calib: &LateralCalibration, plane: PlaneSection, rms_px: f32, targets: u32) -> Self {
+        let i = &calib.intrinsics;
+        let z = &calib.zone;
+        let b = &calib.blobs;
+        let k = &calib.tracker;
+        Self {
+            id,
+            mode: Mode::Lateral,
+            depth_unit_mm,
+            camera: CameraSection {
+                width: i.width,
+                height: i.height,
+                fx: i.fx,
+                fy: i.fy,
+                cx: i.cx,
+                cy: i.cy,
+                distortion: i.distortion.map(|d| [d.k1, d.k2, d.p1, d.p2, d.k3]),
+            },
+            zone: ZoneSection {
+                line: [[z.line[0].0, z.line[0].1], [z.line[1].0, z.line[1].1]],
+                rows: z.rows,
+                min_depth_mm: z.min_depth_mm,
+                max_depth_mm: z.max_depth_mm,
+                band_low_mm: z.band_low_mm,
+                band_high_mm: z.band_high_mm,
+            },
+            plane,
+            to_surface: TransformSection {
+                rotation: rows3(&calib.to_surface.rotation),
+                translation: calib.to_surface.translation.into(),
+            },
+            homography: HomographySection { matrix: rows3(calib.homography.matrix()), rms_px, targets },
+            workspace: WorkspaceSection { polygon_mm: calib.workspace.vertices().iter().map(|v| [v.x, v.y]).collect() },
+            thresholds: ThresholdSection {
+                merge_distance_mm: calib.merge_distance_mm,
+                min_width_mm: b.min_width_mm,
+                max_width_mm: b.max_width_mm,
+                min_points: b.min_points,
+                touch_height_mm: b.touch_height_mm,
+                tip_band_mm: b.tip_band_mm,
+            },
+            tracker: TrackerSection {
+                gate_px: k.gate,
+                dwell_frames: k.dwell_frames,
+                coast_frames: k.coast_frames,
+                process_noise: k.process_noise,
+                measurement_noise: k.measurement_noise,
+            },
+        }
+    }
+}
+
+impl CalibrationFile {
+    /// Reads and checks a calibration file.
+    pub fn load(path: &Path) -> Result<Self, CalibFileError> {
+        let err = |message: String| CalibFileError { path: path.to_path_buf(), message };
+        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        let file: Self = toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().replace('\n', " ")))?;
+        if file.version != VERSION {
+            return Err(err(format!("field `version`: this program reads version {VERSION}, found {}", file.version)));
+        }
+        if file.sensor.is_empty() {
+            return Err(err("field `sensor`: no sensor calibrated".into()));
+        }
+        for s in &file.sensor {
+            s.to_core().map_err(err)?;
+        }
+        Ok(file)
+    }
+
+    /// Writes the file (whole, or not at all: through a temporary file).
+    pub fn save(&self, path: &Path) -> Result<(), CalibFileError> {
+        let err = |message: String| CalibFileError { path: path.to_path_buf(), message };
+        let text = toml::to_string_pretty(self).map_err(|e| err(e.to_string()))?;
+        let tmp = path.with_extension("toml.tmp");
+        std::fs::write(&tmp, text).map_err(|e| err(format!("cannot write: {e}")))?;
+        std::fs::rename(&tmp, path).map_err(|e| err(format!("cannot write: {e}")))
+    }
+}

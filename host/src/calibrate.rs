@@ -1,0 +1,295 @@
+//! Lateral calibration (TR-459 §3.1): plane P by RANSAC over the lowest
+//! points of the fingertips traced over the surface, {R, t} from P, H by
+//! normalised DLT from the target touches, Q as the hull of every contact.
+//!
+//! Two passes over the recording: the first, with a rough "camera is level"
+//! frame, finds the fingertips and the plane; the second, in the fitted
+//! surface frame, measures the targets and the workspace.
+
+use nalgebra::{Vector2, Vector3};
+use omnisurf_core::blob::{BlobThresholds, Verdict};
+use omnisurf_core::calib::LateralCalibration;
+use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
+use omnisurf_core::nalgebra::Matrix3;
+use omnisurf_core::pipeline::LateralDetector;
+use omnisurf_core::stats::FrameStats;
+use omnisurf_core::tracker::{Detection, TrackerConfig};
+use omnisurf_core::zone::ZoneSpec;
+use omnisurf_replay::Target;
+
+use crate::calib_file::PlaneSection;
+use crate::fit::{self, RansacOptions};
+use crate::frames::Frames;
+
+/// What the operator chooses; everything else is measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LateralOptions {
+    /// Two image points on L.
+    pub horizon: [(f32, f32); 2],
+    /// τh.
+    pub zone_rows: u16,
+    /// τa, τc, mm.
+    pub depth_range_mm: (f32, f32),
+    /// Height band of zone points above P, mm.
+    pub band_mm: (f32, f32),
+    /// τd, mm.
+    pub merge_distance_mm: f32,
+    /// Blob thresholds.
+    pub blobs: BlobThresholds,
+    /// Tracker settings.
+    pub tracker: TrackerConfig,
+    /// Q given by the operator, in display coordinates; else the hull of the contacts.
+    pub workspace_uv: Option<Vec<(f32, f32)>>,
+    /// How far the hull is grown beyond the contacts, mm.
+    pub workspace_margin_mm: f32,
+}
+
+impl Default for LateralOptions {
+    fn default() -> Self {
+        Self {
+            horizon: [(0.0, 0.0), (1.0, 0.0)],
+            zone_rows: 24,
+            depth_range_mm: (500.0, 2000.0),
+            band_mm: (-10.0, 25.0),
+            merge_distance_mm: 15.0,
+            blobs: BlobThresholds::default(),
+            tracker: TrackerConfig::default(),
+            workspace_uv: None,
+            workspace_margin_mm: 30.0,
+        }
+    }
+}
+
+/// What the calibration measured, for the operator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LateralReport {
+    /// Fingertip bottoms gathered for the plane.
+    pub plane_samples: usize,
+    /// Of which RANSAC inliers.
+    pub plane_inliers: usize,
+    /// Shift of P along its normal that put the touches at height 0, mm.
+    pub height_offset_mm: f32,
+    /// Targets seen and used for H.
+    pub targets_used: usize,
+    /// Targets in the file.
+    pub targets_given: usize,
+    /// RMS error of H over the targets, display pixels.
+    pub homography_rms_px: f32,
+    /// Contacts behind the workspace hull.
+    pub workspace_contacts: usize,
+    /// Vertices of Q.
+    pub workspace_vertices: usize,
+}
+
+/// A calibration that could not be made, naming the step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrateError {
+    /// Which step failed.
+    pub step: &'static str,
+    /// Why.
+    pub reason: String,
+}
+
+impl std::fmt::Display for CalibrateError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "calibration failed at {}: {}", self.step, self.reason)
+    }
+}
+
+impl std::error::Error for CalibrateError {}
+
+fn fail(step: &'static str) -> impl Fn(String) -> CalibrateError {
+    move |reason| CalibrateError { step, reason }
+}
+
+/// Index of the frame's target, if it lies in one's frame range.
+fn target_of(targets: &[Target], frame: u32) -> Option<usize> {
+    targets.iter().position(|t| frame >= t.frame_start && frame <= t.frame_end)
+}
+
+/// Finds P, {R, t}, H and Q from a calibration recording.
+pub fn calibrate_lateral(
+    frames: &mut dyn Frames,
+    targets: &[Target],
+    options: &LateralOptions,
+) -> Result<(LateralCalibration, PlaneSection, LateralReport), CalibrateError> {
+    let camera = frames.camera().clone();
+    let intrinsics = camera.intrinsics;
+    let unbounded = 1.0e7;
+    let everywhere = [
+        Vector2::new(-unbounded, -unbounded),
+        Vector2::new(unbounded, -unbounded),
+        Vector2::new(unbounded, unbounded),
+        Vector2::new(-unbounded, unbounded),
+    ];
+    let any_height = BlobThresholds { touch_height_mm: f32::MAX, ..options.blobs };
+    let unit = Homography::new_checked(Matrix3::identity()).map_err(|e| fail("setup")(e.to_string()))?;
+    let workspace = Polygon::new_checked(&everywhere).map_err(|e| fail("setup")(e.to_string()))?;
+    let zone = |band: (f32, f32)| ZoneSpec {
+        line: options.horizon,
+        rows: options.zone_rows,
+        min_depth_mm: options.depth_range_mm.0,
+        max_depth_mm: options.depth_range_mm.1,
+        band_low_mm: band.0,
+        band_high_mm: band.1,
+    };
+    // A lateral camera is roughly level: camera x, z span the surface and -y points up.
+    let level = RigidTransform::new_checked(
+        Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0),
+        Vector3::zeros(),
+    )
+    .map_err(|e| fail("setup")(e.to_string()))?;
+    let rough = LateralCalibration {
+        intrinsics,
+        zone: zone((-unbounded, unbounded)),
+        to_surface: level,
+        homography: unit,
+        workspace: workspace.clone(),
+        merge_distance_mm: options.merge_distance_mm,
+        blobs: any_height,
+        tracker: options.tracker,
+    };
+
+    // Pass 1: the lowest pixel of every fingertip, half a row lower, is a sample of P.
+    let mut detector: Box<LateralDetector> =
+        Box::new(LateralDetector::new(rough.clone()).map_err(|e| fail("zone")(e.to_string()))?);
+    let mut samples: Vec<Vector3<f64>> = Vec::new();
+    for_each_frame(frames, &mut detector, |det, _frame| {
+        for b in det.blobs().iter().filter(|b| b.verdict == Verdict::Contact) {
+            let lowest = det
+                .points()
+                .iter()
+                .zip(det.labels())
+                .filter(|(_, &l)| l == b.label)
+                .map(|(p, _)| p)
+                .max_by_key(|p| p.row);
+            if let Some(p) = lowest {
+                let q = intrinsics.deproject(f32::from(p.col), f32::from(p.row) + 0.5, p.depth_mm);
+                samples.push(q.cast::<f64>());
+            }
+        }
+    })?;
+    let ransac = RansacOptions { threshold_mm: 4.0, iterations: 500, min_inlier_fraction: 0.3, seed: 0x0C0FFEE };
+    let (plane, inliers) = fit::fit_plane_ransac(&samples, &ransac).map_err(|e| fail("plane fit")(e.to_string()))?;
+    let mut to_surface = fit::surface_frame(&plane).map_err(|e| fail("surface frame")(e.to_string()))?;
+
+    // Pass 2: in the surface frame, the targets' contact points and every contact.
+    let measure = |to_surface: RigidTransform| LateralCalibration {
+        to_surface,
+        zone: zone(options.band_mm),
+        ..rough.clone()
+    };
+    let mut detector: Box<LateralDetector> =
+        Box::new(LateralDetector::new(measure(to_surface)).map_err(|e| fail("zone")(e.to_string()))?);
+    let mut per_target: Vec<Vec<(Vector2<f32>, f32)>> = vec![Vec::new(); targets.len()];
+    let mut contacts: Vec<Vector2<f64>> = Vec::new();
+    for_each_frame(frames, &mut detector, |det, frame| {
+        let Some(b) = det.blobs().iter().filter(|b| b.verdict == Verdict::Contact).max_by_key(|b| b.points) else {
+            return;
+        };
+        contacts.push(b.contact.cast::<f64>());
+        if let Some(t) = target_of(targets, frame) {
+            per_target[t].push((b.contact, b.bottom_mm));
+        }
+    })?;
+
+    // The touches define height zero: shift P by their median bottom height.
+    let mut bottoms: Vec<f32> = per_target.iter().flatten().map(|&(_, h)| h).collect();
+    let height_offset_mm = median(&mut bottoms).unwrap_or(0.0);
+    to_surface.translation.z -= height_offset_mm;
+
+    let mut src = Vec::new();
+    let mut dst = Vec::new();
+    for (t, seen) in targets.iter().zip(&per_target) {
+        let mut xs: Vec<f32> = seen.iter().map(|(p, _)| p.x).collect();
+        let mut ys: Vec<f32> = seen.iter().map(|(p, _)| p.y).collect();
+        if let (Some(x), Some(y)) = (median(&mut xs), median(&mut ys)) {
+            src.push(Vector2::new(f64::from(x), f64::from(y)));
+            dst.push(Vector2::new(f64::from(t.u), f64::from(t.v)));
+        }
+    }
+    let (h, rms) = fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
+    let homography = Homography::new_checked(h.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
+
+    let polygon: Vec<Vector2<f64>> = match &options.workspace_uv {
+        Some(uv) => {
+            let inverse = homography.inverse().ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
+            uv.iter()
+                .map(|&(u, v)| inverse.apply(&Vector2::new(u, v)).map(|p| p.cast::<f64>()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity".into()))?
+        }
+        None => {
+            let hull = fit::convex_hull(&contacts).map_err(|e| fail("workspace")(e.to_string()))?;
+            fit::grow_polygon(&hull, f64::from(options.workspace_margin_mm), omnisurf_core::config::MAX_POLYGON)
+                .map_err(|e| fail("workspace")(e.to_string()))?
+        }
+    };
+    let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
+    let workspace = Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))?;
+
+    let calib = LateralCalibration {
+        intrinsics,
+        zone: zone(options.band_mm),
+        to_surface,
+        homography,
+        workspace,
+        merge_distance_mm: options.merge_distance_mm,
+        blobs: options.blobs,
+        tracker: options.tracker,
+    };
+    calib.clone().new_checked().map_err(|e| fail("check")(e.to_string()))?;
+    let plane_section = PlaneSection {
+        normal: [plane.normal.x as f32, plane.normal.y as f32, plane.normal.z as f32],
+        offset_mm: plane.offset as f32,
+        inliers: inliers as u32,
+    };
+    let report = LateralReport {
+        plane_samples: samples.len(),
+        plane_inliers: inliers,
+        height_offset_mm,
+        targets_used: src.len(),
+        targets_given: targets.len(),
+        homography_rms_px: rms as f32,
+        workspace_contacts: contacts.len(),
+        workspace_vertices: vertices.len(),
+    };
+    Ok((calib, plane_section, report))
+}
+
+/// Runs the detector over every frame and hands it to `visit` after each.
+fn for_each_frame(
+    frames: &mut dyn Frames,
+    detector: &mut LateralDetector,
+    mut visit: impl FnMut(&LateralDetector, u32),
+) -> Result<(), CalibrateError> {
+    let camera = frames.camera().clone();
+    let mut buf = Vec::new();
+    for i in 0..frames.len() {
+        let Ok(info) = frames.read(i, &mut buf) else { continue };
+        let Ok(frame) = DepthFrame::new_checked(
+            &buf,
+            camera.intrinsics.width,
+            camera.intrinsics.height,
+            usize::from(camera.intrinsics.width),
+            camera.depth_unit_mm,
+        ) else {
+            continue;
+        };
+        let mut contacts: heapless::Vec<Detection, 32> = heapless::Vec::new();
+        let mut stats = FrameStats::default();
+        if detector.detect(&frame, &mut contacts, &mut stats).is_ok() {
+            visit(detector, info.index);
+        }
+    }
+    Ok(())
+}
+
+fn median(values: &mut [f32]) -> Option<f32> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f32::total_cmp);
+    Some(values[values.len() / 2])
+}

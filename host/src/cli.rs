@@ -1,0 +1,101 @@
+//! Parsing of the command line's compact forms (`replay:DIR`, `u1,v1,u2,v2`),
+//! each with an error that names the accepted forms.
+
+use std::path::PathBuf;
+
+/// Where frames come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SourceSpec {
+    /// A recording directory.
+    Replay(PathBuf),
+    /// A libfreenect fakenect dump.
+    Fakenect(PathBuf),
+    /// A simulated scenario, rendered on the fly.
+    Sim(String),
+}
+
+/// Accepted source forms, for error messages.
+pub const SOURCE_FORMS: &str = "replay:DIR, fakenect:DIR or sim:SCENARIO";
+
+impl std::str::FromStr for SourceSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split_once(':') {
+            Some(("replay", dir)) if !dir.is_empty() => Ok(Self::Replay(dir.into())),
+            Some(("fakenect", dir)) if !dir.is_empty() => Ok(Self::Fakenect(dir.into())),
+            Some(("sim", name)) if !name.is_empty() => Ok(Self::Sim(name.into())),
+            _ => Err(format!("unknown source `{s}`: expected {SOURCE_FORMS}")),
+        }
+    }
+}
+
+/// Where events go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SinkSpec {
+    /// JSONL to a file, or to stdout for `-`.
+    Jsonl(Option<PathBuf>),
+}
+
+/// Accepted sink forms.
+pub const SINK_FORMS: &str = "jsonl:PATH or jsonl:- (stdout)";
+
+impl std::str::FromStr for SinkSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split_once(':') {
+            Some(("jsonl", "-")) => Ok(Self::Jsonl(None)),
+            Some(("jsonl", path)) if !path.is_empty() => Ok(Self::Jsonl(Some(path.into()))),
+            _ => Err(format!("unknown sink `{s}`: expected {SINK_FORMS}")),
+        }
+    }
+}
+
+/// Parses `a,b,c,...` into exactly `N` finite numbers.
+pub fn numbers<const N: usize>(s: &str, what: &str) -> Result<[f32; N], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let bad = || format!("{what} `{s}`: expected {N} comma-separated numbers");
+    if parts.len() != N {
+        return Err(bad());
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.parse::<f32>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
+    }
+    Ok(out)
+}
+
+/// Parses a polygon `u,v;u,v;u,v...` (at least three vertices).
+pub fn polygon(s: &str) -> Result<Vec<(f32, f32)>, String> {
+    let vertices = s
+        .split(';')
+        .map(|p| numbers::<2>(p, "workspace vertex").map(|[u, v]| (u, v)))
+        .collect::<Result<Vec<_>, _>>()?;
+    if vertices.len() < 3 {
+        return Err(format!("workspace `{s}`: expected at least three vertices u,v;u,v;u,v"));
+    }
+    Ok(vertices)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sources_and_sinks_parse_or_name_the_forms() {
+        assert_eq!("replay:rec".parse::<SourceSpec>(), Ok(SourceSpec::Replay("rec".into())));
+        assert_eq!("sim:demo".parse::<SourceSpec>(), Ok(SourceSpec::Sim("demo".into())));
+        let err = "v4l:/dev/video0".parse::<SourceSpec>().unwrap_err();
+        assert!(err.contains("replay:DIR"), "{err}");
+        assert_eq!("jsonl:-".parse::<SinkSpec>(), Ok(SinkSpec::Jsonl(None)));
+        assert!("tcp:1".parse::<SinkSpec>().unwrap_err().contains("jsonl:PATH"));
+    }
+
+    #[test]
+    fn numbers_and_polygons() {
+        assert_eq!(numbers::<4>("1, 2,3,4", "horizon"), Ok([1.0, 2.0, 3.0, 4.0]));
+        assert!(numbers::<4>("1,2,3", "horizon").is_err());
+        assert!(numbers::<2>("1,nan", "x").is_err());
+        assert_eq!(polygon("0,0;10,0;10,10").map(|p| p.len()), Ok(3));
+        assert!(polygon("0,0;10,0").is_err());
+    }
+}

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The one test command: sets up what the tests need on a fresh machine, then
+# runs every test. Usage: bash tests/run-all.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain: rustfmt, clippy, thumbv7em-none-eabihf"
+rustup component add rustfmt clippy >/dev/null 2>&1 || true
+rustup target list --installed | grep -qx thumbv7em-none-eabihf || rustup target add thumbv7em-none-eabihf
+
+step "format"
+cargo fmt --all -- --check
+
+step "clippy (workspace, all targets, warnings are errors)"
+cargo clippy --workspace --all-targets --release -- -D warnings
+
+step "core builds for a microcontroller (no std, no alloc)"
+cargo build -p omnisurf-core --release --target thumbv7em-none-eabihf
+(cd boards/link-check && cargo build --release)
+
+step "tests (unit, property, integration, end to end)"
+cargo test --workspace --release
+
+step "demo runs"
+demo_dir=$(mktemp -d)
+cargo run --release -q -p omnisurf -- demo --out "$demo_dir" >/dev/null
+test -s "$demo_dir/demo.png"
+rm -rf "$demo_dir"
+
+echo
+echo "all test steps passed"
