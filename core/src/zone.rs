@@ -81,12 +81,24 @@ pub struct ZonePoint {
     pub surface: Vector3<f32>,
 }
 
+/// A run of image columns in which L lies on one row: the zone reads each
+/// run as a contiguous slice of every image row it covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Segment {
+    /// First column.
+    start: u16,
+    /// One past the last column.
+    end: u16,
+    /// Image row of L in these columns (may lie outside the image).
+    base_row: i32,
+}
+
 /// The zone, ready to read frames of one camera.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Zone {
     spec: ZoneSpec,
-    /// Image row of L in each column (may lie outside the image).
-    base_rows: Vec<i32, MAX_ZONE_WIDTH>,
+    width: u16,
+    segments: Vec<Segment, MAX_ZONE_WIDTH>,
 }
 
 impl Zone {
@@ -111,15 +123,24 @@ impl Zone {
         {
             return Err(ZoneError::BadHeightBand);
         }
+        if usize::from(intrinsics.width) > MAX_ZONE_WIDTH {
+            return Err(ZoneError::TooWide);
+        }
         let slope = (y1 - y0) / (x1 - x0);
-        let mut base_rows = Vec::new();
+        let mut segments: Vec<Segment, MAX_ZONE_WIDTH> = Vec::new();
         for col in 0..intrinsics.width {
             let row = libm::roundf(y0 + slope * (f32::from(col) - x0));
             // Clamp far outside values; such columns simply have no zone pixels.
-            let row = row.clamp(-1.0e6, 1.0e6) as i32;
-            base_rows.push(row).map_err(|_| ZoneError::TooWide)?;
+            let base_row = row.clamp(-1.0e6, 1.0e6) as i32;
+            match segments.last_mut() {
+                Some(last) if last.base_row == base_row => last.end = col + 1,
+                // At most one segment per column, so the push cannot fail.
+                _ => segments
+                    .push(Segment { start: col, end: col + 1, base_row })
+                    .map_err(|_| ZoneError::TooWide)?,
+            }
         }
-        Ok(Self { spec, base_rows })
+        Ok(Self { spec, width: intrinsics.width, segments })
     }
 
     /// The specification this zone was built from.
@@ -129,14 +150,19 @@ impl Zone {
 
     /// Number of columns (the image width).
     pub fn width(&self) -> u16 {
-        self.base_rows.len() as u16
+        self.width
     }
 
     /// Image row of cell (col, level), if it lies inside an image of `height` rows.
     #[inline]
     pub fn row_of(&self, col: u16, level: u16, height: u16) -> Option<u16> {
-        let row = self.base_rows.get(usize::from(col))? - i32::from(level);
-        u16::try_from(row).ok().filter(|r| *r < height)
+        let i = self.segments.partition_point(|s| s.end <= col);
+        let segment = self.segments.get(i).filter(|s| s.start <= col)?;
+        Self::image_row(segment, level, height)
+    }
+
+    fn image_row(segment: &Segment, level: u16, height: u16) -> Option<u16> {
+        u16::try_from(segment.base_row - i32::from(level)).ok().filter(|r| *r < height)
     }
 
     /// Number of image pixels in the zone for images of `height` rows.
@@ -190,45 +216,46 @@ pub fn extract<const P: usize, const Q: usize>(
     );
     let bounds = Bounds::of(geometry.workspace.vertices());
 
+    // Pixels with no reading (0) wrap around above the span: one compare per pixel.
+    let span = max_raw.wrapping_sub(min_raw);
+    if min_raw > max_raw {
+        return;
+    }
     for level in 0..spec.rows {
-        for col in 0..zone.width() {
-            let Some(row) = zone.row_of(col, level, frame.height()) else {
+        for segment in &zone.segments {
+            let Some(row) = Zone::image_row(segment, level, frame.height()) else {
                 continue;
             };
-            stats.pixels_read = stats.pixels_read.saturating_add(1);
-            let raw = frame.raw(col, row);
-            if raw < min_raw || raw > max_raw {
+            let range = usize::from(segment.start)..usize::from(segment.end);
+            let Some(pixels) = frame.row(row).and_then(|r| r.get(range)) else {
                 continue;
-            }
-            stats.in_range = stats.in_range.saturating_add(1);
-            let depth_mm = f32::from(raw) * unit;
-            let (rx, ry) = match cam.distortion {
-                None => (
-                    (f32::from(col) - cam.cx) / cam.fx,
-                    (f32::from(row) - cam.cy) / cam.fy,
-                ),
-                Some(_) => cam.ray(f32::from(col), f32::from(row)),
             };
-            // R * (rx, ry, 1) * depth + t, without building the camera-frame point.
-            let surface = (col_x * rx + col_y * ry + col_z) * depth_mm + t;
-            if surface.z < spec.band_low_mm || surface.z > spec.band_high_mm {
-                continue;
-            }
-            let xy = Vector2::new(surface.x, surface.y);
-            if !bounds.contains(&xy) || !geometry.workspace.contains(&xy) {
-                continue;
-            }
-            let point = ZonePoint {
-                col,
-                level,
-                row,
-                depth_mm,
-                surface,
-            };
-            if points.push(point).is_err() {
-                stats.points_dropped = stats.points_dropped.saturating_add(1);
-            } else {
-                stats.points_kept = stats.points_kept.saturating_add(1);
+            stats.pixels_read = stats.pixels_read.saturating_add(u32::from(segment.end - segment.start));
+            for (col, &raw) in (segment.start..segment.end).zip(pixels) {
+                if raw.wrapping_sub(min_raw) > span {
+                    continue;
+                }
+                stats.in_range = stats.in_range.saturating_add(1);
+                let depth_mm = f32::from(raw) * unit;
+                let (rx, ry) = match cam.distortion {
+                    None => ((f32::from(col) - cam.cx) / cam.fx, (f32::from(row) - cam.cy) / cam.fy),
+                    Some(_) => cam.ray(f32::from(col), f32::from(row)),
+                };
+                // R * (rx, ry, 1) * depth + t, without building the camera-frame point.
+                let surface = (col_x * rx + col_y * ry + col_z) * depth_mm + t;
+                if surface.z < spec.band_low_mm || surface.z > spec.band_high_mm {
+                    continue;
+                }
+                let xy = Vector2::new(surface.x, surface.y);
+                if !bounds.contains(&xy) || !geometry.workspace.contains(&xy) {
+                    continue;
+                }
+                let point = ZonePoint { col, level, row, depth_mm, surface };
+                if points.push(point).is_err() {
+                    stats.points_dropped = stats.points_dropped.saturating_add(1);
+                } else {
+                    stats.points_kept = stats.points_kept.saturating_add(1);
+                }
             }
         }
     }
