@@ -112,8 +112,10 @@ impl Homography {
         if !m.iter().all(|v| v.is_finite()) {
             return Err(GeometryError::NotFinite);
         }
-        let scale = m.abs().max();
-        if scale == 0.0 || (m / scale).determinant().abs() < 1e-9 {
+        // Singular relative to the size of its columns, so that the units of
+        // the two planes (mm, display pixels) do not decide it.
+        let columns: f32 = m.column_iter().map(|c| c.norm()).product();
+        if columns == 0.0 || libm::fabsf(m.determinant()) <= 1e-9 * columns {
             return Err(GeometryError::SingularHomography);
         }
         Ok(Self(m))
@@ -172,7 +174,7 @@ impl<const N: usize> Polygon<N> {
         &self.vertices
     }
 
-    fn edges(&self) -> impl Iterator<Item = (Vector2<f32>, Vector2<f32>)> + '_ {
+    pub(crate) fn edges(&self) -> impl Iterator<Item = (Vector2<f32>, Vector2<f32>)> + '_ {
         let n = self.vertices.len();
         (0..n).filter_map(move |i| Some((*self.vertices.get(i)?, *self.vertices.get((i + 1) % n)?)))
     }
@@ -209,6 +211,127 @@ impl<const N: usize> Polygon<N> {
             }
         }
         inside
+    }
+}
+
+/// An axis-aligned box on the surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    /// Lower corner.
+    pub min: Vector2<f32>,
+    /// Upper corner.
+    pub max: Vector2<f32>,
+}
+
+impl Aabb {
+    /// The bounds of `points` (empty bounds for no points).
+    pub fn of(points: &[Vector2<f32>]) -> Self {
+        let mut b = Self {
+            min: Vector2::repeat(f32::INFINITY),
+            max: Vector2::repeat(f32::NEG_INFINITY),
+        };
+        for p in points {
+            b.min = b.min.inf(p);
+            b.max = b.max.sup(p);
+        }
+        b
+    }
+
+    /// Whether `p` lies inside (edges included).
+    #[inline]
+    pub fn contains(&self, p: &Vector2<f32>) -> bool {
+        p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
+    }
+
+    fn corners(&self) -> [Vector2<f32>; 4] {
+        [
+            self.min,
+            Vector2::new(self.max.x, self.min.y),
+            self.max,
+            Vector2::new(self.min.x, self.max.y),
+        ]
+    }
+}
+
+/// A polygon with two boxes that answer most point tests without it: one
+/// around it and one inside it. Per-pixel workspace tests go through this.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region<const N: usize = MAX_POLYGON> {
+    polygon: Polygon<N>,
+    outer: Aabb,
+    inner: Option<Aabb>,
+}
+
+/// Halvings in the search for the inner box: 2^-16 of the polygon's size.
+const INNER_BOX_STEPS: usize = 16;
+
+impl<const N: usize> Region<N> {
+    /// Prepares the tests for `polygon`.
+    pub fn new(polygon: Polygon<N>) -> Self {
+        let outer = Aabb::of(polygon.vertices());
+        let inner = Self::inner_box(&polygon, &outer);
+        Self {
+            polygon,
+            outer,
+            inner,
+        }
+    }
+
+    /// The polygon.
+    pub fn polygon(&self) -> &Polygon<N> {
+        &self.polygon
+    }
+
+    /// The outer box shrunk about the vertices' centroid until it fits inside
+    /// the polygon: corners inside, no vertex inside it, no edge through it.
+    fn inner_box(polygon: &Polygon<N>, outer: &Aabb) -> Option<Aabb> {
+        let n = polygon.vertices().len() as f32;
+        let centre = polygon
+            .vertices()
+            .iter()
+            .fold(Vector2::zeros(), |a, v| a + v)
+            / n;
+        let half = (outer.max - outer.min) / 2.0;
+        let scaled = |s: f32| Aabb {
+            min: centre - half * s,
+            max: centre + half * s,
+        };
+        let fits = |b: &Aabb| {
+            let corners = b.corners();
+            corners.iter().all(|c| polygon.contains(c))
+                && !polygon
+                    .vertices()
+                    .iter()
+                    .any(|v| v.x > b.min.x && v.x < b.max.x && v.y > b.min.y && v.y < b.max.y)
+                && !polygon.edges().any(|(a, e)| {
+                    (0..4).any(|i| {
+                        let (c, d) = (corners.get(i).copied(), corners.get((i + 1) % 4).copied());
+                        matches!((c, d), (Some(c), Some(d)) if segments_cross(a, e, c, d))
+                    })
+                })
+        };
+        let (mut lo, mut hi) = (0.0f32, 1.0f32);
+        if !fits(&scaled(1e-3)) {
+            return None;
+        }
+        for _ in 0..INNER_BOX_STEPS {
+            let mid = (lo + hi) / 2.0;
+            if fits(&scaled(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(scaled(lo.max(1e-3)))
+    }
+
+    /// Point in region; the same answer as the polygon's test.
+    #[inline]
+    pub fn contains(&self, p: &Vector2<f32>) -> bool {
+        if self.inner.is_some_and(|b| b.contains(p)) {
+            return true;
+        }
+        self.outer.contains(p) && self.polygon.contains(p)
     }
 }
 
@@ -254,6 +377,31 @@ mod tests {
     }
 
     #[test]
+    fn region_answers_as_the_polygon_does() {
+        // An L shape: the inner box must not cover the notch.
+        let v = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(10.0, 0.0),
+            Vector2::new(10.0, 6.0),
+            Vector2::new(6.0, 6.0),
+            Vector2::new(6.0, 10.0),
+            Vector2::new(0.0, 10.0),
+        ];
+        let q = Polygon::<8>::new_checked(&v).unwrap();
+        let region = Region::new(q.clone());
+        assert!(region.inner.is_some());
+        let mut seed = 12345u32;
+        for _ in 0..5000 {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            let x = (seed >> 8) as f32 / (1u32 << 24) as f32 * 14.0 - 2.0;
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            let y = (seed >> 8) as f32 / (1u32 << 24) as f32 * 14.0 - 2.0;
+            let p = Vector2::new(x, y);
+            assert_eq!(region.contains(&p), q.contains(&p), "{p:?}");
+        }
+    }
+
+    #[test]
     fn bow_tie_is_refused() {
         let v = [
             Vector2::new(0.0, 0.0),
@@ -294,6 +442,13 @@ mod tests {
         let mut m = Matrix3::identity();
         m[(0, 0)] = f32::NAN;
         assert_eq!(Homography::new_checked(m), Err(GeometryError::NotFinite));
+    }
+
+    #[test]
+    fn a_well_conditioned_homography_in_mixed_units_is_accepted() {
+        // Surface mm 0.6–1.6 m out to a 1920x1080 display.
+        let m = Matrix3::new(1.92, 0.0, 960.0, 0.0, -1.08, 1728.0, 0.0, 0.0, 1.0);
+        assert!(Homography::new_checked(m).is_ok());
     }
 
     #[test]

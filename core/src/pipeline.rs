@@ -13,6 +13,7 @@ use crate::ccl::{self, Labels};
 use crate::config::{MAX_BLOBS, MAX_POINTS, MAX_POLYGON, MAX_TRACKS};
 use crate::event::TouchEvent;
 use crate::frame::{DepthFrame, FrameError};
+use crate::geometry::Region;
 use crate::io::FrameInfo;
 use crate::stats::FrameStats;
 use crate::tracker::{Detection, Tracker};
@@ -27,6 +28,7 @@ pub struct LateralDetector<
 > {
     calib: LateralCalibration<Q>,
     zone: Zone,
+    workspace: Region<Q>,
     camera_xy: Vector2<f32>,
     row_height: f32,
     points: Vec<ZonePoint, P>,
@@ -41,9 +43,11 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         let camera_xy = calib.to_surface.camera_position().xy();
         // Height above P gained per image row up, per mm of depth.
         let row_height = libm::fabsf(calib.to_surface.rotation.m32) / calib.intrinsics.fy;
+        let workspace = Region::new(calib.workspace.clone());
         Ok(Self {
             calib,
             zone,
+            workspace,
             camera_xy,
             row_height,
             points: Vec::new(),
@@ -92,7 +96,7 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         let geometry = SurfaceGeometry {
             intrinsics: &self.calib.intrinsics,
             to_surface: &self.calib.to_surface,
-            workspace: &self.calib.workspace,
+            workspace: &self.workspace,
         };
         zone::extract(frame, &self.zone, &geometry, &mut self.points, stats);
         ccl::label(&self.points, self.calib.merge_distance_mm, &mut self.labels);

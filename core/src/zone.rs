@@ -16,7 +16,7 @@ use nalgebra::{Vector2, Vector3};
 use crate::camera::Intrinsics;
 use crate::config::MAX_ZONE_WIDTH;
 use crate::frame::DepthFrame;
-use crate::geometry::{Polygon, RigidTransform};
+use crate::geometry::{Region, RigidTransform};
 use crate::stats::FrameStats;
 
 /// Why a zone was refused.
@@ -136,11 +136,19 @@ impl Zone {
                 Some(last) if last.base_row == base_row => last.end = col + 1,
                 // At most one segment per column, so the push cannot fail.
                 _ => segments
-                    .push(Segment { start: col, end: col + 1, base_row })
+                    .push(Segment {
+                        start: col,
+                        end: col + 1,
+                        base_row,
+                    })
                     .map_err(|_| ZoneError::TooWide)?,
             }
         }
-        Ok(Self { spec, width: intrinsics.width, segments })
+        Ok(Self {
+            spec,
+            width: intrinsics.width,
+            segments,
+        })
     }
 
     /// The specification this zone was built from.
@@ -161,8 +169,18 @@ impl Zone {
         Self::image_row(segment, level, height)
     }
 
+    /// The zone's pixels at `level` in images of `height` rows, as runs of
+    /// columns `start..end` on one image row: `(row, start, end)`.
+    pub fn runs(&self, level: u16, height: u16) -> impl Iterator<Item = (u16, u16, u16)> + '_ {
+        self.segments
+            .iter()
+            .filter_map(move |s| Some((Self::image_row(s, level, height)?, s.start, s.end)))
+    }
+
     fn image_row(segment: &Segment, level: u16, height: u16) -> Option<u16> {
-        u16::try_from(segment.base_row - i32::from(level)).ok().filter(|r| *r < height)
+        u16::try_from(segment.base_row - i32::from(level))
+            .ok()
+            .filter(|r| *r < height)
     }
 
     /// Number of image pixels in the zone for images of `height` rows.
@@ -185,7 +203,7 @@ pub struct SurfaceGeometry<'a, const Q: usize> {
     /// Camera to surface frame.
     pub to_surface: &'a RigidTransform,
     /// Workspace polygon Q, mm.
-    pub workspace: &'a Polygon<Q>,
+    pub workspace: &'a Region<Q>,
 }
 
 /// Reads the zone of `frame` into `points`, in order of level then column
@@ -214,81 +232,76 @@ pub fn extract<const P: usize, const Q: usize>(
         r.column(1).into_owned(),
         r.column(2).into_owned(),
     );
-    let bounds = Bounds::of(geometry.workspace.vertices());
 
+    let (inv_fx, inv_fy) = (1.0 / cam.fx, 1.0 / cam.fy);
     // Pixels with no reading (0) wrap around above the span: one compare per pixel.
     let span = max_raw.wrapping_sub(min_raw);
     if min_raw > max_raw {
         return;
     }
     for level in 0..spec.rows {
-        for segment in &zone.segments {
-            let Some(row) = Zone::image_row(segment, level, frame.height()) else {
+        for (row, start, end) in zone.runs(level, frame.height()) {
+            let ry_row = (f32::from(row) - cam.cy) * inv_fy;
+            let Some(pixels) = frame
+                .row(row)
+                .and_then(|r| r.get(usize::from(start)..usize::from(end)))
+            else {
                 continue;
             };
-            let range = usize::from(segment.start)..usize::from(segment.end);
-            let Some(pixels) = frame.row(row).and_then(|r| r.get(range)) else {
-                continue;
-            };
-            stats.pixels_read = stats.pixels_read.saturating_add(u32::from(segment.end - segment.start));
-            for (col, &raw) in (segment.start..segment.end).zip(pixels) {
-                if raw.wrapping_sub(min_raw) > span {
+            stats.pixels_read = stats.pixels_read.saturating_add(u32::from(end - start));
+            // Most of the zone is empty or out of range: test 16 pixels at a
+            // time with a compare the compiler vectorises, and look closer
+            // only at chunks that hold a reading in range.
+            let in_range = |raw: u16| raw.wrapping_sub(min_raw) <= span;
+            for (chunk_start, chunk) in (start..).step_by(CHUNK).zip(pixels.chunks(CHUNK)) {
+                if !chunk.iter().fold(false, |any, &raw| any | in_range(raw)) {
                     continue;
                 }
-                stats.in_range = stats.in_range.saturating_add(1);
-                let depth_mm = f32::from(raw) * unit;
-                let (rx, ry) = match cam.distortion {
-                    None => ((f32::from(col) - cam.cx) / cam.fx, (f32::from(row) - cam.cy) / cam.fy),
-                    Some(_) => cam.ray(f32::from(col), f32::from(row)),
-                };
-                // R * (rx, ry, 1) * depth + t, without building the camera-frame point.
-                let surface = (col_x * rx + col_y * ry + col_z) * depth_mm + t;
-                if surface.z < spec.band_low_mm || surface.z > spec.band_high_mm {
-                    continue;
-                }
-                let xy = Vector2::new(surface.x, surface.y);
-                if !bounds.contains(&xy) || !geometry.workspace.contains(&xy) {
-                    continue;
-                }
-                let point = ZonePoint { col, level, row, depth_mm, surface };
-                if points.push(point).is_err() {
-                    stats.points_dropped = stats.points_dropped.saturating_add(1);
-                } else {
-                    stats.points_kept = stats.points_kept.saturating_add(1);
+                for (col, &raw) in (chunk_start..).zip(chunk) {
+                    if !in_range(raw) {
+                        continue;
+                    }
+                    stats.in_range = stats.in_range.saturating_add(1);
+                    let depth_mm = f32::from(raw) * unit;
+                    let (rx, ry) = match cam.distortion {
+                        None => ((f32::from(col) - cam.cx) * inv_fx, ry_row),
+                        Some(_) => cam.ray(f32::from(col), f32::from(row)),
+                    };
+                    // R * (rx, ry, 1) * depth + t, without building the camera-frame point.
+                    let surface = (col_x * rx + col_y * ry + col_z) * depth_mm + t;
+                    if surface.z < spec.band_low_mm || surface.z > spec.band_high_mm {
+                        continue;
+                    }
+                    let xy = Vector2::new(surface.x, surface.y);
+                    if !geometry.workspace.contains(&xy) {
+                        continue;
+                    }
+                    let point = ZonePoint {
+                        col,
+                        level,
+                        row,
+                        depth_mm,
+                        surface,
+                    };
+                    if points.push(point).is_err() {
+                        stats.points_dropped = stats.points_dropped.saturating_add(1);
+                    } else {
+                        stats.points_kept = stats.points_kept.saturating_add(1);
+                    }
                 }
             }
         }
     }
 }
 
-/// Axis-aligned bounds of Q: a cheap first test before the polygon's.
-struct Bounds {
-    min: Vector2<f32>,
-    max: Vector2<f32>,
-}
-
-impl Bounds {
-    fn of(vertices: &[Vector2<f32>]) -> Self {
-        let mut b = Self {
-            min: Vector2::repeat(f32::INFINITY),
-            max: Vector2::repeat(f32::NEG_INFINITY),
-        };
-        for v in vertices {
-            b.min = b.min.inf(v);
-            b.max = b.max.sup(v);
-        }
-        b
-    }
-
-    fn contains(&self, p: &Vector2<f32>) -> bool {
-        p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
-    }
-}
+/// Pixels tested at once for "any reading in range".
+const CHUNK: usize = 16;
 
 #[cfg(test)]
 #[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::geometry::Polygon;
     use nalgebra::Matrix3;
 
     extern crate std;
@@ -320,14 +333,16 @@ mod tests {
         }
     }
 
-    fn square(half: f32) -> Polygon<4> {
-        Polygon::new_checked(&[
-            Vector2::new(-half, 0.0),
-            Vector2::new(half, 0.0),
-            Vector2::new(half, 5000.0),
-            Vector2::new(-half, 5000.0),
-        ])
-        .unwrap()
+    fn square(half: f32) -> Region<4> {
+        Region::new(
+            Polygon::new_checked(&[
+                Vector2::new(-half, 0.0),
+                Vector2::new(half, 0.0),
+                Vector2::new(half, 5000.0),
+                Vector2::new(-half, 5000.0),
+            ])
+            .unwrap(),
+        )
     }
 
     #[test]

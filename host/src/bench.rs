@@ -68,17 +68,23 @@ pub fn bench(
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
 
-    // The zone's cells as (row, col), so the copy reads exactly what the pipeline reads.
+    // The zone's pixels as runs of image rows: the copy reads exactly what the pipeline reads.
     let zone = pipeline.detector().zone();
-    let cells: Vec<usize> = (0..zone.spec().rows)
-        .flat_map(|level| (0..zone.width()).filter_map(move |c| zone.row_of(c, level, h).map(|r| (r, c))))
-        .map(|(r, c)| usize::from(r) * usize::from(w) + usize::from(c))
+    let runs: Vec<(usize, usize)> = (0..zone.spec().rows)
+        .flat_map(|level| zone.runs(level, h))
+        .map(|(row, start, end)| {
+            let at = usize::from(row) * usize::from(w) + usize::from(start);
+            (at, at + usize::from(end - start))
+        })
         .collect();
-    let mut copy = vec![0u16; cells.len()];
+    let zone_pixels: usize = runs.iter().map(|(a, b)| b - a).sum();
+    let mut copy = vec![0u16; zone_pixels];
     let zone_copy_us = time_per_frame(frames.len(), batches, |i| {
         let src = black_box(&frames[i]);
-        for (dst, &cell) in copy.iter_mut().zip(&cells) {
-            *dst = src[cell];
+        let mut at = 0;
+        for &(a, b) in &runs {
+            copy[at..at + b - a].copy_from_slice(&src[a..b]);
+            at += b - a;
         }
         black_box(&copy);
     });
@@ -90,7 +96,10 @@ pub fn bench(
     let pipeline_us = time_per_frame(frames.len(), batches, |i| {
         events.clear();
         t += 33_333;
-        let info = FrameInfo { index: i as u32, t_us: t };
+        let info = FrameInfo {
+            index: i as u32,
+            t_us: t,
+        };
         if let Ok(stats) = p.process(black_box(&views[i]), info, &mut events) {
             contacts += u64::from(stats.contacts);
         }
@@ -102,21 +111,29 @@ pub fn bench(
     let _ = std::fs::remove_dir_all(&dir);
     let mut writer = RecordingWriter::create(&dir, camera).map_err(|e| e.to_string())?;
     for (i, f) in frames.iter().enumerate() {
-        writer.write_frame(f, i as u64 * 33_333).map_err(|e| e.to_string())?;
+        writer
+            .write_frame(f, i as u64 * 33_333)
+            .map_err(|e| e.to_string())?;
     }
     writer.finish().map_err(|e| e.to_string())?;
     let mut recording = Recording::open(&dir).map_err(|e| e.to_string())?;
     let mut p = Box::new(pipeline.clone());
     let mut sink = crate::jsonl::JsonlWriter::new(std::io::sink());
     let start = Instant::now();
-    let summary = run(&mut recording as &mut dyn Frames, &mut p, Some(&mut sink), RunOptions::default(), |_, _, _| {})?;
+    let summary = run(
+        &mut recording as &mut dyn Frames,
+        &mut p,
+        Some(&mut sink),
+        RunOptions::default(),
+        |_, _, _| {},
+    )?;
     let end_to_end_fps = summary.frames as f64 / start.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
 
     Ok(BenchReport {
         pipeline_us,
         zone_copy_us,
-        zone_pixels: cells.len() as u32,
+        zone_pixels: zone_pixels as u32,
         contacts_per_frame: contacts as f64 / (frames.len() * batches) as f64,
         end_to_end_fps,
         pipeline_bytes: std::mem::size_of::<Pipeline>(),
@@ -132,7 +149,10 @@ pub fn command(batches: usize) -> Result<(), String> {
     let mut frames = Vec::new();
     let mut buf = Vec::new();
     for i in 0..scene.frames.len() {
-        let touching = scene.truth.get(i).map_or(0, |t| t.contacts.iter().filter(|c| c.touching).count());
+        let touching = scene
+            .truth
+            .get(i)
+            .map_or(0, |t| t.contacts.iter().filter(|c| c.touching).count());
         if touching == 3 {
             scene.frames.read(i, &mut buf)?;
             frames.push(buf.clone());
@@ -150,13 +170,31 @@ pub fn command(batches: usize) -> Result<(), String> {
     let report = bench(&camera, &frames, &pipeline, batches, &scratch);
     let _ = std::fs::remove_dir_all(&scratch);
     let r = report?;
-    println!("{} frames of 640x480 with three fingers touching, median of {batches} batches, one core", frames.len());
+    println!(
+        "{} frames of 640x480 with three fingers touching, median of {batches} batches, one core",
+        frames.len()
+    );
     println!("| measure | per frame |");
     println!("|---|---|");
-    println!("| core pipeline (zone, 3D CCL, blobs, tracker) | {:.1} µs |", r.pipeline_us);
-    println!("| plain copy of the zone's {} pixels (floor) | {:.1} µs |", r.zone_pixels, r.zone_copy_us);
-    println!("| pipeline / copy | {:.1}x |", r.pipeline_us / r.zone_copy_us.max(1e-9));
-    println!("| end to end from PNG files (decode, pipeline, JSONL) | {:.0} frames/s |", r.end_to_end_fps);
-    println!("contacts per frame {:.2}; size_of::<Pipeline>() = {} bytes", r.contacts_per_frame, r.pipeline_bytes);
+    println!(
+        "| core pipeline (zone, 3D CCL, blobs, tracker) | {:.1} µs |",
+        r.pipeline_us
+    );
+    println!(
+        "| plain copy of the zone's {} pixels (floor) | {:.1} µs |",
+        r.zone_pixels, r.zone_copy_us
+    );
+    println!(
+        "| pipeline / copy | {:.1}x |",
+        r.pipeline_us / r.zone_copy_us.max(1e-9)
+    );
+    println!(
+        "| end to end from PNG files (decode, pipeline, JSONL) | {:.0} frames/s |",
+        r.end_to_end_fps
+    );
+    println!(
+        "contacts per frame {:.2}; size_of::<Pipeline>() = {} bytes",
+        r.contacts_per_frame, r.pipeline_bytes
+    );
     Ok(())
 }

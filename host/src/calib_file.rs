@@ -185,7 +185,9 @@ impl SensorCalibration {
     pub fn to_core(&self) -> Result<LateralCalibration, String> {
         let c = &self.camera;
         let intrinsics = Intrinsics {
-            distortion: c.distortion.map(|[k1, k2, p1, p2, k3]| Distortion { k1, k2, p1, p2, k3 }),
+            distortion: c
+                .distortion
+                .map(|[k1, k2, p1, p2, k3]| Distortion { k1, k2, p1, p2, k3 }),
             ..Intrinsics::pinhole(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
         }
         .new_checked()
@@ -206,7 +208,12 @@ impl SensorCalibration {
         .map_err(|e| format!("sensor {}: to_surface: {e}", self.id))?;
         let homography = Homography::new_checked(matrix3(&self.homography.matrix))
             .map_err(|e| format!("sensor {}: homography.matrix: {e}", self.id))?;
-        let vertices: Vec<Vector2<f32>> = self.workspace.polygon_mm.iter().map(|&[x, y]| Vector2::new(x, y)).collect();
+        let vertices: Vec<Vector2<f32>> = self
+            .workspace
+            .polygon_mm
+            .iter()
+            .map(|&[x, y]| Vector2::new(x, y))
+            .collect();
         let workspace = Polygon::new_checked(&vertices)
             .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
         let t = &self.thresholds;
@@ -233,12 +240,22 @@ impl SensorCalibration {
                 measurement_noise: k.measurement_noise,
             },
         };
-        calib.clone().new_checked().map_err(|e| format!("sensor {}: {e}", self.id))?;
+        calib
+            .clone()
+            .new_checked()
+            .map_err(|e| format!("sensor {}: {e}", self.id))?;
         Ok(calib)
     }
 
     /// Sections for a core calibration (plane and fit figures given apart).
-    pub fn from_core(id: u8, depth_unit_mm: f32, calib: &LateralCalibration, plane: PlaneSection, rms_px: f32, targets: u32) -> Self {
+    pub fn from_core(
+        id: u8,
+        depth_unit_mm: f32,
+        calib: &LateralCalibration,
+        plane: PlaneSection,
+        rms_px: f32,
+        targets: u32,
+    ) -> Self {
         let i = &calib.intrinsics;
         let z = &calib.zone;
         let b = &calib.blobs;
@@ -269,8 +286,19 @@ impl SensorCalibration {
                 rotation: rows3(&calib.to_surface.rotation),
                 translation: calib.to_surface.translation.into(),
             },
-            homography: HomographySection { matrix: rows3(calib.homography.matrix()), rms_px, targets },
-            workspace: WorkspaceSection { polygon_mm: calib.workspace.vertices().iter().map(|v| [v.x, v.y]).collect() },
+            homography: HomographySection {
+                matrix: rows3(calib.homography.matrix()),
+                rms_px,
+                targets,
+            },
+            workspace: WorkspaceSection {
+                polygon_mm: calib
+                    .workspace
+                    .vertices()
+                    .iter()
+                    .map(|v| [v.x, v.y])
+                    .collect(),
+            },
             thresholds: ThresholdSection {
                 merge_distance_mm: calib.merge_distance_mm,
                 min_width_mm: b.min_width_mm,
@@ -293,11 +321,18 @@ impl SensorCalibration {
 impl CalibrationFile {
     /// Reads and checks a calibration file.
     pub fn load(path: &Path) -> Result<Self, CalibFileError> {
-        let err = |message: String| CalibFileError { path: path.to_path_buf(), message };
+        let err = |message: String| CalibFileError {
+            path: path.to_path_buf(),
+            message,
+        };
         let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-        let file: Self = toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().replace('\n', " ")))?;
+        let file: Self =
+            toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().replace('\n', " ")))?;
         if file.version != VERSION {
-            return Err(err(format!("field `version`: this program reads version {VERSION}, found {}", file.version)));
+            return Err(err(format!(
+                "field `version`: this program reads version {VERSION}, found {}",
+                file.version
+            )));
         }
         if file.sensor.is_empty() {
             return Err(err("field `sensor`: no sensor calibrated".into()));
@@ -310,7 +345,10 @@ impl CalibrationFile {
 
     /// Writes the file (whole, or not at all: through a temporary file).
     pub fn save(&self, path: &Path) -> Result<(), CalibFileError> {
-        let err = |message: String| CalibFileError { path: path.to_path_buf(), message };
+        let err = |message: String| CalibFileError {
+            path: path.to_path_buf(),
+            message,
+        };
         let text = toml::to_string_pretty(self).map_err(|e| err(e.to_string()))?;
         let tmp = path.with_extension("toml.tmp");
         std::fs::write(&tmp, text).map_err(|e| err(format!("cannot write: {e}")))?;

@@ -105,7 +105,9 @@ fn fail(step: &'static str) -> impl Fn(String) -> CalibrateError {
 
 /// Index of the frame's target, if it lies in one's frame range.
 fn target_of(targets: &[Target], frame: u32) -> Option<usize> {
-    targets.iter().position(|t| frame >= t.frame_start && frame <= t.frame_end)
+    targets
+        .iter()
+        .position(|t| frame >= t.frame_start && frame <= t.frame_end)
 }
 
 /// Finds P, {R, t}, H and Q from a calibration recording.
@@ -123,8 +125,12 @@ pub fn calibrate_lateral(
         Vector2::new(unbounded, unbounded),
         Vector2::new(-unbounded, unbounded),
     ];
-    let any_height = BlobThresholds { touch_height_mm: f32::MAX, ..options.blobs };
-    let unit = Homography::new_checked(Matrix3::identity()).map_err(|e| fail("setup")(e.to_string()))?;
+    let any_height = BlobThresholds {
+        touch_height_mm: f32::MAX,
+        ..options.blobs
+    };
+    let unit =
+        Homography::new_checked(Matrix3::identity()).map_err(|e| fail("setup")(e.to_string()))?;
     let workspace = Polygon::new_checked(&everywhere).map_err(|e| fail("setup")(e.to_string()))?;
     let zone = |band: (f32, f32)| ZoneSpec {
         line: options.horizon,
@@ -151,28 +157,42 @@ pub fn calibrate_lateral(
         tracker: options.tracker,
     };
 
-    // Pass 1: the lowest pixel of every fingertip, half a row lower, is a sample of P.
+    // Pass 1: the lowest point of the fingertip touching the surface, half a
+    // row lower, is a sample of P. Of the blobs in a frame only the lowest one
+    // (in the rough frame) counts: the hand's other fingers and the thumb are
+    // finger-sized blobs too, but they are higher up.
     let mut detector: Box<LateralDetector> =
         Box::new(LateralDetector::new(rough.clone()).map_err(|e| fail("zone")(e.to_string()))?);
     let mut samples: Vec<Vector3<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, _frame| {
-        for b in det.blobs().iter().filter(|b| b.verdict == Verdict::Contact) {
-            let lowest = det
-                .points()
+        let fingertip = |label: u16| {
+            det.points()
                 .iter()
                 .zip(det.labels())
-                .filter(|(_, &l)| l == b.label)
+                .filter(move |(_, &l)| l == label)
                 .map(|(p, _)| p)
-                .max_by_key(|p| p.row);
-            if let Some(p) = lowest {
-                let q = intrinsics.deproject(f32::from(p.col), f32::from(p.row) + 0.5, p.depth_mm);
-                samples.push(q.cast::<f64>());
-            }
+        };
+        let lowest = det
+            .blobs()
+            .iter()
+            .filter(|b| b.verdict == Verdict::Contact)
+            .filter_map(|b| fingertip(b.label).min_by(|p, q| p.surface.z.total_cmp(&q.surface.z)))
+            .min_by(|p, q| p.surface.z.total_cmp(&q.surface.z));
+        if let Some(p) = lowest {
+            let q = intrinsics.deproject(f32::from(p.col), f32::from(p.row) + 0.5, p.depth_mm);
+            samples.push(q.cast::<f64>());
         }
     })?;
-    let ransac = RansacOptions { threshold_mm: 4.0, iterations: 500, min_inlier_fraction: 0.3, seed: 0x0C0FFEE };
-    let (plane, inliers) = fit::fit_plane_ransac(&samples, &ransac).map_err(|e| fail("plane fit")(e.to_string()))?;
-    let mut to_surface = fit::surface_frame(&plane).map_err(|e| fail("surface frame")(e.to_string()))?;
+    let ransac = RansacOptions {
+        threshold_mm: 4.0,
+        iterations: 500,
+        min_inlier_fraction: 0.3,
+        seed: 0x0C0FFEE,
+    };
+    let (plane, inliers) =
+        fit::fit_plane_ransac(&samples, &ransac).map_err(|e| fail("plane fit")(e.to_string()))?;
+    let mut to_surface =
+        fit::surface_frame(&plane).map_err(|e| fail("surface frame")(e.to_string()))?;
 
     // Pass 2: in the surface frame, the targets' contact points and every contact.
     let measure = |to_surface: RigidTransform| LateralCalibration {
@@ -180,12 +200,18 @@ pub fn calibrate_lateral(
         zone: zone(options.band_mm),
         ..rough.clone()
     };
-    let mut detector: Box<LateralDetector> =
-        Box::new(LateralDetector::new(measure(to_surface)).map_err(|e| fail("zone")(e.to_string()))?);
+    let mut detector: Box<LateralDetector> = Box::new(
+        LateralDetector::new(measure(to_surface)).map_err(|e| fail("zone")(e.to_string()))?,
+    );
     let mut per_target: Vec<Vec<(Vector2<f32>, f32)>> = vec![Vec::new(); targets.len()];
     let mut contacts: Vec<Vector2<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, frame| {
-        let Some(b) = det.blobs().iter().filter(|b| b.verdict == Verdict::Contact).max_by_key(|b| b.points) else {
+        let Some(b) = det
+            .blobs()
+            .iter()
+            .filter(|b| b.verdict == Verdict::Contact)
+            .max_by_key(|b| b.points)
+        else {
             return;
         };
         contacts.push(b.contact.cast::<f64>());
@@ -209,12 +235,16 @@ pub fn calibrate_lateral(
             dst.push(Vector2::new(f64::from(t.u), f64::from(t.v)));
         }
     }
-    let (h, rms) = fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
-    let homography = Homography::new_checked(h.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
+    let (h, rms) =
+        fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
+    let homography =
+        Homography::new_checked(h.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
 
     let polygon: Vec<Vector2<f64>> = match &options.workspace_uv {
         Some(uv) => {
-            let inverse = homography.inverse().ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
+            let inverse = homography
+                .inverse()
+                .ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
             uv.iter()
                 .map(|&(u, v)| inverse.apply(&Vector2::new(u, v)).map(|p| p.cast::<f64>()))
                 .collect::<Option<_>>()
@@ -222,12 +252,17 @@ pub fn calibrate_lateral(
         }
         None => {
             let hull = fit::convex_hull(&contacts).map_err(|e| fail("workspace")(e.to_string()))?;
-            fit::grow_polygon(&hull, f64::from(options.workspace_margin_mm), omnisurf_core::config::MAX_POLYGON)
-                .map_err(|e| fail("workspace")(e.to_string()))?
+            fit::grow_polygon(
+                &hull,
+                f64::from(options.workspace_margin_mm),
+                omnisurf_core::config::MAX_POLYGON,
+            )
+            .map_err(|e| fail("workspace")(e.to_string()))?
         }
     };
     let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
-    let workspace = Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))?;
+    let workspace =
+        Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))?;
 
     let calib = LateralCalibration {
         intrinsics,
@@ -239,9 +274,16 @@ pub fn calibrate_lateral(
         blobs: options.blobs,
         tracker: options.tracker,
     };
-    calib.clone().new_checked().map_err(|e| fail("check")(e.to_string()))?;
+    calib
+        .clone()
+        .new_checked()
+        .map_err(|e| fail("check")(e.to_string()))?;
     let plane_section = PlaneSection {
-        normal: [plane.normal.x as f32, plane.normal.y as f32, plane.normal.z as f32],
+        normal: [
+            plane.normal.x as f32,
+            plane.normal.y as f32,
+            plane.normal.z as f32,
+        ],
         offset_mm: plane.offset as f32,
         inliers: inliers as u32,
     };
@@ -267,7 +309,9 @@ fn for_each_frame(
     let camera = frames.camera().clone();
     let mut buf = Vec::new();
     for i in 0..frames.len() {
-        let Ok(info) = frames.read(i, &mut buf) else { continue };
+        let Ok(info) = frames.read(i, &mut buf) else {
+            continue;
+        };
         let Ok(frame) = DepthFrame::new_checked(
             &buf,
             camera.intrinsics.width,

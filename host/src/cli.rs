@@ -59,7 +59,11 @@ pub fn numbers<const N: usize>(s: &str, what: &str) -> Result<[f32; N], String> 
     }
     let mut out = [0.0; N];
     for (o, p) in out.iter_mut().zip(parts) {
-        *o = p.parse::<f32>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
+        *o = p
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(bad)?;
     }
     Ok(out)
 }
@@ -71,7 +75,9 @@ pub fn polygon(s: &str) -> Result<Vec<(f32, f32)>, String> {
         .map(|p| numbers::<2>(p, "workspace vertex").map(|[u, v]| (u, v)))
         .collect::<Result<Vec<_>, _>>()?;
     if vertices.len() < 3 {
-        return Err(format!("workspace `{s}`: expected at least three vertices u,v;u,v;u,v"));
+        return Err(format!(
+            "workspace `{s}`: expected at least three vertices u,v;u,v;u,v"
+        ));
     }
     Ok(vertices)
 }
@@ -82,17 +88,29 @@ mod tests {
 
     #[test]
     fn sources_and_sinks_parse_or_name_the_forms() {
-        assert_eq!("replay:rec".parse::<SourceSpec>(), Ok(SourceSpec::Replay("rec".into())));
-        assert_eq!("sim:demo".parse::<SourceSpec>(), Ok(SourceSpec::Sim("demo".into())));
+        assert_eq!(
+            "replay:rec".parse::<SourceSpec>(),
+            Ok(SourceSpec::Replay("rec".into()))
+        );
+        assert_eq!(
+            "sim:demo".parse::<SourceSpec>(),
+            Ok(SourceSpec::Sim("demo".into()))
+        );
         let err = "v4l:/dev/video0".parse::<SourceSpec>().unwrap_err();
         assert!(err.contains("replay:DIR"), "{err}");
         assert_eq!("jsonl:-".parse::<SinkSpec>(), Ok(SinkSpec::Jsonl(None)));
-        assert!("tcp:1".parse::<SinkSpec>().unwrap_err().contains("jsonl:PATH"));
+        assert!("tcp:1"
+            .parse::<SinkSpec>()
+            .unwrap_err()
+            .contains("jsonl:PATH"));
     }
 
     #[test]
     fn numbers_and_polygons() {
-        assert_eq!(numbers::<4>("1, 2,3,4", "horizon"), Ok([1.0, 2.0, 3.0, 4.0]));
+        assert_eq!(
+            numbers::<4>("1, 2,3,4", "horizon"),
+            Ok([1.0, 2.0, 3.0, 4.0])
+        );
         assert!(numbers::<4>("1,2,3", "horizon").is_err());
         assert!(numbers::<2>("1,nan", "x").is_err());
         assert_eq!(polygon("0,0;10,0;10,10").map(|p| p.len()), Ok(3));

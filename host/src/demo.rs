@@ -33,15 +33,29 @@ pub fn demo(out: &Path) -> Result<(), String> {
 
     println!("2. calibrating from {}", calib_dir.display());
     let mut recording = Recording::open(&calib_dir).map_err(|e| e.to_string())?;
-    let targets = omnisurf_replay::read_targets(&calib_dir.join("targets.csv")).map_err(|e| e.to_string())?;
-    let (calib, plane, report) = calibrate_lateral(&mut recording, &targets, &options).map_err(|e| e.to_string())?;
+    let targets =
+        omnisurf_replay::read_targets(&calib_dir.join("targets.csv")).map_err(|e| e.to_string())?;
+    let (calib, plane, report) =
+        calibrate_lateral(&mut recording, &targets, &options).map_err(|e| e.to_string())?;
     println!(
         "   plane from {} of {} fingertip samples; H from {} targets, RMS {:.2} px",
         report.plane_inliers, report.plane_samples, report.targets_used, report.homography_rms_px
     );
     let calib_path = out.join("calib.toml");
-    let sensor = SensorCalibration::from_core(0, recording.camera().depth_unit_mm, &calib, plane, report.homography_rms_px, report.targets_used as u32);
-    CalibrationFile { version: VERSION, sensor: vec![sensor] }.save(&calib_path).map_err(|e| e.to_string())?;
+    let sensor = SensorCalibration::from_core(
+        0,
+        recording.camera().depth_unit_mm,
+        &calib,
+        plane,
+        report.homography_rms_px,
+        report.targets_used as u32,
+    );
+    CalibrationFile {
+        version: VERSION,
+        sensor: vec![sensor],
+    }
+    .save(&calib_path)
+    .map_err(|e| e.to_string())?;
     let loaded = CalibrationFile::load(&calib_path).map_err(|e| e.to_string())?;
     let calib = loaded.sensor[0].to_core()?;
 
@@ -55,29 +69,43 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let mut recording = Recording::open(&demo_dir).map_err(|e| e.to_string())?;
     let mut pipeline: Box<Pipeline> = Box::new(Pipeline::new(calib, 0).map_err(|e| e.to_string())?);
     let events_path = out.join("events.jsonl");
-    let file = std::fs::File::create(&events_path).map_err(|e| format!("{}: {e}", events_path.display()))?;
+    let file = std::fs::File::create(&events_path)
+        .map_err(|e| format!("{}: {e}", events_path.display()))?;
     let mut sink = JsonlWriter::new(std::io::BufWriter::new(file));
     let mut all: Vec<TouchEvent> = Vec::new();
     // Keep the frame with the most contacts for the picture.
     let mut best: Option<(u16, Snapshot)> = None;
     let mut buf = Vec::new();
-    let summary = run(&mut recording, &mut pipeline, Some(&mut sink), RunOptions::default(), |p, info, events| {
-        all.extend_from_slice(events);
-        let d = p.detector();
-        let contacts = d.blobs().iter().filter(|b| b.verdict == omnisurf_core::blob::Verdict::Contact).count() as u16;
-        if best.as_ref().is_none_or(|(n, _)| contacts > *n) {
-            best = Some((
-                contacts,
-                Snapshot {
-                    index: info.index as usize,
-                    points: d.points().to_vec(),
-                    labels: d.labels().to_vec(),
-                    blobs: d.blobs().to_vec(),
-                },
-            ));
-        }
-    })?;
-    for e in all.iter().filter(|e| e.phase != omnisurf_core::event::Phase::Move) {
+    let summary = run(
+        &mut recording,
+        &mut pipeline,
+        Some(&mut sink),
+        RunOptions::default(),
+        |p, info, events| {
+            all.extend_from_slice(events);
+            let d = p.detector();
+            let contacts = d
+                .blobs()
+                .iter()
+                .filter(|b| b.verdict == omnisurf_core::blob::Verdict::Contact)
+                .count() as u16;
+            if best.as_ref().is_none_or(|(n, _)| contacts > *n) {
+                best = Some((
+                    contacts,
+                    Snapshot {
+                        index: info.index as usize,
+                        points: d.points().to_vec(),
+                        labels: d.labels().to_vec(),
+                        blobs: d.blobs().to_vec(),
+                    },
+                ));
+            }
+        },
+    )?;
+    for e in all
+        .iter()
+        .filter(|e| e.phase != omnisurf_core::event::Phase::Move)
+    {
         println!(
             "   frame {:4}  touch {:2} {:6}  u {:7.1}  v {:7.1}",
             e.frame,
@@ -87,7 +115,10 @@ pub fn demo(out: &Path) -> Result<(), String> {
             e.v
         );
     }
-    let moves = all.iter().filter(|e| e.phase == omnisurf_core::event::Phase::Move).count();
+    let moves = all
+        .iter()
+        .filter(|e| e.phase == omnisurf_core::event::Phase::Move)
+        .count();
     println!(
         "   ({moves} move events not shown) — {} frames, {} touches, {} events, {} frames dropped",
         summary.frames, summary.touches, summary.events, summary.frames_dropped
@@ -97,7 +128,10 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let (_, snap) = best.ok_or("the demo recording has no frames")?;
     recording.read(snap.index, &mut buf)?;
     let camera = recording.camera().clone();
-    let (w, h) = (u32::from(camera.intrinsics.width), u32::from(camera.intrinsics.height));
+    let (w, h) = (
+        u32::from(camera.intrinsics.width),
+        u32::from(camera.intrinsics.height),
+    );
     let mut depth = depth_image(&buf, w, h, camera.depth_unit_mm, (500.0, 2500.0));
     let zone = pipeline.detector().zone().clone();
     draw_zone(&mut depth, &zone);
@@ -110,8 +144,18 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let rows: Vec<u16> = (0..zone.spec().rows)
         .flat_map(|l| (0..zone.width()).filter_map(move |c| zone.row_of(c, l, h as u16)))
         .collect();
-    let (top, bottom) = (rows.iter().min().copied().unwrap_or(0), rows.iter().max().copied().unwrap_or(0));
-    let strip = depth.crop(0, u32::from(top.saturating_sub(4)), w, u32::from(bottom - top) + 9).scaled(2.0);
+    let (top, bottom) = (
+        rows.iter().min().copied().unwrap_or(0),
+        rows.iter().max().copied().unwrap_or(0),
+    );
+    let strip = depth
+        .crop(
+            0,
+            u32::from(top.saturating_sub(4)),
+            w,
+            u32::from(bottom - top) + 9,
+        )
+        .scaled(2.0);
 
     let width = (w + half.width()).max(strip.width());
     let mut canvas = Canvas::new(width, h + strip.height() + 4, [255, 255, 255]);
@@ -120,7 +164,11 @@ pub fn demo(out: &Path) -> Result<(), String> {
     canvas.paste(&strip, 0, h + 4);
     let png = out.join("demo.png");
     canvas.save(&png)?;
-    let contacts = snap.blobs.iter().filter(|b| b.verdict == omnisurf_core::blob::Verdict::Contact).count();
+    let contacts = snap
+        .blobs
+        .iter()
+        .filter(|b| b.verdict == omnisurf_core::blob::Verdict::Contact)
+        .count();
     println!("   wrote {} (depth of frame {} with {contacts} contacts; the touch tracks; the zone magnified)", png.display(), snap.index);
     Ok(())
 }

@@ -39,7 +39,12 @@ impl Spread {
         let n = values.len() as f64;
         let mean = values.iter().sum::<f64>() / n;
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-        Self { mean, sd: var.sqrt(), max: values.iter().copied().fold(f64::MIN, f64::max), n: values.len() }
+        Self {
+            mean,
+            sd: var.sqrt(),
+            max: values.iter().copied().fold(f64::MIN, f64::max),
+            n: values.len(),
+        }
     }
 }
 
@@ -158,9 +163,13 @@ impl From<&LateralReport> for CalibrationFigures {
 fn events_of(scenario: &mut Scenario, pipeline: &Pipeline) -> Result<Vec<TouchEvent>, String> {
     let mut p = Box::new(pipeline.clone());
     let mut all = Vec::new();
-    run(scenario.frames.as_mut(), &mut p, None::<&mut crate::jsonl::JsonlWriter<std::io::Sink>>, RunOptions::default(), |_, _, events| {
-        all.extend_from_slice(events)
-    })?;
+    run(
+        scenario.frames.as_mut(),
+        &mut p,
+        None::<&mut crate::jsonl::JsonlWriter<std::io::Sink>>,
+        RunOptions::default(),
+        |_, _, events| all.extend_from_slice(events),
+    )?;
     Ok(all)
 }
 
@@ -168,8 +177,8 @@ fn events_of(scenario: &mut Scenario, pipeline: &Pipeline) -> Result<Vec<TouchEv
 pub fn calibrated(rig: &str, seed: u64) -> Result<(Pipeline, LateralReport), String> {
     let mut session = scenarios::lateral(&format!("calibration-{rig}"), seed, 0.0)?;
     let options = session.calibration_options();
-    let (calib, _, report) =
-        calibrate_lateral(session.frames.as_mut(), &session.targets, &options).map_err(|e| e.to_string())?;
+    let (calib, _, report) = calibrate_lateral(session.frames.as_mut(), &session.targets, &options)
+        .map_err(|e| e.to_string())?;
     Ok((Pipeline::new(calib, 0).map_err(|e| e.to_string())?, report))
 }
 
@@ -181,7 +190,11 @@ fn median(values: &mut [f32]) -> Option<f32> {
     Some(values[values.len() / 2])
 }
 
-fn localisation(scenario: &mut Scenario, events: &[TouchEvent], pictures: &Path) -> Result<Localisation, String> {
+fn localisation(
+    scenario: &mut Scenario,
+    events: &[TouchEvent],
+    pictures: &Path,
+) -> Result<Localisation, String> {
     let mm_per_px = f64::from(scenario.display.mm_per_px);
     let mut errors = Vec::new();
     let mut missed = 0;
@@ -191,7 +204,11 @@ fn localisation(scenario: &mut Scenario, events: &[TouchEvent], pictures: &Path)
         canvas.disc(t.u, t.v, 4.0, [0, 90, 220]);
         let seen: Vec<&TouchEvent> = events
             .iter()
-            .filter(|e| e.frame >= t.frame_start && e.frame <= t.frame_end && matches!(e.phase, Phase::Start | Phase::Move))
+            .filter(|e| {
+                e.frame >= t.frame_start
+                    && e.frame <= t.frame_end
+                    && matches!(e.phase, Phase::Start | Phase::Move)
+            })
             .collect();
         let mut us: Vec<f32> = seen.iter().map(|e| e.u).collect();
         let mut vs: Vec<f32> = seen.iter().map(|e| e.v).collect();
@@ -219,11 +236,21 @@ fn localisation(scenario: &mut Scenario, events: &[TouchEvent], pictures: &Path)
 fn sensitivity(scenario: &Scenario, events: &[TouchEvent]) -> Sensitivity {
     // Each target is one (point, height) hold; detected when a touch is down during it.
     let mut by_point: BTreeMap<u32, Vec<(f64, bool)>> = BTreeMap::new();
-    for ((t, &height), &point) in scenario.targets.iter().zip(&scenario.target_heights_mm).zip(&scenario.target_points) {
+    for ((t, &height), &point) in scenario
+        .targets
+        .iter()
+        .zip(&scenario.target_heights_mm)
+        .zip(&scenario.target_points)
+    {
         let detected = events.iter().any(|e| {
-            e.frame >= t.frame_start && e.frame <= t.frame_end && matches!(e.phase, Phase::Start | Phase::Move)
+            e.frame >= t.frame_start
+                && e.frame <= t.frame_end
+                && matches!(e.phase, Phase::Start | Phase::Move)
         });
-        by_point.entry(point).or_default().push((f64::from(height), detected));
+        by_point
+            .entry(point)
+            .or_default()
+            .push((f64::from(height), detected));
     }
     let mut heights: Vec<f64> = by_point.values().flatten().map(|(h, _)| *h).collect();
     heights.sort_by(f64::total_cmp);
@@ -231,18 +258,37 @@ fn sensitivity(scenario: &Scenario, events: &[TouchEvent]) -> Sensitivity {
     // s: the highest height with a detection (the paper's measure).
     let per_point: Vec<f64> = by_point
         .values()
-        .map(|holds| holds.iter().filter(|(_, d)| *d).map(|(h, _)| *h).fold(0.0, f64::max))
+        .map(|holds| {
+            holds
+                .iter()
+                .filter(|(_, d)| *d)
+                .map(|(h, _)| *h)
+                .fold(0.0, f64::max)
+        })
         .collect();
-    let missed_touches = by_point.values().filter(|holds| holds.iter().any(|(h, d)| *h < 0.5 && !d)).count();
+    let missed_touches = by_point
+        .values()
+        .filter(|holds| holds.iter().any(|(h, d)| *h < 0.5 && !d))
+        .count();
     let detected_fraction = heights
         .iter()
         .map(|&height| {
-            let at: Vec<bool> =
-                by_point.values().flatten().filter(|(h, _)| (h - height).abs() < 0.01).map(|(_, d)| *d).collect();
+            let at: Vec<bool> = by_point
+                .values()
+                .flatten()
+                .filter(|(h, _)| (h - height).abs() < 0.01)
+                .map(|(_, d)| *d)
+                .collect();
             at.iter().filter(|d| **d).count() as f64 / at.len().max(1) as f64
         })
         .collect();
-    Sensitivity { heights_mm: heights, s_mm: Spread::of(&per_point), per_point_mm: per_point, missed_touches, detected_fraction }
+    Sensitivity {
+        heights_mm: heights,
+        s_mm: Spread::of(&per_point),
+        per_point_mm: per_point,
+        missed_touches,
+        detected_fraction,
+    }
 }
 
 /// A true touch episode: one finger touching over consecutive frames.
@@ -263,14 +309,24 @@ fn truth_episodes(truth: &[TruthFrame]) -> Vec<TruthEpisode> {
             .filter(|(_, c)| c.touching)
             .map(|(i, c)| (c.finger.unwrap_or(i as u32), (c.u, c.v)))
             .collect();
-        let ended: Vec<u32> = open.keys().copied().filter(|k| !touching.contains_key(k)).collect();
+        let ended: Vec<u32> = open
+            .keys()
+            .copied()
+            .filter(|k| !touching.contains_key(k))
+            .collect();
         for k in ended {
             if let Some(e) = open.remove(&k) {
                 done.push(e);
             }
         }
         for (k, (u, v)) in touching {
-            open.entry(k).or_insert(TruthEpisode { first: f.frame, path: Vec::new() }).path.push((f.frame, u, v));
+            open.entry(k)
+                .or_insert(TruthEpisode {
+                    first: f.frame,
+                    path: Vec::new(),
+                })
+                .path
+                .push((f.frame, u, v));
         }
     }
     done.extend(open.into_values());
@@ -289,7 +345,13 @@ fn tracks(events: &[TouchEvent]) -> Vec<Track> {
     for e in events {
         match e.phase {
             Phase::Start => {
-                open.insert(e.id, Track { first: e.frame, path: BTreeMap::from([(e.frame, (e.u, e.v))]) });
+                open.insert(
+                    e.id,
+                    Track {
+                        first: e.frame,
+                        path: BTreeMap::from([(e.frame, (e.u, e.v))]),
+                    },
+                );
             }
             Phase::Move => {
                 if let Some(t) = open.get_mut(&e.id) {
@@ -318,7 +380,11 @@ fn episodes(scenario: &Scenario, events: &[TouchEvent], match_px: f32) -> Episod
                 let close = e
                     .path
                     .iter()
-                    .filter(|(f, u, v)| t.path.get(f).is_some_and(|(tu, tv)| (tu - u).hypot(tv - v) <= match_px))
+                    .filter(|(f, u, v)| {
+                        t.path
+                            .get(f)
+                            .is_some_and(|(tu, tv)| (tu - u).hypot(tv - v) <= match_px)
+                    })
                     .count();
                 (close, ei)
             })
@@ -335,7 +401,12 @@ fn episodes(scenario: &Scenario, events: &[TouchEvent], match_px: f32) -> Episod
     let latency: Vec<f64> = truth
         .iter()
         .zip(&per_episode)
-        .filter_map(|(e, m)| m.iter().map(|&ti| reported[ti].first).min().map(|first| f64::from(first) - f64::from(e.first)))
+        .filter_map(|(e, m)| {
+            m.iter()
+                .map(|&ti| reported[ti].first)
+                .min()
+                .map(|first| f64::from(first) - f64::from(e.first))
+        })
         .collect();
     // Id switches: along each episode, which reported touch is nearest each frame.
     let mut id_switches = 0;
@@ -364,7 +435,11 @@ fn episodes(scenario: &Scenario, events: &[TouchEvent], match_px: f32) -> Episod
         reported: reported.len(),
         precision,
         recall,
-        f1: if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 },
+        f1: if precision + recall > 0.0 {
+            2.0 * precision * recall / (precision + recall)
+        } else {
+            0.0
+        },
         start_latency_frames: Spread::of(&latency),
         fragmented: per_episode.iter().filter(|m| m.len() > 1).count(),
         id_switches,
@@ -419,7 +494,11 @@ pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, 
     let events = events_of(&mut hv, &wall)?;
     let false_touches = tracks(&events).len();
     let hover_minutes = hv.truth.len() as f64 / 30.0 / 60.0;
-    let hover = Hover { minutes: hover_minutes, false_touches, per_minute: false_touches as f64 / hover_minutes.max(1e-9) };
+    let hover = Hover {
+        minutes: hover_minutes,
+        false_touches,
+        per_minute: false_touches as f64 / hover_minutes.max(1e-9),
+    };
 
     let mut m2 = scenarios::lateral("multi2", session, 20.0)?;
     let events = events_of(&mut m2, &wall)?;
@@ -450,28 +529,69 @@ impl LateralEval {
         let s = &self.sensitivity;
         let e = &self.episodes;
         let rows = [
-            ("localisation error, px (mean ± sd)", format!("{:.2} ± {:.2}", l.error_px.mean, l.error_px.sd), "3.02 ± 2.19", "≤ 2.0"),
-            ("localisation error, mm (mean ± sd)", format!("{:.2} ± {:.2}", l.error_mm.mean, l.error_mm.sd), "—", "≤ 4"),
-            ("targets missed", format!("{} of {}", l.missed, l.targets), "—", "—"),
-            ("sensitivity s, mm (mean ± sd)", format!("{:.2} ± {:.2}", s.s_mm.mean, s.s_mm.sd), "4.55 ± 1.99", "≤ 3"),
-            ("touch episodes: precision / recall", format!("{:.3} / {:.3}", e.precision, e.recall), "—", "—"),
+            (
+                "localisation error, px (mean ± sd)",
+                format!("{:.2} ± {:.2}", l.error_px.mean, l.error_px.sd),
+                "3.02 ± 2.19",
+                "≤ 2.0",
+            ),
+            (
+                "localisation error, mm (mean ± sd)",
+                format!("{:.2} ± {:.2}", l.error_mm.mean, l.error_mm.sd),
+                "—",
+                "≤ 4",
+            ),
+            (
+                "targets missed",
+                format!("{} of {}", l.missed, l.targets),
+                "—",
+                "—",
+            ),
+            (
+                "sensitivity s, mm (mean ± sd)",
+                format!("{:.2} ± {:.2}", s.s_mm.mean, s.s_mm.sd),
+                "4.55 ± 1.99",
+                "≤ 3",
+            ),
+            (
+                "touch episodes: precision / recall",
+                format!("{:.3} / {:.3}", e.precision, e.recall),
+                "—",
+                "—",
+            ),
             ("touch episodes: F1", format!("{:.3}", e.f1), "—", "≥ 0.98"),
-            ("false touches per minute hovering 10–40 mm", format!("{:.2}", self.hover.per_minute), "—", "≤ 1"),
+            (
+                "false touches per minute hovering 10–40 mm",
+                format!("{:.2}", self.hover.per_minute),
+                "—",
+                "≤ 1",
+            ),
             (
                 "frames from contact to start (mean, max)",
-                format!("{:.1}, {:.0}", e.start_latency_frames.mean, e.start_latency_frames.max),
+                format!(
+                    "{:.1}, {:.0}",
+                    e.start_latency_frames.mean, e.start_latency_frames.max
+                ),
                 "4 (dwell)",
                 "≤ 4",
             ),
             (
                 "two fingers: F1, fragmented, id switches",
-                format!("{:.3}, {}, {}", self.two_fingers.f1, self.two_fingers.fragmented, self.two_fingers.id_switches),
+                format!(
+                    "{:.3}, {}, {}",
+                    self.two_fingers.f1, self.two_fingers.fragmented, self.two_fingers.id_switches
+                ),
                 "—",
                 "—",
             ),
             (
                 "three fingers: F1, fragmented, id switches",
-                format!("{:.3}, {}, {}", self.three_fingers.f1, self.three_fingers.fragmented, self.three_fingers.id_switches),
+                format!(
+                    "{:.3}, {}, {}",
+                    self.three_fingers.f1,
+                    self.three_fingers.fragmented,
+                    self.three_fingers.id_switches
+                ),
                 "—",
                 "—",
             ),

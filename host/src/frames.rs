@@ -28,7 +28,10 @@ impl Frames for Recording {
     }
     fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
         self.read_frame(index, buf).map_err(|e| e.to_string())?;
-        Ok(FrameInfo { index: index as u32, t_us: self.t_us(index) })
+        Ok(FrameInfo {
+            index: index as u32,
+            t_us: self.t_us(index),
+        })
     }
 }
 
@@ -41,7 +44,10 @@ impl Frames for Fakenect {
     }
     fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
         self.read_frame(index, buf).map_err(|e| e.to_string())?;
-        Ok(FrameInfo { index: index as u32, t_us: self.t_us(index) })
+        Ok(FrameInfo {
+            index: index as u32,
+            t_us: self.t_us(index),
+        })
     }
 }
 
@@ -64,9 +70,19 @@ impl Frames for MemoryFrames {
         self.frames.len()
     }
     fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        let frame = self.frames.get(index).ok_or_else(|| format!("frame {index} does not exist"))?;
+        let frame = self
+            .frames
+            .get(index)
+            .ok_or_else(|| format!("frame {index} does not exist"))?;
         buf.clear();
         buf.extend_from_slice(frame);
-        Ok(FrameInfo { index: index as u32, t_us: self.t_us.get(index).copied().unwrap_or(index as u64 * 33_333) })
+        Ok(FrameInfo {
+            index: index as u32,
+            t_us: self
+                .t_us
+                .get(index)
+                .copied()
+                .unwrap_or(index as u64 * 33_333),
+        })
     }
 }

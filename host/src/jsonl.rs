@@ -59,7 +59,11 @@ pub struct JsonlWriter<W: Write> {
 impl<W: Write> JsonlWriter<W> {
     /// A writer over `out`.
     pub fn new(out: W) -> Self {
-        Self { out, seq: 0, line: String::with_capacity(256) }
+        Self {
+            out,
+            seq: 0,
+            line: String::with_capacity(256),
+        }
     }
 
     /// Lines written so far.
@@ -143,7 +147,18 @@ mod tests {
     #[test]
     fn event_line_is_the_documented_json() {
         let mut w = JsonlWriter::new(Vec::new());
-        let e = TouchEvent { frame: 7, t_us: 233_333, sensor: 0, id: 3, phase: Phase::Start, u: 412.5, v: 96.0, x_mm: 1.0, y_mm: 2.0, height_mm: f32::NAN };
+        let e = TouchEvent {
+            frame: 7,
+            t_us: 233_333,
+            sensor: 0,
+            id: 3,
+            phase: Phase::Start,
+            u: 412.5,
+            v: 96.0,
+            x_mm: 1.0,
+            y_mm: 2.0,
+            height_mm: f32::NAN,
+        };
         w.event(&e, 1).unwrap();
         let text = String::from_utf8(w.out).unwrap();
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();

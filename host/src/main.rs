@@ -15,7 +15,11 @@ use omnisurf_core::pipeline::Pipeline;
 use omnisurf_replay::{Fakenect, Recording};
 
 #[derive(Parser)]
-#[command(name = "omnisurf", version, about = "Turn a surface into a multi-touch surface with depth cameras")]
+#[command(
+    name = "omnisurf",
+    version,
+    about = "Turn a surface into a multi-touch surface with depth cameras"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -143,7 +147,13 @@ fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames>, String
 
 fn execute(command: Command) -> Result<(), String> {
     match command {
-        Command::Sim { method: Method::Lateral, scenario, out, seed, duration } => {
+        Command::Sim {
+            method: Method::Lateral,
+            scenario,
+            out,
+            seed,
+            duration,
+        } => {
             let mut recorded = scenarios::lateral(&scenario, seed, duration)?;
             let n = scenarios::write(&mut recorded, &out)?;
             println!("wrote {n} frames of `{scenario}` to {}", out.display());
@@ -154,11 +164,24 @@ fn execute(command: Command) -> Result<(), String> {
             }
             Ok(())
         }
-        Command::Calibrate { mode: Method::Lateral, source, horizon, targets, out, zone_rows, depth_range, workspace } => {
+        Command::Calibrate {
+            mode: Method::Lateral,
+            source,
+            horizon,
+            targets,
+            out,
+            zone_rows,
+            depth_range,
+            workspace,
+        } => {
             let [u1, v1, u2, v2] = cli::numbers::<4>(&horizon, "horizon")?;
             let [near, far] = cli::numbers::<2>(&depth_range, "depth range")?;
             let mut frames = match source {
-                SourceSpec::Sim(_) => return Err("calibrate reads recordings: expected replay:DIR or fakenect:DIR".into()),
+                SourceSpec::Sim(_) => {
+                    return Err(
+                        "calibrate reads recordings: expected replay:DIR or fakenect:DIR".into(),
+                    )
+                }
                 s => open_frames(&s, 0)?,
             };
             let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
@@ -170,7 +193,8 @@ fn execute(command: Command) -> Result<(), String> {
                 ..LateralOptions::default()
             };
             let unit = frames.camera().depth_unit_mm;
-            let (calib, plane, report) = calibrate_lateral(frames.as_mut(), &targets, &options).map_err(|e| e.to_string())?;
+            let (calib, plane, report) = calibrate_lateral(frames.as_mut(), &targets, &options)
+                .map_err(|e| e.to_string())?;
             println!(
                 "plane: {} of {} fingertip samples are inliers; touches moved P by {:+.2} mm",
                 report.plane_inliers, report.plane_samples, report.height_offset_mm
@@ -179,19 +203,42 @@ fn execute(command: Command) -> Result<(), String> {
                 "homography: {} of {} targets, RMS error {:.2} px",
                 report.targets_used, report.targets_given, report.homography_rms_px
             );
-            println!("workspace: {} vertices around {} contacts", report.workspace_vertices, report.workspace_contacts);
-            let sensor = SensorCalibration::from_core(0, unit, &calib, plane, report.homography_rms_px, report.targets_used as u32);
-            CalibrationFile { version: omnisurf::calib_file::VERSION, sensor: vec![sensor] }
-                .save(&out)
-                .map_err(|e| e.to_string())?;
+            println!(
+                "workspace: {} vertices around {} contacts",
+                report.workspace_vertices, report.workspace_contacts
+            );
+            let sensor = SensorCalibration::from_core(
+                0,
+                unit,
+                &calib,
+                plane,
+                report.homography_rms_px,
+                report.targets_used as u32,
+            );
+            CalibrationFile {
+                version: omnisurf::calib_file::VERSION,
+                sensor: vec![sensor],
+            }
+            .save(&out)
+            .map_err(|e| e.to_string())?;
             println!("wrote {}", out.display());
             Ok(())
         }
-        Command::Run { source, calib, sink, strict, seed } => {
+        Command::Run {
+            source,
+            calib,
+            sink,
+            strict,
+            seed,
+        } => {
             let file = CalibrationFile::load(&calib).map_err(|e| e.to_string())?;
-            let core = file.sensor[0].to_core().map_err(|e| format!("{}: {e}", calib.display()))?;
-            let mut pipeline: Box<Pipeline> =
-                Box::new(Pipeline::new(core, file.sensor[0].id).map_err(|e| format!("{}: {e}", calib.display()))?);
+            let core = file.sensor[0]
+                .to_core()
+                .map_err(|e| format!("{}: {e}", calib.display()))?;
+            let mut pipeline: Box<Pipeline> = Box::new(
+                Pipeline::new(core, file.sensor[0].id)
+                    .map_err(|e| format!("{}: {e}", calib.display()))?,
+            );
             let mut frames = open_frames(&source, seed)?;
             let progress = scenarios::progress(frames.len() as u64, "frames");
             let out: Box<dyn std::io::Write> = match &sink {
@@ -201,9 +248,13 @@ fn execute(command: Command) -> Result<(), String> {
                 )),
             };
             let mut writer = JsonlWriter::new(out);
-            let summary = run(frames.as_mut(), &mut pipeline, Some(&mut writer), RunOptions { strict }, |_, _, _| {
-                progress.inc(1)
-            })?;
+            let summary = run(
+                frames.as_mut(),
+                &mut pipeline,
+                Some(&mut writer),
+                RunOptions { strict },
+                |_, _, _| progress.inc(1),
+            )?;
             progress.finish_and_clear();
             eprintln!(
                 "{} frames ({} dropped), {} touches, {} events",
@@ -211,11 +262,20 @@ fn execute(command: Command) -> Result<(), String> {
             );
             Ok(())
         }
-        Command::Eval { method: Method::Lateral, out, pictures, seed, minutes } => {
+        Command::Eval {
+            method: Method::Lateral,
+            out,
+            pictures,
+            seed,
+            minutes,
+        } => {
             let report = omnisurf::eval::lateral(seed, minutes, &pictures)?;
             println!("{}", report.table());
-            std::fs::write(&out, serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?)
-                .map_err(|e| format!("{}: {e}", out.display()))?;
+            std::fs::write(
+                &out,
+                serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
+            )
+            .map_err(|e| format!("{}: {e}", out.display()))?;
             println!("wrote {}", out.display());
             Ok(())
         }

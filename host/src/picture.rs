@@ -17,13 +17,26 @@ pub struct Canvas {
 pub type Rgb = [u8; 3];
 
 /// Distinct colours for labels and track ids.
-pub const PALETTE: [Rgb; 8] =
-    [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48], [145, 30, 180], [70, 240, 240], [240, 50, 230]];
+pub const PALETTE: [Rgb; 8] = [
+    [230, 25, 75],
+    [60, 180, 75],
+    [255, 225, 25],
+    [0, 130, 200],
+    [245, 130, 48],
+    [145, 30, 180],
+    [70, 240, 240],
+    [240, 50, 230],
+];
 
 impl Canvas {
     /// A canvas filled with `background`.
     pub fn new(width: u32, height: u32, background: Rgb) -> Self {
-        let rgb = background.iter().copied().cycle().take((width * height * 3) as usize).collect();
+        let rgb = background
+            .iter()
+            .copied()
+            .cycle()
+            .take((width * height * 3) as usize)
+            .collect();
         Self { width, height, rgb }
     }
 
@@ -52,9 +65,9 @@ impl Canvas {
             return;
         }
         let i = ((y as u32 * self.width + x as u32) * 3) as usize;
-        for k in 0..3 {
-            let old = f32::from(self.rgb[i + k]);
-            self.rgb[i + k] = (old + (f32::from(c[k]) - old) * a) as u8;
+        for (dst, &src) in self.rgb[i..i + 3].iter_mut().zip(&c) {
+            let old = f32::from(*dst);
+            *dst = (old + (f32::from(src) - old) * a) as u8;
         }
     }
 
@@ -75,7 +88,11 @@ impl Canvas {
         let steps = (x1 - x0).abs().max((y1 - y0).abs()).ceil().max(1.0) as i64;
         for s in 0..=steps {
             let t = s as f32 / steps as f32;
-            self.put((x0 + (x1 - x0) * t).round() as i64, (y0 + (y1 - y0) * t).round() as i64, c);
+            self.put(
+                (x0 + (x1 - x0) * t).round() as i64,
+                (y0 + (y1 - y0) * t).round() as i64,
+                c,
+            );
         }
     }
 
@@ -92,7 +109,11 @@ impl Canvas {
         for row in 0..other.height {
             for col in 0..other.width {
                 let i = ((row * other.width + col) * 3) as usize;
-                self.put(i64::from(x + col), i64::from(y + row), [other.rgb[i], other.rgb[i + 1], other.rgb[i + 2]]);
+                self.put(
+                    i64::from(x + col),
+                    i64::from(y + row),
+                    [other.rgb[i], other.rgb[i + 1], other.rgb[i + 2]],
+                );
             }
         }
     }
@@ -103,13 +124,23 @@ impl Canvas {
         let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().map_err(|e| format!("{}: {e}", path.display()))?;
-        writer.write_image_data(&self.rgb).map_err(|e| format!("{}: {e}", path.display()))
+        let mut writer = encoder
+            .write_header()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        writer
+            .write_image_data(&self.rgb)
+            .map_err(|e| format!("{}: {e}", path.display()))
     }
 }
 
 /// Depth as grey (near bright, far dark); no reading is dark blue.
-pub fn depth_image(pixels: &[u16], width: u32, height: u32, unit_mm: f32, range_mm: (f32, f32)) -> Canvas {
+pub fn depth_image(
+    pixels: &[u16],
+    width: u32,
+    height: u32,
+    unit_mm: f32,
+    range_mm: (f32, f32),
+) -> Canvas {
     let mut c = Canvas::new(width, height, [0, 0, 40]);
     for (i, &d) in pixels.iter().enumerate().take((width * height) as usize) {
         if d == 0 {
@@ -118,7 +149,11 @@ pub fn depth_image(pixels: &[u16], width: u32, height: u32, unit_mm: f32, range_
         let mm = f32::from(d) * unit_mm;
         let t = ((mm - range_mm.0) / (range_mm.1 - range_mm.0)).clamp(0.0, 1.0);
         let g = (235.0 - 200.0 * t) as u8;
-        c.put(i64::from(i as u32 % width), i64::from(i as u32 / width), [g, g, g]);
+        c.put(
+            i64::from(i as u32 % width),
+            i64::from(i as u32 / width),
+            [g, g, g],
+        );
     }
     c
 }
@@ -155,7 +190,11 @@ impl Canvas {
         for row in 0..height.min(self.height.saturating_sub(y)) {
             for col in 0..width.min(self.width.saturating_sub(x)) {
                 let i = (((y + row) * self.width + x + col) * 3) as usize;
-                out.put(i64::from(col), i64::from(row), [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]);
+                out.put(
+                    i64::from(col),
+                    i64::from(row),
+                    [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]],
+                );
             }
         }
         out
@@ -163,13 +202,24 @@ impl Canvas {
 
     /// Scaled by `factor` with nearest-neighbour sampling.
     pub fn scaled(&self, factor: f32) -> Canvas {
-        let (w, h) = (((self.width as f32) * factor) as u32, ((self.height as f32) * factor) as u32);
+        let (w, h) = (
+            ((self.width as f32) * factor) as u32,
+            ((self.height as f32) * factor) as u32,
+        );
         let mut out = Canvas::new(w.max(1), h.max(1), [255, 255, 255]);
         for row in 0..h {
             for col in 0..w {
-                let (sx, sy) = (((col as f32) / factor) as u32, ((row as f32) / factor) as u32);
-                let i = ((sy.min(self.height - 1) * self.width + sx.min(self.width - 1)) * 3) as usize;
-                out.put(i64::from(col), i64::from(row), [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]);
+                let (sx, sy) = (
+                    ((col as f32) / factor) as u32,
+                    ((row as f32) / factor) as u32,
+                );
+                let i =
+                    ((sy.min(self.height - 1) * self.width + sx.min(self.width - 1)) * 3) as usize;
+                out.put(
+                    i64::from(col),
+                    i64::from(row),
+                    [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]],
+                );
             }
         }
         out

@@ -64,7 +64,13 @@ pub fn run<W: Write>(
                 continue;
             }
         };
-        let frame = DepthFrame::new_checked(&buf, width, height, usize::from(width), camera.depth_unit_mm);
+        let frame = DepthFrame::new_checked(
+            &buf,
+            width,
+            height,
+            usize::from(width),
+            camera.depth_unit_mm,
+        );
         let stats = match frame.map(|f| pipeline.process(&f, info, &mut events)) {
             Ok(Ok(stats)) => stats,
             Ok(Err(e)) | Err(e) => {
@@ -79,14 +85,19 @@ pub fn run<W: Write>(
         summary.points_dropped += u64::from(stats.points_dropped);
         summary.events_dropped += u64::from(stats.events_dropped);
         summary.events += events.len() as u64;
-        summary.touches += events.iter().filter(|e| e.phase == omnisurf_core::event::Phase::Start).count() as u64;
+        summary.touches += events
+            .iter()
+            .filter(|e| e.phase == omnisurf_core::event::Phase::Start)
+            .count() as u64;
         if let Some(sink) = sink.as_deref_mut() {
             for e in &events {
                 sink.event(e, stats.touches_down).map_err(io)?;
             }
             if info.t_us >= status_at.1 + 1_000_000 {
-                let fps = (summary.frames - status_at.0) as f32 * 1e6 / (info.t_us - status_at.1).max(1) as f32;
-                sink.status(&status(&summary, info, fps, Health::Ok, stats.touches_down)).map_err(io)?;
+                let fps = (summary.frames - status_at.0) as f32 * 1e6
+                    / (info.t_us - status_at.1).max(1) as f32;
+                sink.status(&status(&summary, info, fps, Health::Ok, stats.touches_down))
+                    .map_err(io)?;
                 status_at = (summary.frames, info.t_us);
             }
         }
@@ -102,7 +113,8 @@ pub fn run<W: Write>(
         for e in &events {
             sink.event(e, stats.touches_down).map_err(io)?;
         }
-        sink.status(&status(&summary, last, 0.0, Health::Ended, 0)).map_err(io)?;
+        sink.status(&status(&summary, last, 0.0, Health::Ended, 0))
+            .map_err(io)?;
         sink.flush().map_err(io)?;
     }
     on_frame(pipeline, last, &events);

@@ -83,7 +83,10 @@ impl Frames for Rendered {
         }
         buf.resize(self.scenario.frame_len(), 0);
         self.scenario.render_frame(i, buf);
-        Ok(FrameInfo { index: i, t_us: self.scenario.t_us(i) })
+        Ok(FrameInfo {
+            index: i,
+            t_us: self.scenario.t_us(i),
+        })
     }
 }
 
@@ -103,7 +106,11 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
         "multi3" => sim::multi3(&wall, seed),
         "fig4" => sim::fig4(&wall, seed),
         "demo" => sim::demo(&wall, seed),
-        _ => return Err(format!("unknown scenario `{name}`: expected one of {NAMES}")),
+        _ => {
+            return Err(format!(
+                "unknown scenario `{name}`: expected one of {NAMES}"
+            ))
+        }
     };
     let rig = scenario.rig.clone();
     let truth = (0..scenario.len())
@@ -114,7 +121,13 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
                 contacts: t
                     .contacts
                     .iter()
-                    .map(|c| TruthContact { u: c.u, v: c.v, height_mm: c.height_mm, touching: c.touching, finger: Some(c.finger) })
+                    .map(|c| TruthContact {
+                        u: c.u,
+                        v: c.v,
+                        height_mm: c.height_mm,
+                        touching: c.touching,
+                        finger: Some(c.finger),
+                    })
                     .collect(),
             }
         })
@@ -122,11 +135,20 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
     let targets = scenario
         .targets
         .iter()
-        .map(|t| Target { frame_start: t.frame_start, frame_end: t.frame_end, u: t.u, v: t.v })
+        .map(|t| Target {
+            frame_start: t.frame_start,
+            frame_end: t.frame_end,
+            u: t.u,
+            v: t.v,
+        })
         .collect();
     let target_heights_mm = scenario.targets.iter().map(|t| t.height_mm).collect();
     let target_points = scenario.targets.iter().map(|t| t.point).collect();
-    let camera = CameraInfo { intrinsics: rig.intrinsics, depth_unit_mm: rig.depth_unit_mm, name: Some(format!("sim-{}", rig.name)) };
+    let camera = CameraInfo {
+        intrinsics: rig.intrinsics,
+        depth_unit_mm: rig.depth_unit_mm,
+        name: Some(format!("sim-{}", rig.name)),
+    };
     Ok(Scenario {
         name: name.into(),
         truth,
@@ -154,7 +176,9 @@ pub fn write(scenario: &mut Scenario, dir: &Path) -> Result<usize, String> {
     let mut buf = Vec::new();
     for i in 0..scenario.frames.len() {
         let info = scenario.frames.read(i, &mut buf)?;
-        writer.write_frame(&buf, info.t_us).map_err(|e| e.to_string())?;
+        writer
+            .write_frame(&buf, info.t_us)
+            .map_err(|e| e.to_string())?;
         if let Some(truth) = scenario.truth.get(i) {
             writer.write_truth(truth).map_err(|e| e.to_string())?;
         }
@@ -163,7 +187,8 @@ pub fn write(scenario: &mut Scenario, dir: &Path) -> Result<usize, String> {
     progress.finish_and_clear();
     let n = writer.finish().map_err(|e| e.to_string())?;
     if !scenario.targets.is_empty() {
-        omnisurf_replay::write_targets(&dir.join("targets.csv"), &scenario.targets).map_err(|e| e.to_string())?;
+        omnisurf_replay::write_targets(&dir.join("targets.csv"), &scenario.targets)
+            .map_err(|e| e.to_string())?;
     }
     Ok(n)
 }
@@ -181,7 +206,9 @@ pub fn progress(len: u64, what: &str) -> indicatif::ProgressBar {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {what} {{eta}}")) {
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+        "{{bar:40}} {{pos}}/{{len}} {what} {{eta}}"
+    )) {
         bar.set_style(style);
     }
     bar
