@@ -349,9 +349,128 @@ impl CalibrationFile {
             path: path.to_path_buf(),
             message,
         };
-        let text = toml::to_string_pretty(self).map_err(|e| err(e.to_string()))?;
+        let text = toml::to_string(self).map_err(|e| err(e.to_string()))?;
         let tmp = path.with_extension("toml.tmp");
         std::fs::write(&tmp, text).map_err(|e| err(format!("cannot write: {e}")))?;
         std::fs::rename(&tmp, path).map_err(|e| err(format!("cannot write: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> CalibrationFile {
+        let level = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0);
+        let square = [
+            Vector2::new(-500.0, 0.0),
+            Vector2::new(500.0, 0.0),
+            Vector2::new(500.0, 3000.0),
+            Vector2::new(-500.0, 3000.0),
+        ];
+        let calib = LateralCalibration {
+            intrinsics: Intrinsics::pinhole(640, 480, 570.3, 570.3, 319.5, 239.5),
+            zone: ZoneSpec {
+                line: [(0.0, 280.9), (639.0, 274.2)],
+                rows: 43,
+                min_depth_mm: 600.0,
+                max_depth_mm: 1900.0,
+                band_low_mm: -10.0,
+                band_high_mm: 25.0,
+            },
+            to_surface: RigidTransform::new_checked(level, Vector3::new(0.0, 0.0, 70.123_456))
+                .unwrap(),
+            homography: Homography::new_checked(Matrix3::new(
+                0.87, 0.001, 384.1, -0.002, 0.869, -597.3, 1e-6, 2e-7, 1.0,
+            ))
+            .unwrap(),
+            workspace: Polygon::new_checked(&square).unwrap(),
+            merge_distance_mm: 15.0,
+            blobs: BlobThresholds::default(),
+            tracker: TrackerConfig::default(),
+        };
+        let plane = PlaneSection {
+            normal: [0.0, -1.0, 0.0],
+            offset_mm: 70.1,
+            inliers: 999,
+        };
+        CalibrationFile {
+            version: VERSION,
+            sensor: vec![SensorCalibration::from_core(
+                0, 1.0, &calib, plane, 0.37, 13,
+            )],
+        }
+    }
+
+    #[test]
+    fn save_then_load_is_exact() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("calib.toml");
+        let file = sample();
+        file.save(&path).unwrap();
+        let loaded = CalibrationFile::load(&path).unwrap();
+        assert_eq!(loaded, file);
+        assert_eq!(
+            loaded.sensor[0].to_core().unwrap(),
+            file.sensor[0].to_core().unwrap()
+        );
+    }
+
+    fn refused(edit: impl Fn(&str) -> String) -> String {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("calib.toml");
+        sample().save(&path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, edit(&text)).unwrap();
+        let err = CalibrationFile::load(&path).unwrap_err().to_string();
+        assert!(err.starts_with(&path.display().to_string()), "{err}");
+        err
+    }
+
+    #[test]
+    fn corrupt_files_are_refused_naming_the_field() {
+        let err = refused(|t| t.replacen("fx = 570.2999877929688\n", "", 1));
+        assert!(err.contains("missing field `fx`"), "{err}");
+        let err = refused(|t| t.replacen("fx = 570.2999877929688", "fx = -1.0", 1));
+        assert!(err.contains("camera") && err.contains("focal"), "{err}");
+        let err = refused(|t| t.replacen("384.1000061035156", "nan", 1));
+        assert!(
+            err.contains("homography.matrix") && err.contains("not finite"),
+            "{err}"
+        );
+        let err = refused(|t| t.replacen("version = 1", "version = 9", 1));
+        assert!(err.contains("field `version`"), "{err}");
+        let err = refused(|t| t.replacen("merge_distance_mm = 15.0", "merge_distance_mm = 0.0", 1));
+        assert!(err.contains("merge_distance_mm"), "{err}");
+        let err = refused(|t| t[..t.len() / 2].to_string());
+        assert!(!err.is_empty());
+        // A workspace polygon that crosses itself.
+        let err = refused(|t| {
+            let start = t.find("polygon_mm = [").unwrap();
+            let end = start + t[start..].find('\n').unwrap() + 1;
+            format!(
+                "{}polygon_mm = [[0.0, 0.0], [10.0, 10.0], [10.0, 0.0], [0.0, 10.0]]\n{}",
+                &t[..start],
+                &t[end..]
+            )
+        });
+        assert!(
+            err.contains("workspace.polygon_mm") && err.contains("cross"),
+            "{err}"
+        );
+        // A singular homography.
+        let err = refused(|t| {
+            let start = t.find("matrix = [").unwrap();
+            let end = start + t[start..].find('\n').unwrap() + 1;
+            format!(
+                "{}matrix = [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]]\n{}",
+                &t[..start],
+                &t[end..]
+            )
+        });
+        assert!(
+            err.contains("homography") && err.contains("singular"),
+            "{err}"
+        );
     }
 }

@@ -131,8 +131,9 @@ fn main() -> ExitCode {
     match execute(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // Every error here is about the input (files, sources, options): exit 2, as clap does.
             eprintln!("omnisurf: {e}");
-            ExitCode::from(1)
+            ExitCode::from(2)
         }
     }
 }
@@ -161,6 +162,10 @@ fn execute(command: Command) -> Result<(), String> {
                 println!("targets: {}", out.join("targets.csv").display());
                 println!("horizon: {}", scenarios::horizon_arg(&recorded));
                 println!("zone rows: {}", recorded.zone_rows);
+                println!(
+                    "depth range: {:.0},{:.0}",
+                    recorded.depth_range_mm.0, recorded.depth_range_mm.1
+                );
             }
             Ok(())
         }

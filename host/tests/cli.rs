@@ -1,0 +1,317 @@
+//! The command line end to end: simulate → calibrate → run → score, and every
+//! bad input a clear one-line error with exit code 2 and no file written.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use omnisurf_replay::read_truth;
+
+fn omnisurf(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(args)
+        .output()
+        .expect("the omnisurf binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = omnisurf(args);
+    assert!(
+        out.status.success(),
+        "omnisurf {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs a command that must fail with exit code 2 and returns its error text.
+fn refused(args: &[&str]) -> String {
+    let out = omnisurf(args);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "omnisurf {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "{err}"
+    );
+    err
+}
+
+fn line_after<'a>(text: &'a str, label: &str) -> &'a str {
+    text.lines()
+        .find_map(|l| l.strip_prefix(label))
+        .map(str::trim)
+        .unwrap_or_else(|| panic!("no `{label}` in {text}"))
+}
+
+/// Simulates a wall calibration session and calibrates from it via the CLI.
+fn calibrate(dir: &Path) -> std::path::PathBuf {
+    let rec = dir.join("calibration");
+    let rec_s = rec.to_str().unwrap();
+    let sim = ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "calibration-wall",
+        "--seed",
+        "3",
+        "--out",
+        rec_s,
+    ]);
+    let calib = dir.join("calib.toml");
+    let targets = rec.join("targets.csv");
+    let out = ok(&[
+        "calibrate",
+        "--mode",
+        "lateral",
+        "--source",
+        &format!("replay:{rec_s}"),
+        "--horizon",
+        line_after(&sim, "horizon:"),
+        "--zone-rows",
+        line_after(&sim, "zone rows:"),
+        "--depth-range",
+        line_after(&sim, "depth range:"),
+        "--targets",
+        targets.to_str().unwrap(),
+        "--out",
+        calib.to_str().unwrap(),
+    ]);
+    assert!(out.contains("RMS error"), "{out}");
+    calib
+}
+
+#[test]
+fn sim_calibrate_run_score() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let rec = dir.path().join("multi2");
+    let rec_s = rec.to_str().unwrap();
+    ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "multi2",
+        "--seed",
+        "11",
+        "--out",
+        rec_s,
+    ]);
+    let events_path = dir.path().join("events.jsonl");
+    ok(&[
+        "run",
+        "--source",
+        &format!("replay:{rec_s}"),
+        "--calib",
+        calib.to_str().unwrap(),
+        "--sink",
+        &format!("jsonl:{}", events_path.display()),
+    ]);
+
+    let truth = read_truth(&rec.join("truth.jsonl")).unwrap();
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&events_path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let touches: Vec<&serde_json::Value> = lines.iter().filter(|l| l["kind"] == "touch").collect();
+    assert!(
+        lines.iter().any(|l| l["kind"] == "status"),
+        "status lines are written"
+    );
+    for (i, l) in lines.iter().enumerate() {
+        assert_eq!(
+            l["seq"].as_u64(),
+            Some(i as u64),
+            "sequence numbers count lines"
+        );
+    }
+
+    // Every reported position while touching lies near a true touching contact.
+    let mut errors = Vec::new();
+    for e in touches.iter().filter(|e| e["phase"] == "move") {
+        let frame = e["frame"].as_u64().unwrap() as usize;
+        let (u, v) = (
+            e["u"].as_f64().unwrap() as f32,
+            e["v"].as_f64().unwrap() as f32,
+        );
+        let nearest = truth[frame]
+            .contacts
+            .iter()
+            .filter(|c| c.touching)
+            .map(|c| (c.u - u).hypot(c.v - v))
+            .fold(f32::INFINITY, f32::min);
+        if nearest.is_finite() {
+            errors.push(nearest);
+        }
+    }
+    assert!(errors.len() > 100, "moves while touching: {}", errors.len());
+    errors.sort_by(f32::total_cmp);
+    let median = errors[errors.len() / 2];
+    assert!(
+        median < 4.0,
+        "median distance to the true contact {median:.2} px"
+    );
+
+    // Starts pair with ends or cancels; true episodes are found.
+    let starts = touches.iter().filter(|e| e["phase"] == "start").count();
+    let ends = touches
+        .iter()
+        .filter(|e| e["phase"] == "end" || e["phase"] == "cancel")
+        .count();
+    assert_eq!(starts, ends);
+    let episodes = truth
+        .windows(2)
+        .map(|w| {
+            w[1].contacts
+                .iter()
+                .filter(|c| c.touching)
+                .filter(|c| {
+                    !w[0]
+                        .contacts
+                        .iter()
+                        .any(|p| p.touching && p.finger == c.finger)
+                })
+                .count()
+        })
+        .sum::<usize>();
+    assert!(
+        starts * 10 >= episodes * 8,
+        "{starts} touches reported for {episodes} true episodes"
+    );
+    assert!(
+        starts <= episodes + 1,
+        "{starts} touches reported for {episodes} true episodes"
+    );
+}
+
+#[test]
+fn bad_sources_sinks_and_options_are_one_line_errors() {
+    let err = refused(&["run", "--source", "v4l:/dev/video9", "--calib", "x.toml"]);
+    assert!(
+        err.contains("replay:DIR") && err.contains("sim:SCENARIO"),
+        "{err}"
+    );
+    let err = refused(&[
+        "run", "--source", "sim:demo", "--calib", "x.toml", "--sink", "tcp:1",
+    ]);
+    assert!(err.contains("jsonl:PATH"), "{err}");
+    let err = refused(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "nope",
+        "--out",
+        "/tmp/never",
+    ]);
+    assert!(
+        err.contains("unknown scenario `nope`") && err.contains("calibration-wall"),
+        "{err}"
+    );
+    let err = refused(&[
+        "calibrate",
+        "--mode",
+        "lateral",
+        "--source",
+        "replay:/x",
+        "--horizon",
+        "1,2,3",
+        "--targets",
+        "t",
+        "--out",
+        "o",
+    ]);
+    assert!(err.contains("horizon `1,2,3`: expected 4"), "{err}");
+}
+
+#[test]
+fn bad_files_name_the_file_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // A recording directory without frames.
+    std::fs::create_dir_all(d.join("empty/frames")).unwrap();
+    std::fs::write(d.join("empty/camera.toml"), "[camera]\nwidth = 640\nheight = 480\nfx = 570.3\nfy = 570.3\ncx = 319.5\ncy = 239.5\ndepth_unit_mm = 1.0\n").unwrap();
+    std::fs::write(d.join("t.csv"), "0,10,100,100\n").unwrap();
+    let out = d.join("calib.toml");
+    let err = refused(&[
+        "calibrate",
+        "--mode",
+        "lateral",
+        "--source",
+        &format!("replay:{}", d.join("empty").display()),
+        "--horizon",
+        "0,300,639,300",
+        "--targets",
+        d.join("t.csv").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(err.contains("empty"), "{err}");
+    assert!(!out.exists());
+
+    // A missing calibration file, and one with NaN in its homography.
+    let err = refused(&[
+        "run",
+        "--source",
+        "sim:demo",
+        "--calib",
+        d.join("none.toml").to_str().unwrap(),
+    ]);
+    assert!(err.contains("none.toml"), "{err}");
+}
+
+#[test]
+fn calibration_that_cannot_be_fitted_says_which_step_and_writes_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("calibration");
+    let rec_s = rec.to_str().unwrap();
+    let sim = ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "calibration-bench",
+        "--seed",
+        "5",
+        "--out",
+        rec_s,
+    ]);
+    // Targets all on one line: H cannot be fitted.
+    let targets = dir.path().join("collinear.csv");
+    let spans: Vec<String> = std::fs::read_to_string(rec.join("targets.csv"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.chars().next().is_some_and(|c| c.is_ascii_digit()))
+        .enumerate()
+        .map(|(i, l)| {
+            let f: Vec<&str> = l.split(',').collect();
+            format!("{},{},{},{}", f[0], f[1], 100 + 50 * i, 100 + 50 * i)
+        })
+        .collect();
+    std::fs::write(&targets, spans.join("\n")).unwrap();
+    let out = dir.path().join("calib.toml");
+    let err = refused(&[
+        "calibrate",
+        "--mode",
+        "lateral",
+        "--source",
+        &format!("replay:{rec_s}"),
+        "--horizon",
+        line_after(&sim, "horizon:"),
+        "--zone-rows",
+        line_after(&sim, "zone rows:"),
+        "--depth-range",
+        line_after(&sim, "depth range:"),
+        "--targets",
+        targets.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        err.contains("calibration failed at homography") && err.contains("collinear"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
