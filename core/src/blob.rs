@@ -24,6 +24,10 @@ pub struct BlobThresholds {
     pub min_points: u16,
     /// A blob touches when its lowest point is at most this high above P, mm.
     pub touch_height_mm: f32,
+    /// A touch that is down stays down while its blob's lowest point is at
+    /// most this high, mm (≥ `touch_height_mm`): hysteresis, so that depth
+    /// noise on a resting finger does not break the touch.
+    pub release_height_mm: f32,
     /// The contact point is the centroid of the points at most this far
     /// above the blob's lowest point, mm (the fingertip, not the finger).
     pub tip_band_mm: f32,
@@ -36,6 +40,7 @@ impl Default for BlobThresholds {
             max_width_mm: 45.0,
             min_points: 4,
             touch_height_mm: 2.0,
+            release_height_mm: 4.0,
             tip_band_mm: 10.0,
         }
     }
@@ -52,7 +57,10 @@ pub enum Verdict {
     Wide,
     /// Too few points.
     Small,
-    /// A fingertip above the touch height.
+    /// A fingertip above the touch height but within the release height:
+    /// it can keep a touch down, not start one.
+    Near,
+    /// A fingertip above the release height.
     Hovering,
 }
 
@@ -164,8 +172,10 @@ pub fn analyse<const P: usize, const B: usize>(
             Verdict::Narrow
         } else if width_mm > thresholds.max_width_mm {
             Verdict::Wide
-        } else if s.bottom > thresholds.touch_height_mm {
+        } else if s.bottom > thresholds.release_height_mm {
             Verdict::Hovering
+        } else if s.bottom > thresholds.touch_height_mm {
+            Verdict::Near
         } else {
             Verdict::Contact
         };

@@ -82,6 +82,9 @@ impl<const Q: usize> LateralCalibration<Q> {
         if !b.touch_height_mm.is_finite() {
             return Err(CalibError::Field("touch_height_mm"));
         }
+        if !(b.release_height_mm.is_finite() && b.release_height_mm >= b.touch_height_mm) {
+            return Err(CalibError::Field("release_height_mm"));
+        }
         if !positive(b.tip_band_mm) {
             return Err(CalibError::Field("tip_band_mm"));
         }

@@ -112,7 +112,7 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         stats.blobs_dropped = stats.blobs_dropped.saturating_add(dropped);
         for b in &self.blobs {
             let counter = match b.verdict {
-                Verdict::Contact => {
+                Verdict::Contact | Verdict::Near => {
                     let Some(uv) = self.calib.homography.apply(&b.contact) else {
                         continue;
                     };
@@ -122,13 +122,17 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
                         x_mm: b.contact.x,
                         y_mm: b.contact.y,
                         height_mm: b.bottom_mm.max(0.0),
+                        touching: b.verdict == Verdict::Contact,
                     };
                     if contacts.push(detection).is_err() {
                         stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
-                    } else {
-                        stats.contacts = stats.contacts.saturating_add(1);
+                        continue;
                     }
-                    continue;
+                    if detection.touching {
+                        &mut stats.contacts
+                    } else {
+                        &mut stats.near
+                    }
                 }
                 Verdict::Narrow => &mut stats.rejected_narrow,
                 Verdict::Wide => &mut stats.rejected_wide,
@@ -330,7 +334,7 @@ mod tests {
         assert_eq!((stats.rejected_narrow, stats.contacts), (1, 0));
         // Hovering: the same finger, but its lowest rows missing (about 5 mm up).
         let mut px = frame_with(&[(28..36, 1000)]);
-        for row in 23..=25usize {
+        for row in 22..=25usize {
             for col in 28..36usize {
                 px[row * usize::from(W) + col] = 0;
             }

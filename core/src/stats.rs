@@ -24,8 +24,11 @@ pub struct FrameStats {
     pub rejected_hovering: u16,
     /// Blobs with too few points to be a fingertip.
     pub rejected_small: u16,
-    /// Contacts handed to the tracker.
+    /// Touching fingertips handed to the tracker.
     pub contacts: u16,
+    /// Fingertips within the release height handed to the tracker (they keep
+    /// a touch down but cannot start one).
+    pub near: u16,
     /// Tracks alive after this frame (tentative, down and coasting).
     pub tracks: u16,
     /// Touches down after this frame.

@@ -52,6 +52,9 @@ pub struct Detection {
     pub y_mm: f32,
     /// Fingertip height above the surface, mm.
     pub height_mm: f32,
+    /// Low enough to start a touch. A detection that is not can only keep a
+    /// track alive (the release side of the touch hysteresis).
+    pub touching: bool,
 }
 
 impl Detection {
@@ -427,7 +430,7 @@ impl<const N: usize> Tracker<N> {
         self.tracks.retain(|t| t.status != Status::Gone);
 
         for (k, d) in detections.iter().enumerate() {
-            if !d.uv().iter().all(|c| c.is_finite()) || pairs.contains(&Some(k)) {
+            if !d.touching || !d.uv().iter().all(|c| c.is_finite()) || pairs.contains(&Some(k)) {
                 continue;
             }
             if self.tracks.is_full() {
@@ -677,6 +680,7 @@ mod tests {
             x_mm: u / 2.0,
             y_mm: v / 2.0,
             height_mm: 1.0,
+            touching: true,
         }
     }
 
@@ -747,6 +751,39 @@ mod tests {
             phases(&run.frame(&[at_uv(100.0, 100.0)]).0),
             [(0, Phase::Start)]
         );
+    }
+
+    #[test]
+    fn near_detections_keep_touches_but_do_not_start_them() {
+        let near = Detection {
+            touching: false,
+            height_mm: 3.0,
+            ..at_uv(100.0, 100.0)
+        };
+        let mut run = Run::<4>::new();
+        for _ in 0..10 {
+            let (events, stats) = run.frame(&[near]);
+            assert!(events.is_empty());
+            assert_eq!(
+                stats.tracks, 0,
+                "a fingertip above the touch height starts nothing"
+            );
+        }
+        // Dwell with one near frame in the middle: it still counts.
+        run.frame(&[at_uv(100.0, 100.0)]);
+        run.frame(&[at_uv(100.0, 100.0)]);
+        run.frame(&[near]);
+        assert_eq!(
+            phases(&run.frame(&[at_uv(100.0, 100.0)]).0),
+            [(0, Phase::Start)]
+        );
+        for _ in 0..20 {
+            assert_eq!(
+                phases(&run.frame(&[near]).0),
+                [(0, Phase::Move)],
+                "a resting finger stays down"
+            );
+        }
     }
 
     fn down_at<const N: usize>(run: &mut Run<N>, d: Detection) {

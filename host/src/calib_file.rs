@@ -140,6 +140,7 @@ pub struct ThresholdSection {
     pub max_width_mm: f32,
     pub min_points: u16,
     pub touch_height_mm: f32,
+    pub release_height_mm: f32,
     pub tip_band_mm: f32,
 }
 
@@ -230,6 +231,7 @@ impl SensorCalibration {
                 max_width_mm: t.max_width_mm,
                 min_points: t.min_points,
                 touch_height_mm: t.touch_height_mm,
+                release_height_mm: t.release_height_mm,
                 tip_band_mm: t.tip_band_mm,
             },
             tracker: TrackerConfig {
@@ -305,6 +307,7 @@ impl SensorCalibration {
                 max_width_mm: b.max_width_mm,
                 min_points: b.min_points,
                 touch_height_mm: b.touch_height_mm,
+                release_height_mm: b.release_height_mm,
                 tip_band_mm: b.tip_band_mm,
             },
             tracker: TrackerSection {

@@ -127,6 +127,7 @@ pub fn calibrate_lateral(
     ];
     let any_height = BlobThresholds {
         touch_height_mm: f32::MAX,
+        release_height_mm: f32::MAX,
         ..options.blobs
     };
     let unit =
@@ -182,7 +183,7 @@ pub fn calibrate_lateral(
             let q = intrinsics.deproject(f32::from(p.col), f32::from(p.row) + 0.5, p.depth_mm);
             samples.push(q.cast::<f64>());
         }
-    })?;
+    });
     let ransac = RansacOptions {
         threshold_mm: 4.0,
         iterations: 500,
@@ -218,7 +219,7 @@ pub fn calibrate_lateral(
         if let Some(t) = target_of(targets, frame) {
             per_target[t].push((b.contact, b.bottom_mm));
         }
-    })?;
+    });
 
     // The touches define height zero: shift P by their median bottom height.
     let mut bottoms: Vec<f32> = per_target.iter().flatten().map(|&(_, h)| h).collect();
@@ -300,15 +301,19 @@ pub fn calibrate_lateral(
     Ok((calib, plane_section, report))
 }
 
-/// Runs the detector over every frame and hands it to `visit` after each.
+/// Runs the detector over every frame and hands it to `visit` after each
+/// (with a progress bar on a terminal).
 fn for_each_frame(
     frames: &mut dyn Frames,
     detector: &mut LateralDetector,
     mut visit: impl FnMut(&LateralDetector, u32),
-) -> Result<(), CalibrateError> {
+) {
     let camera = frames.camera().clone();
     let mut buf = Vec::new();
+    let progress = crate::scenarios::progress(frames.len() as u64, "frames");
     for i in 0..frames.len() {
+        progress.inc(1);
+        // A frame that cannot be read is left out; the calibration is made from the rest.
         let Ok(info) = frames.read(i, &mut buf) else {
             continue;
         };
@@ -327,7 +332,7 @@ fn for_each_frame(
             visit(detector, info.index);
         }
     }
-    Ok(())
+    progress.finish_and_clear();
 }
 
 fn median(values: &mut [f32]) -> Option<f32> {

@@ -216,8 +216,10 @@ fn localisation(
             (Some(u), Some(v)) => {
                 let err = f64::from(((u - t.u).powi(2) + (v - t.v).powi(2)).sqrt());
                 errors.push(err);
-                canvas.line((t.u, t.v), (u, v), [200, 0, 0]);
-                canvas.disc(u, v, 2.0, [220, 0, 0]);
+                // Errors are drawn ten times enlarged, or they would not show.
+                let tip = (t.u + 10.0 * (u - t.u), t.v + 10.0 * (v - t.v));
+                canvas.line((t.u, t.v), tip, [200, 0, 0]);
+                canvas.disc(tip.0, tip.1, 2.0, [220, 0, 0]);
             }
             _ => missed += 1,
         }

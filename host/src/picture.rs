@@ -176,6 +176,7 @@ pub fn draw_blobs(c: &mut Canvas, points: &[ZonePoint], labels: &[u16], blobs: &
         let verdict = blobs.iter().find(|b| b.label == label).map(|b| b.verdict);
         let colour = match verdict {
             Some(Verdict::Contact) => PALETTE[usize::from(label) % PALETTE.len()],
+            Some(Verdict::Near) => [255, 160, 255],
             Some(Verdict::Hovering) => [120, 120, 255],
             _ => [150, 150, 150],
         };
