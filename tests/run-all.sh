@@ -20,6 +20,9 @@ step "core builds for a microcontroller (no std, no alloc)"
 cargo build -p omnisurf-core --release --target thumbv7em-none-eabihf
 (cd boards/link-check && cargo build --release)
 
+step "firmware: the core on Cortex-M4F and M7 under QEMU, events equal to the host's, budgets kept"
+bash boards/qemu-mps2/run-test.sh
+
 step "tests (unit, property, integration, end to end)"
 cargo test --workspace --release
 
