@@ -21,3 +21,6 @@ pub const COAST_FRAMES: u8 = 5;
 
 /// Widest image a zone can span (a RealSense's 1280-pixel rows).
 pub const MAX_ZONE_WIDTH: usize = 1280;
+/// Runs of columns on which L keeps one row: L may cross this many image
+/// rows (a 640-wide image rolled by up to 20°).
+pub const MAX_ZONE_SEGMENTS: usize = 256;

@@ -14,7 +14,7 @@ use heapless::Vec;
 use nalgebra::{Vector2, Vector3};
 
 use crate::camera::Intrinsics;
-use crate::config::MAX_ZONE_WIDTH;
+use crate::config::{MAX_ZONE_SEGMENTS, MAX_ZONE_WIDTH};
 use crate::frame::DepthFrame;
 use crate::geometry::{Region, RigidTransform};
 use crate::stats::FrameStats;
@@ -28,6 +28,8 @@ pub enum ZoneError {
     NoRows,
     /// The image is wider than [`MAX_ZONE_WIDTH`].
     TooWide,
+    /// L crosses more than [`MAX_ZONE_SEGMENTS`] image rows.
+    TooSteep,
     /// The depth range is empty, negative or not finite.
     BadDepthRange,
     /// The height band is empty or not finite.
@@ -40,6 +42,7 @@ impl core::fmt::Display for ZoneError {
             Self::BadLine => "horizon line needs two finite points with different x",
             Self::NoRows => "zone must have at least one row",
             Self::TooWide => "image is wider than the core's zone capacity",
+            Self::TooSteep => "horizon line is too steep for the core's zone capacity",
             Self::BadDepthRange => "depth range must satisfy 0 < min < max",
             Self::BadHeightBand => "height band must satisfy low < high, finite",
         })
@@ -98,7 +101,7 @@ struct Segment {
 pub struct Zone {
     spec: ZoneSpec,
     width: u16,
-    segments: Vec<Segment, MAX_ZONE_WIDTH>,
+    segments: Vec<Segment, MAX_ZONE_SEGMENTS>,
 }
 
 impl Zone {
@@ -127,21 +130,20 @@ impl Zone {
             return Err(ZoneError::TooWide);
         }
         let slope = (y1 - y0) / (x1 - x0);
-        let mut segments: Vec<Segment, MAX_ZONE_WIDTH> = Vec::new();
+        let mut segments: Vec<Segment, MAX_ZONE_SEGMENTS> = Vec::new();
         for col in 0..intrinsics.width {
             let row = libm::roundf(y0 + slope * (f32::from(col) - x0));
             // Clamp far outside values; such columns simply have no zone pixels.
             let base_row = row.clamp(-1.0e6, 1.0e6) as i32;
             match segments.last_mut() {
                 Some(last) if last.base_row == base_row => last.end = col + 1,
-                // At most one segment per column, so the push cannot fail.
                 _ => segments
                     .push(Segment {
                         start: col,
                         end: col + 1,
                         base_row,
                     })
-                    .map_err(|_| ZoneError::TooWide)?,
+                    .map_err(|_| ZoneError::TooSteep)?,
             }
         }
         Ok(Self {
@@ -380,6 +382,14 @@ mod tests {
         assert_eq!(
             Zone::new_checked(ZoneSpec { rows: 0, ..spec() }, &cam),
             Err(ZoneError::NoRows)
+        );
+        let wide = Intrinsics::pinhole(2000, 10, 60.0, 60.0, 1000.0, 5.0);
+        assert_eq!(Zone::new_checked(spec(), &wide), Err(ZoneError::TooWide));
+        let steep = Intrinsics::pinhole(1280, 2000, 60.0, 60.0, 640.0, 1000.0);
+        let line = [(0.0, 0.0), (1279.0, 1279.0)];
+        assert_eq!(
+            Zone::new_checked(ZoneSpec { line, ..spec() }, &steep),
+            Err(ZoneError::TooSteep)
         );
         assert_eq!(
             Zone::new_checked(
