@@ -25,6 +25,7 @@ pub mod kalman;
 pub mod pipeline;
 pub mod stats;
 pub mod tracker;
+pub mod wire;
 pub mod zone;
 
 pub use nalgebra;
