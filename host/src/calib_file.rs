@@ -381,8 +381,7 @@ mod tests {
                 band_low_mm: -10.0,
                 band_high_mm: 25.0,
             },
-            to_surface: RigidTransform::new_checked(level, Vector3::new(0.0, 0.0, 70.125))
-                .unwrap(),
+            to_surface: RigidTransform::new_checked(level, Vector3::new(0.0, 0.0, 70.125)).unwrap(),
             homography: Homography::new_checked(Matrix3::new(
                 0.87, 0.001, 384.1, -0.002, 0.869, -597.3, 1e-6, 2e-7, 1.0,
             ))

@@ -161,7 +161,8 @@ pub fn calibrate_lateral(
     // Pass 1: the lowest point of the fingertip touching the surface, half a
     // row lower, is a sample of P. Of the blobs in a frame only the lowest one
     // (in the rough frame) counts: the hand's other fingers and the thumb are
-    // finger-sized blobs too, but they are higher up.
+    // finger-sized blobs too, but they are higher up. Blobs wider than a
+    // fingertip count too: a thick zone joins the fingertip to its hand.
     let mut detector: Box<LateralDetector> =
         Box::new(LateralDetector::new(rough.clone()).map_err(|e| fail("zone")(e.to_string()))?);
     let mut samples: Vec<Vector3<f64>> = Vec::new();
@@ -176,7 +177,7 @@ pub fn calibrate_lateral(
         let lowest = det
             .blobs()
             .iter()
-            .filter(|b| b.verdict == Verdict::Contact)
+            .filter(|b| matches!(b.verdict, Verdict::Contact | Verdict::Wide))
             .filter_map(|b| fingertip(b.label).min_by(|p, q| p.surface.z.total_cmp(&q.surface.z)))
             .min_by(|p, q| p.surface.z.total_cmp(&q.surface.z));
         if let Some(p) = lowest {
@@ -207,11 +208,12 @@ pub fn calibrate_lateral(
     let mut per_target: Vec<Vec<(Vector2<f32>, f32)>> = vec![Vec::new(); targets.len()];
     let mut contacts: Vec<Vector2<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, frame| {
+        // The fingertip touching the target is the lowest one in view.
         let Some(b) = det
             .blobs()
             .iter()
             .filter(|b| b.verdict == Verdict::Contact)
-            .max_by_key(|b| b.points)
+            .min_by(|a, b| a.bottom_mm.total_cmp(&b.bottom_mm))
         else {
             return;
         };
@@ -341,4 +343,111 @@ fn median(values: &mut [f32]) -> Option<f32> {
     }
     values.sort_by(f32::total_cmp);
     Some(values[values.len() / 2])
+}
+
+/// A proposed zone: L and τh, read off a calibration recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HorizonProposal {
+    /// Two image points on L.
+    pub line: [(f32, f32); 2],
+    /// τh: rows above L that reach the farthest fingertip bottoms.
+    pub rows: u16,
+    /// Fingertip bottoms the proposal rests on.
+    pub samples: usize,
+}
+
+/// Vertical run of in-range pixels that marks a fingertip, not a stray reading.
+const TIP_RUN: usize = 4;
+/// Column bins across the image for the lower envelope.
+const ENVELOPE_BINS: usize = 16;
+/// Rows of finger kept above the farthest fingertip bottom.
+const FINGER_ROWS: f32 = 6.0;
+
+/// Proposes L when the operator gives none: in a calibration recording the
+/// fingertip touches everywhere, so the lowest image rows that fingertips
+/// reach, across the image, lie on the line where touches nearest the camera
+/// appear. L is fitted to the lower envelope of each frame's lowest fingertip
+/// pixel (depth in range, with `TIP_RUN` in-range pixels above it), and τh
+/// reaches the highest of those bottoms plus a few rows of finger.
+pub fn propose_horizon(
+    frames: &mut dyn Frames,
+    depth_range_mm: (f32, f32),
+) -> Result<HorizonProposal, CalibrateError> {
+    let camera = frames.camera().clone();
+    let (w, h) = (
+        usize::from(camera.intrinsics.width),
+        usize::from(camera.intrinsics.height),
+    );
+    let unit = camera.depth_unit_mm;
+    let in_range = |d: u16| {
+        let mm = f32::from(d) * unit;
+        d != 0 && mm >= depth_range_mm.0 && mm <= depth_range_mm.1
+    };
+    let mut bottoms: Vec<(f32, f32)> = Vec::new();
+    let mut buf = Vec::new();
+    for i in 0..frames.len() {
+        if frames.read(i, &mut buf).is_err() || buf.len() < w * h {
+            continue;
+        }
+        // The frame's lowest pixel that has a run of in-range pixels above it.
+        let lowest = (TIP_RUN..h).rev().find_map(|row| {
+            (0..w)
+                .find(|&col| (0..TIP_RUN).all(|k| in_range(buf[(row - k) * w + col])))
+                .map(|col| (col as f32, row as f32))
+        });
+        bottoms.extend(lowest);
+    }
+    let fail = fail("horizon proposal");
+    if bottoms.len() < 2 * ENVELOPE_BINS {
+        return Err(fail(format!(
+            "only {} fingertip bottoms found in the depth range; give --horizon",
+            bottoms.len()
+        )));
+    }
+    // Lower envelope: the lowest bottom in each column bin.
+    let bin_width = w as f32 / ENVELOPE_BINS as f32;
+    let mut envelope: Vec<Option<(f32, f32)>> = vec![None; ENVELOPE_BINS];
+    for &(col, row) in &bottoms {
+        let bin = ((col / bin_width) as usize).min(ENVELOPE_BINS - 1);
+        if envelope[bin].is_none_or(|(_, r)| row > r) {
+            envelope[bin] = Some((col, row));
+        }
+    }
+    let points: Vec<(f32, f32)> = envelope.into_iter().flatten().collect();
+    if points.len() < 2 {
+        return Err(fail(
+            "fingertips were seen in fewer than two parts of the image; give --horizon".into(),
+        ));
+    }
+    // Slope by least squares on the envelope, then lowered so every bottom lies on or above L.
+    let n = points.len() as f32;
+    let (mx, my) = (
+        points.iter().map(|p| p.0).sum::<f32>() / n,
+        points.iter().map(|p| p.1).sum::<f32>() / n,
+    );
+    let sxx: f32 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let slope = if sxx > 0.0 {
+        points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f32>() / sxx
+    } else {
+        0.0
+    };
+    let line_at = |col: f32, offset: f32| my + slope * (col - mx) + offset;
+    let offset = bottoms
+        .iter()
+        .map(|&(c, r)| r - line_at(c, 0.0))
+        .fold(f32::MIN, f32::max);
+    // Most bottoms are touches; the highest few are fingers on their way down
+    // or up, so the zone reaches the 95th percentile of their heights above L.
+    let mut above: Vec<f32> = bottoms
+        .iter()
+        .map(|&(c, r)| line_at(c, offset) - r)
+        .collect();
+    above.sort_by(f32::total_cmp);
+    let reach = above.get(above.len() * 95 / 100).copied().unwrap_or(0.0);
+    let last = (w - 1) as f32;
+    Ok(HorizonProposal {
+        line: [(0.0, line_at(0.0, offset)), (last, line_at(last, offset))],
+        rows: (reach + FINGER_ROWS).ceil().clamp(1.0, h as f32) as u16,
+        samples: bottoms.len(),
+    })
 }

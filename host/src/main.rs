@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 use omnisurf::calib_file::{CalibrationFile, SensorCalibration};
-use omnisurf::calibrate::{calibrate_lateral, LateralOptions};
+use omnisurf::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
 use omnisurf::cli::{self, SinkSpec, SourceSpec};
 use omnisurf::frames::Frames;
 use omnisurf::jsonl::JsonlWriter;
@@ -58,18 +58,18 @@ enum Command {
         /// replay:DIR or fakenect:DIR.
         #[arg(long)]
         source: SourceSpec,
-        /// The horizon line L: u1,v1,u2,v2 (image pixels).
+        /// The horizon line L: u1,v1,u2,v2 (image pixels); proposed from the recording when left out.
         #[arg(long)]
-        horizon: String,
+        horizon: Option<String>,
         /// Targets CSV: frame_start,frame_end,u,v.
         #[arg(long)]
         targets: PathBuf,
         /// Output calibration file.
         #[arg(long)]
         out: PathBuf,
-        /// τh: rows of the zone above L.
-        #[arg(long, default_value_t = 24)]
-        zone_rows: u16,
+        /// τh: rows of the zone above L (proposed with L when left out, else 24).
+        #[arg(long)]
+        zone_rows: Option<u16>,
         /// τa,τc: usable depth range, mm.
         #[arg(long, default_value = "500,2000")]
         depth_range: String,
@@ -179,7 +179,6 @@ fn execute(command: Command) -> Result<(), String> {
             depth_range,
             workspace,
         } => {
-            let [u1, v1, u2, v2] = cli::numbers::<4>(&horizon, "horizon")?;
             let [near, far] = cli::numbers::<2>(&depth_range, "depth range")?;
             let mut frames = match source {
                 SourceSpec::Sim(_) => {
@@ -189,9 +188,25 @@ fn execute(command: Command) -> Result<(), String> {
                 }
                 s => open_frames(&s, 0)?,
             };
+            let (line, zone_rows) = match horizon {
+                Some(h) => {
+                    let [u1, v1, u2, v2] = cli::numbers::<4>(&h, "horizon")?;
+                    ([(u1, v1), (u2, v2)], zone_rows.unwrap_or(24))
+                }
+                None => {
+                    let p =
+                        propose_horizon(frames.as_mut(), (near, far)).map_err(|e| e.to_string())?;
+                    let [(u1, v1), (u2, v2)] = p.line;
+                    println!(
+                        "horizon (proposed from {} fingertip bottoms): {u1:.1},{v1:.1},{u2:.1},{v2:.1}; zone rows {}",
+                        p.samples, p.rows
+                    );
+                    (p.line, zone_rows.unwrap_or(p.rows))
+                }
+            };
             let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
             let options = LateralOptions {
-                horizon: [(u1, v1), (u2, v2)],
+                horizon: line,
                 zone_rows,
                 depth_range_mm: (near, far),
                 workspace_uv: workspace.as_deref().map(cli::polygon).transpose()?,

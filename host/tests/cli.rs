@@ -315,3 +315,65 @@ fn calibration_that_cannot_be_fitted_says_which_step_and_writes_no_file() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn the_horizon_is_proposed_when_left_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("calibration");
+    let rec_s = rec.to_str().unwrap();
+    let sim = ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "calibration-bench",
+        "--seed",
+        "9",
+        "--out",
+        rec_s,
+    ]);
+    let calib = dir.path().join("calib.toml");
+    let out = ok(&[
+        "calibrate",
+        "--mode",
+        "lateral",
+        "--source",
+        &format!("replay:{rec_s}"),
+        "--depth-range",
+        line_after(&sim, "depth range:"),
+        "--targets",
+        rec.join("targets.csv").to_str().unwrap(),
+        "--out",
+        calib.to_str().unwrap(),
+    ]);
+    // The proposal lies within a few rows of the rig's own L.
+    let truth: Vec<f32> = line_after(&sim, "horizon:")
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let proposed = out
+        .lines()
+        .find(|l| l.starts_with("horizon (proposed"))
+        .unwrap();
+    let numbers: Vec<f32> = proposed
+        .split(": ")
+        .nth(1)
+        .unwrap()
+        .split(';')
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        (numbers[1] - truth[1]).abs() < 4.0 && (numbers[3] - truth[3]).abs() < 4.0,
+        "{proposed} vs {truth:?}"
+    );
+    let rms: f32 = line_after(&out, "homography:")
+        .split("RMS error ")
+        .nth(1)
+        .unwrap()
+        .trim_end_matches(" px")
+        .parse()
+        .unwrap();
+    assert!(rms < 2.0, "{out}");
+}
