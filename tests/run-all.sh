@@ -23,6 +23,9 @@ cargo build -p omnisurf-core --release --target thumbv7em-none-eabihf
 step "firmware: the core on Cortex-M4F and M7 under QEMU, events equal to the host's, budgets kept"
 bash boards/qemu-mps2/run-test.sh
 
+step "robot-controller outputs against real clients (python-can, cantools, pyserial, python-osc over socat)"
+bash tests/clients/run.sh
+
 step "tests (unit, property, integration, end to end)"
 cargo test --workspace --release
 

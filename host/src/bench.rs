@@ -16,7 +16,8 @@ use omnisurf_core::pipeline::Pipeline;
 use omnisurf_replay::{CameraInfo, Recording, RecordingWriter};
 
 use crate::frames::Frames;
-use crate::run::{run, RunOptions};
+use crate::jsonl::JsonlWriter;
+use crate::run::{run, Outputs, RunOptions};
 
 /// The figures `omnisurf bench` prints.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -118,12 +119,15 @@ pub fn bench(
     writer.finish().map_err(|e| e.to_string())?;
     let mut recording = Recording::open(&dir).map_err(|e| e.to_string())?;
     let mut p = Box::new(pipeline.clone());
-    let mut sink = crate::jsonl::JsonlWriter::new(std::io::sink());
+    let mut out = Outputs {
+        jsonl: Some(JsonlWriter::new(Box::new(std::io::sink()))),
+        ..Outputs::default()
+    };
     let start = Instant::now();
     let summary = run(
         &mut recording as &mut dyn Frames,
         &mut p,
-        Some(&mut sink),
+        &mut out,
         RunOptions::default(),
         |_, _, _| {},
     )?;

@@ -34,20 +34,44 @@ impl std::str::FromStr for SourceSpec {
 pub enum SinkSpec {
     /// JSONL to a file, or to stdout for `-`.
     Jsonl(Option<PathBuf>),
+    /// One human-readable line per event on stdout.
+    Stdout,
+    /// Binary wire frames over a serial port: `PATH[@BAUD]`.
+    Serial(String),
+    /// CAN frames: `slcan:PATH[@BITRATE][,options]` or `socketcan:IFACE`.
+    Can(String),
+    /// TUIO 1.1 over UDP: `[HOST:PORT]`.
+    Tuio(String),
 }
 
 /// Accepted sink forms.
-pub const SINK_FORMS: &str = "jsonl:PATH or jsonl:- (stdout)";
+pub const SINK_FORMS: &str = "jsonl:PATH, jsonl:- (stdout), stdout, serial:PATH[@BAUD], \
+can:slcan:PATH[@BITRATE], can:socketcan:IFACE or tuio:[HOST:PORT]";
 
 impl std::str::FromStr for SinkSpec {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         match s.split_once(':') {
+            _ if s == "stdout" => Ok(Self::Stdout),
+            _ if s == "tuio" => Ok(Self::Tuio(String::new())),
             Some(("jsonl", "-")) => Ok(Self::Jsonl(None)),
             Some(("jsonl", path)) if !path.is_empty() => Ok(Self::Jsonl(Some(path.into()))),
+            Some(("serial", rest)) if !rest.is_empty() => Ok(Self::Serial(rest.into())),
+            Some(("can", rest)) if rest.starts_with("slcan:") || rest.starts_with("socketcan:") => {
+                Ok(Self::Can(rest.into()))
+            }
+            Some(("tuio", rest)) => Ok(Self::Tuio(rest.into())),
             _ => Err(format!("unknown sink `{s}`: expected {SINK_FORMS}")),
         }
     }
+}
+
+/// Parses `WxH` (a display size in pixels).
+pub fn size(s: &str) -> Result<(u32, u32), String> {
+    s.split_once('x')
+        .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)))
+        .filter(|&(w, h): &(u32, u32)| w > 0 && h > 0)
+        .ok_or_else(|| format!("display size `{s}`: expected WIDTHxHEIGHT, e.g. 1024x768"))
 }
 
 /// Parses `a,b,c,...` into exactly `N` finite numbers.
@@ -99,6 +123,17 @@ mod tests {
         let err = "v4l:/dev/video0".parse::<SourceSpec>().unwrap_err();
         assert!(err.contains("replay:DIR"), "{err}");
         assert_eq!("jsonl:-".parse::<SinkSpec>(), Ok(SinkSpec::Jsonl(None)));
+        assert_eq!(
+            "tuio:127.0.0.1:3333".parse::<SinkSpec>(),
+            Ok(SinkSpec::Tuio("127.0.0.1:3333".into()))
+        );
+        assert_eq!(
+            "can:slcan:/dev/ttyACM0@500000".parse::<SinkSpec>(),
+            Ok(SinkSpec::Can("slcan:/dev/ttyACM0@500000".into()))
+        );
+        assert!("can:/dev/x".parse::<SinkSpec>().is_err());
+        assert_eq!(size("1024x768"), Ok((1024, 768)));
+        assert!(size("1024").is_err());
         assert!("tcp:1"
             .parse::<SinkSpec>()
             .unwrap_err()

@@ -16,7 +16,7 @@ use crate::eval::tracks_picture;
 use crate::frames::Frames;
 use crate::jsonl::JsonlWriter;
 use crate::picture::{depth_image, draw_blobs, draw_zone, Canvas};
-use crate::run::{run, RunOptions};
+use crate::run::{run, Outputs, RunOptions};
 use crate::scenarios;
 
 /// Runs the demo into `out`.
@@ -71,7 +71,10 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let events_path = out.join("events.jsonl");
     let file = std::fs::File::create(&events_path)
         .map_err(|e| format!("{}: {e}", events_path.display()))?;
-    let mut sink = JsonlWriter::new(std::io::BufWriter::new(file));
+    let mut outputs = Outputs {
+        jsonl: Some(JsonlWriter::new(Box::new(std::io::BufWriter::new(file)))),
+        ..Outputs::default()
+    };
     let mut all: Vec<TouchEvent> = Vec::new();
     // Keep the frame with the most contacts for the picture.
     let mut best: Option<(u16, Snapshot)> = None;
@@ -79,7 +82,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let summary = run(
         &mut recording,
         &mut pipeline,
-        Some(&mut sink),
+        &mut outputs,
         RunOptions::default(),
         |p, info, events| {
             all.extend_from_slice(events);

@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use crate::calibrate::{calibrate_lateral, LateralReport};
 use crate::picture::{Canvas, PALETTE};
-use crate::run::{run, RunOptions};
+use crate::run::{run, Outputs, RunOptions};
 use crate::scenarios::{self, Scenario};
 
 /// Mean and standard deviation.
@@ -166,7 +166,7 @@ fn events_of(scenario: &mut Scenario, pipeline: &Pipeline) -> Result<Vec<TouchEv
     run(
         scenario.frames.as_mut(),
         &mut p,
-        None::<&mut crate::jsonl::JsonlWriter<std::io::Sink>>,
+        &mut Outputs::default(),
         RunOptions::default(),
         |_, _, events| all.extend_from_slice(events),
     )?;

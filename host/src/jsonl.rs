@@ -4,27 +4,7 @@ use std::fmt::Write as _;
 use std::io::Write;
 
 use omnisurf_core::event::TouchEvent;
-
-/// Health of a source, as status lines report it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Health {
-    /// Frames are arriving.
-    Ok,
-    /// The source was lost.
-    Lost,
-    /// The source ended (a recording's end).
-    Ended,
-}
-
-impl Health {
-    fn as_str(self) -> &'static str {
-        match self {
-            Self::Ok => "ok",
-            Self::Lost => "lost",
-            Self::Ended => "ended",
-        }
-    }
-}
+use omnisurf_core::wire::Health;
 
 /// A status line's contents.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -11,3 +11,4 @@ pub mod jsonl;
 pub mod picture;
 pub mod run;
 pub mod scenarios;
+pub mod eval_gestures;

@@ -9,7 +9,7 @@ use omnisurf::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
 use omnisurf::cli::{self, SinkSpec, SourceSpec};
 use omnisurf::frames::Frames;
 use omnisurf::jsonl::JsonlWriter;
-use omnisurf::run::{run, RunOptions};
+use omnisurf::run::{run, Outputs, RunOptions};
 use omnisurf::scenarios;
 use omnisurf_core::pipeline::Pipeline;
 use omnisurf_replay::{Fakenect, Recording};
@@ -29,6 +29,16 @@ struct Cli {
 enum Method {
     /// TR-459: the camera looks along a flat surface.
     Lateral,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CaptureFormat {
+    /// COBS-framed binary wire messages, as a serial sink writes them.
+    Binary,
+    /// SLCAN (Lawicel) text lines.
+    Slcan,
+    /// candump log lines: `(t) can0 123#DEADBEEF`.
+    Candump,
 }
 
 #[derive(Subcommand)]
@@ -85,15 +95,33 @@ enum Command {
         /// Calibration file.
         #[arg(long)]
         calib: PathBuf,
-        /// jsonl:PATH or jsonl:- (stdout).
+        /// Where events go, as many as wanted: jsonl:PATH, jsonl:-, stdout,
+        /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT].
         #[arg(long, default_value = "jsonl:-")]
-        sink: SinkSpec,
+        sink: Vec<SinkSpec>,
         /// Stop at the first bad frame instead of skipping it.
         #[arg(long)]
         strict: bool,
         /// Seed of a sim: source.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Display size WxH, pixels (TUIO positions are normalised to it).
+        #[arg(long, default_value = "1024x768")]
+        display: String,
+    },
+    /// Print the messages of a capture, flagging bad CRCs, sequence gaps and stale heartbeats.
+    Decode {
+        /// What the capture holds.
+        #[arg(long, value_enum)]
+        format: CaptureFormat,
+        /// The capture file.
+        file: PathBuf,
+        /// CAN base identifier (slcan and candump captures).
+        #[arg(long, default_value = "0x300")]
+        base: String,
+        /// CAN identifiers are 29-bit.
+        #[arg(long)]
+        extended: bool,
     },
     /// Reproduce the paper's experiments on simulated data.
     Eval {
@@ -143,6 +171,53 @@ fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames>, String
         SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Sim(name) => scenarios::lateral(name, seed, 20.0)?.frames,
+    })
+}
+
+/// Opens every sink named on the command line.
+fn outputs(specs: &[SinkSpec], (width, height): (u32, u32)) -> Result<Outputs, String> {
+    let mut out = Outputs::default();
+    for spec in specs {
+        match spec {
+            SinkSpec::Jsonl(path) if out.jsonl.is_some() => {
+                return Err(format!(
+                    "only one jsonl sink is allowed (a second one: {path:?})"
+                ))
+            }
+            SinkSpec::Jsonl(None) => {
+                out.jsonl = Some(JsonlWriter::new(Box::new(std::io::stdout())))
+            }
+            SinkSpec::Jsonl(Some(path)) => {
+                let file =
+                    std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
+                out.jsonl = Some(JsonlWriter::new(Box::new(std::io::BufWriter::new(file))));
+            }
+            SinkSpec::Stdout => out.human = Some(Box::new(std::io::stdout())),
+            SinkSpec::Serial(rest) => {
+                let config = omnisurf_serial::SerialConfig::from_spec(rest)?;
+                out.sinks.add(
+                    omnisurf_serial::spawn(config).map_err(|e| format!("serial:{rest}: {e}"))?,
+                );
+            }
+            SinkSpec::Can(rest) => out.sinks.add(omnisurf_can::spawn_spec(rest)?),
+            SinkSpec::Tuio(rest) => {
+                let config =
+                    omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)?;
+                out.sinks
+                    .add(omnisurf_tuio::spawn(config).map_err(|e| format!("tuio:{rest}: {e}"))?);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// A calibration's identifier for heartbeats: a hash of the file's bytes,
+/// so a receiver can tell when the sensor was recalibrated.
+fn calibration_id(path: &std::path::Path) -> u32 {
+    let bytes = std::fs::read(path).unwrap_or_default();
+    // FNV-1a.
+    bytes.iter().fold(0x811c_9dc5u32, |h, &b| {
+        (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
     })
 }
 
@@ -250,36 +325,67 @@ fn execute(command: Command) -> Result<(), String> {
             sink,
             strict,
             seed,
+            display,
         } => {
             let file = CalibrationFile::load(&calib).map_err(|e| e.to_string())?;
-            let core = file.sensor[0]
+            let sensor = &file.sensor[0];
+            let core = sensor
                 .to_core()
                 .map_err(|e| format!("{}: {e}", calib.display()))?;
             let mut pipeline: Box<Pipeline> = Box::new(
-                Pipeline::new(core, file.sensor[0].id)
-                    .map_err(|e| format!("{}: {e}", calib.display()))?,
+                Pipeline::new(core, sensor.id).map_err(|e| format!("{}: {e}", calib.display()))?,
             );
+            let display = cli::size(&display)?;
+            let mut outputs = outputs(&sink, display)?;
             let mut frames = open_frames(&source, seed)?;
             let progress = scenarios::progress(frames.len() as u64, "frames");
-            let out: Box<dyn std::io::Write> = match &sink {
-                SinkSpec::Jsonl(None) => Box::new(std::io::stdout().lock()),
-                SinkSpec::Jsonl(Some(path)) => Box::new(std::io::BufWriter::new(
-                    std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?,
-                )),
+            let options = RunOptions {
+                strict,
+                calibration_id: calibration_id(&calib),
             };
-            let mut writer = JsonlWriter::new(out);
             let summary = run(
                 frames.as_mut(),
                 &mut pipeline,
-                Some(&mut writer),
-                RunOptions { strict },
+                &mut outputs,
+                options,
                 |_, _, _| progress.inc(1),
             )?;
             progress.finish_and_clear();
+            for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
+                eprintln!("sink {name}: {stats:?}");
+            }
             eprintln!(
                 "{} frames ({} dropped), {} touches, {} events",
                 summary.frames, summary.frames_dropped, summary.touches, summary.events
             );
+            Ok(())
+        }
+        Command::Decode {
+            format,
+            file,
+            base,
+            extended,
+        } => {
+            let bytes = std::fs::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+            let stdout = std::io::stdout().lock();
+            let io = |e: std::io::Error| format!("writing: {e}");
+            match format {
+                CaptureFormat::Binary => {
+                    omnisurf_serial::decode::decode_to(&bytes, stdout).map_err(io)?;
+                }
+                CaptureFormat::Slcan | CaptureFormat::Candump => {
+                    let text = String::from_utf8_lossy(&bytes);
+                    let base = u32::from_str_radix(base.trim_start_matches("0x"), 16)
+                        .map_err(|_| format!("base `{base}`: expected a hexadecimal CAN identifier such as 0x300"))?;
+                    let ids = omnisurf_core::wire::can::CanConfig::new_checked(base, extended)
+                        .map_err(|e| e.to_string())?;
+                    let decoded = match format {
+                        CaptureFormat::Slcan => omnisurf_can::decode::decode_slcan(&text, ids),
+                        _ => omnisurf_can::decode::decode_candump(&text, ids),
+                    };
+                    omnisurf_can::decode::write_report(&decoded, stdout).map_err(io)?;
+                }
+            }
             Ok(())
         }
         Command::Eval {

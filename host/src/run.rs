@@ -1,16 +1,24 @@
-//! The frame loop: frames in order through the pipeline, events to a JSONL
-//! sink, a status line every second of frames and at the end.
+//! The frame loop: frames in order through the pipeline, every event to the
+//! outputs (JSONL, human-readable lines, and the robot-controller sinks),
+//! heartbeats at 10 Hz of frame time, a JSONL status line every second.
 
 use std::io::Write;
 
 use omnisurf_core::config::MAX_EVENTS;
-use omnisurf_core::event::TouchEvent;
+use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::Pipeline;
+use omnisurf_core::wire::{Health, Heartbeat};
+use omnisurf_sinks::{Output, Sinks};
 
 use crate::frames::Frames;
-use crate::jsonl::{Health, JsonlWriter, Status};
+use crate::jsonl::{JsonlWriter, Status};
+
+/// Heartbeats to the sinks, every 100 ms of frame time.
+pub const HEARTBEAT_INTERVAL_US: u64 = 100_000;
+/// JSONL status lines, every second of frame time.
+const STATUS_INTERVAL_US: u64 = 1_000_000;
 
 /// What a run did.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -34,14 +42,86 @@ pub struct RunSummary {
 pub struct RunOptions {
     /// Stop at the first bad frame instead of dropping it.
     pub strict: bool,
+    /// Calibration identifier reported in heartbeats.
+    pub calibration_id: u32,
 }
 
-/// Runs every frame of `frames` through `pipeline`, handing each frame's
-/// events to `on_events` (after they are written to `sink`, if any).
-pub fn run<W: Write>(
+/// Where a run's events go. The JSONL and human-readable writers are
+/// synchronous (a file or the terminal: nothing is dropped); the sinks each
+/// sit behind their own bounded queue and never block the frame loop.
+#[derive(Default)]
+pub struct Outputs {
+    /// JSONL events and status lines.
+    pub jsonl: Option<JsonlWriter<Box<dyn Write>>>,
+    /// One line per event, for people.
+    pub human: Option<Box<dyn Write>>,
+    /// Serial, CAN and TUIO sinks.
+    pub sinks: Sinks,
+}
+
+impl Outputs {
+    fn event(&mut self, e: &TouchEvent, fingers: u16) -> std::io::Result<()> {
+        if let Some(j) = self.jsonl.as_mut() {
+            j.event(e, fingers)?;
+        }
+        if let Some(h) = self.human.as_mut() {
+            writeln!(
+                h,
+                "frame {:6}  t {:9.3} s  touch {:3} {:6}  u {:7.1} v {:7.1}  ({:7.1}, {:7.1}) mm  fingers {}",
+                e.frame,
+                e.t_us as f64 / 1e6,
+                e.id,
+                e.phase.as_str(),
+                e.u,
+                e.v,
+                e.x_mm,
+                e.y_mm,
+                fingers
+            )?;
+        }
+        self.sinks.push(Output::Touch { event: *e, fingers });
+        Ok(())
+    }
+
+    fn heartbeat(&mut self, status: &Status, calibration_id: u32) {
+        let sat = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
+        let heartbeat = Heartbeat {
+            frame: status.frame,
+            sensor: status.sensor,
+            health: status.health,
+            fps_centi: (status.fps * 100.0).clamp(0.0, f32::from(u16::MAX)) as u16,
+            calibration_id,
+            frames_dropped: sat(status.frames_dropped),
+            points_dropped: sat(status.points_dropped),
+            events_dropped: sat(status.events_dropped),
+            sink_dropped: 0,
+            touches: status.touches,
+            interval_ms: (HEARTBEAT_INTERVAL_US / 1000) as u16,
+        };
+        self.sinks.push(Output::Heartbeat {
+            t_us: status.t_us,
+            heartbeat,
+        });
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(j) = self.jsonl.as_mut() {
+            j.flush()?;
+        }
+        if let Some(h) = self.human.as_mut() {
+            h.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs every frame of `frames` through `pipeline`, writing its events to
+/// `out` and handing each frame's events to `on_frame`. When the source ends,
+/// touches still down are cancelled and a last heartbeat says so.
+pub fn run(
     frames: &mut dyn Frames,
     pipeline: &mut Pipeline,
-    mut sink: Option<&mut JsonlWriter<W>>,
+    out: &mut Outputs,
     options: RunOptions,
     mut on_frame: impl FnMut(&Pipeline, FrameInfo, &[TouchEvent]),
 ) -> Result<RunSummary, String> {
@@ -51,7 +131,9 @@ pub fn run<W: Write>(
     let mut buf = Vec::new();
     let mut events: heapless::Vec<TouchEvent, MAX_EVENTS> = heapless::Vec::new();
     let mut last = FrameInfo { index: 0, t_us: 0 };
+    // (frames, t_us) at the last status line, and t_us of the last heartbeat.
     let mut status_at = (0u64, 0u64);
+    let mut heartbeat_at: Option<u64> = None;
     let io = |e: std::io::Error| format!("writing events: {e}");
 
     for i in 0..frames.len() {
@@ -85,21 +167,30 @@ pub fn run<W: Write>(
         summary.points_dropped += u64::from(stats.points_dropped);
         summary.events_dropped += u64::from(stats.events_dropped);
         summary.events += events.len() as u64;
-        summary.touches += events
-            .iter()
-            .filter(|e| e.phase == omnisurf_core::event::Phase::Start)
-            .count() as u64;
-        if let Some(sink) = sink.as_deref_mut() {
-            for e in &events {
-                sink.event(e, stats.touches_down).map_err(io)?;
-            }
-            if info.t_us >= status_at.1 + 1_000_000 {
-                let fps = (summary.frames - status_at.0) as f32 * 1e6
-                    / (info.t_us - status_at.1).max(1) as f32;
-                sink.status(&status(&summary, info, fps, Health::Ok, stats.touches_down))
+        summary.touches += events.iter().filter(|e| e.phase == Phase::Start).count() as u64;
+        let touches_down = stats.touches_down;
+        for e in &events {
+            out.event(e, touches_down).map_err(io)?;
+        }
+        out.sinks.push(Output::FrameEnd {
+            frame: info.index,
+            t_us: info.t_us,
+        });
+        let elapsed = info.t_us.saturating_sub(status_at.1);
+        let fps = (summary.frames - status_at.0) as f32 * 1e6 / elapsed.max(1) as f32;
+        if heartbeat_at.is_none_or(|t| info.t_us >= t + HEARTBEAT_INTERVAL_US) {
+            out.heartbeat(
+                &status(&summary, info, fps, Health::Ok, touches_down),
+                options.calibration_id,
+            );
+            heartbeat_at = Some(info.t_us);
+        }
+        if elapsed >= STATUS_INTERVAL_US {
+            if let Some(j) = out.jsonl.as_mut() {
+                j.status(&status(&summary, info, fps, Health::Ok, touches_down))
                     .map_err(io)?;
-                status_at = (summary.frames, info.t_us);
             }
+            status_at = (summary.frames, info.t_us);
         }
         on_frame(pipeline, info, &events);
         last = info;
@@ -109,14 +200,15 @@ pub fn run<W: Write>(
     events.clear();
     let stats = pipeline.source_lost(last, &mut events);
     summary.events += events.len() as u64;
-    if let Some(sink) = sink {
-        for e in &events {
-            sink.event(e, stats.touches_down).map_err(io)?;
-        }
-        sink.status(&status(&summary, last, 0.0, Health::Ended, 0))
-            .map_err(io)?;
-        sink.flush().map_err(io)?;
+    for e in &events {
+        out.event(e, stats.touches_down).map_err(io)?;
     }
+    let end = status(&summary, last, 0.0, Health::Ended, 0);
+    out.heartbeat(&end, options.calibration_id);
+    if let Some(j) = out.jsonl.as_mut() {
+        j.status(&end).map_err(io)?;
+    }
+    out.flush().map_err(io)?;
     on_frame(pipeline, last, &events);
     Ok(summary)
 }
