@@ -255,6 +255,10 @@ fn execute(command: Command) -> Result<(), String> {
             workspace,
         } => {
             let [near, far] = cli::numbers::<2>(&depth_range, "depth range")?;
+            let horizon = horizon
+                .as_deref()
+                .map(|h| cli::numbers::<4>(h, "horizon"))
+                .transpose()?;
             let mut frames = match source {
                 SourceSpec::Sim(_) => {
                     return Err(
@@ -264,10 +268,7 @@ fn execute(command: Command) -> Result<(), String> {
                 s => open_frames(&s, 0)?,
             };
             let (line, zone_rows) = match horizon {
-                Some(h) => {
-                    let [u1, v1, u2, v2] = cli::numbers::<4>(&h, "horizon")?;
-                    ([(u1, v1), (u2, v2)], zone_rows.unwrap_or(24))
-                }
+                Some([u1, v1, u2, v2]) => ([(u1, v1), (u2, v2)], zone_rows.unwrap_or(24)),
                 None => {
                     let p =
                         propose_horizon(frames.as_mut(), (near, far)).map_err(|e| e.to_string())?;
