@@ -6,9 +6,11 @@ cd "$(dirname "$0")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
 
-step "toolchain: rustfmt, clippy, thumbv7em-none-eabihf"
+step "toolchain: rustfmt, clippy, thumbv7em-none-eabihf, aarch64-unknown-linux-gnu"
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
-rustup target list --installed | grep -qx thumbv7em-none-eabihf || rustup target add thumbv7em-none-eabihf
+for target in thumbv7em-none-eabihf aarch64-unknown-linux-gnu; do
+    rustup target list --installed | grep -qx "$target" || rustup target add "$target"
+done
 
 step "format"
 cargo fmt --all -- --check
@@ -19,6 +21,9 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 step "core builds for a microcontroller (no std, no alloc)"
 cargo build -p omnisurf-core --release --target thumbv7em-none-eabihf
 (cd boards/link-check && cargo build --release)
+
+step "the host program checks for the boards' aarch64 target"
+cargo check --release --target aarch64-unknown-linux-gnu -p omnisurf
 
 step "firmware: the core on Cortex-M4F and M7 under QEMU, events equal to the host's, budgets kept"
 bash boards/qemu-mps2/run-test.sh

@@ -12,10 +12,14 @@ pub enum SourceSpec {
     Fakenect(PathBuf),
     /// A simulated scenario, rendered on the fly.
     Sim(String),
+    /// A V4L2 depth camera (a RealSense or Orbbec on Linux): `/dev/videoN`.
+    V4l2(PathBuf),
+    /// An OpenNI2 device or `.oni` recording.
+    OpenNi2(String),
 }
 
 /// Accepted source forms, for error messages.
-pub const SOURCE_FORMS: &str = "replay:DIR, fakenect:DIR or sim:SCENARIO";
+pub const SOURCE_FORMS: &str = "replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE or openni2:URI";
 
 impl std::str::FromStr for SourceSpec {
     type Err = String;
@@ -24,6 +28,8 @@ impl std::str::FromStr for SourceSpec {
             Some(("replay", dir)) if !dir.is_empty() => Ok(Self::Replay(dir.into())),
             Some(("fakenect", dir)) if !dir.is_empty() => Ok(Self::Fakenect(dir.into())),
             Some(("sim", name)) if !name.is_empty() => Ok(Self::Sim(name.into())),
+            Some(("v4l2", dev)) if !dev.is_empty() => Ok(Self::V4l2(dev.into())),
+            Some(("openni2", uri)) if !uri.is_empty() => Ok(Self::OpenNi2(uri.into())),
             _ => Err(format!("unknown source `{s}`: expected {SOURCE_FORMS}")),
         }
     }
@@ -120,7 +126,7 @@ mod tests {
             "sim:demo".parse::<SourceSpec>(),
             Ok(SourceSpec::Sim("demo".into()))
         );
-        let err = "v4l:/dev/video0".parse::<SourceSpec>().unwrap_err();
+        let err = "kinect:/dev/video0".parse::<SourceSpec>().unwrap_err();
         assert!(err.contains("replay:DIR"), "{err}");
         assert_eq!("jsonl:-".parse::<SinkSpec>(), Ok(SinkSpec::Jsonl(None)));
         assert_eq!(

@@ -89,15 +89,19 @@ enum Command {
     },
     /// Detect touches and write events.
     Run {
-        /// replay:DIR, fakenect:DIR or sim:SCENARIO.
+        /// replay:DIR, fakenect:DIR or sim:SCENARIO (or from --board).
+        #[arg(long, required_unless_present = "board")]
+        source: Option<SourceSpec>,
+        /// Calibration file (or from --board).
+        #[arg(long, required_unless_present = "board")]
+        calib: Option<PathBuf>,
+        /// A board profile (boards/NAME/board.toml) giving source, calibration, sinks and display;
+        /// options given as well override it.
         #[arg(long)]
-        source: SourceSpec,
-        /// Calibration file.
-        #[arg(long)]
-        calib: PathBuf,
+        board: Option<PathBuf>,
         /// Where events go, as many as wanted: jsonl:PATH, jsonl:-, stdout,
         /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT].
-        #[arg(long, default_value = "jsonl:-")]
+        #[arg(long)]
         sink: Vec<SinkSpec>,
         /// Stop at the first bad frame instead of skipping it.
         #[arg(long)]
@@ -106,8 +110,8 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Display size WxH, pixels (TUIO positions are normalised to it).
-        #[arg(long, default_value = "1024x768")]
-        display: String,
+        #[arg(long)]
+        display: Option<String>,
     },
     /// Print the messages of a capture, flagging bad CRCs, sequence gaps and stale heartbeats.
     Decode {
@@ -171,6 +175,10 @@ fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames>, String
         SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Sim(name) => scenarios::lateral(name, seed, 20.0)?.frames,
+        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => return Err(format!(
+            "live sources are not in this build yet: record with the camera's own tools and use {}",
+            "replay:DIR or fakenect:DIR"
+        )),
     })
 }
 
@@ -323,11 +331,32 @@ fn execute(command: Command) -> Result<(), String> {
         Command::Run {
             source,
             calib,
+            board,
             sink,
             strict,
             seed,
             display,
         } => {
+            let board = board
+                .as_deref()
+                .map(omnisurf::board::Board::load)
+                .transpose()?;
+            let source = source
+                .or_else(|| board.as_ref().map(|b| b.source.clone()))
+                .ok_or("--source is required")?;
+            let calib = calib
+                .or_else(|| board.as_ref().map(|b| b.calib.clone()))
+                .ok_or("--calib is required")?;
+            let sink = match (sink.is_empty(), &board) {
+                (false, _) => sink,
+                (true, Some(b)) => b.sinks.clone(),
+                (true, None) => vec![SinkSpec::Jsonl(None)],
+            };
+            let display = match (display, &board) {
+                (Some(d), _) => cli::size(&d)?,
+                (None, Some(b)) => b.display,
+                (None, None) => (1024, 768),
+            };
             let file = CalibrationFile::load(&calib).map_err(|e| e.to_string())?;
             let sensor = &file.sensor[0];
             let core = sensor
@@ -336,7 +365,6 @@ fn execute(command: Command) -> Result<(), String> {
             let mut pipeline: Box<Pipeline> = Box::new(
                 Pipeline::new(core, sensor.id).map_err(|e| format!("{}: {e}", calib.display()))?,
             );
-            let display = cli::size(&display)?;
             let mut outputs = outputs(&sink, display)?;
             let mut frames = open_frames(&source, seed)?;
             let progress = scenarios::progress(frames.len() as u64, "frames");

@@ -190,7 +190,7 @@ fn sim_calibrate_run_score() {
 
 #[test]
 fn bad_sources_sinks_and_options_are_one_line_errors() {
-    let err = refused(&["run", "--source", "v4l:/dev/video9", "--calib", "x.toml"]);
+    let err = refused(&["run", "--source", "kinect:/dev/video9", "--calib", "x.toml"]);
     assert!(
         err.contains("replay:DIR") && err.contains("sim:SCENARIO"),
         "{err}"
