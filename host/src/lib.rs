@@ -6,7 +6,6 @@ pub mod calibrate;
 pub mod cli;
 pub mod demo;
 pub mod eval;
-pub mod eval_gestures;
 pub mod fit;
 pub mod frames;
 pub mod jsonl;
