@@ -34,6 +34,10 @@ bash tests/clients/run.sh
 step "tests (unit, property, integration, end to end)"
 cargo test --workspace --release
 
+step "fuzzing: every fuzz target for a short fixed time, and the seeds and regressions replayed"
+bash tests/fuzz.sh
+cargo test --release --manifest-path core/fuzz/Cargo.toml
+
 step "demo runs"
 demo_dir=$(mktemp -d)
 cargo run --release -q -p omnisurf -- demo --out "$demo_dir" >/dev/null

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Short fuzz runs of every target in core/fuzz (issue 8): installs what it
+# needs on a fresh machine (nightly, cargo-fuzz), builds the targets once,
+# runs each for FUZZ_SECONDS (default 20) from its checked-in seeds, and
+# fails on any crash. Crashing inputs are left in core/fuzz/artifacts/<target>/.
+#
+# Usage: bash tests/fuzz.sh [target...]        (default: every target)
+#        FUZZ_SECONDS=600 bash tests/fuzz.sh pipeline   (a longer campaign)
+set -euo pipefail
+cd "$(dirname "$0")/../core/fuzz"
+
+seconds=${FUZZ_SECONDS:-20}
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain: nightly and cargo-fuzz"
+rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
+command -v cargo-fuzz >/dev/null 2>&1 || cargo +nightly install cargo-fuzz --locked
+
+step "build the fuzz targets"
+cargo +nightly fuzz build
+
+if [ "$#" -gt 0 ]; then targets=("$@"); else mapfile -t targets < <(cargo +nightly fuzz list); fi
+for t in "${targets[@]}"; do
+    step "fuzz $t for ${seconds}s"
+    mkdir -p "corpus/$t"
+    seeds=()
+    [ -d "seeds/$t" ] && seeds=("seeds/$t")
+    # The working corpus (corpus/, not checked in) grows; seeds/ only seeds.
+    # -rss_limit_mb: a target that allocates without bound is a finding too.
+    if ! cargo +nightly fuzz run "$t" "corpus/$t" "${seeds[@]}" -- \
+        -max_total_time="$seconds" -rss_limit_mb=2048 -print_final_stats=1 \
+        2>"corpus/$t.log"; then
+        tail -n 40 "corpus/$t.log"
+        echo "fuzz target $t failed: crashing input in core/fuzz/artifacts/$t/" >&2
+        exit 1
+    fi
+    grep -E '^(stat::number_of_executed_units|Done)' "corpus/$t.log" || true
+done
+
+echo
+echo "fuzzing passed: ${targets[*]}"
