@@ -11,6 +11,12 @@
 #   - the SysTick instruction clock reads a 1,000,000-instruction loop right;
 #   - each figure of budgets.toml (RAM, flash, instructions per frame) has not
 #     grown more than 10 % over it, and none is over its target.
+# Then the `defmt` feature: builds the firmware with it (DEFMT_LOG=trace), runs
+# it on mps2-an386 with semihosting stdout (raw defmt frames) to a file,
+# decodes that with `defmt-print -e <elf>`, and checks the decoded log: its
+# event/stats/summary lines equal expected/host-events.txt, the core's debug
+# lines name every touch start/end/cancel of it, there is one trace line per
+# frame, and it ends with `ok`.
 #
 #   bash boards/qemu-mps2/run-test.sh              # the test
 #   bash boards/qemu-mps2/run-test.sh --update     # rewrite firmware-output.txt and budgets.toml
@@ -18,7 +24,8 @@
 #                                                  # host-events.txt from the host
 #
 # Installs what it needs on a fresh machine: the thumbv7em-none-eabihf target
-# (rustup), and qemu-system-arm and binutils (readelf) from apt if missing.
+# (rustup), qemu-system-arm and binutils (readelf) from apt, and defmt-print
+# (cargo install, kept in ~/.cargo/bin) if missing.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -218,4 +225,45 @@ for key in "${order[@]}"; do
     fi
 done
 ((over == 0)) || fail "a budget is exceeded (after a deliberate change: --update, and commit budgets.toml)"
+
+# --- defmt: the log as raw defmt frames, decoded by defmt-print -------------
+# defmt-print 1.2 reads defmt's wire format of defmt 1.x (Cargo.lock: 1.2).
+defmt_print_version=1.2.0
+defmt_print="$(command -v defmt-print || echo "${CARGO_HOME:-$HOME/.cargo}/bin/defmt-print")"
+if [[ ! -x "$defmt_print" ]]; then
+    say "installing defmt-print $defmt_print_version (cargo install --locked; a few minutes)"
+    cargo install defmt-print --locked --version "$defmt_print_version" -q
+fi
+start=$(date +%s%N)
+# DEFMT_LOG sets at build time which levels are kept: trace keeps the core's
+# trace (one line per frame) and debug (touch start/end/cancel) messages.
+DEFMT_LOG=trace cargo build --release -q --features defmt
+defmt_elf="$out_dir/omnisurf-qemu-mps2-defmt"
+cp "$elf" "$defmt_elf"
+# Put the default ELF back (both builds are cached: this only relinks the file).
+cargo build --release -q
+status=0
+timeout 300 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 \
+    -display none -monitor none -serial null \
+    -icount shift=0 -semihosting-config enable=on,target=native \
+    -kernel "$defmt_elf" </dev/null >"$out_dir/defmt.bin" || status=$?
+[[ $status -eq 0 ]] || fail "defmt firmware exited with $status"
+"$defmt_print" -e "$defmt_elf" --show-skipped-frames <"$out_dir/defmt.bin" \
+    >"$out_dir/defmt.txt" 2>"$out_dir/defmt-print.err" \
+    || { cat "$out_dir/defmt-print.err" >&2; fail "defmt-print failed"; }
+decoded="$out_dir/defmt.txt"
+! grep -qi 'skip\|malformed' "$decoded" "$out_dir/defmt-print.err" \
+    || fail "defmt-print skipped malformed frames (see $out_dir/defmt-print.err)"
+[[ "$(tail -n 1 "$decoded")" == ok ]] || fail "defmt: the decoded log does not end with \`ok\`"
+diff -u "$here/expected/host-events.txt" <(grep -E '^(event|stats|summary) ' "$decoded") \
+    || fail "defmt: the decoded events differ from the host's (expected/host-events.txt)"
+diff -u <(sed -En 's/^event frame=([0-9]+) .* id=([0-9]+) phase=(start|end|cancel) .*/DEBUG frame \1: touch \2 \3/p' \
+    "$here/expected/host-events.txt") <(grep '^DEBUG frame .*: touch ' "$decoded" | sed 's/ at (.*)$//') \
+    || fail "defmt: the core's debug lines do not name the touches' start/end/cancel"
+frames=$(sed -n 's/^stats frames=\([0-9]*\) .*/\1/p' "$here/expected/host-events.txt")
+traced=$(grep -cE '^TRACE frame [0-9]+: [0-9]+ points, ' "$decoded" || true)
+((traced == frames)) || fail "defmt: $traced trace lines \`frame N: ...\` for $frames frames"
+ms=$((($(date +%s%N) - start) / 1000000))
+say "defmt: $(wc -c <"$out_dir/defmt.bin") bytes of defmt frames decoded by defmt-print into" \
+    "$(wc -l <"$decoded") lines as expected ($traced trace, $(grep -c '^DEBUG ' "$decoded") debug) in ${ms} ms"
 say "passed"

@@ -48,6 +48,7 @@ impl Default for BlobThresholds {
 
 /// What became of a blob.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Verdict {
     /// A fingertip touching the surface.
     Contact,
@@ -89,6 +90,7 @@ struct Sums {
     xy: Vector2<f32>,
     depth: f32,
     bottom: f32,
+    lowest_z: f32,
     tip_xy: Vector2<f32>,
     tip_count: u16,
     lo: f32,
@@ -100,6 +102,7 @@ const ZERO: Sums = Sums {
     xy: Vector2::new(0.0, 0.0),
     depth: 0.0,
     bottom: f32::INFINITY,
+    lowest_z: f32::INFINITY,
     tip_xy: Vector2::new(0.0, 0.0),
     tip_count: 0,
     lo: f32::INFINITY,
@@ -133,6 +136,7 @@ pub fn analyse<const P: usize, const B: usize>(
             s.depth += p.depth_mm;
             let bottom = p.surface.z - 0.5 * row_height_mm_per_mm * p.depth_mm;
             s.bottom = s.bottom.min(bottom);
+            s.lowest_z = s.lowest_z.min(p.surface.z);
         }
     }
     // Pass 2: the tip's centroid and the extent across the line of sight.
@@ -157,7 +161,8 @@ pub fn analyse<const P: usize, const B: usize>(
         let offset = p.surface.xy().dot(dir);
         s.lo = s.lo.min(offset);
         s.hi = s.hi.max(offset);
-        if p.surface.z - s.bottom <= thresholds.tip_band_mm {
+        // Measured from the lowest point itself, so the tip is never empty.
+        if p.surface.z - s.lowest_z <= thresholds.tip_band_mm {
             s.tip_xy += p.surface.xy();
             s.tip_count = s.tip_count.saturating_add(1);
         }

@@ -31,6 +31,7 @@ pub struct LateralCalibration<const Q: usize = MAX_POLYGON> {
 
 /// Which part of a calibration is unusable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum CalibError {
     /// The named field holds a value out of its range or not finite.
     Field(&'static str),

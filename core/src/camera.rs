@@ -41,6 +41,7 @@ pub struct Intrinsics {
 
 /// Why a set of intrinsics was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum IntrinsicsError {
     /// Width or height is zero.
     EmptyImage,

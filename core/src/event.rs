@@ -3,6 +3,7 @@
 
 /// The phase of a touch, as in the Windows touch-injection and DOM APIs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum Phase {
     /// A new touch passed its dwell time.
     Start,
@@ -28,6 +29,7 @@ impl Phase {
 
 /// One touch event.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TouchEvent {
     /// Index of the frame that produced it (0-based, in the source).
     pub frame: u32,

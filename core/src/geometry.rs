@@ -8,6 +8,7 @@ use crate::config::MAX_POLYGON;
 
 /// Why a piece of geometry was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum GeometryError {
     /// A matrix or vector holds NaN or infinity.
     NotFinite,

@@ -24,6 +24,7 @@ use crate::frame::{DepthFrame, FrameError};
 
 /// Where a frame sits in its source.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FrameInfo {
     /// 0-based index of the frame in the source.
     pub index: u32,
@@ -33,6 +34,7 @@ pub struct FrameInfo {
 
 /// Why a source gave no frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum SourceError {
     /// The source has no more frames (a recording's end).
     End,

@@ -21,6 +21,7 @@ pub type Covariance = SMatrix<f32, 4, 4>;
 
 /// Why a filter step or a filter was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum KalmanError {
     /// A noise parameter is not finite and positive.
     BadNoise,

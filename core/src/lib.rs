@@ -12,6 +12,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+#[macro_use]
+mod log; // trace!/debug!/warn! (defmt, log or nothing); first, for textual scope
 pub mod blob;
 pub mod calib;
 pub mod camera;
@@ -20,6 +22,7 @@ pub mod config;
 pub mod event;
 pub mod frame;
 pub mod geometry;
+pub mod gesture;
 pub mod io;
 pub mod kalman;
 pub mod pipeline;

@@ -39,7 +39,9 @@ pub struct LateralDetector<
 impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
     /// A detector for a checked calibration.
     pub fn new(calib: LateralCalibration<Q>) -> Result<Self, CalibError> {
-        let (calib, zone) = calib.new_checked()?;
+        let (calib, zone) = calib
+            .new_checked()
+            .inspect_err(|e| warn!("calibration refused: {:?}", e))?;
         let camera_xy = calib.to_surface.camera_position().xy();
         // Height above P gained per image row up, per mm of depth.
         let row_height = libm::fabsf(calib.to_surface.rotation.m32) / calib.intrinsics.fy;
@@ -91,6 +93,13 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         if frame.width() != self.calib.intrinsics.width
             || frame.height() != self.calib.intrinsics.height
         {
+            warn!(
+                "frame refused: {}x{}, calibrated for {}x{}",
+                frame.width(),
+                frame.height(),
+                self.calib.intrinsics.width,
+                self.calib.intrinsics.height
+            );
             return Err(FrameError::WrongSize);
         }
         let geometry = SurfaceGeometry {
@@ -197,6 +206,23 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         stats.touches_down = t.touches_down;
         stats.tracks_refused = t.tracks_refused;
         stats.events_dropped = t.events_dropped;
+        trace!(
+            "frame {}: {} points, {} blobs, {} contacts, {} near, {} tracks, {} down",
+            info.index,
+            stats.points_kept,
+            stats.blobs_found,
+            stats.contacts,
+            stats.near,
+            stats.tracks,
+            stats.touches_down
+        );
+        if stats.points_dropped > 0
+            || stats.blobs_dropped > 0
+            || stats.tracks_refused > 0
+            || stats.events_dropped > 0
+        {
+            debug!("frame {}: dropped something: {:?}", info.index, stats);
+        }
         Ok(stats)
     }
 

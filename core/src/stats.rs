@@ -3,6 +3,7 @@
 
 /// Counters for one frame; all saturate instead of wrapping.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct FrameStats {
     /// Zone pixels read from the frame.
     pub pixels_read: u32,

@@ -98,6 +98,7 @@ impl Default for TrackerConfig {
 
 /// Why a [`TrackerConfig`] was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum TrackerConfigError {
     /// The gate is not finite and positive.
     BadGate,
@@ -172,6 +173,7 @@ impl TrackerConfig {
 
 /// What one call did, counted; all counters saturate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TrackerStats {
     /// Tracks alive afterwards (tentative, down and coasting).
     pub tracks: u16,
@@ -347,6 +349,16 @@ fn push<const E: usize>(
     event: TouchEvent,
     stats: &mut TrackerStats,
 ) {
+    if event.phase != Phase::Move {
+        debug!(
+            "frame {}: touch {} {} at ({}, {})",
+            event.frame,
+            event.id,
+            event.phase.as_str(),
+            event.u,
+            event.v
+        );
+    }
     if events.push(event).is_err() {
         stats.events_dropped = stats.events_dropped.saturating_add(1);
     }

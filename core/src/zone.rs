@@ -21,6 +21,7 @@ use crate::stats::FrameStats;
 
 /// Why a zone was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ZoneError {
     /// The two points of L are not finite or are one above the other.
     BadLine,

@@ -32,6 +32,14 @@ enum Method {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum Evaluation {
+    /// TR-459's experiments with the lateral method.
+    Lateral,
+    /// Gesture recognition on scripted simulated sequences.
+    Gestures,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum CaptureFormat {
     /// COBS-framed binary wire messages, as a serial sink writes them.
     Binary,
@@ -130,10 +138,10 @@ enum Command {
     /// Reproduce the paper's experiments on simulated data.
     Eval {
         /// Detection method.
-        method: Method,
+        method: Evaluation,
         /// JSON report.
-        #[arg(long, default_value = "eval-lateral.json")]
-        out: PathBuf,
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Directory for pictures.
         #[arg(long, default_value = ".")]
         pictures: PathBuf,
@@ -175,10 +183,12 @@ fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames>, String
         SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Sim(name) => scenarios::lateral(name, seed, 20.0)?.frames,
-        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => return Err(format!(
+        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
+            return Err(format!(
             "live sources are not in this build yet: record with the camera's own tools and use {}",
             "replay:DIR or fakenect:DIR"
-        )),
+        ))
+        }
     })
 }
 
@@ -418,19 +428,34 @@ fn execute(command: Command) -> Result<(), String> {
             Ok(())
         }
         Command::Eval {
-            method: Method::Lateral,
+            method,
             out,
             pictures,
             seed,
             minutes,
         } => {
-            let report = omnisurf::eval::lateral(seed, minutes, &pictures)?;
-            println!("{}", report.table());
-            std::fs::write(
-                &out,
-                serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?,
-            )
-            .map_err(|e| format!("{}: {e}", out.display()))?;
+            let (json, table, name) = match method {
+                Evaluation::Lateral => {
+                    let report = omnisurf::eval::lateral(seed, minutes, &pictures)?;
+                    (
+                        serde_json::to_string_pretty(&report),
+                        report.table(),
+                        "eval-lateral.json",
+                    )
+                }
+                Evaluation::Gestures => {
+                    let report = omnisurf::eval_gestures::gestures(seed, &pictures)?;
+                    (
+                        serde_json::to_string_pretty(&report),
+                        report.table(),
+                        "eval-gestures.json",
+                    )
+                }
+            };
+            println!("{table}");
+            let out = out.unwrap_or_else(|| PathBuf::from(name));
+            std::fs::write(&out, json.map_err(|e| e.to_string())?)
+                .map_err(|e| format!("{}: {e}", out.display()))?;
             println!("wrote {}", out.display());
             Ok(())
         }

@@ -356,7 +356,10 @@ fn run_drops_and_counts_bad_frames_and_its_jsonl_keeps_the_invariants() {
         assert!(summary.touches > 0, "{name}: no touches at all");
         let text = String::from_utf8(shared.0.lock().unwrap().clone()).unwrap();
         let lines = check_jsonl(&text, &check.workspace).unwrap();
-        assert_eq!(lines as u64, outputs.jsonl.as_ref().map_or(0, |j| j.written()));
+        assert_eq!(
+            lines as u64,
+            outputs.jsonl.as_ref().map_or(0, |j| j.written())
+        );
         let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
         assert_eq!(last["kind"], "status");
         assert_eq!(last["health"], "ended");

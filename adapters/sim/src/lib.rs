@@ -43,6 +43,7 @@
 #![warn(missing_docs)]
 
 mod geom;
+pub mod gestures;
 pub mod hand;
 mod math;
 pub mod render;

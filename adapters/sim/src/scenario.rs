@@ -112,7 +112,7 @@ pub struct SimRecording {
 
 /// How a pose moves from one key to the next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Ease {
+pub(crate) enum Ease {
     /// Constant velocity (drags, traces).
     Linear,
     /// Starts and stops at rest (descents, lifts, moves between targets).
@@ -122,12 +122,12 @@ enum Ease {
 /// Reference pose of a hand: the first extended finger's contact point and
 /// height, the fingers' yaw and pitch.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Pose {
-    x: f64,
-    y: f64,
-    h: f64,
-    yaw: f64,
-    pitch: f64,
+pub(crate) struct Pose {
+    pub(crate) x: f64,
+    pub(crate) y: f64,
+    pub(crate) h: f64,
+    pub(crate) yaw: f64,
+    pub(crate) pitch: f64,
 }
 
 impl Pose {
@@ -142,7 +142,7 @@ impl Pose {
         }
     }
 
-    fn with_h(mut self, h: f64) -> Self {
+    pub(crate) fn with_h(mut self, h: f64) -> Self {
         self.h = h;
         self
     }
@@ -178,16 +178,16 @@ struct FingerSlot {
 
 /// One hand from its first key to its last.
 #[derive(Debug, Clone, PartialEq)]
-struct Track {
+pub(crate) struct Track {
     shape: HandShape,
     first_slot: u8,
-    curled: bool,
+    pub(crate) curled: bool,
     fingers: Vec<FingerSlot>,
     keys: Vec<Key>,
 }
 
 impl Track {
-    fn key(&mut self, frame: u32, pose: Pose, ease: Ease) {
+    pub(crate) fn key(&mut self, frame: u32, pose: Pose, ease: Ease) {
         if let Some(last) = self.keys.last_mut() {
             if frame <= last.frame {
                 last.pose = pose;
@@ -199,7 +199,7 @@ impl Track {
     }
 
     /// Adds a key `frames` after the last one.
-    fn then(&mut self, frames: u32, pose: Pose, ease: Ease) {
+    pub(crate) fn then(&mut self, frames: u32, pose: Pose, ease: Ease) {
         let f = self.end() + frames.max(1);
         self.key(f, pose, ease);
     }
@@ -208,7 +208,7 @@ impl Track {
         self.keys.first().map_or(0, |k| k.frame)
     }
 
-    fn end(&self) -> u32 {
+    pub(crate) fn end(&self) -> u32 {
         self.keys.last().map_or(0, |k| k.frame)
     }
 
@@ -467,14 +467,14 @@ impl Scenario {
 // ---------------------------------------------------------------------------
 // Script building
 
-struct Script {
-    rig: Rig,
-    rng: SmallRng,
-    tracks: Vec<Track>,
+pub(crate) struct Script {
+    pub(crate) rig: Rig,
+    pub(crate) rng: SmallRng,
+    pub(crate) tracks: Vec<Track>,
     targets: Vec<TargetSpan>,
     next_finger: u32,
     /// First free frame.
-    frame: u32,
+    pub(crate) frame: u32,
     /// The workspace shrunk towards its centre, where paths stay.
     inner: Vec<[f32; 2]>,
 }
@@ -490,7 +490,7 @@ fn secs(s: f64) -> u32 {
 }
 
 impl Script {
-    fn new(rig: Rig, seed: u64, salt: u64) -> Self {
+    pub(crate) fn new(rig: Rig, seed: u64, salt: u64) -> Self {
         let inner = shrink(&rig.workspace, 0.9);
         Self {
             rig,
@@ -503,7 +503,7 @@ impl Script {
         }
     }
 
-    fn finish(mut self, name: &str, seed: u64, tail: u32) -> Scenario {
+    pub(crate) fn finish(mut self, name: &str, seed: u64, tail: u32) -> Scenario {
         let end = self
             .tracks
             .iter()
@@ -525,7 +525,13 @@ impl Script {
     }
 
     /// A new track of `n` parallel fingers `spacing` mm apart.
-    fn track(&mut self, shape: HandShape, first_slot: u8, n: usize, spacing: f64) -> Track {
+    pub(crate) fn track(
+        &mut self,
+        shape: HandShape,
+        first_slot: u8,
+        n: usize,
+        spacing: f64,
+    ) -> Track {
         let fingers = (0..n)
             .map(|k| {
                 let id = self.next_finger;

@@ -8,6 +8,25 @@
 #![no_std]
 #![no_main]
 
+/// One line of output. By default semihosting text (`hprintln!`); with the
+/// `defmt` feature a defmt `println!` of the same line (formatted on the
+/// target with `core::fmt`), since raw defmt frames and text cannot share
+/// semihosting stdout. Defined before the modules, for textual scope.
+#[cfg(not(feature = "defmt"))]
+macro_rules! out {
+    ($($arg:tt)*) => { cortex_m_semihosting::hprintln!($($arg)*) };
+}
+#[cfg(feature = "defmt")]
+macro_rules! out {
+    ($($arg:tt)*) => {
+        defmt::println!("{}", defmt::Display2Format(&format_args!($($arg)*)))
+    };
+}
+
+// The defmt global logger: frames written to semihosting stdout.
+#[cfg(feature = "defmt")]
+use defmt_semihosting as _;
+
 mod measure;
 mod report;
 mod source;
@@ -21,7 +40,7 @@ use core::mem::{size_of, size_of_val, MaybeUninit};
 use core::panic::PanicInfo;
 
 use cortex_m_rt::{entry, exception, ExceptionFrame};
-use cortex_m_semihosting::{debug, hprintln};
+use cortex_m_semihosting::debug;
 use omnisurf_core::ccl::Labels;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::TouchEvent;
@@ -61,11 +80,11 @@ static mut PIPELINE: MaybeUninit<BoardPipeline> = MaybeUninit::uninit();
 fn main() -> ! {
     match run() {
         Ok(()) => {
-            hprintln!("ok");
+            out!("ok");
             debug::exit(debug::EXIT_SUCCESS);
         }
         Err(e) => {
-            hprintln!("FAILED: {}", e);
+            out!("FAILED: {}", e);
             debug::exit(debug::EXIT_FAILURE);
         }
     }
@@ -83,7 +102,7 @@ const INIT_PAINT_BYTES: usize = 256 * 1024;
 fn run() -> Result<(), &'static str> {
     let peripherals = cortex_m::Peripherals::take().ok_or("peripherals taken twice")?;
     let clock = InstructionClock::new(peripherals.SYST);
-    hprintln!(
+    out!(
         "omnisurf qemu-mps2: lateral pipeline on {}",
         fixture::DESCRIPTION
     );
@@ -135,7 +154,7 @@ fn run() -> Result<(), &'static str> {
         max_fill = max_fill.max(fill);
         totals.frame(&stats);
         for e in &events {
-            hprintln!("{}", EventLine(e));
+            out!("{}", EventLine(e));
             digest.event(e);
             count += 1;
         }
@@ -146,17 +165,17 @@ fn run() -> Result<(), &'static str> {
     let stats = pipeline.source_lost(last, &mut events);
     totals.lost(&stats);
     for e in &events {
-        hprintln!("{}", EventLine(e));
+        out!("{}", EventLine(e));
         digest.event(e);
         count += 1;
     }
-    hprintln!("{}", totals);
-    hprintln!("summary events={} digest={:016x}", count, digest.0);
+    out!("{}", totals);
+    out!("summary events={} digest={:016x}", count, digest.0);
 
     // Budgets: lines starting with `measure` are checked against budgets.toml.
     let pipeline_bytes = size_of::<BoardPipeline>();
     let events_bytes = size_of::<Events>();
-    hprintln!(
+    out!(
         "measure ram pipeline_bytes={} detector_bytes={} points_bytes={} labels_bytes={} tracker_bytes={} events_bytes={}",
         pipeline_bytes,
         size_of::<LateralDetector<POINTS, BLOBS, POLYGON>>(),
@@ -165,12 +184,12 @@ fn run() -> Result<(), &'static str> {
         size_of::<Tracker<TRACKS>>(),
         events_bytes
     );
-    hprintln!(
+    out!(
         "measure ram process_stack_bytes={} state_plus_scratch_bytes={}",
         process_stack,
         pipeline_bytes + events_bytes + process_stack
     );
-    hprintln!(
+    out!(
         "measure stack loop_depth_bytes={} process_bytes={} fill_bytes={} init_bytes={} peak_bytes={}",
         loop_depth,
         process_stack,
@@ -178,24 +197,24 @@ fn run() -> Result<(), &'static str> {
         init_stack,
         loop_depth + process_stack.max(fill_stack).max(init_stack)
     );
-    hprintln!(
+    out!(
         "measure flash fixture_bytes={}",
         fixture::BLOB_BYTES + size_of_val(&fixture::INDEX)
     );
-    hprintln!(
+    out!(
         "measure ram frame_buffer_bytes={} staging_bytes={} source_bytes={}",
         size_of::<[u16; FRAME_PIXELS]>(),
         STAGING_BYTES,
         size_of::<FixtureSource>()
     );
-    hprintln!(
+    out!(
         "measure insns per_frame_max={} per_frame_mean={} fill_per_frame_max={} frames={}",
         max_insns,
         sum_insns / u64::from(totals.frames.max(1)),
         max_fill,
         totals.frames
     );
-    hprintln!(
+    out!(
         "measure insns check_loop_expected=1000000 check_loop_measured={}",
         clock.check(500_000)
     );
@@ -233,7 +252,7 @@ fn init(
 
 #[panic_handler]
 fn panic(info: &PanicInfo) -> ! {
-    hprintln!("PANIC: {}", info);
+    out!("PANIC: {}", info);
     debug::exit(debug::EXIT_FAILURE);
     loop {
         cortex_m::asm::bkpt();
@@ -244,7 +263,7 @@ fn panic(info: &PanicInfo) -> ! {
 // reads the stacked frame it is given and reports it; it never returns.
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
-    hprintln!("HARD FAULT at pc={:#010x}", frame.pc());
+    out!("HARD FAULT at pc={:#010x}", frame.pc());
     debug::exit(debug::EXIT_FAILURE);
     loop {
         cortex_m::asm::bkpt();

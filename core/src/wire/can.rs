@@ -73,6 +73,7 @@ pub struct CanFrame {
 
 /// Why a CAN frame is not one of ours, or a configuration is refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum CanError {
     /// The base identifier leaves no room for all messages in 11/29 bits.
     BadBaseId,

@@ -11,6 +11,7 @@
 
 /// Why COBS encoding or decoding failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum CobsError {
     /// The destination buffer is too small.
     BufferTooSmall,
