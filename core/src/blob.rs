@@ -197,3 +197,112 @@ pub fn analyse<const P: usize, const B: usize>(
     }
     found.saturating_sub(B as u16)
 }
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::ccl;
+    use nalgebra::Vector3;
+
+    extern crate std;
+
+    /// A block of points `cols` wide and `levels` high, 1 m out along +y,
+    /// 2 mm apart across and in height, its lowest row at `z0`.
+    fn block(cols: u16, levels: u16, z0: f32) -> std::vec::Vec<ZonePoint> {
+        let mut pts = std::vec::Vec::new();
+        for level in 0..levels {
+            for col in 0..cols {
+                let surface =
+                    Vector3::new(f32::from(col) * 2.0, 1000.0, z0 + f32::from(level) * 2.0);
+                pts.push(ZonePoint {
+                    col,
+                    level,
+                    row: 100 - level,
+                    depth_mm: 1000.0,
+                    surface,
+                });
+            }
+        }
+        pts
+    }
+
+    fn analysed(pts: &[ZonePoint], thresholds: &BlobThresholds) -> Blob {
+        let mut labels = Labels::<256>::new();
+        ccl::label(pts, 15.0, &mut labels);
+        let mut out: Vec<Blob, 4> = Vec::new();
+        assert_eq!(
+            analyse(pts, &labels, Vector2::zeros(), 0.0, thresholds, &mut out),
+            0
+        );
+        assert_eq!(out.len(), 1);
+        out[0]
+    }
+
+    #[test]
+    fn width_is_measured_across_the_line_of_sight() {
+        // Eight columns 2 mm apart: 14 mm across the line of sight from the origin.
+        let b = analysed(&block(8, 4, 0.0), &BlobThresholds::default());
+        assert!((b.width_mm - 14.0).abs() < 0.1, "{b:?}");
+        assert_eq!(b.verdict, Verdict::Contact);
+        assert_eq!(b.points, 32);
+        // The contact is the tip's centroid: the points within the tip band of the lowest.
+        assert!((b.contact.x - 7.0).abs() < 1e-3 && (b.contact.y - 1000.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn verdicts_follow_the_thresholds() {
+        let t = BlobThresholds::default();
+        assert_eq!(analysed(&block(3, 4, 0.0), &t).verdict, Verdict::Narrow);
+        assert_eq!(analysed(&block(30, 4, 0.0), &t).verdict, Verdict::Wide);
+        assert_eq!(analysed(&block(8, 4, 3.0), &t).verdict, Verdict::Near);
+        assert_eq!(analysed(&block(8, 4, 6.0), &t).verdict, Verdict::Hovering);
+        assert_eq!(analysed(&block(2, 1, 0.0), &t).verdict, Verdict::Small);
+    }
+
+    #[test]
+    fn the_tip_is_never_empty_even_when_half_a_row_exceeds_the_tip_band() {
+        // A row 40 mm high at this depth (a very coarse camera) and a 1 mm tip band:
+        // the lowest point still belongs to the tip, so the contact is not (0, 0).
+        let pts = block(8, 2, 0.0);
+        let mut labels = Labels::<64>::new();
+        ccl::label(&pts, 15.0, &mut labels);
+        let mut out: Vec<Blob, 4> = Vec::new();
+        let t = BlobThresholds {
+            tip_band_mm: 1.0,
+            touch_height_mm: f32::MAX,
+            release_height_mm: f32::MAX,
+            ..BlobThresholds::default()
+        };
+        analyse(&pts, &labels, Vector2::zeros(), 0.04, &t, &mut out);
+        assert!((out[0].contact.y - 1000.0).abs() < 1e-3, "{:?}", out[0]);
+    }
+
+    #[test]
+    fn blobs_past_capacity_are_counted_not_measured() {
+        let mut pts = block(8, 2, 0.0);
+        for p in block(8, 2, 0.0) {
+            pts.push(ZonePoint {
+                col: p.col + 20,
+                surface: p.surface + Vector3::new(500.0, 0.0, 0.0),
+                ..p
+            });
+        }
+        pts.sort_by_key(|p| (p.level, p.col));
+        let mut labels = Labels::<64>::new();
+        ccl::label(&pts, 15.0, &mut labels);
+        let mut out: Vec<Blob, 1> = Vec::new();
+        assert_eq!(
+            analyse(
+                &pts,
+                &labels,
+                Vector2::zeros(),
+                0.0,
+                &BlobThresholds::default(),
+                &mut out
+            ),
+            1
+        );
+        assert_eq!(out.len(), 1);
+    }
+}
