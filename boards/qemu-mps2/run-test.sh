@@ -7,7 +7,8 @@
 #     (less its `measure` lines);
 #   - its event, stats and summary lines equal expected/host-events.txt, the
 #     host pipeline's output for the same frames (bit-exact: the summary line
-#     holds a digest over the events' float bits);
+#     holds a digest over the events' float bits), and so do its gesture
+#     lines and the summary lines' gesture, wire and CAN digests;
 #   - the SysTick instruction clock reads a 1,000,000-instruction loop right;
 #   - each figure of budgets.toml (RAM, flash, instructions per frame) has not
 #     grown more than 10 % over it, and none is over its target.
@@ -116,10 +117,10 @@ for entry in "${machines[@]}"; do
     out="$out_dir/$machine.txt"
     diff -u <(grep -v '^measure ' "$here/expected/firmware-output.txt") <(grep -v '^measure ' "$out") \
         || fail "$machine: output differs from expected/firmware-output.txt"
-    diff -u "$here/expected/host-events.txt" <(grep -E '^(event|stats|summary) ' "$out") \
+    diff -u "$here/expected/host-events.txt" <(grep -E '^(event|gesture|stats|summary) ' "$out") \
         || fail "$machine: events differ from the host's (expected/host-events.txt)"
 done
-say "both machines: output as expected, events equal to the host's ($(grep '^summary ' "$ref"))"
+say "both machines: output as expected, events equal to the host's ($(grep -m 1 '^summary ' "$ref"))"
 
 # --- Budgets ---------------------------------------------------------------
 # `measure` lines are `measure GROUP key=value ...`; keys are unique.
@@ -169,8 +170,10 @@ if ((update)); then
 # rerun \`bash boards/qemu-mps2/run-test.sh --update\` and commit this file.
 
 [ram]
-# Pipeline state (static) + event queue + the stack process() uses (the
-# core's scratch: ccl's row buffers, the contact list). Target 64 KiB.
+# Pipeline state (static) + event queue + gesture recogniser, gesture queue
+# and encoders + the deeper of the stacks process() and the gesture/wire/CAN
+# step use (the core's scratch: ccl's row buffers, the contact list).
+# Target 64 KiB.
 state_plus_scratch_bytes = ${now[state_plus_scratch_bytes]}
 # size_of::<Pipeline<1024, 32, 10, 16>>(): zone points, labels, zone segments, tracker.
 pipeline_bytes = ${now[pipeline_bytes]}
@@ -192,8 +195,10 @@ firmware_bytes = ${now[firmware_bytes]}
 fixture_bytes = ${now[fixture_bytes]}
 
 [instructions]
-# Instructions in one Pipeline::process call (lateral frame), worst and mean
-# over the fixture's frames, by SysTick under -icount shift=0. Target 3000000.
+# Instructions per lateral frame: Pipeline::process, then the gesture
+# recogniser and the wire (COBS) and CAN encoding of the frame's messages;
+# worst and mean over the fixture's frames, by SysTick under -icount
+# shift=0. Target 3000000.
 per_frame_max = ${now[per_frame_max]}
 per_frame_mean = ${now[per_frame_mean]}
 EOF
@@ -255,7 +260,7 @@ decoded="$out_dir/defmt.txt"
 ! grep -qi 'skip\|malformed' "$decoded" "$out_dir/defmt-print.err" \
     || fail "defmt-print skipped malformed frames (see $out_dir/defmt-print.err)"
 [[ "$(tail -n 1 "$decoded")" == ok ]] || fail "defmt: the decoded log does not end with \`ok\`"
-diff -u "$here/expected/host-events.txt" <(grep -E '^(event|stats|summary) ' "$decoded") \
+diff -u "$here/expected/host-events.txt" <(grep -E '^(event|gesture|stats|summary) ' "$decoded") \
     || fail "defmt: the decoded events differ from the host's (expected/host-events.txt)"
 diff -u <(sed -En 's/^event frame=([0-9]+) .* id=([0-9]+) phase=(start|end|cancel) .*/DEBUG frame \1: touch \2 \3/p' \
     "$here/expected/host-events.txt") <(grep '^DEBUG frame .*: touch ' "$decoded" | sed 's/ at (.*)$//') \

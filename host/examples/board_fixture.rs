@@ -28,6 +28,13 @@
 //! summed over the run and one `summary` line with the event count and an
 //! FNV-1a digest over every event's fields, floats by their bits, so that
 //! agreement of the digest means bit-exact agreement.
+//!
+//! It also runs what the firmware sends: every frame's events go to a gesture
+//! `Recogniser` (default config), each gesture printed as a `gesture` line,
+//! and every touch, gesture and heartbeat (every third frame, and a last one
+//! when the source ends) is encoded as a COBS wire frame and as CAN frames;
+//! two more `summary` lines hold the gestures' digest and FNV-1a digests of
+//! all wire bytes and of all CAN identifiers and data.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -38,13 +45,27 @@ use omnisurf_core::calib::LateralCalibration;
 use omnisurf_core::camera::Intrinsics;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::gesture::{Gesture, GestureConfig, GestureEvent, GestureStats, Recogniser};
+use omnisurf_core::io::FrameInfo;
 use omnisurf_core::stats::FrameStats;
 use omnisurf_core::tracker::TrackerConfig;
+use omnisurf_core::wire::can::{
+    CanConfig, CanDrops, CanGesture, CanHeartbeat, CanMessage, CanTouch, CanTouchSurface, Encoder,
+};
+use omnisurf_core::wire::{
+    self, encode_frame, to_fixed_i32, Health, Heartbeat, Message, Repr, Touch, MAX_FRAME_LEN,
+    PX_SCALE,
+};
 use omnisurf_core::zone::ZoneSpec;
 
 const RIG: &str = "wall";
 const SCENARIO: &str = "demo";
 const SEED: u64 = 7;
+/// The firmware's capacities for gestures: tracks at once, gestures a frame.
+const TRACKS: usize = 10;
+const GESTURES: usize = 8;
+/// A heartbeat every this many frames (10 Hz at 30 frames/s).
+const HEARTBEAT_FRAMES: u32 = 3;
 
 fn main() {
     let board = std::env::args_os()
@@ -89,7 +110,9 @@ fn write_all(board: &Path) -> Result<(), String> {
     let mut buf = Vec::new();
     let mut events: heapless::Vec<TouchEvent, { omnisurf_core::config::MAX_EVENTS }> =
         heapless::Vec::new();
-    let mut last_info = None;
+    let mut recogniser = Recogniser::<TRACKS>::new(GestureConfig::default());
+    let mut gestures: heapless::Vec<GestureEvent, GESTURES> = heapless::Vec::new();
+    let mut last_info: Option<FrameInfo> = None;
     let w = usize::from(width);
     for i in 0..scenario.frames.len() {
         let info = scenario.frames.read(i, &mut buf)?;
@@ -109,13 +132,57 @@ fn write_all(board: &Path) -> Result<(), String> {
             .process(&frame, info, &mut events)
             .map_err(|e| format!("frame {i}: {e}"))?;
         report.frame(&stats, &events);
+        // What the firmware sends for this frame.
+        let t = &report.totals;
+        let beat = (t.frames - 1) % HEARTBEAT_FRAMES == 0;
+        let (points_dropped, events_dropped) = (t.points_dropped, t.events_dropped);
+        gestures.clear();
+        let g = recogniser.update(info, &events, &mut gestures);
+        report.gesture_stats(&g);
+        for e in &events {
+            report.link.touch(e, stats.touches_down)?;
+        }
+        for g in &gestures {
+            report.gesture(g)?;
+        }
+        if beat {
+            let h = heartbeat(
+                info.index,
+                Health::Ok,
+                points_dropped,
+                events_dropped,
+                stats.touches_down,
+            );
+            report.link.heartbeat(info.t_us, &h)?;
+        }
         last_info = Some(info);
     }
-    // The source has ended: touches still down are cancelled (as `omnisurf run` does).
+    // The source has ended: touches still down are cancelled (as `omnisurf run` does),
+    // a waiting tap fires, a last heartbeat says so.
     if let Some(info) = last_info {
         events.clear();
+        gestures.clear();
         let stats = p.source_lost(info, &mut events);
+        let g = recogniser.update(info, &events, &mut gestures);
+        let f = recogniser.finish(info, &mut gestures);
+        report.gesture_stats(&g);
+        report.gesture_stats(&f);
         report.lost(&stats, &events);
+        for e in &events {
+            report.link.touch(e, stats.touches_down)?;
+        }
+        for g in &gestures {
+            report.gesture(g)?;
+        }
+        let t = &report.totals;
+        let end = heartbeat(
+            info.index,
+            Health::Ended,
+            t.points_dropped,
+            t.events_dropped,
+            0,
+        );
+        report.link.heartbeat(info.t_us, &end)?;
     }
 
     let fixtures = board.join("fixtures");
@@ -357,6 +424,9 @@ struct Report {
     totals: Totals,
     digest: Fnv,
     events: u32,
+    link: Link,
+    gestures_dropped: u32,
+    ambiguous: u32,
 }
 
 #[derive(Default)]
@@ -427,11 +497,29 @@ impl Report {
         self.events += 1;
     }
 
+    fn gesture_stats(&mut self, s: &GestureStats) {
+        self.gestures_dropped += u32::from(s.dropped);
+        self.ambiguous += u32::from(s.ambiguous);
+    }
+
+    /// A gesture event: its line (after the frame's event lines, as the
+    /// firmware prints them), its digest, its wire and CAN frames.
+    fn gesture(&mut self, g: &GestureEvent) -> Result<(), String> {
+        // The firmware prints a frame's gestures after its events: the
+        // events of this frame are already in `lines`.
+        self.lines.push_str(&gesture_line(g));
+        self.lines.push('\n');
+        self.link.gesture(g)
+    }
+
     fn text(&self) -> String {
         let t = &self.totals;
+        let l = &self.link;
         format!(
             "{}stats frames={} pixels_read={} in_range={} points_kept={} points_dropped={} blobs_found={} blobs_dropped={} contacts={} tracks_refused={} events_dropped={}\n\
-             summary events={} digest={:016x}\n",
+             summary events={} digest={:016x}\n\
+             summary gestures={} gestures_dropped={} ambiguous={} gesture_digest={:016x}\n\
+             summary wire_frames={} wire_bytes={} wire_digest={:016x} can_frames={} can_digest={:016x} heartbeats={}\n",
             self.lines,
             t.frames,
             t.pixels_read,
@@ -444,7 +532,17 @@ impl Report {
             t.tracks_refused,
             t.events_dropped,
             self.events,
-            self.digest.0
+            self.digest.0,
+            l.gestures,
+            self.gestures_dropped,
+            self.ambiguous,
+            l.gesture_digest.0,
+            l.wire_frames,
+            l.wire_bytes,
+            l.wire_digest.0,
+            l.can_frames,
+            l.can_digest.0,
+            l.heartbeats
         )
     }
 }
@@ -473,4 +571,229 @@ impl Fnv {
             self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
         }
     }
+}
+
+/// The heartbeat after a frame (the firmware's `link::heartbeat`).
+fn heartbeat(
+    frame: u32,
+    health: Health,
+    points_dropped: u64,
+    events_dropped: u64,
+    touches: u16,
+) -> Heartbeat {
+    let sat = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
+    Heartbeat {
+        frame,
+        sensor: 0,
+        health,
+        fps_centi: 3000,
+        calibration_id: 0,
+        frames_dropped: 0,
+        points_dropped: sat(points_dropped),
+        events_dropped: sat(events_dropped),
+        sink_dropped: 0,
+        touches,
+        interval_ms: 100,
+    }
+}
+
+/// The wire form of a gesture event (the firmware's `link::wire_gesture`):
+/// kind by its `GestureKind` order, command 0, display position in 1/16 px,
+/// no surface position.
+fn wire_gesture(g: &GestureEvent, id: u16) -> wire::Gesture {
+    wire::Gesture {
+        frame: g.frame,
+        id,
+        gesture: g.kind() as u8,
+        fingers: g.fingers.count,
+        command: 0,
+        sensor: g.sensor,
+        u: to_fixed_i32(g.u, PX_SCALE),
+        v: to_fixed_i32(g.v, PX_SCALE),
+        x: 0,
+        y: 0,
+    }
+}
+
+/// The encoders' state and the digests of everything encoded (the
+/// firmware's `link::Link`).
+struct Link {
+    seq: u32,
+    gesture_id: u16,
+    can: Encoder,
+    gestures: u32,
+    gesture_digest: Fnv,
+    wire_frames: u32,
+    wire_bytes: u32,
+    wire_digest: Fnv,
+    can_frames: u32,
+    can_digest: Fnv,
+    heartbeats: u32,
+}
+
+impl Default for Link {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            gesture_id: 0,
+            can: Encoder::new(CanConfig::default()),
+            gestures: 0,
+            gesture_digest: Fnv::default(),
+            wire_frames: 0,
+            wire_bytes: 0,
+            wire_digest: Fnv::default(),
+            can_frames: 0,
+            can_digest: Fnv::default(),
+            heartbeats: 0,
+        }
+    }
+}
+
+impl Link {
+    fn wire(&mut self, t_us: u64, message: Message) -> Result<(), String> {
+        let repr = Repr {
+            seq: self.seq,
+            t_us,
+            message,
+        };
+        self.seq = self.seq.wrapping_add(1);
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = encode_frame(&repr, &mut buf).map_err(|e| format!("wire frame: {e}"))?;
+        self.wire_digest.bytes(buf.get(..n).unwrap_or(&[]));
+        self.wire_frames += 1;
+        self.wire_bytes += n as u32;
+        Ok(())
+    }
+
+    fn can(&mut self, msg: &CanMessage) {
+        let f = self.can.encode(msg);
+        self.can_digest.bytes(&f.id.raw().to_le_bytes());
+        self.can_digest.bytes(&f.data);
+        self.can_frames += 1;
+    }
+
+    fn touch(&mut self, e: &TouchEvent, fingers: u16) -> Result<(), String> {
+        self.wire(e.t_us, Message::Touch(Touch::from_event(e, fingers)))?;
+        self.can(&CanMessage::Touch(CanTouch::from_event(e, fingers)));
+        self.can(&CanMessage::TouchSurface(CanTouchSurface::from_event(e)));
+        Ok(())
+    }
+
+    fn gesture(&mut self, g: &GestureEvent) -> Result<(), String> {
+        digest_gesture(&mut self.gesture_digest, g);
+        self.gestures += 1;
+        let w = wire_gesture(g, self.gesture_id);
+        self.gesture_id = self.gesture_id.wrapping_add(1);
+        self.wire(g.t_us, Message::Gesture(w))?;
+        self.can(&CanMessage::Gesture(CanGesture::from_wire(&w)));
+        Ok(())
+    }
+
+    fn heartbeat(&mut self, t_us: u64, h: &Heartbeat) -> Result<(), String> {
+        self.wire(t_us, Message::Heartbeat(*h))?;
+        self.can(&CanMessage::Heartbeat(CanHeartbeat::from_wire(h)));
+        self.can(&CanMessage::Drops(CanDrops::from_wire(h)));
+        self.heartbeats += 1;
+        Ok(())
+    }
+}
+
+/// A gesture's parameters as numbers: integers, and floats by their bits.
+fn params(g: &Gesture) -> ([u64; 2], [f32; 5]) {
+    match *g {
+        Gesture::Tap | Gesture::DoubleTap => ([0, 0], [0.0; 5]),
+        Gesture::LongPress { held_us } | Gesture::Touch { held_us } => ([held_us, 0], [0.0; 5]),
+        Gesture::Drag {
+            start,
+            end,
+            length_px,
+            duration_us,
+        } => (
+            [duration_us, 0],
+            [start[0], start[1], end[0], end[1], length_px],
+        ),
+        Gesture::Swipe {
+            direction,
+            distance_px,
+            speed_px_s,
+        } => (
+            [direction as u64, 0],
+            [distance_px, speed_px_s, 0.0, 0.0, 0.0],
+        ),
+        Gesture::Pinch { scale } => ([0, 0], [scale, 0.0, 0.0, 0.0, 0.0]),
+        Gesture::Rotate { angle_deg } => ([0, 0], [angle_deg, 0.0, 0.0, 0.0, 0.0]),
+        Gesture::Pan { du, dv } => ([0, 0], [du, dv, 0.0, 0.0, 0.0]),
+    }
+}
+
+/// FNV-1a over every field of a gesture event, floats by their bits.
+fn digest_gesture(d: &mut Fnv, g: &GestureEvent) {
+    d.bytes(&g.frame.to_le_bytes());
+    d.bytes(&g.t_us.to_le_bytes());
+    d.bytes(&g.start_us.to_le_bytes());
+    d.bytes(&[g.sensor, g.kind() as u8, g.fingers.count]);
+    for id in g.fingers.ids() {
+        d.bytes(&id.to_le_bytes());
+    }
+    for v in [g.u, g.v] {
+        d.bytes(&v.to_bits().to_le_bytes());
+    }
+    let (ints, floats) = params(&g.gesture);
+    for i in ints {
+        d.bytes(&i.to_le_bytes());
+    }
+    for v in floats {
+        d.bytes(&v.to_bits().to_le_bytes());
+    }
+}
+
+/// A gesture event in the firmware's text format (`link::GestureLine`).
+fn gesture_line(g: &GestureEvent) -> String {
+    let mut s = format!(
+        "gesture frame={} t_us={} start_us={} sensor={} kind={} fingers={} ids=",
+        g.frame,
+        g.t_us,
+        g.start_us,
+        g.sensor,
+        g.kind().as_str(),
+        g.fingers.count
+    );
+    let ids: Vec<String> = g.fingers.ids().iter().map(u16::to_string).collect();
+    s.push_str(&ids.join("+"));
+    let _ = write!(s, " u={} v={}", hundredths(g.u), hundredths(g.v));
+    let _ = match g.gesture {
+        Gesture::Tap | Gesture::DoubleTap => Ok(()),
+        Gesture::LongPress { held_us } | Gesture::Touch { held_us } => {
+            write!(s, " held_us={held_us}")
+        }
+        Gesture::Drag {
+            start,
+            end,
+            length_px,
+            duration_us,
+        } => write!(
+            s,
+            " start={},{} end={},{} length_px={} duration_us={duration_us}",
+            hundredths(start[0]),
+            hundredths(start[1]),
+            hundredths(end[0]),
+            hundredths(end[1]),
+            hundredths(length_px)
+        ),
+        Gesture::Swipe {
+            direction,
+            distance_px,
+            speed_px_s,
+        } => write!(
+            s,
+            " direction={} distance_px={} speed_px_s={}",
+            direction.as_str(),
+            hundredths(distance_px),
+            hundredths(speed_px_s)
+        ),
+        Gesture::Pinch { scale } => write!(s, " scale={}", hundredths(scale)),
+        Gesture::Rotate { angle_deg } => write!(s, " angle_deg={}", hundredths(angle_deg)),
+        Gesture::Pan { du, dv } => write!(s, " du={} dv={}", hundredths(du), hundredths(dv)),
+    };
+    s
 }

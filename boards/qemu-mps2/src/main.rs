@@ -27,6 +27,7 @@ macro_rules! out {
 #[cfg(feature = "defmt")]
 use defmt_semihosting as _;
 
+mod link;
 mod measure;
 mod report;
 mod source;
@@ -45,12 +46,15 @@ use omnisurf_core::ccl::Labels;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::{DepthFrame, FrameError};
+use omnisurf_core::gesture::{GestureConfig, GestureEvent, GestureStats, Recogniser};
 use omnisurf_core::io::{DepthSource, FrameInfo, SourceError};
 use omnisurf_core::pipeline::{LateralDetector, Pipeline};
 use omnisurf_core::stats::FrameStats;
 use omnisurf_core::tracker::Tracker;
+use omnisurf_core::wire::Health;
 use omnisurf_core::zone::ZonePoint;
 
+use link::{GestureLine, Link, HEARTBEAT_FRAMES};
 use measure::{InstructionClock, StackProbe};
 use report::{Digest, EventLine, Totals};
 use source::{FixtureSource, FRAME_PIXELS, STAGING_BYTES};
@@ -67,6 +71,10 @@ const POLYGON: usize = 16;
 /// This board's capacities.
 type BoardPipeline = Pipeline<POINTS, BLOBS, TRACKS, POLYGON>;
 type Events = heapless::Vec<TouchEvent, MAX_EVENTS>;
+/// Gesture events of one frame (a frame ends a few groups at most).
+const GESTURES: usize = 8;
+type Gestures = heapless::Vec<GestureEvent, GESTURES>;
+type BoardRecogniser = Recogniser<TRACKS>;
 
 /// The camera's DMA target: a full 640x480 depth frame, of which the camera
 /// interface fills only the zone rows.
@@ -122,11 +130,16 @@ fn run() -> Result<(), &'static str> {
     let init_stack = init_probe.used();
     let mut source = FixtureSource::new(frame, staging);
     let mut events = Events::new();
+    let mut recogniser = BoardRecogniser::new(GestureConfig::default());
+    let mut gestures = Gestures::new();
+    let mut link = Link::new();
+    let (mut gestures_dropped, mut ambiguous) = (0u32, 0u32);
     let mut totals = Totals::default();
     let mut digest = Digest::new();
     let mut count = 0u32;
     let (mut max_insns, mut sum_insns, mut max_fill) = (0u64, 0u64, 0u64);
-    let (mut process_stack, mut fill_stack) = (0, 0);
+    let (mut max_process, mut sum_process, mut max_send) = (0u64, 0u64, 0u64);
+    let (mut process_stack, mut fill_stack, mut send_stack) = (0, 0, 0);
     // How deep the frame loop's own stack pointer is (painting nothing).
     let loop_depth = StackProbe::paint(0).base_depth();
     let mut last = FrameInfo { index: 0, t_us: 0 };
@@ -149,32 +162,101 @@ fn run() -> Result<(), &'static str> {
         let insns = clock.insns_since(start);
         process_stack = process_stack.max(probe.used());
         let stats = stats.map_err(|_| "frame refused by the pipeline")?;
-        max_insns = max_insns.max(insns);
-        sum_insns += insns;
-        max_fill = max_fill.max(fill);
         totals.frame(&stats);
+        // Gestures, and every message encoded (wire and CAN).
+        let beat = (totals.frames - 1) % HEARTBEAT_FRAMES == 0;
+        let probe = StackProbe::paint(FRAME_PAINT_BYTES);
+        let start_send = clock.now();
+        let sent = send(
+            &mut recogniser,
+            &mut link,
+            &totals,
+            info,
+            &events,
+            stats.touches_down,
+            beat,
+            &mut gestures,
+        );
+        let send_insns = clock.insns_since(start_send);
+        send_stack = send_stack.max(probe.used());
+        let sent = sent?;
+        gestures_dropped += u32::from(sent.dropped);
+        ambiguous += u32::from(sent.ambiguous);
+        max_process = max_process.max(insns);
+        sum_process += insns;
+        max_send = max_send.max(send_insns);
+        max_insns = max_insns.max(insns + send_insns);
+        sum_insns += insns + send_insns;
+        max_fill = max_fill.max(fill);
         for e in &events {
             out!("{}", EventLine(e));
             digest.event(e);
             count += 1;
         }
+        for g in &gestures {
+            out!("{}", GestureLine(g));
+        }
         last = info;
     }
-    // The source has ended: touches still down are cancelled.
+    // The source has ended: touches still down are cancelled; a waiting
+    // tap fires; a last heartbeat says so.
     events.clear();
+    gestures.clear();
     let stats = pipeline.source_lost(last, &mut events);
     totals.lost(&stats);
+    let g = recogniser.update(last, &events, &mut gestures);
+    let f = recogniser.finish(last, &mut gestures);
+    gestures_dropped += u32::from(g.dropped) + u32::from(f.dropped);
+    ambiguous += u32::from(g.ambiguous) + u32::from(f.ambiguous);
     for e in &events {
+        link.touch(e, stats.touches_down)?;
         out!("{}", EventLine(e));
         digest.event(e);
         count += 1;
     }
+    for g in &gestures {
+        link.gesture(g)?;
+        out!("{}", GestureLine(g));
+    }
+    let end = link::heartbeat(
+        last.index,
+        Health::Ended,
+        totals.points_dropped,
+        totals.events_dropped,
+        0,
+    );
+    link.heartbeat(last.t_us, &end)?;
     out!("{}", totals);
     out!("summary events={} digest={:016x}", count, digest.0);
+    out!(
+        "summary gestures={} gestures_dropped={} ambiguous={} gesture_digest={:016x}",
+        link.gestures,
+        gestures_dropped,
+        ambiguous,
+        link.gesture_digest.0
+    );
+    out!(
+        "summary wire_frames={} wire_bytes={} wire_digest={:016x} can_frames={} can_digest={:016x} heartbeats={}",
+        link.wire_frames,
+        link.wire_bytes,
+        link.wire_digest.0,
+        link.can_frames,
+        link.can_digest.0,
+        link.heartbeats
+    );
 
     // Budgets: lines starting with `measure` are checked against budgets.toml.
     let pipeline_bytes = size_of::<BoardPipeline>();
     let events_bytes = size_of::<Events>();
+    let outputs_bytes = size_of::<BoardRecogniser>() + size_of::<Gestures>() + size_of::<Link>();
+    let scratch = process_stack.max(send_stack);
+    out!(
+        "measure ram recogniser_bytes={} gestures_bytes={} link_bytes={} outputs_bytes={}",
+        size_of::<BoardRecogniser>(),
+        size_of::<Gestures>(),
+        size_of::<Link>(),
+        outputs_bytes
+    );
     out!(
         "measure ram pipeline_bytes={} detector_bytes={} points_bytes={} labels_bytes={} tracker_bytes={} events_bytes={}",
         pipeline_bytes,
@@ -185,17 +267,19 @@ fn run() -> Result<(), &'static str> {
         events_bytes
     );
     out!(
-        "measure ram process_stack_bytes={} state_plus_scratch_bytes={}",
+        "measure ram process_stack_bytes={} send_stack_bytes={} state_plus_scratch_bytes={}",
         process_stack,
-        pipeline_bytes + events_bytes + process_stack
+        send_stack,
+        pipeline_bytes + events_bytes + outputs_bytes + scratch
     );
     out!(
-        "measure stack loop_depth_bytes={} process_bytes={} fill_bytes={} init_bytes={} peak_bytes={}",
+        "measure stack loop_depth_bytes={} process_bytes={} send_bytes={} fill_bytes={} init_bytes={} peak_bytes={}",
         loop_depth,
         process_stack,
+        send_stack,
         fill_stack,
         init_stack,
-        loop_depth + process_stack.max(fill_stack).max(init_stack)
+        loop_depth + scratch.max(fill_stack).max(init_stack)
     );
     out!(
         "measure flash fixture_bytes={}",
@@ -208,9 +292,12 @@ fn run() -> Result<(), &'static str> {
         size_of::<FixtureSource>()
     );
     out!(
-        "measure insns per_frame_max={} per_frame_mean={} fill_per_frame_max={} frames={}",
+        "measure insns per_frame_max={} per_frame_mean={} process_per_frame_max={} process_per_frame_mean={} send_per_frame_max={} fill_per_frame_max={} frames={}",
         max_insns,
         sum_insns / u64::from(totals.frames.max(1)),
+        max_process,
+        sum_process / u64::from(totals.frames.max(1)),
+        max_send,
         max_fill,
         totals.frames
     );
@@ -231,6 +318,42 @@ fn process(
     events: &mut Events,
 ) -> Result<FrameStats, FrameError> {
     pipeline.process(frame, info, events)
+}
+
+/// One frame's events to the gesture recogniser, then every touch, gesture
+/// and (every `HEARTBEAT_FRAMES` frames) heartbeat encoded as a wire frame
+/// and CAN frames. Out of line, to measure its stack and instructions.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn send(
+    recogniser: &mut BoardRecogniser,
+    link: &mut Link,
+    totals: &Totals,
+    info: FrameInfo,
+    events: &[TouchEvent],
+    touches_down: u16,
+    beat: bool,
+    gestures: &mut Gestures,
+) -> Result<GestureStats, &'static str> {
+    gestures.clear();
+    let stats = recogniser.update(info, events, gestures);
+    for e in events {
+        link.touch(e, touches_down)?;
+    }
+    for g in gestures.iter() {
+        link.gesture(g)?;
+    }
+    if beat {
+        let h = link::heartbeat(
+            info.index,
+            Health::Ok,
+            totals.points_dropped,
+            totals.events_dropped,
+            touches_down,
+        );
+        link.heartbeat(info.t_us, &h)?;
+    }
+    Ok(stats)
 }
 
 /// The next frame from the source, out of line for the same reason.
