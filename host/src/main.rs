@@ -248,8 +248,8 @@ fn execute(command: Command) -> Result<(), String> {
             seed,
             duration,
         } => {
-            let mut recorded = scenarios::lateral(&scenario, seed, duration)?;
-            let n = scenarios::write(&mut recorded, &out)?;
+            let recorded = scenarios::lateral(&scenario, seed, duration)?;
+            let n = scenarios::write(&recorded, &out)?;
             println!("wrote {n} frames of `{scenario}` to {}", out.display());
             if !recorded.targets.is_empty() {
                 println!("targets: {}", out.join("targets.csv").display());

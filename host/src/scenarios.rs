@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use omnisurf_core::io::FrameInfo;
-use omnisurf_replay::{CameraInfo, RecordingWriter, Target, TruthContact, TruthFrame};
+use omnisurf_replay::{CameraInfo, Target, TruthFrame};
 use omnisurf_sim::rig::Rig;
 use omnisurf_sim::scenario as sim;
 
@@ -49,6 +49,8 @@ pub struct Scenario {
     pub depth_range_mm: (f32, f32),
     /// The display.
     pub display: DisplayInfo,
+    /// The simulator's script, for writing it out.
+    sim: sim::Scenario,
 }
 
 impl Scenario {
@@ -114,23 +116,7 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
     };
     let rig = scenario.rig.clone();
     let truth = (0..scenario.len())
-        .map(|i| {
-            let t = scenario.truth(i);
-            TruthFrame {
-                frame: t.frame,
-                contacts: t
-                    .contacts
-                    .iter()
-                    .map(|c| TruthContact {
-                        u: c.u,
-                        v: c.v,
-                        height_mm: c.height_mm,
-                        touching: c.touching,
-                        finger: Some(c.finger),
-                    })
-                    .collect(),
-            }
-        })
+        .map(|i| omnisurf_sim::write::replay_truth(&scenario.truth(i)))
         .collect();
     let targets = scenario
         .targets
@@ -163,33 +149,24 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
             height_px: u32::from(rig.display.height_px),
             mm_per_px: rig.display.mm_per_px,
         },
-        frames: Box::new(Rendered { scenario, camera }),
+        frames: Box::new(Rendered {
+            scenario: scenario.clone(),
+            camera,
+        }),
+        sim: scenario,
     })
 }
 
-/// Writes a scenario as a recording directory, with `truth.jsonl` and, if it
-/// has targets, `targets.csv`. Returns the number of frames.
-pub fn write(scenario: &mut Scenario, dir: &Path) -> Result<usize, String> {
-    let camera = scenario.frames.camera().clone();
-    let mut writer = RecordingWriter::create(dir, &camera).map_err(|e| e.to_string())?;
-    let progress = progress(scenario.frames.len() as u64, "frames");
-    let mut buf = Vec::new();
-    for i in 0..scenario.frames.len() {
-        let info = scenario.frames.read(i, &mut buf)?;
-        writer
-            .write_frame(&buf, info.t_us)
-            .map_err(|e| e.to_string())?;
-        if let Some(truth) = scenario.truth.get(i) {
-            writer.write_truth(truth).map_err(|e| e.to_string())?;
-        }
-        progress.inc(1);
-    }
+/// Writes a scenario as a recording directory with `truth.jsonl` and, if it
+/// has touch targets, `targets.csv` (the simulator's writer, which renders on
+/// a second core while the first encodes). Returns the number of frames.
+pub fn write(scenario: &Scenario, dir: &Path) -> Result<usize, String> {
+    let progress = progress(u64::from(scenario.sim.len()), "frames");
+    let n = omnisurf_sim::write_scenario_with_progress(&scenario.sim, dir, &mut |done, _| {
+        progress.set_position(done as u64)
+    })
+    .map_err(|e| e.to_string())?;
     progress.finish_and_clear();
-    let n = writer.finish().map_err(|e| e.to_string())?;
-    if !scenario.targets.is_empty() {
-        omnisurf_replay::write_targets(&dir.join("targets.csv"), &scenario.targets)
-            .map_err(|e| e.to_string())?;
-    }
     Ok(n)
 }
 
