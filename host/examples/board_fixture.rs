@@ -53,8 +53,7 @@ use omnisurf_core::wire::can::{
     CanConfig, CanDrops, CanGesture, CanHeartbeat, CanMessage, CanTouch, CanTouchSurface, Encoder,
 };
 use omnisurf_core::wire::{
-    self, encode_frame, to_fixed_i32, Health, Heartbeat, Message, Repr, Touch, MAX_FRAME_LEN,
-    PX_SCALE,
+    self, encode_frame, Health, Heartbeat, Message, Repr, Touch, MAX_FRAME_LEN,
 };
 use omnisurf_core::zone::ZoneSpec;
 
@@ -597,24 +596,6 @@ fn heartbeat(
     }
 }
 
-/// The wire form of a gesture event (the firmware's `link::wire_gesture`):
-/// kind by its `GestureKind` order, command 0, display position in 1/16 px,
-/// no surface position.
-fn wire_gesture(g: &GestureEvent, id: u16) -> wire::Gesture {
-    wire::Gesture {
-        frame: g.frame,
-        id,
-        gesture: g.kind() as u8,
-        fingers: g.fingers.count,
-        command: 0,
-        sensor: g.sensor,
-        u: to_fixed_i32(g.u, PX_SCALE),
-        v: to_fixed_i32(g.v, PX_SCALE),
-        x: 0,
-        y: 0,
-    }
-}
-
 /// The encoders' state and the digests of everything encoded (the
 /// firmware's `link::Link`).
 struct Link {
@@ -682,7 +663,7 @@ impl Link {
     fn gesture(&mut self, g: &GestureEvent) -> Result<(), String> {
         digest_gesture(&mut self.gesture_digest, g);
         self.gestures += 1;
-        let w = wire_gesture(g, self.gesture_id);
+        let w = wire::Gesture::from_event(g, self.gesture_id, 0);
         self.gesture_id = self.gesture_id.wrapping_add(1);
         self.wire(g.t_us, Message::Gesture(w))?;
         self.can(&CanMessage::Gesture(CanGesture::from_wire(&w)));

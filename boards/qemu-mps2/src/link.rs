@@ -11,8 +11,7 @@ use omnisurf_core::wire::can::{
     CanConfig, CanDrops, CanGesture, CanHeartbeat, CanMessage, CanTouch, CanTouchSurface, Encoder,
 };
 use omnisurf_core::wire::{
-    self, encode_frame, to_fixed_i32, Health, Heartbeat, Message, Repr, Touch, MAX_FRAME_LEN,
-    PX_SCALE,
+    self, encode_frame, Health, Heartbeat, Message, Repr, Touch, MAX_FRAME_LEN,
 };
 
 use crate::report::{Digest, Hundredths};
@@ -23,24 +22,6 @@ pub const HEARTBEAT_FRAMES: u32 = 3;
 const HEARTBEAT_INTERVAL_MS: u16 = 100;
 /// Frames per second × 100 that the heartbeat reports (the fixture's rate).
 const FPS_CENTI: u16 = 3000;
-
-/// The wire form of a gesture event: kind by its `GestureKind` order, no
-/// command mapping on the board (0), display position in 1/16 px, no
-/// surface position (0).
-pub fn wire_gesture(g: &GestureEvent, id: u16) -> wire::Gesture {
-    wire::Gesture {
-        frame: g.frame,
-        id,
-        gesture: g.kind() as u8,
-        fingers: g.fingers.count,
-        command: 0,
-        sensor: g.sensor,
-        u: to_fixed_i32(g.u, PX_SCALE),
-        v: to_fixed_i32(g.v, PX_SCALE),
-        x: 0,
-        y: 0,
-    }
-}
 
 /// The heartbeat after a frame.
 pub fn heartbeat(
@@ -132,7 +113,7 @@ impl Link {
     pub fn gesture(&mut self, g: &GestureEvent) -> Result<(), &'static str> {
         digest_gesture(&mut self.gesture_digest, g);
         self.gestures += 1;
-        let w = wire_gesture(g, self.gesture_id);
+        let w = wire::Gesture::from_event(g, self.gesture_id, 0);
         self.gesture_id = self.gesture_id.wrapping_add(1);
         self.wire(g.t_us, Message::Gesture(w))?;
         self.can(&CanMessage::Gesture(CanGesture::from_wire(&w)));

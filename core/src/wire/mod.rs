@@ -483,6 +483,27 @@ pub struct Gesture {
     pub y: i32,
 }
 
+impl Gesture {
+    /// The wire form of a recogniser's gesture event: its kind by
+    /// [`crate::gesture::GestureKind`] order, the identifier and the command
+    /// code it is bound to (0 for none), the display position rounded to the
+    /// fixed-point unit. Gesture events carry no surface position: x, y are 0.
+    pub fn from_event(g: &crate::gesture::GestureEvent, id: u16, command: u16) -> Self {
+        Self {
+            frame: g.frame,
+            id,
+            gesture: g.kind() as u8,
+            fingers: g.fingers.count,
+            command,
+            sensor: g.sensor,
+            u: to_fixed_i32(g.u, PX_SCALE),
+            v: to_fixed_i32(g.v, PX_SCALE),
+            x: 0,
+            y: 0,
+        }
+    }
+}
+
 /// A heartbeat: sent at a fixed interval (10 Hz by default) whether or not
 /// anything touches, so that "nobody is touching" and "the sensor is dead"
 /// look different.
