@@ -93,6 +93,13 @@ impl<W: Write> JsonlWriter<W> {
         self.finish_line()
     }
 
+    /// Writes a line made elsewhere (gesture and command lines), numbered
+    /// with this writer's sequence counter.
+    pub fn line(&mut self, make: impl FnOnce(u64) -> String) -> std::io::Result<()> {
+        self.line = make(self.seq);
+        self.finish_line()
+    }
+
     fn finish_line(&mut self) -> std::io::Result<()> {
         self.line.push('\n');
         self.out.write_all(self.line.as_bytes())?;

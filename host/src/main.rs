@@ -120,6 +120,12 @@ enum Command {
         /// Display size WxH, pixels (TUIO positions are normalised to it).
         #[arg(long)]
         display: Option<String>,
+        /// Recognise gestures and send them (and their commands) to every sink.
+        #[arg(long)]
+        gestures: bool,
+        /// Gesture-to-command bindings (TOML); implies --gestures.
+        #[arg(long)]
+        gesture_map: Option<PathBuf>,
     },
     /// Print the messages of a capture, flagging bad CRCs, sequence gaps and stale heartbeats.
     Decode {
@@ -346,6 +352,8 @@ fn execute(command: Command) -> Result<(), String> {
             strict,
             seed,
             display,
+            gestures,
+            gesture_map,
         } => {
             let board = board
                 .as_deref()
@@ -376,6 +384,14 @@ fn execute(command: Command) -> Result<(), String> {
                 Pipeline::new(core, sensor.id).map_err(|e| format!("{}: {e}", calib.display()))?,
             );
             let mut outputs = outputs(&sink, display)?;
+            if gestures || gesture_map.is_some() {
+                let map = gesture_map
+                    .as_deref()
+                    .map(omnisurf::gestures::GestureMap::load)
+                    .transpose()?
+                    .unwrap_or_default();
+                outputs.gestures = Some(omnisurf::run::Gestures::new(map));
+            }
             let mut frames = open_frames(&source, seed)?;
             let progress = scenarios::progress(frames.len() as u64, "frames");
             let options = RunOptions {

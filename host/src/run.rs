@@ -7,12 +7,14 @@ use std::io::Write;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::gesture::{GestureConfig, GestureEvent, Recogniser};
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::Pipeline;
-use omnisurf_core::wire::{Health, Heartbeat};
+use omnisurf_core::wire::{self, Health, Heartbeat};
 use omnisurf_sinks::{Output, Sinks};
 
 use crate::frames::Frames;
+use crate::gestures::{command_line, gesture_line, GestureMap};
 use crate::jsonl::{JsonlWriter, Status};
 
 /// Heartbeats to the sinks, every 100 ms of frame time.
@@ -57,6 +59,29 @@ pub struct Outputs {
     pub human: Option<Box<dyn Write>>,
     /// Serial, CAN and TUIO sinks.
     pub sinks: Sinks,
+    /// Gesture recognition, if asked for: gestures and the commands they are
+    /// bound to go to every output as their own events.
+    pub gestures: Option<Gestures>,
+}
+
+/// The gesture recogniser of a run and the commands its gestures map to.
+pub struct Gestures {
+    /// The recogniser.
+    pub recogniser: Box<Recogniser>,
+    /// Gesture-to-command bindings (empty: gestures only, command 0).
+    pub map: GestureMap,
+    next_id: u16,
+}
+
+impl Gestures {
+    /// A recogniser with the default thresholds and `map`'s bindings.
+    pub fn new(map: GestureMap) -> Self {
+        Self {
+            recogniser: Box::new(Recogniser::new(GestureConfig::default())),
+            map,
+            next_id: 0,
+        }
+    }
 }
 
 impl Outputs {
@@ -80,6 +105,54 @@ impl Outputs {
             )?;
         }
         self.sinks.push(Output::Touch { event: *e, fingers });
+        Ok(())
+    }
+
+    /// Feeds a frame's touch events to the recogniser (or, at the end, flushes
+    /// it) and sends what it recognised.
+    fn gestures(
+        &mut self,
+        info: FrameInfo,
+        events: &[TouchEvent],
+        end: bool,
+    ) -> std::io::Result<()> {
+        let Some(g) = self.gestures.as_mut() else {
+            return Ok(());
+        };
+        let mut found: heapless::Vec<GestureEvent, MAX_EVENTS> = heapless::Vec::new();
+        if end {
+            g.recogniser.finish(info, &mut found);
+        } else {
+            g.recogniser.update(info, events, &mut found);
+        }
+        for e in &found {
+            let command = g.map.command_for(e);
+            if let Some(j) = self.jsonl.as_mut() {
+                j.line(|seq| gesture_line(seq, e))?;
+                if let Some(c) = &command {
+                    j.line(|seq| command_line(seq, c, &g.map))?;
+                }
+            }
+            if let Some(h) = self.human.as_mut() {
+                let bound =
+                    command.map_or(String::new(), |c| format!("  -> command {}", c.command));
+                writeln!(
+                    h,
+                    "frame {:6}  gesture {} with {} finger(s) at u {:7.1} v {:7.1}{bound}",
+                    e.frame,
+                    e.kind().as_str(),
+                    e.fingers.count,
+                    e.u,
+                    e.v
+                )?;
+            }
+            let gesture = wire::Gesture::from_event(e, g.next_id, command.map_or(0, |c| c.command));
+            g.next_id = g.next_id.wrapping_add(1);
+            self.sinks.push(Output::Gesture {
+                t_us: e.t_us,
+                gesture,
+            });
+        }
         Ok(())
     }
 
@@ -172,6 +245,7 @@ pub fn run(
         for e in &events {
             out.event(e, touches_down).map_err(io)?;
         }
+        out.gestures(info, &events, false).map_err(io)?;
         out.sinks.push(Output::FrameEnd {
             frame: info.index,
             t_us: info.t_us,
@@ -203,6 +277,8 @@ pub fn run(
     for e in &events {
         out.event(e, stats.touches_down).map_err(io)?;
     }
+    out.gestures(last, &events, false).map_err(io)?;
+    out.gestures(last, &[], true).map_err(io)?;
     let end = status(&summary, last, 0.0, Health::Ended, 0);
     out.heartbeat(&end, options.calibration_id);
     if let Some(j) = out.jsonl.as_mut() {

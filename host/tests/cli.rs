@@ -377,3 +377,63 @@ fn the_horizon_is_proposed_when_left_out() {
         .unwrap();
     assert!(rms < 2.0, "{out}");
 }
+
+#[test]
+fn gestures_and_their_commands_reach_the_jsonl_sink() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let map = dir.path().join("robot.toml");
+    std::fs::write(
+        &map,
+        "[[binding]]\ngesture = \"tap\"\nfingers = 1\ncommand = 12\n",
+    )
+    .unwrap();
+    let out = ok(&[
+        "run",
+        "--source",
+        "sim:demo",
+        "--seed",
+        "1",
+        "--calib",
+        calib.to_str().unwrap(),
+        "--gesture-map",
+        map.to_str().unwrap(),
+        "--sink",
+        "jsonl:-",
+    ]);
+    let lines: Vec<serde_json::Value> = out
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let gestures: Vec<&serde_json::Value> =
+        lines.iter().filter(|l| l["kind"] == "gesture").collect();
+    let commands: Vec<&serde_json::Value> =
+        lines.iter().filter(|l| l["kind"] == "command").collect();
+    assert!(
+        gestures.iter().any(|g| g["gesture"] == "tap"),
+        "{gestures:?}"
+    );
+    assert!(
+        !commands.is_empty() && commands.iter().all(|c| c["command"] == 12),
+        "{commands:?}"
+    );
+    for (i, l) in lines.iter().enumerate() {
+        assert_eq!(
+            l["seq"].as_u64(),
+            Some(i as u64),
+            "one sequence over touches, gestures, commands, status"
+        );
+    }
+    // A bad mapping file is refused naming it.
+    std::fs::write(&map, "[[binding]]\ngesture = \"wave\"\ncommand = 1\n").unwrap();
+    let err = refused(&[
+        "run",
+        "--source",
+        "sim:demo",
+        "--calib",
+        calib.to_str().unwrap(),
+        "--gesture-map",
+        map.to_str().unwrap(),
+    ]);
+    assert!(err.contains("robot.toml"), "{err}");
+}
