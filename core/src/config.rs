@@ -13,6 +13,8 @@ pub const MAX_TRACKS: usize = 10;
 pub const MAX_EVENTS: usize = 32;
 /// Vertices of the workspace polygon Q.
 pub const MAX_POLYGON: usize = 16;
+/// Sensors fused into one surface.
+pub const MAX_SENSORS: usize = 4;
 
 /// Frames a new touch must be seen before its `start` (TR-459: 4).
 pub const DWELL_FRAMES: u8 = 4;

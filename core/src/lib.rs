@@ -21,6 +21,7 @@ pub mod ccl;
 pub mod config;
 pub mod event;
 pub mod frame;
+pub mod fusion;
 pub mod geometry;
 pub mod gesture;
 pub mod io;

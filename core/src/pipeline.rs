@@ -27,6 +27,7 @@ pub struct LateralDetector<
     const Q: usize = MAX_POLYGON,
 > {
     calib: LateralCalibration<Q>,
+    sensor: u8,
     zone: Zone,
     workspace: Region<Q>,
     camera_xy: Vector2<f32>,
@@ -37,8 +38,8 @@ pub struct LateralDetector<
 }
 
 impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
-    /// A detector for a checked calibration.
-    pub fn new(calib: LateralCalibration<Q>) -> Result<Self, CalibError> {
+    /// A detector for sensor number `sensor` with a checked calibration.
+    pub fn new(calib: LateralCalibration<Q>, sensor: u8) -> Result<Self, CalibError> {
         let (calib, zone) = calib
             .new_checked()
             .inspect_err(|e| warn!("calibration refused: {:?}", e))?;
@@ -48,6 +49,7 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         let workspace = Region::new(calib.workspace.clone());
         Ok(Self {
             calib,
+            sensor,
             zone,
             workspace,
             camera_xy,
@@ -132,6 +134,7 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
                         y_mm: b.contact.y,
                         height_mm: b.bottom_mm.max(0.0),
                         touching: b.verdict == Verdict::Contact,
+                        sensor: self.sensor,
                     };
                     if contacts.push(detection).is_err() {
                         stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
@@ -164,7 +167,6 @@ pub struct Pipeline<
 > {
     detector: LateralDetector<P, B, Q>,
     tracker: Tracker<T>,
-    sensor: u8,
 }
 
 impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P, B, T, Q> {
@@ -172,9 +174,8 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
     pub fn new(calib: LateralCalibration<Q>, sensor: u8) -> Result<Self, CalibError> {
         let tracker = Tracker::new(calib.tracker);
         Ok(Self {
-            detector: LateralDetector::new(calib)?,
+            detector: LateralDetector::new(calib, sensor)?,
             tracker,
-            sensor,
         })
     }
 
@@ -201,7 +202,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         self.detector.detect(frame, &mut contacts, &mut stats)?;
         let t = self
             .tracker
-            .update(&contacts, info.index, info.t_us, self.sensor, events);
+            .update(&contacts, info.index, info.t_us, events);
         stats.tracks = t.tracks;
         stats.touches_down = t.touches_down;
         stats.tracks_refused = t.tracks_refused;
@@ -232,9 +233,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         info: FrameInfo,
         events: &mut Vec<TouchEvent, E>,
     ) -> FrameStats {
-        let t = self
-            .tracker
-            .cancel_all(info.index, info.t_us, self.sensor, events);
+        let t = self.tracker.cancel_all(info.index, info.t_us, events);
         FrameStats {
             tracks: t.tracks,
             touches_down: t.touches_down,

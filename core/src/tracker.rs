@@ -55,6 +55,10 @@ pub struct Detection {
     /// Low enough to start a touch. A detection that is not can only keep a
     /// track alive (the release side of the touch hysteresis).
     pub touching: bool,
+    /// The sensor that saw it (after fusion: the one that saw it best). A
+    /// track's events carry the sensor of its last detection, so a touch
+    /// handed over between sensors keeps its id and changes its sensor.
+    pub sensor: u8,
 }
 
 impl Detection {
@@ -204,12 +208,11 @@ struct Track {
     last: Detection,
 }
 
-/// Frame, time and sensor, shared by all events of a call.
+/// Frame and time, shared by all events of a call.
 #[derive(Clone, Copy)]
 struct Stamp {
     frame: u32,
     t_us: u64,
-    sensor: u8,
 }
 
 impl Track {
@@ -299,7 +302,7 @@ impl Track {
         TouchEvent {
             frame: s.frame,
             t_us: s.t_us,
-            sensor: s.sensor,
+            sensor: self.last.sensor,
             id,
             phase,
             u: self.last.u,
@@ -417,14 +420,9 @@ impl<const N: usize> Tracker<N> {
         detections: &[Detection],
         frame: u32,
         t_us: u64,
-        sensor: u8,
         events: &mut Vec<TouchEvent, E>,
     ) -> TrackerStats {
-        let stamp = Stamp {
-            frame,
-            t_us,
-            sensor,
-        };
+        let stamp = Stamp { frame, t_us };
         let mut stats = TrackerStats::default();
         let dt_s = self.dt_s(t_us);
         for track in self.tracks.iter_mut() {
@@ -470,22 +468,38 @@ impl<const N: usize> Tracker<N> {
         &mut self,
         frame: u32,
         t_us: u64,
-        sensor: u8,
         events: &mut Vec<TouchEvent, E>,
     ) -> TrackerStats {
-        let stamp = Stamp {
-            frame,
-            t_us,
-            sensor,
-        };
+        let stats = self.cancel_where(|_| true, Stamp { frame, t_us }, events);
+        self.last_t_us = None;
+        stats
+    }
+
+    /// One of several fused sensors was lost: the tracks it saw last end
+    /// (with `Cancel` if they were down); the others go on.
+    pub fn cancel_sensor<const E: usize>(
+        &mut self,
+        sensor: u8,
+        frame: u32,
+        t_us: u64,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> TrackerStats {
+        self.cancel_where(|t| t.last.sensor == sensor, Stamp { frame, t_us }, events)
+    }
+
+    fn cancel_where<const E: usize>(
+        &mut self,
+        cancel: impl Fn(&Track) -> bool,
+        stamp: Stamp,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> TrackerStats {
         let mut stats = TrackerStats::default();
-        for track in self.tracks.iter() {
+        for track in self.tracks.iter().filter(|t| cancel(t)) {
             if let Some(id) = track.id() {
                 push(events, track.event(id, Phase::Cancel, stamp), &mut stats);
             }
         }
-        self.tracks.clear();
-        self.last_t_us = None;
+        self.tracks.retain(|t| !cancel(t));
         self.count(stats)
     }
 
@@ -693,6 +707,7 @@ mod tests {
             y_mm: v / 2.0,
             height_mm: 1.0,
             touching: true,
+            sensor: 1,
         }
     }
 
@@ -715,7 +730,7 @@ mod tests {
             let t_us = u64::from(self.frame) * FRAME_US;
             let stats = self
                 .tracker
-                .update(detections, self.frame, t_us, 0, &mut events);
+                .update(detections, self.frame, t_us, &mut events);
             self.frame += 1;
             (events, stats)
         }
@@ -960,12 +975,12 @@ mod tests {
         let mut stats = TrackerStats::default();
         for frame in 0..u32::from(DWELL_FRAMES) {
             let mut events = Vec::<TouchEvent, 1>::new();
-            stats = tracker.update(&two, frame, u64::from(frame) * FRAME_US, 0, &mut events);
+            stats = tracker.update(&two, frame, u64::from(frame) * FRAME_US, &mut events);
         }
         assert_eq!((stats.events_dropped, stats.touches_down), (1, 2));
         assert_eq!(tracker.touches_down(), 2);
         let mut events = Events::new();
-        tracker.update(&two, 4, 4 * FRAME_US, 0, &mut events);
+        tracker.update(&two, 4, 4 * FRAME_US, &mut events);
         assert_eq!(phases(&events), [(0, Phase::Move), (1, Phase::Move)]);
     }
 
@@ -975,14 +990,35 @@ mod tests {
         down_at(&mut run, at_uv(100.0, 100.0));
         run.frame(&[at_uv(100.0, 100.0), at_uv(300.0, 300.0)]);
         let mut events = Events::new();
-        let stats = run.tracker.cancel_all(9, 9 * FRAME_US, 2, &mut events);
+        let stats = run.tracker.cancel_all(9, 9 * FRAME_US, &mut events);
         assert_eq!(phases(&events), [(0, Phase::Cancel)]);
-        assert_eq!(events.first().map(|e| (e.frame, e.sensor)), Some((9, 2)));
+        assert_eq!(events.first().map(|e| (e.frame, e.sensor)), Some((9, 1)));
         assert_eq!(stats, TrackerStats::default());
         assert_eq!(run.tracker.touches_down(), 0);
         assert!(
             run.frame(&[at_uv(100.0, 100.0)]).0.is_empty(),
             "a new touch dwells again"
+        );
+    }
+
+    #[test]
+    fn cancel_sensor_ends_only_the_tracks_that_sensor_saw_last() {
+        let mut run = Run::<4>::new();
+        let other = Detection {
+            sensor: 2,
+            ..at_uv(300.0, 300.0)
+        };
+        for _ in 0..4 {
+            run.frame(&[at_uv(100.0, 100.0), other]);
+        }
+        let mut events = Events::new();
+        run.tracker.cancel_sensor(2, 9, 9 * FRAME_US, &mut events);
+        assert_eq!(phases(&events), [(1, Phase::Cancel)]);
+        assert_eq!(events.first().map(|e| e.sensor), Some(2));
+        assert_eq!(run.tracker.touches_down(), 1);
+        assert_eq!(
+            phases(&run.frame(&[at_uv(100.0, 100.0)]).0),
+            [(0, Phase::Move)]
         );
     }
 
@@ -1008,7 +1044,7 @@ mod tests {
             .enumerate()
         {
             let frame = u32::try_from(frame).unwrap_or(0);
-            tracker.update(&[at_uv(100.0, 100.0)], frame, t_us, 0, &mut events);
+            tracker.update(&[at_uv(100.0, 100.0)], frame, t_us, &mut events);
         }
         assert_eq!(tracker.touches_down(), 1);
         assert!(events
@@ -1024,7 +1060,7 @@ mod tests {
         };
         let mut tracker = Tracker::<4>::new(config);
         let mut events = Events::new();
-        tracker.update(&[at_uv(1.0, 2.0)], 0, 0, 0, &mut events);
+        tracker.update(&[at_uv(1.0, 2.0)], 0, 0, &mut events);
         assert_eq!(phases(&events), [(0, Phase::Start)]);
     }
 
@@ -1140,7 +1176,7 @@ mod tests {
                 t_us = if *special == 1 { t_us.saturating_sub(*step_us) } else { t_us + step_us };
                 let mut events = Vec::<TouchEvent, 64>::new();
                 let stats = if *special == 0 {
-                    tracker.cancel_all(frame, t_us, 1, &mut events)
+                    tracker.cancel_all(frame, t_us, &mut events)
                 } else {
                     let mask = mask_a | mask_b; // each finger present 3/4 of the time
                     let mut detections = Vec::<Detection, 16>::new();
@@ -1156,7 +1192,7 @@ mod tests {
                     if *special == 2 {
                         let _ = detections.push(at_uv(f32::NAN, 0.0));
                     }
-                    tracker.update(&detections, frame, t_us, 1, &mut events)
+                    tracker.update(&detections, frame, t_us, &mut events)
                 };
                 proptest::prop_assert_eq!(stats.events_dropped, 0);
                 for e in &events {
@@ -1174,7 +1210,7 @@ mod tests {
                 proptest::prop_assert!(usize::from(stats.tracks) <= 4);
             }
             let mut events = Vec::<TouchEvent, 64>::new();
-            tracker.cancel_all(0, 0, 1, &mut events);
+            tracker.cancel_all(0, 0, &mut events);
             for e in &events {
                 proptest::prop_assert!(e.phase == Phase::Cancel && down.remove(&e.id));
             }

@@ -164,7 +164,7 @@ pub fn calibrate_lateral(
     // finger-sized blobs too, but they are higher up. Blobs wider than a
     // fingertip count too: a thick zone joins the fingertip to its hand.
     let mut detector: Box<LateralDetector> =
-        Box::new(LateralDetector::new(rough.clone()).map_err(|e| fail("zone")(e.to_string()))?);
+        Box::new(LateralDetector::new(rough.clone(), 0).map_err(|e| fail("zone")(e.to_string()))?);
     let mut samples: Vec<Vector3<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, _frame| {
         let fingertip = |label: u16| {
@@ -203,7 +203,7 @@ pub fn calibrate_lateral(
         ..rough.clone()
     };
     let mut detector: Box<LateralDetector> = Box::new(
-        LateralDetector::new(measure(to_surface)).map_err(|e| fail("zone")(e.to_string()))?,
+        LateralDetector::new(measure(to_surface), 0).map_err(|e| fail("zone")(e.to_string()))?,
     );
     let mut per_target: Vec<Vec<(Vector2<f32>, f32)>> = vec![Vec::new(); targets.len()];
     let mut contacts: Vec<Vector2<f64>> = Vec::new();
