@@ -65,6 +65,11 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         &self.calib
     }
 
+    /// The sensor number its detections carry.
+    pub fn sensor(&self) -> u8 {
+        self.sensor
+    }
+
     /// The zone in use.
     pub fn zone(&self) -> &Zone {
         &self.zone

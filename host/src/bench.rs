@@ -18,6 +18,8 @@ use omnisurf_replay::{CameraInfo, Recording, RecordingWriter};
 use crate::frames::Frames;
 use crate::jsonl::JsonlWriter;
 use crate::run::{run, Outputs, RunOptions};
+use crate::sensors::Sensors;
+use crate::stream::Sequential;
 
 /// The figures `omnisurf bench` prints.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -117,16 +119,16 @@ pub fn bench(
             .map_err(|e| e.to_string())?;
     }
     writer.finish().map_err(|e| e.to_string())?;
-    let mut recording = Recording::open(&dir).map_err(|e| e.to_string())?;
-    let mut p = Box::new(pipeline.clone());
+    let recording = Recording::open(&dir).map_err(|e| e.to_string())?;
+    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
     let mut out = Outputs {
         jsonl: Some(JsonlWriter::new(Box::new(std::io::sink()))),
         ..Outputs::default()
     };
     let start = Instant::now();
     let summary = run(
-        &mut recording as &mut dyn Frames,
-        &mut p,
+        vec![Box::new(Sequential::new(recording))],
+        &mut sensors,
         &mut out,
         RunOptions::default(),
         |_, _, _| {},

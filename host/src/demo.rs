@@ -7,7 +7,6 @@
 use std::path::Path;
 
 use omnisurf_core::event::TouchEvent;
-use omnisurf_core::pipeline::Pipeline;
 use omnisurf_replay::Recording;
 
 use crate::calib_file::{CalibrationFile, SensorCalibration, VERSION};
@@ -18,6 +17,8 @@ use crate::jsonl::JsonlWriter;
 use crate::picture::{depth_image, draw_blobs, draw_zone, Canvas};
 use crate::run::{run, Outputs, RunOptions};
 use crate::scenarios;
+use crate::sensors::Sensors;
+use crate::stream::Sequential;
 
 /// Runs the demo into `out`.
 pub fn demo(out: &Path) -> Result<(), String> {
@@ -67,7 +68,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
 
     println!("4. running it; events (also in events.jsonl):");
     let mut recording = Recording::open(&demo_dir).map_err(|e| e.to_string())?;
-    let mut pipeline: Box<Pipeline> = Box::new(Pipeline::new(calib, 0).map_err(|e| e.to_string())?);
+    let mut sensors = Sensors::single(calib, 0)?;
     let events_path = out.join("events.jsonl");
     let file = std::fs::File::create(&events_path)
         .map_err(|e| format!("{}: {e}", events_path.display()))?;
@@ -80,13 +81,15 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let mut best: Option<(u16, Snapshot)> = None;
     let mut buf = Vec::new();
     let summary = run(
-        &mut recording,
-        &mut pipeline,
+        vec![Box::new(Sequential::new(&mut recording))],
+        &mut sensors,
         &mut outputs,
         RunOptions::default(),
         |p, info, events| {
             all.extend_from_slice(events);
-            let d = p.detector();
+            let Some(d) = p.detector(0) else {
+                return;
+            };
             let contacts = d
                 .blobs()
                 .iter()
@@ -136,7 +139,10 @@ pub fn demo(out: &Path) -> Result<(), String> {
         u32::from(camera.intrinsics.height),
     );
     let mut depth = depth_image(&buf, w, h, camera.depth_unit_mm, (500.0, 2500.0));
-    let zone = pipeline.detector().zone().clone();
+    let zone = sensors
+        .detector(0)
+        .map(|d| d.zone().clone())
+        .ok_or("no sensor")?;
     draw_zone(&mut depth, &zone);
     draw_blobs(&mut depth, &snap.points, &snap.labels, &snap.blobs);
 

@@ -17,6 +17,8 @@ use crate::calibrate::{calibrate_lateral, LateralReport};
 use crate::picture::{Canvas, PALETTE};
 use crate::run::{run, Outputs, RunOptions};
 use crate::scenarios::{self, Scenario};
+use crate::sensors::Sensors;
+use crate::stream::Sequential;
 
 /// Mean and standard deviation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
@@ -161,11 +163,11 @@ impl From<&LateralReport> for CalibrationFigures {
 
 /// Runs a scenario and returns every event.
 fn events_of(scenario: &mut Scenario, pipeline: &Pipeline) -> Result<Vec<TouchEvent>, String> {
-    let mut p = Box::new(pipeline.clone());
+    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
     let mut all = Vec::new();
     run(
-        scenario.frames.as_mut(),
-        &mut p,
+        vec![Box::new(Sequential::new(scenario.frames.as_mut()))],
+        &mut sensors,
         &mut Outputs::default(),
         RunOptions::default(),
         |_, _, events| all.extend_from_slice(events),

@@ -19,6 +19,30 @@ pub trait Frames {
     fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String>;
 }
 
+impl<F: Frames + ?Sized> Frames for &mut F {
+    fn camera(&self) -> &CameraInfo {
+        (**self).camera()
+    }
+    fn len(&self) -> usize {
+        (**self).len()
+    }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+        (**self).read(index, buf)
+    }
+}
+
+impl<F: Frames + ?Sized> Frames for Box<F> {
+    fn camera(&self) -> &CameraInfo {
+        (**self).camera()
+    }
+    fn len(&self) -> usize {
+        (**self).len()
+    }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+        (**self).read(index, buf)
+    }
+}
+
 impl Frames for Recording {
     fn camera(&self) -> &CameraInfo {
         Recording::camera(self)

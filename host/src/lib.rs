@@ -14,3 +14,5 @@ pub mod jsonl;
 pub mod picture;
 pub mod run;
 pub mod scenarios;
+pub mod sensors;
+pub mod stream;

@@ -11,7 +11,9 @@ use omnisurf::frames::Frames;
 use omnisurf::jsonl::JsonlWriter;
 use omnisurf::run::{run, Outputs, RunOptions};
 use omnisurf::scenarios;
-use omnisurf_core::pipeline::Pipeline;
+use omnisurf::sensors::Sensors;
+use omnisurf::stream::{Faulty, FrameStream, Paced, Sequential};
+use omnisurf_core::fusion::FusionConfig;
 use omnisurf_replay::{Fakenect, Recording};
 
 #[derive(Parser)]
@@ -97,12 +99,22 @@ enum Command {
     },
     /// Detect touches and write events.
     Run {
-        /// replay:DIR, fakenect:DIR or sim:SCENARIO (or from --board).
+        /// replay:DIR, fakenect:DIR or sim:SCENARIO (or from --board); one per
+        /// sensor, in the order of the calibrated sensors, to fuse several.
         #[arg(long, required_unless_present = "board")]
-        source: Option<SourceSpec>,
-        /// Calibration file (or from --board).
+        source: Vec<SourceSpec>,
+        /// Calibration file (or from --board); several files' sensors are
+        /// joined in order.
         #[arg(long, required_unless_present = "board")]
-        calib: Option<PathBuf>,
+        calib: Vec<PathBuf>,
+        /// Deliver recorded frames at their own pace, as a camera would (the
+        /// clock then drives heartbeats and stall detection).
+        #[arg(long)]
+        realtime: bool,
+        /// Inject a fault into every source: lost:A[-B], stall:A[-B],
+        /// short:A[-B] or back:A[-B] (frame indices); as many as wanted.
+        #[arg(long)]
+        fault: Vec<omnisurf::stream::Fault>,
         /// A board profile (boards/NAME/board.toml) giving source, calibration, sinks and display;
         /// options given as well override it.
         #[arg(long)]
@@ -184,7 +196,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames>, String> {
+fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames + Send>, String> {
     Ok(match source {
         SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
@@ -347,6 +359,8 @@ fn execute(command: Command) -> Result<(), String> {
         Command::Run {
             source,
             calib,
+            realtime,
+            fault,
             board,
             sink,
             strict,
@@ -359,12 +373,16 @@ fn execute(command: Command) -> Result<(), String> {
                 .as_deref()
                 .map(omnisurf::board::Board::load)
                 .transpose()?;
-            let source = source
-                .or_else(|| board.as_ref().map(|b| b.source.clone()))
-                .ok_or("--source is required")?;
-            let calib = calib
-                .or_else(|| board.as_ref().map(|b| b.calib.clone()))
-                .ok_or("--calib is required")?;
+            let sources = match (source.is_empty(), &board) {
+                (false, _) => source,
+                (true, Some(b)) => vec![b.source.clone()],
+                (true, None) => return Err("--source is required".into()),
+            };
+            let calibs = match (calib.is_empty(), &board) {
+                (false, _) => calib,
+                (true, Some(b)) => vec![b.calib.clone()],
+                (true, None) => return Err("--calib is required".into()),
+            };
             let sink = match (sink.is_empty(), &board) {
                 (false, _) => sink,
                 (true, Some(b)) => b.sinks.clone(),
@@ -375,14 +393,24 @@ fn execute(command: Command) -> Result<(), String> {
                 (None, Some(b)) => b.display,
                 (None, None) => (1024, 768),
             };
-            let file = CalibrationFile::load(&calib).map_err(|e| e.to_string())?;
-            let sensor = &file.sensor[0];
-            let core = sensor
-                .to_core()
-                .map_err(|e| format!("{}: {e}", calib.display()))?;
-            let mut pipeline: Box<Pipeline> = Box::new(
-                Pipeline::new(core, sensor.id).map_err(|e| format!("{}: {e}", calib.display()))?,
-            );
+            let mut calibrated = Vec::new();
+            for path in &calibs {
+                let file = CalibrationFile::load(path).map_err(|e| e.to_string())?;
+                for sensor in &file.sensor {
+                    let core = sensor
+                        .to_core()
+                        .map_err(|e| format!("{}: {e}", path.display()))?;
+                    calibrated.push((sensor.id, core));
+                }
+            }
+            if calibrated.len() != sources.len() {
+                return Err(format!(
+                    "{} sources for {} calibrated sensors: give one --source per sensor, in order",
+                    sources.len(),
+                    calibrated.len()
+                ));
+            }
+            let mut sensors = Sensors::new(calibrated, FusionConfig::default())?;
             let mut outputs = outputs(&sink, display)?;
             if gestures || gesture_map.is_some() {
                 let map = gesture_map
@@ -392,19 +420,26 @@ fn execute(command: Command) -> Result<(), String> {
                     .unwrap_or_default();
                 outputs.gestures = Some(omnisurf::run::Gestures::new(map));
             }
-            let mut frames = open_frames(&source, seed)?;
-            let progress = scenarios::progress(frames.len() as u64, "frames");
+            let mut streams: Vec<Box<dyn FrameStream>> = Vec::new();
+            let mut total = 0;
+            for spec in &sources {
+                let frames = Sequential::new(open_frames(spec, seed)?);
+                total = total.max(frames.len());
+                streams.push(match (realtime, fault.is_empty()) {
+                    (false, true) => Box::new(frames),
+                    (false, false) => Box::new(Faulty::new(frames, fault.clone())),
+                    (true, true) => Box::new(Paced::new(frames)),
+                    (true, false) => Box::new(Faulty::new(Paced::new(frames), fault.clone())),
+                });
+            }
+            let progress = scenarios::progress(total as u64, "frames");
             let options = RunOptions {
                 strict,
-                calibration_id: calibration_id(&calib),
+                calibration_id: calibration_id(&calibs[0]),
             };
-            let summary = run(
-                frames.as_mut(),
-                &mut pipeline,
-                &mut outputs,
-                options,
-                |_, _, _| progress.inc(1),
-            )?;
+            let summary = run(streams, &mut sensors, &mut outputs, options, |_, _, _| {
+                progress.inc(1)
+            })?;
             progress.finish_and_clear();
             for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
                 eprintln!("sink {name}: {stats:?}");

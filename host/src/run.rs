@@ -1,26 +1,41 @@
-//! The frame loop: frames in order through the pipeline, every event to the
-//! outputs (JSONL, human-readable lines, and the robot-controller sinks),
-//! heartbeats at 10 Hz of frame time, a JSONL status line every second.
+//! The frame loop: each source in a thread of its own, their frames joined
+//! into time steps by time stamp (sensors are not assumed to be in lockstep),
+//! each step through the sensors' detectors, the merge and the tracker, every
+//! event to the outputs (JSONL, human-readable lines, the robot-controller
+//! sinks). Heartbeats go out at 10 Hz per sensor, a JSONL status line every
+//! second, and both at once when a source's health changes. Heartbeats keep
+//! frame time for recordings; for live sources they keep the clock, so a
+//! stalled or dead camera is reported while no frame arrives.
 
 use std::io::Write;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, TryRecvError};
+use std::time::{Duration, Instant};
 
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::gesture::{GestureConfig, GestureEvent, Recogniser};
 use omnisurf_core::io::FrameInfo;
-use omnisurf_core::pipeline::Pipeline;
 use omnisurf_core::wire::{self, Health, Heartbeat};
+use omnisurf_replay::CameraInfo;
 use omnisurf_sinks::{Output, Sinks};
 
-use crate::frames::Frames;
 use crate::gestures::{command_line, gesture_line, GestureMap};
 use crate::jsonl::{JsonlWriter, Status};
+use crate::sensors::{Events, Sensors};
+use crate::stream::{FrameStream, Next};
 
 /// Heartbeats to the sinks, every 100 ms of frame time.
 pub const HEARTBEAT_INTERVAL_US: u64 = 100_000;
 /// JSONL status lines, every second of frame time.
 const STATUS_INTERVAL_US: u64 = 1_000_000;
+/// Frames of different sensors this close in time are one step (half a
+/// frame at 30 fps).
+const STEP_WINDOW_US: u64 = 16_667;
+/// How long a step waits for a live sensor whose frame is late.
+const STEP_WAIT: Duration = Duration::from_millis(40);
+/// A live source silent this long is reported lost and its touches cancelled.
+pub const STALL_TIMEOUT: Duration = Duration::from_millis(500);
 
 /// What a run did.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -37,6 +52,10 @@ pub struct RunSummary {
     pub points_dropped: u64,
     /// Events dropped at capacity.
     pub events_dropped: u64,
+    /// Detections merged into another sensor's (several sensors).
+    pub merged: u64,
+    /// Times a source was lost (an error, or silent for `STALL_TIMEOUT`).
+    pub sources_lost: u64,
 }
 
 /// Options of a run.
@@ -156,6 +175,13 @@ impl Outputs {
         Ok(())
     }
 
+    fn status(&mut self, status: &Status) -> std::io::Result<()> {
+        match self.jsonl.as_mut() {
+            Some(j) => j.status(status),
+            None => Ok(()),
+        }
+    }
+
     fn heartbeat(&mut self, status: &Status, calibration_id: u32) {
         let sat = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
         let heartbeat = Heartbeat {
@@ -188,117 +214,471 @@ impl Outputs {
     }
 }
 
-/// Runs every frame of `frames` through `pipeline`, writing its events to
-/// `out` and handing each frame's events to `on_frame`. When the source ends,
-/// touches still down are cancelled and a last heartbeat says so.
+/// One source as the loop sees it.
+struct Source {
+    frames: Receiver<(Next, Vec<u16>)>,
+    spare: mpsc::Sender<Vec<u16>>,
+    camera: CameraInfo,
+    sensor: u8,
+    live: bool,
+    head: Option<(Next, Vec<u16>)>,
+    ended: bool,
+    health: Health,
+    /// When it last sent anything (live sources: for stalls).
+    heard: Instant,
+    /// Its last frame.
+    last: FrameInfo,
+}
+
+impl Source {
+    fn waiting(&self) -> bool {
+        self.head.is_none() && !self.ended
+    }
+
+    fn take(&mut self, got: Result<(Next, Vec<u16>), ()>) {
+        match got {
+            Ok(m) => {
+                self.heard = Instant::now();
+                self.head = Some(m);
+            }
+            Err(()) => self.ended = true,
+        }
+    }
+
+    fn frame_t(&self) -> Option<u64> {
+        match &self.head {
+            Some((Next::Frame(info), _)) => Some(info.t_us),
+            _ => None,
+        }
+    }
+}
+
+/// Runs every source through `sensors` (source k is the sensors' k-th) until
+/// every source has ended, writing events to `out` and handing each step's
+/// events to `on_step`. At the end, touches still down are cancelled and a
+/// last heartbeat per sensor says so.
 pub fn run(
-    frames: &mut dyn Frames,
-    pipeline: &mut Pipeline,
+    sources: Vec<Box<dyn FrameStream + '_>>,
+    sensors: &mut Sensors,
     out: &mut Outputs,
     options: RunOptions,
-    mut on_frame: impl FnMut(&Pipeline, FrameInfo, &[TouchEvent]),
+    mut on_step: impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
 ) -> Result<RunSummary, String> {
-    let camera = frames.camera().clone();
-    let (width, height) = (camera.intrinsics.width, camera.intrinsics.height);
-    let mut summary = RunSummary::default();
-    let mut buf = Vec::new();
-    let mut events: heapless::Vec<TouchEvent, MAX_EVENTS> = heapless::Vec::new();
-    let mut last = FrameInfo { index: 0, t_us: 0 };
-    // (frames, t_us) at the last status line, and t_us of the last heartbeat.
-    let mut status_at = (0u64, 0u64);
-    let mut heartbeat_at: Option<u64> = None;
-    let io = |e: std::io::Error| format!("writing events: {e}");
-
-    for i in 0..frames.len() {
-        events.clear();
-        let info = match frames.read(i, &mut buf) {
-            Ok(info) => info,
-            Err(e) if options.strict => return Err(e),
-            Err(_) => {
-                summary.frames_dropped += 1;
-                continue;
-            }
-        };
-        let frame = DepthFrame::new_checked(
-            &buf,
-            width,
-            height,
-            usize::from(width),
-            camera.depth_unit_mm,
-        );
-        let stats = match frame.map(|f| pipeline.process(&f, info, &mut events)) {
-            Ok(Ok(stats)) => stats,
-            Ok(Err(e)) | Err(e) => {
-                if options.strict {
-                    return Err(format!("frame {i}: {e}"));
+    if sources.len() != sensors.len() {
+        return Err(format!(
+            "{} sources for {} calibrated sensors: give one --source per sensor, in order",
+            sources.len(),
+            sensors.len()
+        ));
+    }
+    let numbers: Vec<u8> = (0..sensors.len())
+        .map(|k| sensors.detector(k).map_or(k as u8, |d| d.sensor()))
+        .collect();
+    std::thread::scope(|scope| {
+        let mut streams = Vec::new();
+        for (k, mut source) in sources.into_iter().enumerate() {
+            let (tx, frames) = mpsc::sync_channel(2);
+            let (spare, spares) = mpsc::channel::<Vec<u16>>();
+            let camera = source.camera().clone();
+            let live = source.live();
+            scope.spawn(move || loop {
+                let mut buf = spares.try_recv().unwrap_or_default();
+                let next = source.next(&mut buf);
+                let end = next == Next::End;
+                if tx.send((next, buf)).is_err() || end {
+                    break;
                 }
-                summary.frames_dropped += 1;
+            });
+            streams.push(Source {
+                frames,
+                spare,
+                camera,
+                sensor: numbers.get(k).copied().unwrap_or(k as u8),
+                live,
+                head: None,
+                ended: false,
+                health: Health::Ok,
+                heard: Instant::now(),
+                last: FrameInfo { index: 0, t_us: 0 },
+            });
+        }
+        Loop {
+            sources: streams,
+            sensors,
+            out,
+            options,
+            summary: RunSummary::default(),
+            events: Events::new(),
+            status_at: (0, 0),
+            heartbeat_at: None,
+            heartbeat_wall: Instant::now(),
+            last: FrameInfo { index: 0, t_us: 0 },
+        }
+        .run(&mut on_step)
+    })
+}
+
+/// The state of a run.
+struct Loop<'a> {
+    sources: Vec<Source>,
+    sensors: &'a mut Sensors,
+    out: &'a mut Outputs,
+    options: RunOptions,
+    summary: RunSummary,
+    events: Events,
+    /// (frames, t_us) at the last status line.
+    status_at: (u64, u64),
+    /// Frame time of the last heartbeat.
+    heartbeat_at: Option<u64>,
+    /// Clock time of the last heartbeat.
+    heartbeat_wall: Instant,
+    /// The last step.
+    last: FrameInfo,
+}
+
+/// Gives the step's buffers back to their sources' threads.
+fn recycle(sources: &[Source], taken: Vec<(usize, FrameInfo, Vec<u16>)>) {
+    for (k, _, buf) in taken {
+        if let Some(s) = sources.get(k) {
+            let _ = s.spare.send(buf);
+        }
+    }
+}
+
+fn io(e: std::io::Error) -> String {
+    format!("writing events: {e}")
+}
+
+impl Loop<'_> {
+    fn run(
+        mut self,
+        on_step: &mut impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
+    ) -> Result<RunSummary, String> {
+        let live = self.sources.iter().any(|s| s.live);
+        loop {
+            if live {
+                self.gather_live();
+                self.watch_live()?;
+            } else {
+                for s in self.sources.iter_mut().filter(|s| s.waiting()) {
+                    let got = s.frames.recv().map_err(|_| ());
+                    s.take(got);
+                }
+            }
+            if self.settle()? {
+                continue; // a source had news; it may have more
+            }
+            let ready = self
+                .sources
+                .iter()
+                .all(|s| s.ended || s.frame_t().is_some());
+            let any = self.sources.iter().any(|s| s.frame_t().is_some());
+            if any && (ready || live) {
+                self.step(on_step)?;
+            } else if self.sources.iter().all(|s| s.ended) {
+                break;
+            }
+        }
+        self.finish(on_step)
+    }
+
+    /// Waits (by the clock) until every live source has a frame, or one has
+    /// been waiting `STEP_WAIT`, or a heartbeat is due.
+    fn gather_live(&mut self) {
+        let started = Instant::now();
+        let beat = self.heartbeat_wall + Duration::from_micros(HEARTBEAT_INTERVAL_US);
+        loop {
+            for s in self.sources.iter_mut().filter(|s| s.waiting()) {
+                match s.frames.try_recv() {
+                    Ok(m) => s.take(Ok(m)),
+                    Err(TryRecvError::Disconnected) => s.take(Err(())),
+                    Err(TryRecvError::Empty) => {}
+                }
+            }
+            let waiting: Vec<usize> = (0..self.sources.len())
+                .filter(|&k| self.sources.get(k).is_some_and(Source::waiting))
+                .collect();
+            let have = self.sources.iter().any(|s| s.head.is_some());
+            let now = Instant::now();
+            if waiting.is_empty() || (have && now >= started + STEP_WAIT) || now >= beat {
+                return;
+            }
+            let until = if have { started + STEP_WAIT } else { beat };
+            match waiting.as_slice() {
+                [k] => {
+                    if let Some(s) = self.sources.get_mut(*k) {
+                        match s.frames.recv_timeout(until.saturating_duration_since(now)) {
+                            Ok(m) => s.take(Ok(m)),
+                            Err(RecvTimeoutError::Disconnected) => s.take(Err(())),
+                            Err(RecvTimeoutError::Timeout) => {}
+                        }
+                    }
+                }
+                _ => std::thread::sleep(Duration::from_millis(1)),
+            }
+        }
+    }
+
+    /// Clock-driven duties with live sources: stalls, and heartbeats while
+    /// frames do not come.
+    fn watch_live(&mut self) -> Result<(), String> {
+        let now = Instant::now();
+        for k in 0..self.sources.len() {
+            let stalled = self.sources.get(k).is_some_and(|s| {
+                s.live
+                    && !s.ended
+                    && s.head.is_none()
+                    && s.health == Health::Ok
+                    && now.duration_since(s.heard) >= STALL_TIMEOUT
+            });
+            if stalled {
+                self.lost(k)?;
+            }
+        }
+        if now.duration_since(self.heartbeat_wall) >= Duration::from_micros(HEARTBEAT_INTERVAL_US) {
+            // Frame time goes on with the clock while no frame comes.
+            let since = self
+                .sources
+                .iter()
+                .map(|s| now.duration_since(s.heard))
+                .min()
+                .unwrap_or_default();
+            let info = FrameInfo {
+                t_us: self.last.t_us + since.as_micros() as u64,
+                ..self.last
+            };
+            self.heartbeats(info, 0.0);
+        }
+        Ok(())
+    }
+
+    /// Handles heads that are not frames. Returns whether there were any.
+    fn settle(&mut self) -> Result<bool, String> {
+        let mut news = false;
+        for k in 0..self.sources.len() {
+            let Some(s) = self.sources.get_mut(k) else {
                 continue;
+            };
+            let head = match &s.head {
+                Some((Next::Frame(_), _)) | None => continue,
+                Some((next, _)) => next.clone(),
+            };
+            if let Some((_, buf)) = s.head.take() {
+                let _ = s.spare.send(buf);
+            }
+            news = true;
+            match head {
+                Next::Bad(e) => {
+                    if self.options.strict {
+                        return Err(e);
+                    }
+                    self.summary.frames_dropped += 1;
+                }
+                Next::Lost(_) => self.lost(k)?,
+                Next::End => {
+                    s.ended = true;
+                    s.health = Health::Ended;
+                }
+                Next::Frame(_) => {}
+            }
+        }
+        Ok(news)
+    }
+
+    /// Source `k` is lost: its touches are cancelled and its health said at once.
+    fn lost(&mut self, k: usize) -> Result<(), String> {
+        let Some(s) = self.sources.get_mut(k) else {
+            return Ok(());
+        };
+        if s.health == Health::Lost {
+            return Ok(());
+        }
+        s.health = Health::Lost;
+        let at = FrameInfo {
+            index: s.last.index,
+            t_us: self.last.t_us.max(s.last.t_us),
+        };
+        self.summary.sources_lost += 1;
+        self.events.clear();
+        let down = self.sensors.sensor_lost(k, at, &mut self.events);
+        self.emit(at, down)?;
+        self.health_changed(k, at)
+    }
+
+    fn health_changed(&mut self, k: usize, at: FrameInfo) -> Result<(), String> {
+        let Some(s) = self.sources.get(k) else {
+            return Ok(());
+        };
+        let status = self.status_of(s.sensor, s.health, at, 0.0);
+        self.out.heartbeat(&status, self.options.calibration_id);
+        self.out.status(&status).map_err(io)?;
+        self.out.flush().map_err(io)
+    }
+
+    /// One time step: the earliest frame and those within `STEP_WINDOW_US`
+    /// of it, one per source.
+    fn step(
+        &mut self,
+        on_step: &mut impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
+    ) -> Result<(), String> {
+        let Some(t0) = self.sources.iter().filter_map(Source::frame_t).min() else {
+            return Ok(());
+        };
+        let mut taken: Vec<(usize, FrameInfo, Vec<u16>)> = Vec::new();
+        for (k, s) in self.sources.iter_mut().enumerate() {
+            if s.frame_t().is_some_and(|t| t <= t0 + STEP_WINDOW_US) {
+                if let Some((Next::Frame(info), buf)) = s.head.take() {
+                    s.last = info;
+                    taken.push((k, info, buf));
+                }
+            }
+        }
+        let Some(&(_, first, _)) = taken.first() else {
+            return Ok(());
+        };
+        let info = FrameInfo {
+            index: first.index,
+            t_us: t0,
+        };
+        let mut frames = Vec::new();
+        let mut recovered = Vec::new();
+        for (k, _, buf) in &taken {
+            let Some(s) = self.sources.get(*k) else {
+                continue;
+            };
+            let (w, h) = (s.camera.intrinsics.width, s.camera.intrinsics.height);
+            match DepthFrame::new_checked(buf, w, h, usize::from(w), s.camera.depth_unit_mm) {
+                Ok(f) => {
+                    frames.push((*k, f));
+                    if s.health == Health::Lost {
+                        recovered.push(*k);
+                    }
+                }
+                Err(e) if self.options.strict => {
+                    return Err(format!("sensor {} frame {}: {e}", s.sensor, info.index))
+                }
+                Err(_) => self.summary.frames_dropped += 1,
+            }
+        }
+        if frames.is_empty() {
+            drop(frames);
+            recycle(&self.sources, taken);
+            return Ok(());
+        }
+        self.events.clear();
+        let outcome = self.sensors.step(&frames, info, &mut self.events);
+        drop(frames);
+        let stats = match outcome {
+            Ok(stats) => stats,
+            Err((k, e)) => {
+                // No frame of this step was usable: the tracker did not advance.
+                if self.options.strict {
+                    return Err(format!("source {k} frame {}: {e}", info.index));
+                }
+                self.summary.frames_dropped += 1;
+                recycle(&self.sources, taken);
+                return Ok(());
             }
         };
-        summary.frames += 1;
-        summary.points_dropped += u64::from(stats.points_dropped);
-        summary.events_dropped += u64::from(stats.events_dropped);
-        summary.events += events.len() as u64;
-        summary.touches += events.iter().filter(|e| e.phase == Phase::Start).count() as u64;
-        let touches_down = stats.touches_down;
-        for e in &events {
-            out.event(e, touches_down).map_err(io)?;
+        if let Some((k, e)) = stats.refused.first() {
+            if self.options.strict {
+                return Err(format!("source {k} frame {}: {e}", info.index));
+            }
         }
-        out.gestures(info, &events, false).map_err(io)?;
-        out.sinks.push(Output::FrameEnd {
+        self.summary.frames_dropped += stats.refused.len() as u64;
+        self.summary.frames += 1;
+        self.summary.points_dropped += u64::from(stats.frames.points_dropped);
+        self.summary.events_dropped += u64::from(stats.frames.events_dropped);
+        self.summary.merged += u64::from(stats.fusion.merged);
+        self.emit(info, stats.frames.touches_down)?;
+        self.out.sinks.push(Output::FrameEnd {
             frame: info.index,
             t_us: info.t_us,
         });
-        let elapsed = info.t_us.saturating_sub(status_at.1);
-        let fps = (summary.frames - status_at.0) as f32 * 1e6 / elapsed.max(1) as f32;
-        if heartbeat_at.is_none_or(|t| info.t_us >= t + HEARTBEAT_INTERVAL_US) {
-            out.heartbeat(
-                &status(&summary, info, fps, Health::Ok, touches_down),
-                options.calibration_id,
-            );
-            heartbeat_at = Some(info.t_us);
+        for k in recovered {
+            if let Some(s) = self.sources.get_mut(k) {
+                s.health = Health::Ok;
+            }
+            self.health_changed(k, info)?;
+        }
+        recycle(&self.sources, taken);
+        let elapsed = info.t_us.saturating_sub(self.status_at.1);
+        let fps = (self.summary.frames - self.status_at.0) as f32 * 1e6 / elapsed.max(1) as f32;
+        if self
+            .heartbeat_at
+            .is_none_or(|t| info.t_us >= t + HEARTBEAT_INTERVAL_US || info.t_us < t)
+        {
+            self.heartbeats(info, fps);
+            self.heartbeat_at = Some(info.t_us);
         }
         if elapsed >= STATUS_INTERVAL_US {
-            if let Some(j) = out.jsonl.as_mut() {
-                j.status(&status(&summary, info, fps, Health::Ok, touches_down))
-                    .map_err(io)?;
+            for k in 0..self.sources.len() {
+                if let Some(s) = self.sources.get(k) {
+                    let status = self.status_of(s.sensor, s.health, info, fps);
+                    self.out.status(&status).map_err(io)?;
+                }
             }
-            status_at = (summary.frames, info.t_us);
+            self.status_at = (self.summary.frames, info.t_us);
         }
-        on_frame(pipeline, info, &events);
-        last = info;
+        self.last = info;
+        on_step(self.sensors, info, &self.events);
+        Ok(())
     }
 
-    // The source has ended: touches still down are cancelled.
-    events.clear();
-    let stats = pipeline.source_lost(last, &mut events);
-    summary.events += events.len() as u64;
-    for e in &events {
-        out.event(e, stats.touches_down).map_err(io)?;
+    /// The step's events to every output, and to the gesture recogniser.
+    fn emit(&mut self, info: FrameInfo, touches_down: u16) -> Result<(), String> {
+        self.summary.events += self.events.len() as u64;
+        self.summary.touches += self
+            .events
+            .iter()
+            .filter(|e| e.phase == Phase::Start)
+            .count() as u64;
+        for e in &self.events {
+            self.out.event(e, touches_down).map_err(io)?;
+        }
+        self.out.gestures(info, &self.events, false).map_err(io)
     }
-    out.gestures(last, &events, false).map_err(io)?;
-    out.gestures(last, &[], true).map_err(io)?;
-    let end = status(&summary, last, 0.0, Health::Ended, 0);
-    out.heartbeat(&end, options.calibration_id);
-    if let Some(j) = out.jsonl.as_mut() {
-        j.status(&end).map_err(io)?;
-    }
-    out.flush().map_err(io)?;
-    on_frame(pipeline, last, &events);
-    Ok(summary)
-}
 
-fn status(s: &RunSummary, info: FrameInfo, fps: f32, health: Health, touches: u16) -> Status {
-    Status {
-        frame: info.index,
-        t_us: info.t_us,
-        sensor: 0,
-        fps,
-        health,
-        frames_dropped: s.frames_dropped,
-        points_dropped: s.points_dropped,
-        events_dropped: s.events_dropped,
-        touches,
+    fn heartbeats(&mut self, info: FrameInfo, fps: f32) {
+        for s in &self.sources {
+            let status = self.status_of(s.sensor, s.health, info, fps);
+            self.out.heartbeat(&status, self.options.calibration_id);
+        }
+        self.heartbeat_wall = Instant::now();
+    }
+
+    fn status_of(&self, sensor: u8, health: Health, info: FrameInfo, fps: f32) -> Status {
+        let s = &self.summary;
+        Status {
+            frame: info.index,
+            t_us: info.t_us,
+            sensor,
+            fps,
+            health,
+            frames_dropped: s.frames_dropped,
+            points_dropped: s.points_dropped,
+            events_dropped: s.events_dropped,
+            touches: self.sensors.tracker().touches_down() as u16,
+        }
+    }
+
+    /// Every source has ended: touches still down are cancelled.
+    fn finish(
+        mut self,
+        on_step: &mut impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
+    ) -> Result<RunSummary, String> {
+        let last = self.last;
+        self.events.clear();
+        let down = self.sensors.all_lost(last, &mut self.events);
+        self.emit(last, down)?;
+        self.out.gestures(last, &[], true).map_err(io)?;
+        for k in 0..self.sources.len() {
+            if let Some(s) = self.sources.get_mut(k) {
+                s.health = Health::Ended;
+            }
+            self.health_changed(k, last)?;
+        }
+        on_step(self.sensors, last, &self.events);
+        Ok(self.summary)
     }
 }

@@ -32,7 +32,7 @@ pub struct Scenario {
     /// Its name.
     pub name: String,
     /// The frames, rendered on demand.
-    pub frames: Box<dyn Frames>,
+    pub frames: Box<dyn Frames + Send>,
     /// Ground truth, one entry per frame.
     pub truth: Vec<TruthFrame>,
     /// Held targets (calibration, grid, sensitivity).

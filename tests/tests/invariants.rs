@@ -16,6 +16,8 @@ use std::sync::OnceLock;
 use omnisurf::frames::Frames;
 use omnisurf::jsonl::JsonlWriter;
 use omnisurf::run::{run, Outputs, RunOptions};
+use omnisurf::sensors::Sensors;
+use omnisurf::stream::Sequential;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
@@ -289,7 +291,7 @@ proptest! {
 /// Frames with bad frames mixed in, as a source gives them: unreadable
 /// frames and frames of the wrong size.
 struct Faulty {
-    inner: Box<dyn Frames>,
+    inner: Box<dyn Frames + Send>,
     bad: BTreeSet<usize>,
     short: BTreeSet<usize>,
     limit: usize,
@@ -327,8 +329,8 @@ fn run_drops_and_counts_bad_frames_and_its_jsonl_keeps_the_invariants() {
             short: [10, 60, 61, 62].into(),
             limit: FRAMES,
         };
-        let mut p = Box::new(pipeline.clone());
-        let mut check = Invariants::new(&p);
+        let mut check = Invariants::new(pipeline);
+        let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0).unwrap();
         let shared = Shared::default();
         let mut outputs = Outputs {
             jsonl: Some(JsonlWriter::new(Box::new(shared.clone()))),
@@ -336,8 +338,8 @@ fn run_drops_and_counts_bad_frames_and_its_jsonl_keeps_the_invariants() {
         };
         let mut failure = None;
         let summary = run(
-            &mut frames,
-            &mut p,
+            vec![Box::new(Sequential::new(&mut frames))],
+            &mut sensors,
             &mut outputs,
             RunOptions::default(),
             |_, _, events| {

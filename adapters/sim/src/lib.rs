@@ -42,6 +42,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod array;
+pub use array::SensorArray;
 mod geom;
 pub mod gestures;
 pub mod hand;
@@ -58,9 +60,9 @@ pub use hand::{FingerPose, Hand, HandShape, Scene, TOUCH_HEIGHT_MM};
 pub use render::{render, render_depth, Disparity, EdgeMix, Grazing, Noise, Scratch};
 pub use rig::{xtion_intrinsics, CameraPose, Display, Rig, SurfaceExtent, XTION_FOCAL_PX};
 pub use scenario::{
-    calibration, demo, episodes, fig4, frame_time_us, grid, grid_on, hover, multi2, multi3,
-    sensitivity, sensitivity_on, ContactTruth, FrameTruth, Scenario, SimRecording, TargetSpan, FPS,
-    SENSITIVITY_HEIGHTS_MM,
+    calibration, crossings, demo, episodes, fig4, frame_time_us, grid, grid_on, hover, multi2,
+    multi3, sensitivity, sensitivity_on, ContactTruth, FrameTruth, Scenario, SimRecording,
+    TargetSpan, FPS, SENSITIVITY_HEIGHTS_MM,
 };
 #[cfg(feature = "replay")]
 pub use write::{write_recording, write_scenario, write_scenario_with_progress};

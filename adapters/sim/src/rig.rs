@@ -135,14 +135,6 @@ impl Display {
         )
     }
 
-    /// Surface point of the display point at fractions (fu, fv) of its width and height.
-    pub fn from_fraction(&self, fu: f32, fv: f32) -> (f32, f32) {
-        self.from_uv(
-            fu * f32::from(self.width_px),
-            fv * f32::from(self.height_px),
-        )
-    }
-
     /// The ground-truth homography H (surface xy, mm → display uv); affine here.
     pub fn homography(&self) -> Result<Homography, GeometryError> {
         let s = self.mm_per_px;
@@ -219,6 +211,10 @@ pub struct Rig {
     pub user_yaw_deg: f32,
     /// The depth range [τa, τc] (mm, camera z) the paper used for this setup.
     pub depth_range_mm: (f32, f32),
+    /// The display rectangle (u0, v0, u1, v1) over which calibration targets
+    /// are spread; `None`: the whole display. A sensor of an array sees only
+    /// its part of the shared display.
+    pub targets_uv: Option<[f32; 4]>,
 }
 
 /// Rows of finger above the farthest touch that the zone must also hold.
@@ -272,6 +268,7 @@ impl Rig {
             background_mm: Some(2600.0),
             user_yaw_deg: -90.0,
             depth_range_mm: (600.0, 1900.0),
+            targets_uv: None,
         };
         rig.workspace = rig.visible_display(15.0);
         rig
@@ -323,6 +320,7 @@ impl Rig {
             background_mm: Some(3800.0),
             user_yaw_deg: -90.0,
             depth_range_mm: (1000.0, 1800.0),
+            targets_uv: None,
         }
     }
 
@@ -476,7 +474,7 @@ impl Rig {
 
     /// The display rectangle clipped to the part of the surface imaged at least
     /// `margin_px` columns inside the image.
-    fn visible_display(&self, margin_px: f32) -> Vec<[f32; 2]> {
+    pub(crate) fn visible_display(&self, margin_px: f32) -> Vec<[f32; 2]> {
         let mut poly: Vec<[f32; 2]> = self.display.corners().to_vec();
         if signed_area(&poly) < 0.0 {
             poly.reverse();

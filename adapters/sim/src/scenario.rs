@@ -13,6 +13,7 @@ use omnisurf_core::camera::Intrinsics;
 use rand::rngs::SmallRng;
 use rand::{Rng, SeedableRng};
 
+use crate::array::SensorArray;
 use crate::hand::{FingerPose, Hand, HandShape, Scene};
 use crate::math::{mix64, smoothstep};
 use crate::render::{render, Noise, Scratch};
@@ -310,6 +311,17 @@ impl Scenario {
         self
     }
 
+    /// The same hands seen by sensor `sensor` of an array, `rig`: its pose
+    /// and workspace, and noise of its own.
+    pub fn seen_by(&self, rig: &Rig, sensor: u8) -> Self {
+        Self {
+            name: format!("{}-{}", self.name, rig.name),
+            rig: rig.clone(),
+            seed: mix64(self.seed ^ mix64(0xA77A_0000 + u64::from(sensor))),
+            ..self.clone()
+        }
+    }
+
     /// Timestamp of frame `i`, microseconds.
     pub fn t_us(&self, i: u32) -> u64 {
         frame_time_us(i)
@@ -602,8 +614,17 @@ impl Script {
         (x + dx / l * d, y + dy / l * d)
     }
 
+    /// The surface point at fractions of the display (or of the rig's
+    /// target area, if it has one).
     fn display_xy(&self, fu: f32, fv: f32) -> (f64, f64) {
-        let (x, y) = self.rig.display.from_fraction(fu, fv);
+        let d = &self.rig.display;
+        let [u0, v0, u1, v1] = self.rig.targets_uv.unwrap_or([
+            0.0,
+            0.0,
+            f32::from(d.width_px),
+            f32::from(d.height_px),
+        ]);
+        let (x, y) = d.from_uv(u0 + fu * (u1 - u0), v0 + fv * (v1 - v0));
         (f64::from(x), f64::from(y))
     }
 
@@ -668,6 +689,7 @@ mod salt {
     pub const MULTI: u64 = 6;
     pub const FIG4: u64 = 7;
     pub const DEMO: u64 = 8;
+    pub const CROSSINGS: u64 = 9;
 }
 
 /// Calibration (TR-459 Sec. 3.1), for any rig: a fingertip traced, touching,
@@ -1317,4 +1339,61 @@ pub fn demo(rig: &Rig, seed: u64) -> Scenario {
     s.tracks.push(t);
     s.frame = 150;
     s.finish(&format!("demo-{}", rig.name), seed, 0)
+}
+
+/// Hand-overs on a sensor array (TR-459 Sec. 3.3): `n` fingertips each
+/// touching down near the middle of one sensor's area, dragging across the
+/// seam into the middle of the neighbour's (at 150–400 mm/s, a little
+/// diagonally), and lifting. On an array with several seams, one hand crosses
+/// each seam at the same time, all in the same direction and at the same
+/// speed, so the hands stay a sensor spacing apart.
+pub fn crossings(array: &SensorArray, n: usize, seed: u64) -> Scenario {
+    let mut s = Script::new(array.world(), seed, salt::CROSSINGS);
+    let centres: Vec<f64> = array
+        .sensors
+        .iter()
+        .map(|r| f64::from(r.pose.position_mm[0]))
+        .collect();
+    let (_, _, y0, y1) = s.rig.workspace_bounds();
+    let (y0, y1) = (f64::from(y0) + 60.0, f64::from(y1) - 60.0);
+    let mut done = 0;
+    while done < n && centres.len() >= 2 {
+        let rightwards = s.rng.gen_bool(0.5);
+        let speed = s.rng.gen_range(150.0..400.0);
+        let mut end = s.frame;
+        for pair in centres.windows(2) {
+            if done >= n {
+                break;
+            }
+            let (from, to) = if rightwards {
+                (pair[0], pair[1])
+            } else {
+                (pair[1], pair[0])
+            };
+            let shape = HandShape::random(&mut s.rng);
+            let mut t = s.track(shape, 0, 1, 0.0);
+            let y = s.rng.gen_range(y0..y1);
+            let y_end = (y + s.rng.gen_range(-120.0..120.0)).clamp(y0, y1);
+            let pose = Pose {
+                x: from + s.rng.gen_range(-60.0..60.0),
+                y,
+                h: s.rng.gen_range(50.0..70.0),
+                yaw: s.random_yaw(20.0),
+                pitch: s.random_pitch(),
+            };
+            t.key(s.frame + s.rng.gen_range(0..6), pose, Ease::Smooth);
+            t.then(s.rng.gen_range(10..16), pose.with_h(0.0), Ease::Linear);
+            let down = pose.with_h(0.0);
+            let across = down.at(to + s.rng.gen_range(-60.0..60.0), y_end);
+            t.then(frames_for(down.dist(&across), speed), across, Ease::Linear);
+            t.then(s.rng.gen_range(4..10), across, Ease::Linear);
+            t.then(12, across.with_h(70.0), Ease::Smooth);
+            end = end.max(t.end());
+            s.tracks.push(t);
+            done += 1;
+        }
+        s.frame = end + s.rng.gen_range(4..12);
+    }
+    let name = format!("crossings-{}", array.name);
+    s.finish(&name, seed, 10)
 }

@@ -1,0 +1,195 @@
+//! One surface seen by one or more sensors: a detector per sensor, the
+//! multi-sensor merge (`core::fusion`, TR-459 Sec. 3.3) and one tracker, so a
+//! finger keeps its touch id when it moves from one sensor's area into the
+//! next. With one sensor the merge is skipped and this is the core's
+//! `Pipeline`, step for step.
+
+use omnisurf_core::calib::LateralCalibration;
+use omnisurf_core::config::{MAX_BLOBS, MAX_SENSORS};
+use omnisurf_core::event::TouchEvent;
+use omnisurf_core::frame::{DepthFrame, FrameError};
+use omnisurf_core::fusion::{Fusion, FusionConfig, FusionStats, SensorGeometry};
+use omnisurf_core::io::FrameInfo;
+use omnisurf_core::pipeline::LateralDetector;
+use omnisurf_core::stats::FrameStats;
+use omnisurf_core::tracker::{Detection, Tracker};
+
+/// Events of one time step.
+pub type Events = heapless::Vec<TouchEvent, { omnisurf_core::config::MAX_EVENTS }>;
+
+/// Every sensor's detections of one step, before the merge.
+type StepDetections = heapless::Vec<Detection, { MAX_BLOBS * MAX_SENSORS }>;
+
+/// The detectors, the merge and the tracker of one surface.
+#[derive(Debug, Clone)]
+pub struct Sensors {
+    detectors: Vec<Box<LateralDetector>>,
+    fusion: Option<Fusion>,
+    tracker: Tracker,
+}
+
+/// What one step did.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StepStats {
+    /// The sensors' frame statistics, summed.
+    pub frames: FrameStats,
+    /// The merge's.
+    pub fusion: FusionStats,
+    /// Frames the detectors refused (source index, why); the step went on
+    /// without them.
+    pub refused: Vec<(usize, FrameError)>,
+}
+
+impl Sensors {
+    /// Sensors from their calibrations (sensor number, calibration), in the
+    /// order their sources are given; the tracker settings are the first's.
+    pub fn new(
+        calibrations: Vec<(u8, LateralCalibration)>,
+        fusion: FusionConfig,
+    ) -> Result<Self, String> {
+        let first = calibrations
+            .first()
+            .ok_or("no sensor calibrated")?
+            .1
+            .tracker;
+        let mut geometry = Vec::new();
+        let mut detectors = Vec::new();
+        for (sensor, calib) in calibrations {
+            geometry.push(
+                SensorGeometry::new_checked(
+                    sensor,
+                    calib.to_surface.camera_position().xy(),
+                    calib.homography,
+                    &calib.workspace,
+                )
+                .map_err(|e| e.to_string())?,
+            );
+            detectors.push(Box::new(
+                LateralDetector::new(calib, sensor).map_err(|e| format!("sensor {sensor}: {e}"))?,
+            ));
+        }
+        let fusion = match geometry.len() {
+            0 | 1 => None,
+            _ => Some(Fusion::new_checked(&geometry, fusion).map_err(|e| e.to_string())?),
+        };
+        Ok(Self {
+            detectors,
+            fusion,
+            tracker: Tracker::new(first),
+        })
+    }
+
+    /// One sensor on its own.
+    pub fn single(calibration: LateralCalibration, sensor: u8) -> Result<Self, String> {
+        Self::new(vec![(sensor, calibration)], FusionConfig::default())
+    }
+
+    /// Number of sensors.
+    pub fn len(&self) -> usize {
+        self.detectors.len()
+    }
+
+    /// Whether there are none (never, once made).
+    pub fn is_empty(&self) -> bool {
+        self.detectors.is_empty()
+    }
+
+    /// Detector `k` (in source order), for inspection of its last frame.
+    pub fn detector(&self, k: usize) -> Option<&LateralDetector> {
+        self.detectors.get(k).map(|d| d.as_ref())
+    }
+
+    /// The merge, if there are several sensors.
+    pub fn fusion(&self) -> Option<&Fusion> {
+        self.fusion.as_ref()
+    }
+
+    /// The tracker.
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// One time step: the frames of the sensors that delivered one (by index
+    /// in source order), stamped `info`. A frame of the wrong size is
+    /// refused and skipped (its sensor contributes nothing this step); if
+    /// every frame is refused, the tracker does not advance and the first
+    /// refusal is the error.
+    pub fn step(
+        &mut self,
+        frames: &[(usize, DepthFrame<'_>)],
+        info: FrameInfo,
+        events: &mut Events,
+    ) -> Result<StepStats, (usize, FrameError)> {
+        let mut stats = StepStats::default();
+        let mut found = StepDetections::new();
+        for (k, frame) in frames {
+            let Some(detector) = self.detectors.get_mut(*k) else {
+                continue;
+            };
+            let mut mine: heapless::Vec<Detection, MAX_BLOBS> = heapless::Vec::new();
+            let mut frame_stats = FrameStats::default();
+            if let Err(e) = detector.detect(frame, &mut mine, &mut frame_stats) {
+                stats.refused.push((*k, e));
+                continue;
+            }
+            add(&mut stats.frames, &frame_stats);
+            for d in mine {
+                let _ = found.push(d); // MAX_BLOBS per sensor, MAX_SENSORS sensors
+            }
+        }
+        if stats.refused.len() == frames.len() {
+            if let Some(&first) = stats.refused.first() {
+                return Err(first);
+            }
+        }
+        let detections: &[Detection] = match &self.fusion {
+            None => &found,
+            Some(fusion) => {
+                let mut merged = StepDetections::new();
+                stats.fusion = fusion.fuse(&found, &mut merged);
+                found = merged;
+                &found
+            }
+        };
+        let t = self
+            .tracker
+            .update(detections, info.index, info.t_us, events);
+        stats.frames.tracks = t.tracks;
+        stats.frames.touches_down = t.touches_down;
+        stats.frames.tracks_refused = t.tracks_refused;
+        stats.frames.events_dropped = stats.frames.events_dropped.saturating_add(t.events_dropped);
+        Ok(stats)
+    }
+
+    /// Sensor `k` (source order) was lost: the touches it saw last are
+    /// cancelled; with one sensor, all of them.
+    pub fn sensor_lost(&mut self, k: usize, info: FrameInfo, events: &mut Events) -> u16 {
+        let Some(sensor) = self.detectors.get(k).map(|d| d.sensor()) else {
+            return self.tracker.touches_down() as u16;
+        };
+        let t = if self.detectors.len() == 1 {
+            self.tracker.cancel_all(info.index, info.t_us, events)
+        } else {
+            self.tracker
+                .cancel_sensor(sensor, info.index, info.t_us, events)
+        };
+        t.touches_down
+    }
+
+    /// Every source has ended: every touch still down is cancelled.
+    pub fn all_lost(&mut self, info: FrameInfo, events: &mut Events) -> u16 {
+        self.tracker
+            .cancel_all(info.index, info.t_us, events)
+            .touches_down
+    }
+}
+
+fn add(sum: &mut FrameStats, s: &FrameStats) {
+    sum.points_kept = sum.points_kept.saturating_add(s.points_kept);
+    sum.points_dropped = sum.points_dropped.saturating_add(s.points_dropped);
+    sum.blobs_found = sum.blobs_found.saturating_add(s.blobs_found);
+    sum.blobs_dropped = sum.blobs_dropped.saturating_add(s.blobs_dropped);
+    sum.contacts = sum.contacts.saturating_add(s.contacts);
+    sum.near = sum.near.saturating_add(s.near);
+    sum.events_dropped = sum.events_dropped.saturating_add(s.events_dropped);
+}
