@@ -173,8 +173,22 @@ struct Item {
     detection: Detection,
     /// Inverse covariance in display coordinates.
     information: Matrix2<f32>,
-    in_overlap: bool,
+    /// Bit k: inside sensor k's workspace (k in `sensors` order).
+    inside: u32,
+    /// Bit of its own sensor.
+    own: u32,
     taken: bool,
+}
+
+impl Item {
+    /// Whether `self` and `other` (of another sensor) may be one fingertip:
+    /// one of them lies where both sensors see. Either will do, so that a
+    /// fingertip on the edge of an overlap, where the two sensors disagree
+    /// about which side it is on, is still seen once.
+    fn shares_overlap(&self, other: &Item) -> bool {
+        let both = self.own | other.own;
+        self.own != other.own && (self.inside & both == both || other.inside & both == both)
+    }
 }
 
 impl<const S: usize, const Q: usize> Fusion<S, Q> {
@@ -205,11 +219,16 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
 
     /// Whether display point `uv` lies in an overlap On (two or more Qk).
     pub fn in_overlap(&self, uv: &Vector2<f32>) -> bool {
+        self.inside(uv).count_ones() >= 2
+    }
+
+    /// Bit k set: `uv` is inside sensor k's workspace.
+    fn inside(&self, uv: &Vector2<f32>) -> u32 {
         self.sensors
             .iter()
-            .filter(|s| s.workspace.contains(uv))
-            .nth(1)
-            .is_some()
+            .enumerate()
+            .filter(|(_, s)| s.workspace.contains(uv))
+            .fold(0, |bits, (k, _)| bits | bit(k))
     }
 
     /// Merges one time step's detections of every sensor (each tagged with
@@ -235,7 +254,7 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
                 continue;
             };
             let mut members = seed;
-            if seed.in_overlap {
+            if seed.inside.count_ones() >= 2 || items.iter().any(|o| seed.shares_overlap(o)) {
                 members = self.gather(&mut items, i, &mut seed, &mut stats);
             }
             if out.push(self.merged(&seed, &members)).is_err() {
@@ -245,9 +264,10 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
         stats
     }
 
-    /// Takes, from each other sensor, the untaken overlap detection nearest
-    /// to item `i` within τo when `i` is its nearest in turn (mutual nearest
-    /// neighbours: two fingers side by side in an overlap are not crossed).
+    /// Takes, from each other sensor, the untaken detection nearest to item
+    /// `i` within τo that shares an overlap with it, when `i` is its nearest
+    /// in turn (mutual nearest neighbours: two fingers side by side in an
+    /// overlap are not crossed).
     /// Returns the information-weighted sums in an `Item`'s shape.
     fn gather<const D: usize>(
         &self,
@@ -259,12 +279,13 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
         let tau2 = self.config.merge_distance_px * self.config.merge_distance_px;
         let d2 =
             |a: &Detection, b: &Detection| (a.u - b.u) * (a.u - b.u) + (a.v - b.v) * (a.v - b.v);
-        let nearest = |items: &Vec<Item, D>, to: &Detection, sensor: u8| {
+        let nearest = |items: &Vec<Item, D>, to: &Item, sensor: u8| {
             items
                 .iter()
                 .enumerate()
-                .filter(|(_, it)| !it.taken && it.in_overlap && it.detection.sensor == sensor)
-                .map(|(k, it)| (k, d2(to, &it.detection)))
+                .filter(|(_, it)| !it.taken && it.detection.sensor == sensor)
+                .filter(|(_, it)| it.shares_overlap(to))
+                .map(|(k, it)| (k, d2(&to.detection, &it.detection)))
                 .filter(|&(_, dist)| dist < tau2)
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .map(|(k, _)| k)
@@ -277,7 +298,7 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
             if s == seed.detection.sensor {
                 continue;
             }
-            let Some(k) = nearest(items, &seed.detection, s) else {
+            let Some(k) = nearest(items, seed, s) else {
                 continue;
             };
             let Some(candidate) = items.get(k).copied() else {
@@ -287,7 +308,7 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
             if let Some(it) = items.get_mut(i) {
                 it.taken = false;
             }
-            let back = nearest(items, &candidate.detection, seed.detection.sensor);
+            let back = nearest(items, &candidate, seed.detection.sensor);
             if let Some(it) = items.get_mut(i) {
                 it.taken = true;
             }
@@ -331,13 +352,18 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
 
     /// A detection with its covariance; `None` for an unknown sensor.
     fn item(&self, d: &Detection) -> Option<Item> {
-        let s = self.sensors.iter().find(|s| s.sensor == d.sensor)?;
+        let (k, s) = self
+            .sensors
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.sensor == d.sensor)?;
         let uv = Vector2::new(d.u, d.v);
         let xy = Vector2::new(d.x_mm, d.y_mm);
         Some(Item {
             detection: *d,
             information: self.information(s, &xy),
-            in_overlap: self.in_overlap(&uv),
+            inside: self.inside(&uv),
+            own: bit(k),
             taken: false,
         })
     }
@@ -416,6 +442,14 @@ impl Sum {
             ..*seed
         }
     }
+}
+
+/// Bit `k` of a sensor mask (sensors past the 32nd share no overlaps).
+fn bit(k: usize) -> u32 {
+    u32::try_from(k)
+        .ok()
+        .and_then(|k| 1u32.checked_shl(k))
+        .unwrap_or(0)
 }
 
 fn det(m: &Matrix2<f32>) -> f32 {
@@ -497,6 +531,15 @@ mod tests {
     fn detections_outside_the_overlap_are_never_merged() {
         let (out, stats) = fuse(&two(), &[at(0, -150.0, 1500.0), at(1, -130.0, 1500.0)]);
         assert_eq!((out.len(), stats.merged), (2, 0));
+    }
+
+    #[test]
+    fn a_fingertip_on_the_edge_of_the_overlap_is_seen_once() {
+        // Sensor 0 puts it just inside the overlap, sensor 1 just outside.
+        let (out, stats) = fuse(&two(), &[at(0, -97.0, 1500.0), at(1, -103.0, 1500.0)]);
+        assert_eq!((out.len(), stats.merged), (1, 1));
+        let (out, _) = fuse(&two(), &[at(1, -103.0, 1500.0), at(0, -97.0, 1500.0)]);
+        assert_eq!(out.len(), 1, "whichever comes first");
     }
 
     #[test]

@@ -6,6 +6,7 @@ pub mod calibrate;
 pub mod cli;
 pub mod demo;
 pub mod eval;
+pub mod eval_fusion;
 pub mod eval_gestures;
 pub mod fit;
 pub mod frames;

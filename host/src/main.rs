@@ -39,6 +39,8 @@ enum Evaluation {
     Lateral,
     /// Gesture recognition on scripted simulated sequences.
     Gestures,
+    /// Several sensors as one surface: hand-overs on two- and three-sensor arrays.
+    Fusion,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -169,6 +171,9 @@ enum Command {
         /// Minutes of touch episodes and of hovering.
         #[arg(long, default_value_t = 3.0)]
         minutes: f64,
+        /// Hand-overs per sensor array (fusion).
+        #[arg(long, default_value_t = 120)]
+        crossings: usize,
     },
     /// Benchmark the core pipeline against a plain copy of the zone.
     Bench {
@@ -484,6 +489,7 @@ fn execute(command: Command) -> Result<(), String> {
             pictures,
             seed,
             minutes,
+            crossings,
         } => {
             let (json, table, name) = match method {
                 Evaluation::Lateral => {
@@ -500,6 +506,14 @@ fn execute(command: Command) -> Result<(), String> {
                         serde_json::to_string_pretty(&report),
                         report.table(),
                         "eval-gestures.json",
+                    )
+                }
+                Evaluation::Fusion => {
+                    let report = omnisurf::eval_fusion::fusion(seed, crossings, &pictures)?;
+                    (
+                        serde_json::to_string_pretty(&report),
+                        report.table(),
+                        "eval-fusion.json",
                     )
                 }
             };

@@ -114,6 +114,11 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
             ))
         }
     };
+    Ok(from_sim(name, scenario))
+}
+
+/// A simulator scenario as the program sees it.
+pub fn from_sim(name: &str, scenario: sim::Scenario) -> Scenario {
     let rig = scenario.rig.clone();
     let truth = (0..scenario.len())
         .map(|i| omnisurf_sim::write::replay_truth(&scenario.truth(i)))
@@ -135,7 +140,7 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
         depth_unit_mm: rig.depth_unit_mm,
         name: Some(format!("sim-{}", rig.name)),
     };
-    Ok(Scenario {
+    Scenario {
         name: name.into(),
         truth,
         targets,
@@ -154,7 +159,7 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
             camera,
         }),
         sim: scenario,
-    })
+    }
 }
 
 /// Writes a scenario as a recording directory with `truth.jsonl` and, if it

@@ -437,3 +437,118 @@ fn gestures_and_their_commands_reach_the_jsonl_sink() {
     ]);
     assert!(err.contains("robot.toml"), "{err}");
 }
+
+/// Runs `omnisurf run` on a paced simulated camera with `fault` injected and
+/// returns each JSONL line with the time it arrived, until `stop` says so.
+fn timed_run(
+    calib: &Path,
+    fault: &str,
+    stop: impl Fn(&serde_json::Value) -> bool,
+) -> Vec<(std::time::Instant, serde_json::Value)> {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args([
+            "run",
+            "--source",
+            "sim:demo",
+            "--seed",
+            "1",
+            "--calib",
+            calib.to_str().unwrap(),
+            "--realtime",
+            "--fault",
+            fault,
+            "--sink",
+            "jsonl:-",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = Vec::new();
+    for line in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
+        let value: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
+        let done = stop(&value);
+        lines.push((std::time::Instant::now(), value));
+        if done {
+            break;
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    lines
+}
+
+/// A frame in the middle of the demo's first touch, from a run at full speed.
+fn frame_with_a_touch_down(calib: &Path) -> u64 {
+    let out = ok(&[
+        "run",
+        "--source",
+        "sim:demo",
+        "--seed",
+        "1",
+        "--calib",
+        calib.to_str().unwrap(),
+        "--sink",
+        "jsonl:-",
+    ]);
+    let start = out
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .find(|l| l["phase"] == "start")
+        .expect("the demo touches");
+    start["frame"].as_u64().unwrap() + 5
+}
+
+#[test]
+fn a_camera_that_dies_or_stalls_cancels_its_touches_says_so_and_recovers() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let f = frame_with_a_touch_down(&calib);
+    for (fault, deadline_ms, at_least_ms) in [("lost", 200, 0), ("stall", 1000, 400)] {
+        let recovered = |l: &serde_json::Value| {
+            l["kind"] == "status" && l["health"] == "ok" && l["frame"].as_u64() > Some(f)
+        };
+        let lines = timed_run(&calib, &format!("{fault}:{f}-{}", f + 20), recovered);
+        let lost = lines
+            .iter()
+            .position(|(_, l)| l["kind"] == "status" && l["health"] == "lost")
+            .unwrap_or_else(|| panic!("{fault}: no lost status in {lines:?}"));
+        // The last frame's events came just before; then the cancels, at once.
+        let before = lines[..lost]
+            .iter()
+            .rposition(|(_, l)| l["kind"] == "touch" && l["phase"] == "move")
+            .expect("a touch was down");
+        let cancels: Vec<_> = lines[before + 1..lost]
+            .iter()
+            .filter(|(_, l)| l["phase"] == "cancel")
+            .collect();
+        assert!(
+            !cancels.is_empty(),
+            "{fault}: no cancel before the lost status"
+        );
+        let gap = lines[lost].0.duration_since(lines[before].0).as_millis();
+        assert!(
+            gap <= deadline_ms && gap >= at_least_ms,
+            "{fault}: lost reported {gap} ms after the last frame"
+        );
+        // Nothing stays down across the outage, and the source comes back.
+        let down: std::collections::BTreeSet<u64> = lines[..=before]
+            .iter()
+            .filter(|(_, l)| l["kind"] == "touch")
+            .fold(Default::default(), |mut down, (_, l)| {
+                let id = l["id"].as_u64().unwrap();
+                match l["phase"].as_str().unwrap() {
+                    "start" => down.insert(id),
+                    "end" | "cancel" => down.remove(&id),
+                    _ => true,
+                };
+                down
+            });
+        let cancelled: std::collections::BTreeSet<u64> = cancels
+            .iter()
+            .map(|(_, l)| l["id"].as_u64().unwrap())
+            .collect();
+        assert_eq!(down, cancelled, "{fault}: every touch down is cancelled");
+        assert!(recovered(&lines.last().unwrap().1), "{fault}: no recovery");
+    }
+}
