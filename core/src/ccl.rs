@@ -169,20 +169,23 @@ mod tests {
         }
     }
 
-    fn sorted(mut pts: std::vec::Vec<ZonePoint>) -> std::vec::Vec<ZonePoint> {
-        pts.sort_by_key(|p| (p.level, p.col));
+    /// Enough for the 24 × 6 cells of the property test.
+    type Points = Vec<ZonePoint, 144>;
+
+    /// In scan order; the tests' (level, col) keys are unique, so an unstable sort is exact.
+    fn sorted(mut pts: Points) -> Points {
+        pts.sort_unstable_by_key(|p| (p.level, p.col));
         pts
     }
-
-    extern crate std;
 
     #[test]
     fn fingers_touching_in_the_image_but_far_in_depth_are_two_blobs() {
         // Paper Fig. 4: columns 0..5 at 1000 mm, columns 5..10 at 1300 mm, adjacent in the image.
-        let mut pts = std::vec::Vec::new();
+        let mut pts = Points::new();
         for level in 0..4 {
             for col in 0..10 {
-                pts.push(point(col, level, if col < 5 { 1000.0 } else { 1300.0 }));
+                pts.push(point(col, level, if col < 5 { 1000.0 } else { 1300.0 }))
+                    .unwrap();
             }
         }
         let pts = sorted(pts);
@@ -196,17 +199,20 @@ mod tests {
 
     #[test]
     fn gaps_split_components_and_levels_must_be_adjacent() {
-        let pts = sorted(std::vec![
+        let pts = sorted(Points::from_array([
             point(0, 0, 1000.0),
             point(2, 0, 1000.0),
             point(0, 2, 1000.0),
-            point(1, 1, 1000.0)
-        ]);
+            point(1, 1, 1000.0),
+        ]));
         let mut labels = Labels::<8>::new();
         label(&pts, 15.0, &mut labels);
         // (0,0) and (2,0) both touch (1,1) diagonally, (0,2) touches (1,1) diagonally.
         assert_eq!(labels.count(), 1);
-        let pts = sorted(std::vec![point(0, 0, 1000.0), point(0, 2, 1000.0)]);
+        let pts = sorted(Points::from_array([
+            point(0, 0, 1000.0),
+            point(0, 2, 1000.0),
+        ]));
         label(&pts, 15.0, &mut labels);
         assert_eq!(labels.count(), 2, "a skipped level does not connect");
     }
@@ -226,7 +232,7 @@ mod tests {
         /// mirrored zone (columns reversed) gives the same components.
         #[test]
         fn labels_do_not_depend_on_scan_order(cells in proptest::collection::btree_set((0u16..24, 0u16..6), 0..100), depths in proptest::collection::vec(900.0f32..1100.0, 144)) {
-            let make = |mirror: bool| -> std::vec::Vec<ZonePoint> {
+            let make = |mirror: bool| -> Points {
                 sorted(cells.iter().map(|&(c, l)| {
                     let depth = depths[usize::from(c) * 6 + usize::from(l)];
                     let mut p = point(c, l, depth);
@@ -241,10 +247,10 @@ mod tests {
             proptest::prop_assert_eq!(la.count(), lb.count());
             // Same partition: two cells share a label in one iff they do in the other.
             let key = |p: &ZonePoint, mirror: bool| (if mirror { 23 - p.col } else { p.col }, p.level);
-            let index_b: std::collections::BTreeMap<_, _> = b.iter().enumerate().map(|(i, p)| (key(p, true), i)).collect();
-            for (i, p) in a.iter().enumerate() {
-                for (j, q) in a.iter().enumerate() {
-                    let (bi, bj) = (index_b[&key(p, false)], index_b[&key(q, false)]);
+            // For each point of `a`, the index of the same cell in `b`.
+            let index_b: Vec<usize, 144> = a.iter().map(|p| b.iter().position(|q| key(q, true) == key(p, false)).unwrap()).collect();
+            for (i, &bi) in index_b.iter().enumerate() {
+                for (j, &bj) in index_b.iter().enumerate() {
                     proptest::prop_assert_eq!(la.of(i) == la.of(j), lb.of(bi) == lb.of(bj));
                 }
             }

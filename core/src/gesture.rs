@@ -875,17 +875,20 @@ impl<const N: usize> Recogniser<N> {
 mod tests {
     use super::*;
 
-    extern crate std;
-    use std::vec::Vec as StdVec;
-
     const FRAME_US: u64 = 33_333;
+
+    /// Room for every session below: frames, gestures and fingers at once.
+    const FRAMES: usize = 256;
+    const GESTURES: usize = 16;
+    const FINGERS: usize = 8;
 
     /// A scripted session: per frame, the touch events (id, phase, u, v).
     struct Session {
         r: Recogniser,
         frame: u32,
-        out: StdVec<GestureEvent>,
-        stats: StdVec<GestureStats>,
+        out: Vec<GestureEvent, GESTURES>,
+        /// One per frame.
+        stats: Vec<GestureStats, FRAMES>,
     }
 
     impl Session {
@@ -897,8 +900,8 @@ mod tests {
             Self {
                 r: Recogniser::new(c),
                 frame: 0,
-                out: StdVec::new(),
-                stats: StdVec::new(),
+                out: Vec::new(),
+                stats: Vec::new(),
             }
         }
 
@@ -908,7 +911,7 @@ mod tests {
 
         fn step(&mut self, events: &[(u16, Phase, f32, f32)]) {
             let t = self.t();
-            let evs: StdVec<TouchEvent> = events
+            let evs: Vec<TouchEvent, FINGERS> = events
                 .iter()
                 .map(|&(id, phase, u, v)| TouchEvent {
                     frame: self.frame,
@@ -933,7 +936,7 @@ mod tests {
                 &mut out,
             );
             self.out.extend(out.iter().copied());
-            self.stats.push(s);
+            self.stats.push(s).unwrap();
             self.frame += 1;
         }
 
@@ -946,21 +949,21 @@ mod tests {
         /// Fingers `ids` at `at` (one point each) held still for `frames`
         /// frames, then lifted together.
         fn hold(&mut self, ids: &[u16], at: &[[f32; 2]], frames: u32) {
-            let starts: StdVec<_> = ids
+            let starts: Vec<_, FINGERS> = ids
                 .iter()
                 .zip(at)
                 .map(|(&id, p)| (id, Phase::Start, p[0], p[1]))
                 .collect();
             self.step(&starts);
             for _ in 1..frames {
-                let moves: StdVec<_> = ids
+                let moves: Vec<_, FINGERS> = ids
                     .iter()
                     .zip(at)
                     .map(|(&id, p)| (id, Phase::Move, p[0] + 0.5, p[1] - 0.5))
                     .collect();
                 self.step(&moves);
             }
-            let ends: StdVec<_> = ids
+            let ends: Vec<_, FINGERS> = ids
                 .iter()
                 .zip(at)
                 .map(|(&id, p)| (id, Phase::End, p[0], p[1]))
@@ -977,7 +980,7 @@ mod tests {
                     f if f == frames => Phase::End,
                     _ => Phase::Move,
                 };
-                let evs: StdVec<_> = ids
+                let evs: Vec<_, FINGERS> = ids
                     .iter()
                     .enumerate()
                     .map(|(k, &id)| {
@@ -989,7 +992,7 @@ mod tests {
             }
         }
 
-        fn kinds(&self) -> StdVec<GestureKind> {
+        fn kinds(&self) -> Vec<GestureKind, GESTURES> {
             self.out.iter().map(|e| e.kind()).collect()
         }
 
@@ -1000,7 +1003,7 @@ mod tests {
 
     const P: [f32; 2] = [400.0, 300.0];
 
-    fn spread(n: usize) -> StdVec<[f32; 2]> {
+    fn spread(n: usize) -> Vec<[f32; 2], FINGERS> {
         (0..n).map(|k| [400.0 + 50.0 * k as f32, 300.0]).collect()
     }
 
@@ -1105,7 +1108,7 @@ mod tests {
     fn a_held_touch_is_a_touch_with_its_finger_count_for_one_to_five_fingers() {
         for n in 1..=5 {
             let mut s = Session::new();
-            let ids: StdVec<u16> = (1..=n as u16).collect();
+            let ids: Vec<u16, FINGERS> = (1..=n as u16).collect();
             s.hold(&ids, &spread(n), 25);
             s.idle(30);
             assert_eq!(s.kinds(), [GestureKind::Touch], "{n} fingers");
@@ -1293,7 +1296,7 @@ mod tests {
     fn two_and_three_finger_pan() {
         for n in [2usize, 3] {
             let mut s = Session::new();
-            let ids: StdVec<u16> = (1..=n as u16).collect();
+            let ids: Vec<u16, FINGERS> = (1..=n as u16).collect();
             s.trace(&ids, 30, |k, t| {
                 [400.0 + 60.0 * k as f32 + 150.0 * t, 300.0 - 80.0 * t]
             });
@@ -1443,7 +1446,7 @@ mod tests {
         assert_eq!(s.ambiguous(), 1);
         // A sixth finger too.
         let mut s = Session::new();
-        let ids: StdVec<u16> = (1..=6).collect();
+        let ids: Vec<u16, FINGERS> = (1..=6).collect();
         s.hold(&ids, &spread(6), 20);
         s.idle(30);
         assert!(s.out.is_empty());
@@ -1524,7 +1527,13 @@ mod tests {
     #[test]
     fn recogniser_state_size() {
         let bytes = core::mem::size_of::<Recogniser>();
-        std::println!("size_of::<Recogniser>() = {bytes} bytes");
-        assert!(bytes < 1024, "{bytes}");
+        assert!(bytes < 1024, "size_of::<Recogniser>() = {bytes} bytes");
+        // Only the list of ids down grows with the touch capacity: a u16 per
+        // touch, give or take the alignment of the struct.
+        let per_ten = core::mem::size_of::<Recogniser<{ MAX_TRACKS + 10 }>>() - bytes;
+        assert!(
+            per_ten <= 10 * core::mem::size_of::<u16>() + core::mem::align_of::<Recogniser>(),
+            "ten more touches cost {per_ten} bytes"
+        );
     }
 }

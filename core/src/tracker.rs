@@ -690,10 +690,8 @@ fn assign<const N: usize>(cost: &[[f32; N]; N], n: usize) -> [usize; N] {
 
 #[cfg(test)]
 mod tests {
-    extern crate std;
-
     use super::*;
-    use std::collections::BTreeSet;
+    use heapless::index_set::FnvIndexSet;
 
     const FRAME_US: u64 = 33_333;
 
@@ -736,7 +734,7 @@ mod tests {
         }
     }
 
-    fn phases(events: &Events) -> std::vec::Vec<(u16, Phase)> {
+    fn phases(events: &Events) -> Vec<(u16, Phase), 64> {
         events.iter().map(|e| (e.id, e.phase)).collect()
     }
 
@@ -845,12 +843,12 @@ mod tests {
     fn a_six_frame_gap_ends_the_touch_once() {
         let mut run = Run::<4>::new();
         down_at(&mut run, at_uv(100.0, 100.0));
-        let mut all = std::vec::Vec::new();
+        let mut all: Vec<(u16, Phase), 64> = Vec::new();
         for _ in 0..6 {
             all.extend(phases(&run.frame(&[]).0));
         }
-        let mut expected = std::vec![(0, Phase::Move); 5];
-        expected.push((0, Phase::End));
+        let mut expected: Vec<(u16, Phase), 6> = Vec::from_array([(0, Phase::Move); 5]);
+        assert_eq!(expected.push((0, Phase::End)), Ok(()));
         assert_eq!(all, expected);
         assert_eq!(run.tracker.touches_down(), 0);
         for _ in 0..4 {
@@ -874,14 +872,14 @@ mod tests {
         // They pass 8 px apart at 10 px/frame: by distance to the previous
         // positions they would swap; by prediction they do not.
         let mut run = Run::<4>::new();
-        let mut u_of = [std::vec::Vec::new(), std::vec::Vec::new()];
+        let mut u_of: [Vec<f32, 64>; 2] = [Vec::new(), Vec::new()];
         for k in 0..50 {
             let k = k as f32;
             let a = at_uv(50.0 + 10.0 * k, 100.0);
             let b = at_uv(545.0 - 10.0 * k, 108.0);
             for e in run.frame(&[a, b]).0.iter() {
                 if let Some(us) = u_of.get_mut(usize::from(e.id)) {
-                    us.push(e.u);
+                    assert_eq!(us.push(e.u), Ok(()));
                 }
             }
         }
@@ -1145,10 +1143,10 @@ mod tests {
                 *c = *v;
             }
             let cols = assign(&cost, n);
-            let mut used = BTreeSet::new();
+            let mut used = FnvIndexSet::<usize, 8>::new();
             let mut total = 0.0;
             for (i, &j) in cols.iter().enumerate().take(n) {
-                proptest::prop_assert!(j < n && used.insert(j), "one to one: {:?}", cols);
+                proptest::prop_assert!(j < n && used.insert(j) == Ok(true), "one to one: {:?}", cols);
                 total += cost.get(i).and_then(|r| r.get(j)).copied().unwrap_or(f32::NAN);
             }
             proptest::prop_assert!(cols.iter().skip(n).all(|&j| j == NONE));
@@ -1168,7 +1166,8 @@ mod tests {
                 1..80),
         ) {
             let mut tracker = Tracker::<4>::new(TrackerConfig::default());
-            let mut down = BTreeSet::new();
+            // Ids down; more than 16 at once would be a bug, and fail the inserts.
+            let mut down = FnvIndexSet::<u16, 16>::new();
             let mut t_us = 0u64;
             for (frame, (mask_a, mask_b, clutter, step_us, special)) in frames.iter().enumerate() {
                 let frame = u32::try_from(frame).unwrap_or(u32::MAX);
@@ -1199,10 +1198,10 @@ mod tests {
                     proptest::prop_assert_eq!((e.frame, e.t_us, e.sensor), (frame, t_us, 1));
                     proptest::prop_assert!(e.u.is_finite() && e.v.is_finite());
                     match e.phase {
-                        Phase::Start => proptest::prop_assert!(down.insert(e.id), "id {} reused", e.id),
+                        Phase::Start => proptest::prop_assert!(down.insert(e.id) == Ok(true), "id {} reused", e.id),
                         Phase::Move => proptest::prop_assert!(down.contains(&e.id)),
-                        Phase::End => proptest::prop_assert!(*special != 0 && down.remove(&e.id)),
-                        Phase::Cancel => proptest::prop_assert!(*special == 0 && down.remove(&e.id)),
+                        Phase::End => proptest::prop_assert!(*special != 0 && down.swap_remove(&e.id)),
+                        Phase::Cancel => proptest::prop_assert!(*special == 0 && down.swap_remove(&e.id)),
                     }
                 }
                 proptest::prop_assert_eq!(usize::from(stats.touches_down), down.len());
@@ -1212,7 +1211,7 @@ mod tests {
             let mut events = Vec::<TouchEvent, 64>::new();
             tracker.cancel_all(0, 0, &mut events);
             for e in &events {
-                proptest::prop_assert!(e.phase == Phase::Cancel && down.remove(&e.id));
+                proptest::prop_assert!(e.phase == Phase::Cancel && down.swap_remove(&e.id));
             }
             proptest::prop_assert!(down.is_empty());
         }

@@ -307,8 +307,6 @@ mod tests {
     use crate::geometry::Polygon;
     use nalgebra::Matrix3;
 
-    extern crate std;
-
     const W: u16 = 64;
     const H: u16 = 48;
 
@@ -419,7 +417,7 @@ mod tests {
         let cam = camera();
         let zone = Zone::new_checked(spec(), &cam).unwrap();
         let to_surface = level();
-        let mut pixels = std::vec![0u16; usize::from(W) * usize::from(H)];
+        let mut pixels = [0u16; W as usize * H as usize];
         let mut set = |col: u16, row: u16, d: u16| {
             pixels[usize::from(row) * usize::from(W) + usize::from(col)] = d
         };
