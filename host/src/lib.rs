@@ -13,6 +13,7 @@ pub mod frames;
 pub mod gestures;
 pub mod jsonl;
 pub mod picture;
+pub mod record;
 pub mod run;
 pub mod scenarios;
 pub mod sensors;

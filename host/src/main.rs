@@ -141,6 +141,21 @@ enum Command {
         #[arg(long)]
         gesture_map: Option<PathBuf>,
     },
+    /// Write any source to a recording directory (frames, time stamps, camera), to replay later.
+    Record {
+        /// replay:DIR, fakenect:DIR or sim:SCENARIO.
+        #[arg(long)]
+        source: SourceSpec,
+        /// The recording directory to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop after this many frames (default: when the source ends).
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Seed of a sim: source.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Print the messages of a capture, flagging bad CRCs, sequence gaps and stale heartbeats.
     Decode {
         /// What the capture holds.
@@ -452,6 +467,30 @@ fn execute(command: Command) -> Result<(), String> {
             eprintln!(
                 "{} frames ({} dropped), {} touches, {} events",
                 summary.frames, summary.frames_dropped, summary.touches, summary.events
+            );
+            Ok(())
+        }
+        Command::Record {
+            source,
+            out,
+            frames,
+            seed,
+        } => {
+            let mut stream = Sequential::new(open_frames(&source, seed)?);
+            let progress = scenarios::progress(
+                frames.unwrap_or(stream.len()).min(stream.len()) as u64,
+                "frames",
+            );
+            let summary = omnisurf::record::record(&mut stream, &out, frames, |s| {
+                progress.set_position(s.frames as u64)
+            })?;
+            progress.finish_and_clear();
+            println!(
+                "{}: {} frames ({} damaged, not written; source lost {} times)",
+                out.display(),
+                summary.frames,
+                summary.bad,
+                summary.lost
             );
             Ok(())
         }

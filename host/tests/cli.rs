@@ -552,3 +552,40 @@ fn a_camera_that_dies_or_stalls_cancels_its_touches_says_so_and_recovers() {
         assert!(recovered(&lines.last().unwrap().1), "{fault}: no recovery");
     }
 }
+
+#[test]
+fn a_recorded_run_replays_to_the_same_events() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let rec = dir.path().join("recorded");
+    let said = ok(&[
+        "record",
+        "--source",
+        "sim:demo",
+        "--seed",
+        "2",
+        "--out",
+        rec.to_str().unwrap(),
+    ]);
+    assert!(said.contains(" frames (0 damaged"), "{said}");
+    let events = |source: &str| -> Vec<String> {
+        ok(&[
+            "run",
+            "--source",
+            source,
+            "--seed",
+            "2",
+            "--calib",
+            calib.to_str().unwrap(),
+            "--sink",
+            "jsonl:-",
+        ])
+        .lines()
+        .filter(|l| l.contains(r#""kind":"touch""#))
+        .map(String::from)
+        .collect()
+    };
+    let live = events("sim:demo");
+    assert!(live.len() > 10, "the demo touches: {live:?}");
+    assert_eq!(events(&format!("replay:{}", rec.display())), live);
+}
