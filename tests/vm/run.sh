@@ -119,13 +119,13 @@ done
 programs+=("${exes[@]}")
 for p in "${programs[@]}"; do
     [ -x "$p" ] || die "test program $p is missing"
-    file "$p" 2>/dev/null | grep -q "dynamically linked" && die "$p is not statically linked"
+    ! ldd "$p" 2>&1 | grep -q "=>" || die "$p is not statically linked (it needs shared libraries)"
 done
 
 # --- the initramfs -----------------------------------------------------------
 work="$(mktemp -d "${TMPDIR:-/tmp}/omnisurf-vm.XXXXXX")"
-qpid=""
-cleanup() { [ -z "$qpid" ] || kill "$qpid" 2>/dev/null || true; rm -rf "$work"; }
+catpid=""
+cleanup() { [ -z "$catpid" ] || kill "$catpid" 2>/dev/null || true; rm -rf "$work"; }
 trap cleanup EXIT
 fs="$work/fs"
 mkdir -p "$fs"/{bin,dev,proc,sys,tmp,run,etc/vm,lib/modules,tests}
@@ -185,18 +185,22 @@ chmod +x "$fs/init"
 mon="$work/monitor"
 mkfifo "$mon.in" "$mon.out"
 log="$work/console.log"
+: > "$log"
 echo "vm: booting $pkg with modules [${order[*]}] and tests [$(tr '\n' ' ' < "$fs/etc/vm/tests")]"
 t0=$(date +%s)
 # QEMU opens both monitor pipes read-write, so neither open blocks; its
-# replies are drained into a file so it never stalls on a full pipe.
-timeout "$limit" qemu-system-x86_64 -m "$memory" -smp 1 \
-    -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
-    -append "console=ttyS0 panic=-1 quiet" \
-    -display none -serial stdio -monitor "pipe:$mon" -no-reboot \
-    "${qemu_extra[@]}" < /dev/null > "$work/serial" 2>"$work/qemu.err" &
-qpid=$!
-cat "$mon.out" > "$work/monitor.log" &
-tail -n +1 --pid="$qpid" -f "$work/serial" | while IFS= read -r line; do
+# replies are drained into a file so it never stalls on a full pipe. The
+# serial console is read line by line as it comes, to pass monitor requests.
+cat "$mon.out" > "$work/monitor.log" 2>/dev/null < /dev/null &
+catpid=$!
+{
+    timeout "$limit" qemu-system-x86_64 -m "$memory" -smp 1 \
+        -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
+        -append "console=ttyS0 panic=-1 quiet" \
+        -display none -serial stdio -monitor "pipe:$mon" -no-reboot \
+        "${qemu_extra[@]}" < /dev/null 2>"$work/qemu.err"
+    echo $? > "$work/qemu.rc"
+} | while IFS= read -r line; do
     line="${line%$'\r'}"
     printf '%s\n' "$line" >> "$log"
     printf '  | %s\n' "$line"
@@ -205,11 +209,7 @@ tail -n +1 --pid="$qpid" -f "$work/serial" | while IFS= read -r line; do
             printf '%s\n' "${line#OMNISURF-VM-MONITOR }" > "$mon.in" ;;
     esac
 done
-set +e
-wait "$qpid"
-qrc=$?
-set -e
-qpid=""
+qrc="$(cat "$work/qemu.rc" 2>/dev/null || echo missing)"
 echo "vm: QEMU exited with $qrc after $(( $(date +%s) - t0 )) s"
 [ "$qrc" = 124 ] && echo "vm: the VM ran past the $limit s limit" >&2
 [ -s "$work/qemu.err" ] && sed 's/^/vm: qemu: /' "$work/qemu.err" >&2
