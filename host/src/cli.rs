@@ -48,11 +48,13 @@ pub enum SinkSpec {
     Can(String),
     /// TUIO 1.1 over UDP: `[HOST:PORT]`.
     Tuio(String),
+    /// A Linux touchscreen through uinput: the device name (empty: default).
+    Uinput(String),
 }
 
 /// Accepted sink forms.
 pub const SINK_FORMS: &str = "jsonl:PATH, jsonl:- (stdout), stdout, serial:PATH[@BAUD], \
-can:slcan:PATH[@BITRATE], can:socketcan:IFACE or tuio:[HOST:PORT]";
+can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT] or uinput[:NAME]";
 
 impl std::str::FromStr for SinkSpec {
     type Err = String;
@@ -60,6 +62,7 @@ impl std::str::FromStr for SinkSpec {
         match s.split_once(':') {
             _ if s == "stdout" => Ok(Self::Stdout),
             _ if s == "tuio" => Ok(Self::Tuio(String::new())),
+            _ if s == "uinput" => Ok(Self::Uinput(String::new())),
             Some(("jsonl", "-")) => Ok(Self::Jsonl(None)),
             Some(("jsonl", path)) if !path.is_empty() => Ok(Self::Jsonl(Some(path.into()))),
             Some(("serial", rest)) if !rest.is_empty() => Ok(Self::Serial(rest.into())),
@@ -67,6 +70,7 @@ impl std::str::FromStr for SinkSpec {
                 Ok(Self::Can(rest.into()))
             }
             Some(("tuio", rest)) => Ok(Self::Tuio(rest.into())),
+            Some(("uinput", name)) => Ok(Self::Uinput(name.into())),
             _ => Err(format!("unknown sink `{s}`: expected {SINK_FORMS}")),
         }
     }
@@ -138,6 +142,14 @@ mod tests {
             Ok(SinkSpec::Can("slcan:/dev/ttyACM0@500000".into()))
         );
         assert!("can:/dev/x".parse::<SinkSpec>().is_err());
+        assert_eq!(
+            "uinput".parse::<SinkSpec>(),
+            Ok(SinkSpec::Uinput(String::new()))
+        );
+        assert_eq!(
+            "uinput:table".parse::<SinkSpec>(),
+            Ok(SinkSpec::Uinput("table".into()))
+        );
         assert_eq!(size("1024x768"), Ok((1024, 768)));
         assert!(size("1024").is_err());
         assert!("tcp:1"

@@ -108,7 +108,7 @@ enum Command {
         #[arg(long)]
         board: Option<PathBuf>,
         /// Where events go, as many as wanted: jsonl:PATH, jsonl:-, stdout,
-        /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT].
+        /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME].
         #[arg(long)]
         sink: Vec<SinkSpec>,
         /// Stop at the first bad frame instead of skipping it.
@@ -117,7 +117,7 @@ enum Command {
         /// Seed of a sim: source.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Display size WxH, pixels (TUIO positions are normalised to it).
+        /// Display size WxH, pixels (TUIO positions are normalised to it; the uinput screen has it).
         #[arg(long)]
         display: Option<String>,
         /// Recognise gestures and send them (and their commands) to every sink.
@@ -229,6 +229,12 @@ fn outputs(specs: &[SinkSpec], (width, height): (u32, u32)) -> Result<Outputs, S
                     omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)?;
                 out.sinks
                     .add(omnisurf_tuio::spawn(config).map_err(|e| format!("tuio:{rest}: {e}"))?);
+            }
+            SinkSpec::Uinput(name) => {
+                let config = omnisurf_uinput::UinputConfig::from_spec(name, width, height)?;
+                out.sinks.add(
+                    omnisurf_uinput::spawn(config).map_err(|e| format!("uinput:{name}: {e}"))?,
+                );
             }
         }
     }
