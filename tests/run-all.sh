@@ -31,6 +31,9 @@ bash boards/qemu-mps2/run-test.sh
 step "robot-controller outputs against real clients (python-can, cantools, pyserial, python-osc over socat)"
 bash tests/clients/run.sh
 
+step "kernel tests in a QEMU VM with Debian's kernel: SocketCAN on vcan0, the uinput touchscreen read back from evdev"
+bash tests/vm/kernel-tests.sh
+
 step "tests (unit, property, integration, end to end)"
 cargo test --workspace --release
 
