@@ -140,13 +140,21 @@ impl MtState {
 
     /// Takes one output. Returns whether a touch event found (or got) a slot
     /// (`None` for other outputs), and at a frame's end the reports to
-    /// write, each to be followed by `SYN_REPORT`.
+    /// write, each to be followed by `SYN_REPORT`. A heartbeat also ends a
+    /// frame left open: the touches that the end of a source cancels come
+    /// with no frame end after them, only the last heartbeat.
     pub fn handle(&mut self, out: &Output) -> (Option<bool>, Vec<Vec<Ev>>) {
         match out {
             Output::Touch { event, .. } => (Some(self.touch(event)), Vec::new()),
             Output::FrameEnd { .. } => (None, self.finish_frame()),
+            Output::Heartbeat { .. } if self.frame_open() => (None, self.finish_frame()),
             Output::Gesture { .. } | Output::Heartbeat { .. } => (None, Vec::new()),
         }
+    }
+
+    /// Whether touch events since the last frame end wait to be written.
+    fn frame_open(&self) -> bool {
+        !self.report.is_empty() || self.slots.iter().any(|s| s.closing)
     }
 
     /// Adds one touch event to the frame's report; false when it has no slot
@@ -417,6 +425,41 @@ mod tests {
             s.finish_frame().is_empty(),
             "a frame without change writes nothing"
         );
+    }
+
+    #[test]
+    fn the_last_heartbeat_ends_a_frame_left_open() {
+        use omnisurf_core::wire::{Health, Heartbeat};
+        let mut s = MtState::new(100, 100, 2);
+        play(&mut s, &[ev(0, 1, Phase::Start, 1.0, 2.0), end(0)]);
+        assert!(s.handle(&ev(0, 1, Phase::Cancel, 1.0, 2.0)).1.is_empty());
+        let hb = Output::Heartbeat {
+            t_us: 0,
+            heartbeat: Heartbeat {
+                frame: 0,
+                sensor: 0,
+                health: Health::Ended,
+                fps_centi: 0,
+                calibration_id: 0,
+                frames_dropped: 0,
+                points_dropped: 0,
+                events_dropped: 0,
+                sink_dropped: 0,
+                touches: 0,
+                interval_ms: 100,
+            },
+        };
+        assert_eq!(
+            s.handle(&hb).1,
+            vec![
+                vec![
+                    Ev::abs(ABS_MT_TOOL_TYPE, MT_TOOL_PALM),
+                    Ev::key(KeyCode::BTN_TOUCH, 0)
+                ],
+                vec![Ev::abs(ABS_MT_TRACKING_ID, -1)],
+            ]
+        );
+        assert!(s.handle(&hb).1.is_empty());
     }
 
     #[test]
