@@ -32,6 +32,7 @@ const IFACE: &str = "vcan1";
 const NAME: &str = "omnisurf cli";
 const PROGRAM: &str = "/data/bin/omnisurf";
 const EVENTS: &str = "/tmp/cli-events.jsonl";
+const STDERR: &str = "/tmp/cli-stderr.txt";
 const WIDTH: i32 = 1024;
 const HEIGHT: i32 = 768;
 
@@ -235,7 +236,7 @@ fn test() -> Result<String, String> {
             &format!("jsonl:{EVENTS}"),
         ])
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
+        .stderr(std::fs::File::create(STDERR).map_err(|e| format!("{STDERR}: {e}"))?)
         .spawn()
         .map_err(|e| format!("{PROGRAM}: {e}"))?;
 
@@ -264,12 +265,11 @@ fn test() -> Result<String, String> {
     });
 
     // Its stderr (a progress bar, the sinks' counters) only if it failed.
-    let done = child.wait_with_output().map_err(|e| e.to_string())?;
-    if !done.status.success() {
+    let status = child.wait().map_err(|e| e.to_string())?;
+    if !status.success() {
         return Err(format!(
-            "omnisurf run: {}: {}",
-            done.status,
-            String::from_utf8_lossy(&done.stderr)
+            "omnisurf run: {status}: {}",
+            std::fs::read_to_string(STDERR).unwrap_or_default()
         ));
     }
     stop.store(true, Ordering::SeqCst);
