@@ -72,7 +72,8 @@ fi
 [ -n "$pkg" ] || die "apt offers no linux-image-amd64 package"
 kdir="$cache/$pkg"
 if [ ! -f "$kdir/.unpacked" ]; then
-    rm -rf "$kdir" "$cache/dl"
+    # A new kernel version replaces the old one (each is ~400 MB unpacked).
+    rm -rf "$cache"/linux-image-* "$cache/dl"
     mkdir -p "$cache/dl" "$kdir"
     (cd "$cache/dl" && apt-get download "$pkg" 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
     deb=$(ls "$cache"/dl/"$pkg"_*.deb 2>/dev/null | head -1)
@@ -89,7 +90,7 @@ moddir="$kdir/lib/modules/$kver"
 # --- modules in dependency order (from each .ko's own `depends=` field) ---
 declare -A ko_path=() loaded=()
 while IFS= read -r f; do
-    n="$(basename "$f" .ko)"; ko_path["${n//-/_}"]="$f"
+    n="${f##*/}"; n="${n%.ko}"; ko_path["${n//-/_}"]="$f"
 done < <(find "$moddir/kernel" -name '*.ko')
 order=()
 add_module() {
@@ -194,12 +195,13 @@ t0=$(date +%s)
 cat "$mon.out" > "$work/monitor.log" 2>/dev/null < /dev/null &
 catpid=$!
 {
+    rc=0
     timeout "$limit" qemu-system-x86_64 -m "$memory" -smp 1 \
         -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
         -append "console=ttyS0 panic=-1 quiet" \
         -display none -serial stdio -monitor "pipe:$mon" -no-reboot \
-        "${qemu_extra[@]}" < /dev/null 2>"$work/qemu.err"
-    echo $? > "$work/qemu.rc"
+        "${qemu_extra[@]}" < /dev/null 2>"$work/qemu.err" || rc=$?
+    echo "$rc" > "$work/qemu.rc"
 } | while IFS= read -r line; do
     line="${line%$'\r'}"
     printf '%s\n' "$line" >> "$log"
