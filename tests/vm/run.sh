@@ -59,7 +59,7 @@ rustup target list --installed | grep -qx x86_64-unknown-linux-gnu ||
     rustup target add x86_64-unknown-linux-gnu
 
 # --- the kernel: Debian's current linux-image-*-amd64, cached -------------
-cache="${OMNISURF_VM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/omnisurf-vm}"
+cache="${OMNISURF_VM_CACHE:-${XDG_CACHE_HOME:-${HOME:-/root}/.cache}/omnisurf-vm}"
 mkdir -p "$cache"
 kernel_pkg() { apt-cache depends linux-image-amd64 2>/dev/null |
     awk '/Depends: linux-image-[0-9]/ {print $2; exit}'; }

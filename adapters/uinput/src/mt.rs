@@ -1,7 +1,7 @@
 //! Touch events to Linux multitouch protocol type B reports, apart from the
 //! device (so it can be tested without a kernel).
 //!
-//! Each omnisurf touch holds one slot from its `start` to its `end`; the
+//! Each omnisurf touch (sensor and id) holds one slot from its `start` to its `end`; the
 //! slot gets a fresh tracking id at `start` and `-1` at `end`. A `cancel`
 //! marks the contact `MT_TOOL_PALM` in the frame's report and lifts it in a
 //! second report right after, which is how the kernel's documentation and
@@ -73,7 +73,8 @@ impl fmt::Display for Ev {
 /// One slot: the kernel's cached values of it, and who holds it.
 #[derive(Debug, Clone, Copy)]
 struct Slot {
-    touch: Option<u16>,
+    /// The (sensor, touch id) holding it.
+    touch: Option<(u8, u16)>,
     /// Cancelled in this frame: lifted in the frame's second report.
     closing: bool,
     /// When its touch started (for the single-touch pointer).
@@ -165,7 +166,7 @@ impl MtState {
         let held = self
             .slots
             .iter()
-            .position(|s| s.touch == Some(e.id) && !s.closing);
+            .position(|s| s.touch == Some((e.sensor, e.id)) && !s.closing);
         let slot = match (e.phase, held) {
             (_, Some(i)) => i,
             (Phase::Start, None) => {
@@ -184,7 +185,7 @@ impl MtState {
                 };
                 self.starts += 1;
                 if let Some(s) = self.slots.get_mut(i) {
-                    s.touch = Some(e.id);
+                    s.touch = Some((e.sensor, e.id));
                     s.since = self.starts;
                 }
                 self.put(i, Abs::ABS_MT_TRACKING_ID, tracking);
