@@ -16,9 +16,10 @@ use std::time::{Duration, Instant};
 
 use omnisurf::calib_file::CalibrationFile;
 use omnisurf::run::{run, Outputs, RunOptions};
+use omnisurf::sensors::Sensors;
+use omnisurf::stream::Sequential;
 use omnisurf_can::frames_of;
 use omnisurf_core::event::Phase;
-use omnisurf_core::pipeline::Pipeline;
 use omnisurf_core::wire::can::{CanConfig, CanId, Encoder};
 use omnisurf_replay::Recording;
 use omnisurf_sinks::{Context, Delivery, Link, Output, Sink};
@@ -99,9 +100,9 @@ fn test() -> Result<String, String> {
 
     let file = CalibrationFile::load(Path::new(CALIB)).map_err(|e| format!("{CALIB}: {e}"))?;
     let sensor = file.sensor.first().ok_or("calibration has no sensor")?;
-    let mut pipeline =
-        Box::new(Pipeline::new(sensor.to_core()?, sensor.id).map_err(|e| format!("{CALIB}: {e}"))?);
-    let mut frames = Recording::open(Path::new(RECORDING)).map_err(|e| e.to_string())?;
+    let mut sensors =
+        Sensors::single(sensor.to_core()?, sensor.id).map_err(|e| format!("{CALIB}: {e}"))?;
+    let frames = Recording::open(Path::new(RECORDING)).map_err(|e| e.to_string())?;
 
     let tapped = Arc::new(Mutex::new(Vec::new()));
     let mut outputs = Outputs::default();
@@ -112,8 +113,8 @@ fn test() -> Result<String, String> {
         .sinks
         .add(Sink::spawn("tap", Tap(Arc::clone(&tapped)), 4096).map_err(|e| e.to_string())?);
     let summary = run(
-        &mut frames,
-        &mut pipeline,
+        vec![Box::new(Sequential::new(frames))],
+        &mut sensors,
         &mut outputs,
         RunOptions::default(),
         |_, _, _| {},
