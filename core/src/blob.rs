@@ -205,12 +205,13 @@ mod tests {
     use crate::ccl;
     use nalgebra::Vector3;
 
-    extern crate std;
+    /// Enough for the largest test zone: 30 columns of 4 levels.
+    type Points = Vec<ZonePoint, 128>;
 
     /// A block of points `cols` wide and `levels` high, 1 m out along +y,
     /// 2 mm apart across and in height, its lowest row at `z0`.
-    fn block(cols: u16, levels: u16, z0: f32) -> std::vec::Vec<ZonePoint> {
-        let mut pts = std::vec::Vec::new();
+    fn block(cols: u16, levels: u16, z0: f32) -> Points {
+        let mut pts = Points::new();
         for level in 0..levels {
             for col in 0..cols {
                 let surface =
@@ -221,7 +222,8 @@ mod tests {
                     row: 100 - level,
                     depth_mm: 1000.0,
                     surface,
-                });
+                })
+                .unwrap();
             }
         }
         pts
@@ -286,9 +288,11 @@ mod tests {
                 col: p.col + 20,
                 surface: p.surface + Vector3::new(500.0, 0.0, 0.0),
                 ..p
-            });
+            })
+            .unwrap();
         }
-        pts.sort_by_key(|p| (p.level, p.col));
+        // (level, col) is unique per point, so an unstable sort is exact.
+        pts.sort_unstable_by_key(|p| (p.level, p.col));
         let mut labels = Labels::<64>::new();
         ccl::label(&pts, 15.0, &mut labels);
         let mut out: Vec<Blob, 1> = Vec::new();

@@ -260,10 +260,10 @@ mod tests {
     use crate::zone::ZoneSpec;
     use nalgebra::{Matrix3, Vector3};
 
-    extern crate std;
-
     const W: u16 = 64;
     const H: u16 = 48;
+    /// Pixels of a `W` × `H` frame (6 KiB of `u16`s: fine on the stack).
+    const PIXELS: usize = W as usize * H as usize;
 
     /// A level camera 2.5 mm above the surface line seen on row 25 at 1 m.
     fn calibration() -> LateralCalibration {
@@ -294,8 +294,8 @@ mod tests {
     }
 
     /// A frame with a block of `depth` at columns `cols`, on rows 20..=25.
-    fn frame_with(blocks: &[(core::ops::Range<u16>, u16)]) -> std::vec::Vec<u16> {
-        let mut px = std::vec![0u16; usize::from(W) * usize::from(H)];
+    fn frame_with(blocks: &[(core::ops::Range<u16>, u16)]) -> [u16; PIXELS] {
+        let mut px = [0u16; PIXELS];
         for (cols, depth) in blocks {
             for row in 20..=25u16 {
                 for col in cols.clone() {
@@ -306,7 +306,7 @@ mod tests {
         px
     }
 
-    fn run(p: &mut Pipeline, px: &[u16], index: u32) -> (FrameStats, std::vec::Vec<TouchEvent>) {
+    fn run(p: &mut Pipeline, px: &[u16], index: u32) -> (FrameStats, Vec<TouchEvent, 16>) {
         let frame = DepthFrame::new_checked(px, W, H, usize::from(W), 1.0).unwrap();
         let mut events: Vec<TouchEvent, 16> = Vec::new();
         let stats = p
@@ -319,7 +319,7 @@ mod tests {
                 &mut events,
             )
             .unwrap();
-        (stats, events.iter().copied().collect())
+        (stats, events)
     }
 
     #[test]
@@ -327,7 +327,7 @@ mod tests {
         let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
         let finger = frame_with(&[(28..36, 1000)]);
         let empty = frame_with(&[]);
-        let mut phases = std::vec::Vec::new();
+        let mut phases: Vec<Phase, 16> = Vec::new();
         for i in 0..4 {
             let (stats, events) = run(&mut p, &finger, i);
             assert_eq!(stats.contacts, 1, "frame {i}: {stats:?}");
@@ -405,10 +405,16 @@ mod tests {
     #[test]
     fn pipeline_state_size() {
         let bytes = core::mem::size_of::<Pipeline>();
-        std::println!("size_of::<Pipeline>() = {bytes} bytes");
         assert!(
             bytes < 96 * 1024,
             "default pipeline state grew to {bytes} bytes"
+        );
+        // README "Memory" quotes this size; fail, as the board budgets do, on
+        // 10 % growth past the quoted figure, so that the README stays true.
+        const README_BYTES: usize = 62_168;
+        assert!(
+            bytes <= README_BYTES + README_BYTES / 10,
+            "size_of::<Pipeline>() = {bytes} bytes, over 10 % past the {README_BYTES} in README"
         );
     }
 }
