@@ -502,6 +502,7 @@ impl Loop<'_> {
         self.events.clear();
         let down = self.sensors.sensor_lost(k, at, &mut self.events);
         self.emit(at, down)?;
+        self.frame_end(at);
         self.health_changed(k, at)
     }
 
@@ -591,10 +592,7 @@ impl Loop<'_> {
         self.summary.events_dropped += u64::from(stats.frames.events_dropped);
         self.summary.merged += u64::from(stats.fusion.merged);
         self.emit(info, stats.frames.touches_down)?;
-        self.out.sinks.push(Output::FrameEnd {
-            frame: info.index,
-            t_us: info.t_us,
-        });
+        self.frame_end(info);
         for k in recovered {
             if let Some(s) = self.sources.get_mut(k) {
                 s.health = Health::Ok;
@@ -639,6 +637,15 @@ impl Loop<'_> {
         self.out.gestures(info, &self.events, false).map_err(io)
     }
 
+    /// Tells the sinks a step's events are complete (TUIO sends its bundle,
+    /// uinput its report), also after cancels outside a frame.
+    fn frame_end(&mut self, info: FrameInfo) {
+        self.out.sinks.push(Output::FrameEnd {
+            frame: info.index,
+            t_us: info.t_us,
+        });
+    }
+
     fn heartbeats(&mut self, info: FrameInfo, fps: f32) {
         for s in &self.sources {
             let status = self.status_of(s.sensor, s.health, info, fps);
@@ -672,6 +679,7 @@ impl Loop<'_> {
         let down = self.sensors.all_lost(last, &mut self.events);
         self.emit(last, down)?;
         self.out.gestures(last, &[], true).map_err(io)?;
+        self.frame_end(last);
         for k in 0..self.sources.len() {
             if let Some(s) = self.sources.get_mut(k) {
                 s.health = Health::Ended;

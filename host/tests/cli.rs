@@ -589,3 +589,44 @@ fn a_recorded_run_replays_to_the_same_events() {
     assert!(live.len() > 10, "the demo touches: {live:?}");
     assert_eq!(events(&format!("replay:{}", rec.display())), live);
 }
+
+/// Sockets the process `pid` holds open, by inode.
+fn sockets_of(pid: u32) -> Vec<String> {
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .unwrap()
+        .filter_map(|e| std::fs::read_link(e.ok()?.path()).ok())
+        .map(|target| target.to_string_lossy().into_owned())
+        .filter(|t| t.starts_with("socket:"))
+        .collect()
+}
+
+#[test]
+fn it_listens_on_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let events = dir.path().join("events.jsonl");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args([
+            "run",
+            "--source",
+            "sim:demo",
+            "--calib",
+            calib.to_str().unwrap(),
+            "--realtime",
+            "--sink",
+            &format!("jsonl:{}", events.display()),
+            "--sink",
+            "stdout",
+        ])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Well into the run: frames flow, heartbeats go out.
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let sockets = sockets_of(child.id());
+    let running = child.try_wait().unwrap().is_none();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(running, "the run ended before it could be looked at");
+    assert!(sockets.is_empty(), "open sockets: {sockets:?}");
+}

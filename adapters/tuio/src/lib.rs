@@ -85,6 +85,8 @@ pub struct TuioState {
     source: String,
     cursors: Vec<Cursor>,
     next_session: i32,
+    /// fseq of the last bundle.
+    last_fseq: Option<u32>,
 }
 
 impl TuioState {
@@ -96,6 +98,7 @@ impl TuioState {
             source: source.to_owned(),
             cursors: Vec::new(),
             next_session: 1,
+            last_fseq: None,
         }
     }
 
@@ -147,6 +150,13 @@ impl TuioState {
     }
 
     fn bundle(&mut self, frame: u32) -> Vec<u8> {
+        // The frame index, but never repeated: TUIO clients ignore a bundle
+        // whose fseq is not newer, and the cancels at a source's loss come
+        // after its last frame's bundle.
+        let fseq = self
+            .last_fseq
+            .map_or(frame, |last| frame.max(last.saturating_add(1)));
+        self.last_fseq = Some(fseq);
         let msg = |args: Vec<OscType>| {
             OscPacket::Message(OscMessage {
                 addr: PROFILE.to_owned(),
@@ -173,7 +183,7 @@ impl TuioState {
         }
         content.push(msg(vec![
             "fseq".into(),
-            OscType::Int(i32::try_from(frame).unwrap_or(i32::MAX)),
+            OscType::Int(i32::try_from(fseq).unwrap_or(i32::MAX)),
         ]));
         let bundle = OscPacket::Bundle(OscBundle {
             timetag: OscTime {
@@ -300,6 +310,13 @@ mod tests {
         // A reused touch id is a new session.
         s.handle(&ev(3, Phase::Start, 0.0, 300_000));
         let m = messages(&s.handle(&Output::FrameEnd { frame: 8, t_us: 0 }).unwrap());
+        // A second bundle for the same frame (cancels after a source's last
+        // frame) still has a newer fseq.
+        let again = messages(&s.handle(&Output::FrameEnd { frame: 8, t_us: 0 }).unwrap());
+        assert_eq!(
+            again.last().unwrap().args,
+            vec![OscType::from("fseq"), OscType::Int(9)]
+        );
         assert_eq!(m[1].args, vec![OscType::from("alive"), OscType::Int(2)]);
     }
 }
