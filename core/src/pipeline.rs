@@ -411,7 +411,7 @@ mod tests {
         );
         // README "Memory" quotes this size; fail, as the board budgets do, on
         // 10 % growth past the quoted figure, so that the README stays true.
-        const README_BYTES: usize = 62_168;
+        const README_BYTES: usize = 62_160;
         assert!(
             bytes <= README_BYTES + README_BYTES / 10,
             "size_of::<Pipeline>() = {bytes} bytes, over 10 % past the {README_BYTES} in README"
