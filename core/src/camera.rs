@@ -84,6 +84,34 @@ impl Intrinsics {
         }
     }
 
+    /// Intrinsics of a `width` x `height` pinhole camera with the given
+    /// horizontal and vertical field of view (radians) and a centred
+    /// principal point: what a live source that reports only its field of
+    /// view (OpenNI2, a V4L2 camera's data sheet) gives.
+    pub fn from_fov(
+        width: u16,
+        height: u16,
+        hfov_rad: f32,
+        vfov_rad: f32,
+    ) -> Result<Self, IntrinsicsError> {
+        let focal = |pixels: u16, fov: f32| {
+            if fov.is_finite() && fov > 0.0 && fov < core::f32::consts::PI {
+                f32::from(pixels) / 2.0 / libm::tanf(fov / 2.0)
+            } else {
+                f32::NAN
+            }
+        };
+        Self::pinhole(
+            width,
+            height,
+            focal(width, hfov_rad),
+            focal(height, vfov_rad),
+            (f32::from(width) - 1.0) / 2.0,
+            (f32::from(height) - 1.0) / 2.0,
+        )
+        .new_checked()
+    }
+
     /// Checks that every field is usable, so later arithmetic cannot go wrong.
     pub fn new_checked(self) -> Result<Self, IntrinsicsError> {
         if self.width == 0 || self.height == 0 {

@@ -15,6 +15,11 @@ pub trait Frames {
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
+    /// Whether the source has ended early (a live source): the run stops
+    /// at the first failed read after which this is true.
+    fn ended(&self) -> bool {
+        false
+    }
     /// Reads frame `index` into `buf`; the error names the file and what is wrong.
     fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String>;
 }

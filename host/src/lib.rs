@@ -11,6 +11,7 @@ pub mod fit;
 pub mod frames;
 pub mod gestures;
 pub mod jsonl;
+pub mod live;
 pub mod picture;
 pub mod run;
 pub mod scenarios;

@@ -189,12 +189,7 @@ fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames>, String
         SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Sim(name) => scenarios::lateral(name, seed, 20.0)?.frames,
-        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
-            return Err(format!(
-            "live sources are not in this build yet: record with the camera's own tools and use {}",
-            "replay:DIR or fakenect:DIR"
-        ))
-        }
+        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => Box::new(omnisurf::live::open(source)?),
     })
 }
 
@@ -284,9 +279,11 @@ fn execute(command: Command) -> Result<(), String> {
                 .map(|h| cli::numbers::<4>(h, "horizon"))
                 .transpose()?;
             let mut frames = match source {
-                SourceSpec::Sim(_) => {
+                SourceSpec::Sim(_) | SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
                     return Err(
-                        "calibrate reads recordings: expected replay:DIR or fakenect:DIR".into(),
+                        "calibrate reads recordings: expected replay:DIR or fakenect:DIR \
+                         (record a live source first)"
+                            .into(),
                     )
                 }
                 s => open_frames(&s, 0)?,

@@ -213,6 +213,7 @@ pub fn run(
         events.clear();
         let info = match frames.read(i, &mut buf) {
             Ok(info) => info,
+            Err(_) if frames.ended() => break,
             Err(e) if options.strict => return Err(e),
             Err(_) => {
                 summary.frames_dropped += 1;

@@ -28,24 +28,10 @@ pub const NOMINAL_FOV_RAD: (f32, f32) = (
 );
 
 /// Pinhole intrinsics of a `width` x `height` image seen through the given
-/// horizontal and vertical field of view (radians), centred principal
-/// point, no distortion (OpenNI2 streams are rectified). `None` when a
-/// field of view is not in (0, π) or the size is zero.
+/// horizontal and vertical field of view (radians); `None` when a field of
+/// view is not in (0, π) or the size is zero. OpenNI2 streams are rectified.
 pub fn intrinsics_from_fov(width: u16, height: u16, hfov: f32, vfov: f32) -> Option<Intrinsics> {
-    let valid = |a: f32| a.is_finite() && a > 0.0 && a < std::f32::consts::PI;
-    if !valid(hfov) || !valid(vfov) || width == 0 || height == 0 {
-        return None;
-    }
-    let (w, h) = (f32::from(width), f32::from(height));
-    Some(Intrinsics {
-        width,
-        height,
-        fx: w / 2.0 / (hfov / 2.0).tan(),
-        fy: h / 2.0 / (vfov / 2.0).tan(),
-        cx: (w - 1.0) / 2.0,
-        cy: (h - 1.0) / 2.0,
-        distortion: None,
-    })
+    Intrinsics::from_fov(width, height, hfov, vfov).ok()
 }
 
 /// What to ask of the depth stream; `None` keeps the device's current value.

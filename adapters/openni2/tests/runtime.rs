@@ -2,7 +2,12 @@
 //! test command installs: the runtime's Dummy device streams frames, and
 //! recordings made by OpenNI2's own recorder play back frame for frame.
 //! These tests fail, not skip, when the runtime is missing.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::indexing_slicing, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::indexing_slicing,
+    clippy::panic
+)]
 
 use std::path::Path;
 
