@@ -164,6 +164,9 @@ enum Command {
         #[arg(long, default_value_t = 15)]
         batches: usize,
     },
+    /// List the live depth sources this build can open (V4L2 nodes, OpenNI2
+    /// devices, known USB depth cameras) and the --source for each.
+    Devices,
     /// Simulate, calibrate, run and draw: no hardware, no arguments.
     Demo {
         /// Where demo.png and the recordings go.
@@ -473,6 +476,10 @@ fn execute(command: Command) -> Result<(), String> {
             Ok(())
         }
         Command::Bench { batches } => omnisurf::bench::command(batches),
+        Command::Devices => {
+            print!("{}", omnisurf::live::devices_report());
+            Ok(())
+        }
         Command::Demo { out } => omnisurf::demo::demo(&out),
     }
 }
