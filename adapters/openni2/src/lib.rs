@@ -22,6 +22,7 @@
 mod error;
 mod ffi;
 pub mod format;
+pub mod oni;
 mod source;
 
 pub use error::OpenNi2Error;

@@ -153,6 +153,10 @@ impl OpenNi2Source {
         let open = self.open.as_mut().ok_or_else(|| lost(&self.uri))?;
         open.recorder = None;
         open.recorder = Some(open.stream.record(path)?);
+        // OpenNI2's recorder starts on its own thread and drops frames that
+        // arrive before it has: give it that moment, so that a recording
+        // played into it (frames made as they are read) loses none.
+        std::thread::sleep(std::time::Duration::from_millis(100));
         Ok(())
     }
 

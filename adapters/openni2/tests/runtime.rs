@@ -9,9 +9,8 @@
     clippy::panic
 )]
 
-use std::path::Path;
-
 use omnisurf_core::io::{DepthSource, SourceError};
+use omnisurf_openni2::oni::{add_missing_cropping, Repair};
 use omnisurf_openni2::{IntrinsicsFrom, ModeRequest, OpenNi2Error, OpenNi2Source, OpenOptions};
 
 /// Reads `n` frames (or to the end), copying pixels, checking indices run 0, 1, 2...
@@ -61,6 +60,11 @@ fn dummy_device_streams_depth_frames() {
         assert_eq!(pixels.len(), 320 * 240);
         assert!(pixels.iter().any(|&d| d > 0), "frames carry depth");
     }
+    // The Dummy's pattern moves from frame to frame, so frames can be told apart.
+    assert!(
+        frames.windows(2).all(|w| w[0].0 != w[1].0),
+        "consecutive frames differ"
+    );
     // Timestamps from the device clock: increasing, about 30 fps.
     let gaps: Vec<u64> = frames.windows(2).map(|w| w[1].1 - w[0].1).collect();
     assert!(gaps.iter().all(|&g| g > 0), "{gaps:?}");
@@ -96,47 +100,6 @@ fn a_missing_device_or_file_is_an_error_naming_it() {
     assert!(err.to_string().contains("oniDeviceOpen"), "{err}");
 }
 
-/// The Dummy stream does not answer the cropping property, so OpenNI2's
-/// recorder leaves `xnCropping` out, and OpenNI2's player then delivers
-/// no frame at all (PlayerStream needs the property). This writes the
-/// record in the place of the recorder's `xnIsGenerating` record (which
-/// only OpenNI 1.x playback reads), which has exactly the same size:
-/// header (28 bytes) + name (4 + 11) + size (4) + XnCropping (12) = 59.
-fn add_cropping_record(path: &Path, width: u16, height: u16) {
-    const MAGIC: u32 = 0x0052_494E; // "NIR\0"
-    const GENERAL_PROPERTY: u32 = 0x06;
-    let mut bytes = std::fs::read(path).unwrap();
-    let name = b"xnIsGenerating\0";
-    let at = bytes
-        .windows(name.len())
-        .position(|w| w == name)
-        .expect("the recorder writes xnIsGenerating")
-        - 32;
-    let u32_at = |b: &[u8], i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap());
-    assert_eq!(u32_at(&bytes, at), MAGIC, "record header");
-    assert_eq!(
-        u32_at(&bytes, at + 12),
-        59,
-        "fields size of the record replaced"
-    );
-    let node = u32_at(&bytes, at + 8);
-    let mut record = Vec::new();
-    for v in [MAGIC, GENERAL_PROPERTY, node, 59, 0] {
-        record.extend_from_slice(&v.to_le_bytes());
-    }
-    record.extend_from_slice(&0u64.to_le_bytes()); // undo position
-    record.extend_from_slice(&11u32.to_le_bytes());
-    record.extend_from_slice(b"xnCropping\0");
-    record.extend_from_slice(&12u32.to_le_bytes());
-    record.extend_from_slice(&0i32.to_le_bytes()); // disabled
-    for v in [0u16, 0, width, height] {
-        record.extend_from_slice(&v.to_le_bytes());
-    }
-    assert_eq!(record.len(), 59);
-    bytes[at..at + 59].copy_from_slice(&record);
-    std::fs::write(path, bytes).unwrap();
-}
-
 #[test]
 fn recordings_by_openni2s_recorder_play_back_every_frame() {
     let dir = tempfile::tempdir().unwrap();
@@ -156,10 +119,14 @@ fn recordings_by_openni2s_recorder_play_back_every_frame() {
     drop(unplayable);
 
     // 2. With the cropping record added, every recorded frame plays back.
-    add_cropping_record(&first, 320, 240);
+    assert_eq!(add_missing_cropping(&first, 320, 240), Ok(Repair::Added));
+    assert_eq!(
+        add_missing_cropping(&first, 320, 240),
+        Ok(Repair::AlreadyPlayable)
+    );
     let mut player = OpenNi2Source::open(first.to_str().unwrap(), OpenOptions::new()).unwrap();
     let recorded = player.len().unwrap() as usize;
-    assert!(recorded >= 15, "{recorded} frames recorded of 20 read");
+    assert!(recorded >= 20, "{recorded} frames recorded, 20 read");
     // 3. Play it and record it again: the player's stream answers the
     // cropping property, so this recording is OpenNI2's own, unpatched.
     player.start_recording(&second).unwrap();
@@ -167,16 +134,23 @@ fn recordings_by_openni2s_recorder_play_back_every_frame() {
     player.stop_recording();
     drop(player);
     assert_eq!(played.len(), recorded, "every frame of the recording");
-    for (i, (pixels, _)) in played.iter().enumerate() {
+    // The recorder takes every frame the Dummy delivers; reading may skip
+    // some, so each frame read live is one of those played back.
+    for (i, (live, _)) in live_frames.iter().enumerate() {
         assert!(
-            live_frames.iter().any(|(live, _)| live == pixels),
-            "played frame {i} is one the Dummy streamed"
+            played.iter().any(|(p, _)| p == live),
+            "live frame {i} is not in the recording"
         );
     }
     // Manual playback keeps the recorded times: 33 ms apart.
     assert!(played.windows(2).all(|w| w[1].1 - w[0].1 == 33_000));
 
-    // 4. The second recording plays back the same frames, pixel for pixel.
+    // 4. The second recording (it has the record of its own) plays back
+    // the same frames, pixel for pixel.
+    assert_eq!(
+        add_missing_cropping(&second, 320, 240),
+        Ok(Repair::AlreadyPlayable)
+    );
     let mut again = OpenNi2Source::open(second.to_str().unwrap(), OpenOptions::new()).unwrap();
     assert_eq!(again.len(), Some(recorded as u32));
     assert_eq!(again.camera().depth_unit_mm, 1.0);
