@@ -12,6 +12,15 @@ for target in thumbv7em-none-eabihf aarch64-unknown-linux-gnu; do
     rustup target list --installed | grep -qx "$target" || rustup target add "$target"
 done
 
+step "system packages of the live sources: libopenni2-0 (OpenNI2 runtime, for the openni2 tests), clang and libclang-dev (bindgen of the v4l crate)"
+live_need=()
+for p in libopenni2-0 clang libclang-dev; do dpkg -s "$p" >/dev/null 2>&1 || live_need+=("$p"); done
+if [ ${#live_need[@]} -gt 0 ]; then
+    [ "$(id -u)" = 0 ] || { echo "missing ${live_need[*]}: apt-get install ${live_need[*]}" >&2; exit 1; }
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${live_need[@]}" >/dev/null
+fi
+
 step "format"
 cargo fmt --all -- --check
 
@@ -33,6 +42,15 @@ bash tests/clients/run.sh
 
 step "tests (unit, property, integration, end to end)"
 cargo test --workspace --release
+
+step "live sources in the host (features openni2, v4l2, usb): clippy, run on an OpenNI2 recording, devices"
+cargo clippy -p omnisurf --all-targets --release --features openni2,v4l2,usb -- -D warnings
+cargo test -p omnisurf --release --features openni2,v4l2,usb --test live_openni2
+
+step "live sources in the kernel test rig: vivid Y16 through the v4l2 source; USB enumeration and hot-plug with QEMU's xHCI (about 1 min with the VM cached)"
+bash tests/vm/run.sh --module vivid --module xhci_pci \
+    --bin omnisurf-v4l2:vm-v4l2-vivid --bin omnisurf-usb:vm-usb-hotplug \
+    --qemu -device --qemu qemu-xhci,id=xhci --qemu -device --qemu usb-kbd,bus=xhci.0
 
 step "fuzzing: every fuzz target for a short fixed time, and the seeds and regressions replayed"
 bash tests/fuzz.sh
