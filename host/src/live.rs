@@ -243,3 +243,90 @@ pub fn devices_report() -> String {
     out.push_str("USB: not in this build (--features usb)\n");
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use omnisurf_core::camera::Intrinsics;
+    use omnisurf_core::frame::{DepthFrame, FrameError};
+    use std::collections::VecDeque;
+
+    /// A source that plays a script of results, and whose reopen fails
+    /// `refusals` times before it succeeds.
+    struct Scripted {
+        camera: CameraInfo,
+        script: VecDeque<Result<u16, SourceError>>,
+        pixels: Vec<u16>,
+        refusals: u32,
+        index: u32,
+    }
+
+    impl DepthSource for Scripted {
+        fn next_frame(&mut self) -> Result<(DepthFrame<'_>, FrameInfo), SourceError> {
+            let depth = self.script.pop_front().unwrap_or(Err(SourceError::End))?;
+            self.pixels = vec![depth; 4];
+            let info = FrameInfo {
+                index: self.index,
+                t_us: u64::from(self.index) * 33_333,
+            };
+            self.index += 1;
+            let frame = DepthFrame::new_checked(&self.pixels, 2, 2, 2, 1.0)
+                .map_err(SourceError::BadFrame)?;
+            Ok((frame, info))
+        }
+    }
+
+    impl LiveSource for Scripted {
+        fn camera(&self) -> &CameraInfo {
+            &self.camera
+        }
+        fn length(&self) -> Option<usize> {
+            None
+        }
+        fn reopen(&mut self) -> Result<(), String> {
+            if self.refusals > 0 {
+                self.refusals -= 1;
+                return Err("not back".into());
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn lost_sources_are_reopened_and_ends_end() {
+        let source = Scripted {
+            camera: CameraInfo {
+                intrinsics: Intrinsics::pinhole(2, 2, 1.0, 1.0, 0.5, 0.5),
+                depth_unit_mm: 1.0,
+                name: None,
+            },
+            script: VecDeque::from([
+                Ok(700),
+                Err(SourceError::Lost),
+                Err(SourceError::BadFrame(FrameError::TooShort)),
+                Ok(800),
+            ]),
+            pixels: Vec::new(),
+            refusals: 1,
+            index: 0,
+        };
+        let mut frames = LiveFrames::new(Box::new(source));
+        assert_eq!(frames.len(), usize::MAX, "a device has no end");
+        let mut buf = Vec::new();
+        assert_eq!(frames.read(0, &mut buf).map(|i| i.index), Ok(0));
+        assert_eq!(buf, [700; 4]);
+        assert_eq!(frames.read(1, &mut buf), Err("source lost".into()));
+        // Not back on the first try: the read fails and says so.
+        let err = frames.read(2, &mut buf).unwrap_err();
+        assert!(err.contains("not back"), "{err}");
+        // Back: the damaged frame is an error of its own, then frames again.
+        let err = frames.read(3, &mut buf).unwrap_err();
+        assert!(err.contains("bad frame"), "{err}");
+        assert_eq!(frames.reopened(), 1);
+        assert_eq!(frames.read(4, &mut buf).map(|i| i.index), Ok(1));
+        assert_eq!(buf, [800; 4]);
+        assert!(!frames.ended());
+        assert!(frames.read(5, &mut buf).is_err());
+        assert!(frames.ended(), "the end of the source ends the run");
+    }
+}

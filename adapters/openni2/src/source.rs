@@ -111,6 +111,16 @@ impl OpenNi2Source {
         Ok(())
     }
 
+    /// How long a live device may go without a frame before it is lost.
+    pub fn set_timeout_ms(&mut self, timeout_ms: u16) {
+        self.options.timeout_ms = timeout_ms;
+    }
+
+    /// Whether the device is open (not lost).
+    pub fn is_open(&self) -> bool {
+        self.open.is_some()
+    }
+
     /// The URI it was opened with.
     pub fn uri(&self) -> &str {
         &self.uri

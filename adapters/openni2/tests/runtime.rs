@@ -81,6 +81,34 @@ fn dummy_device_streams_depth_frames() {
 }
 
 #[test]
+fn a_device_that_stops_giving_frames_is_lost_and_reopens() {
+    // The Dummy gives a frame every 33 ms: waiting at most 1 ms for one
+    // soon finds none, which is how an unplugged device looks.
+    let options = OpenOptions {
+        timeout_ms: 1,
+        ..OpenOptions::new()
+    };
+    let mut source = OpenNi2Source::open("Dummy", options).unwrap();
+    let mut delivered = 0;
+    let lost = (0..200).find_map(|_| match source.next_frame() {
+        Ok(_) => {
+            delivered += 1;
+            None
+        }
+        Err(e) => Some(e),
+    });
+    assert_eq!(lost, Some(SourceError::Lost));
+    assert!(!source.is_open());
+    // Lost stays lost until reopened.
+    assert_eq!(source.next_frame().err(), Some(SourceError::Lost));
+    source.set_timeout_ms(2000);
+    source.reopen().unwrap();
+    assert!(source.is_open());
+    let (_, info) = source.next_frame().unwrap();
+    assert_eq!(info.index, delivered, "indices carry on after the reopen");
+}
+
+#[test]
 fn modes_that_do_not_exist_are_refused_with_the_ones_that_do() {
     let options = OpenOptions {
         mode: ModeRequest {
