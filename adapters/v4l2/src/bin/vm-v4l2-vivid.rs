@@ -157,5 +157,91 @@ fn check() -> Result<(), String> {
     ensure(info.index == last + 1, || {
         format!("after reopen index {}", info.index)
     })?;
+
+    damaged_frame_is_dropped(&node.path, &mut source)?;
+    unplug_is_lost_and_replug_reopens(&node.path, &mut source)
+}
+
+/// Presses one of vivid's test buttons (by name) through a handle of its own.
+fn press(path: &str, name: &str) -> Result<v4l::Device, String> {
+    let device = v4l::Device::with_path(path).map_err(|e| format!("control handle: {e}"))?;
+    let controls = device
+        .query_controls()
+        .map_err(|e| format!("controls: {e}"))?;
+    let id = controls
+        .iter()
+        .find(|c| c.name == name)
+        .map(|c| c.id)
+        .ok_or_else(|| {
+            let names: Vec<&str> = controls.iter().map(|c| c.name.as_str()).collect();
+            format!("vivid has no control {name:?}; it has {names:?}")
+        })?;
+    device
+        .set_control(v4l::control::Control {
+            id,
+            value: v4l::control::Value::None,
+        })
+        .map_err(|e| format!("pressing {name:?}: {e}"))?;
+    Ok(device)
+}
+
+/// vivid marks the next buffer with V4L2_BUF_FLAG_ERROR: that frame is
+/// dropped and counted, the stream goes on.
+fn damaged_frame_is_dropped(path: &str, source: &mut V4l2Source) -> Result<(), String> {
+    let before = source.bad_frames();
+    let _control = press(path, "Inject V4L2_BUF_FLAG_ERROR")?;
+    let mut saw_bad = false;
+    for _ in 0..8 {
+        match source.next_frame() {
+            Ok(_) if saw_bad => {
+                println!("damaged frame dropped and counted, the next one read");
+                return ensure(source.bad_frames() == before + 1, || {
+                    format!("bad frames {} after one damaged", source.bad_frames())
+                });
+            }
+            Ok(_) => {}
+            Err(SourceError::BadFrame(e)) => {
+                println!("damaged frame: {e}");
+                saw_bad = true;
+            }
+            Err(e) => return Err(format!("after injecting a buffer error: {e}")),
+        }
+    }
+    Err(format!(
+        "no damaged frame then a good one in 8 frames (saw bad: {saw_bad})"
+    ))
+}
+
+/// vivid emulates a USB disconnect: the source reports the loss, and once
+/// every handle is closed the node comes back and the source reopens it.
+fn unplug_is_lost_and_replug_reopens(path: &str, source: &mut V4l2Source) -> Result<(), String> {
+    let last = source.last_info().map_or(0, |i| i.index);
+    let control = press(path, "Disconnect")?;
+    drop(control);
+    let lost = (0..10).find_map(|_| source.next_frame().err());
+    ensure(lost == Some(SourceError::Lost), || {
+        format!("after the disconnect: {lost:?}, not Lost")
+    })?;
+    ensure(source.next_frame().err() == Some(SourceError::Lost), || {
+        "a lost source gave a frame before being reopened".into()
+    })?;
+    println!("disconnect reported as lost");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    loop {
+        match source.reopen() {
+            Ok(()) => break,
+            Err(e) if std::time::Instant::now() > deadline => {
+                return Err(format!("the node did not come back: {e}"))
+            }
+            Err(_) => std::thread::sleep(std::time::Duration::from_millis(200)),
+        }
+    }
+    let (_, info) = source
+        .next_frame()
+        .map_err(|e| format!("after the replug: {e}"))?;
+    ensure(info.index > last, || {
+        format!("index {} after {last}", info.index)
+    })?;
+    println!("reopened after the disconnect at index {}", info.index);
     Ok(())
 }
