@@ -21,6 +21,8 @@ pub enum OpenNi2Error {
         /// The runtime's extended error.
         message: String,
     },
+    /// The device was lost and not reopened yet.
+    NotOpen(String),
     /// A URI or path with a NUL byte in it.
     BadUri(String),
     /// The device has no depth sensor.
@@ -63,6 +65,7 @@ impl std::fmt::Display for OpenNi2Error {
                 }
                 Ok(())
             }
+            Self::NotOpen(uri) => write!(f, "OpenNI2 device {uri} was lost; reopen it first"),
             Self::BadUri(uri) => write!(f, "OpenNI2 URI {uri:?} contains a NUL byte"),
             Self::NoDepthSensor(uri) => write!(f, "OpenNI2 device {uri} has no depth sensor"),
             Self::UnsupportedFormat { uri, format } => write!(

@@ -423,7 +423,7 @@ impl Stream {
     /// The stream's current video mode.
     pub fn video_mode(&self) -> Result<VideoMode, OpenNi2Error> {
         let mut mode = VideoMode::default();
-        self.get(property::VIDEO_MODE, &mut mode, "video mode")?;
+        self.get(property::VIDEO_MODE, &mut mode)?;
         Ok(mode)
     }
 
@@ -445,21 +445,16 @@ impl Stream {
     /// A float property, or `None` when the stream does not answer it.
     pub fn float_property(&self, property: c_int) -> Option<f32> {
         let mut v: c_float = 0.0;
-        self.get(property, &mut v, "float").ok().map(|()| v)
+        self.get(property, &mut v).ok().map(|()| v)
     }
 
     /// An int property, or `None` when the stream does not answer it.
     pub fn int_property(&self, property: c_int) -> Option<i32> {
         let mut v: c_int = 0;
-        self.get(property, &mut v, "int").ok().map(|()| v)
+        self.get(property, &mut v).ok().map(|()| v)
     }
 
-    fn get<T: Copy>(
-        &self,
-        property: c_int,
-        out: &mut T,
-        _what: &'static str,
-    ) -> Result<(), OpenNi2Error> {
+    fn get<T: Copy>(&self, property: c_int, out: &mut T) -> Result<(), OpenNi2Error> {
         let mut size = size_of::<T>() as c_int;
         // SAFETY: `out` is a live value of `size` bytes; every property read
         // here is a plain C value of exactly that size (OniCProperties.h).

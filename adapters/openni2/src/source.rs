@@ -160,7 +160,10 @@ impl OpenNi2Source {
     /// recorder; it is finished by [`stop_recording`](Self::stop_recording),
     /// a reopen, or dropping the source.
     pub fn start_recording(&mut self, path: &Path) -> Result<(), OpenNi2Error> {
-        let open = self.open.as_mut().ok_or_else(|| lost(&self.uri))?;
+        let open = self
+            .open
+            .as_mut()
+            .ok_or_else(|| OpenNi2Error::NotOpen(self.uri.clone()))?;
         open.recorder = None;
         open.recorder = Some(open.stream.record(path)?);
         // OpenNI2's recorder starts on its own thread and drops frames that
@@ -261,14 +264,6 @@ impl std::fmt::Debug for OpenNi2Source {
             .field("delivered", &self.delivered)
             .field("bad_frames", &self.bad_frames)
             .finish_non_exhaustive()
-    }
-}
-
-fn lost(uri: &str) -> OpenNi2Error {
-    OpenNi2Error::Call {
-        call: "oniDeviceOpen",
-        status: crate::ffi::STATUS_OK,
-        message: format!("{uri} is not open (lost); reopen it first"),
     }
 }
 

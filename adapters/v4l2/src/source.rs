@@ -145,8 +145,7 @@ impl V4l2Source {
         self.bad_frames
     }
 
-    /// The driver's sequence number and timestamp of the last frame given
-    /// out, before mapping to [`FrameInfo`] (for tests of the driver's clock).
+    /// Index and time of the last frame given out.
     pub fn last_info(&self) -> Option<FrameInfo> {
         self.last
     }
