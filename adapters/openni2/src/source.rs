@@ -185,7 +185,11 @@ impl OpenNi2Source {
             return Err(SourceError::End);
         }
         let Some(open) = self.open.as_ref() else {
-            return Err(SourceError::Lost);
+            return Err(if self.length.is_some() {
+                SourceError::End
+            } else {
+                SourceError::Lost
+            });
         };
         let ready = open.stream.wait(i32::from(self.options.timeout_ms));
         if !matches!(ready, Ok(Wait::Ready)) {
