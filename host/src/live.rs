@@ -1,17 +1,17 @@
-//! Live sources (OpenNI2 devices and `.oni` files, V4L2 cameras) behind the
-//! run loop's [`Frames`]: frames come in the order the device gives them,
-//! whatever index is asked for; a recording's end ends the run; a lost
-//! device is reopened on the next read, its frames meanwhile dropped.
-//! Each source is compiled in by its cargo feature.
+//! Live sources (OpenNI2 devices and `.oni` files, V4L2 cameras) as the run
+//! loop's [`FrameStream`]s: frames in the order the device gives them; a
+//! damaged frame is `Bad`; a device that goes away is `Lost`, and asking
+//! again tries to reopen it; a recording's end is `End`. Each source is
+//! compiled in by its cargo feature.
 
-use omnisurf_core::io::{DepthSource, FrameInfo, SourceError};
+use omnisurf_core::io::{DepthSource, SourceError};
 use omnisurf_replay::CameraInfo;
 
 use crate::cli::SourceSpec;
-use crate::frames::Frames;
+use crate::stream::{FrameStream, Next};
 
 /// A live [`DepthSource`] the host can reopen.
-pub trait LiveSource: DepthSource {
+pub trait LiveSource: DepthSource + Send {
     /// Intrinsics and depth unit.
     fn camera(&self) -> &CameraInfo;
     /// Frames in a recording; `None` for a device.
@@ -20,22 +20,20 @@ pub trait LiveSource: DepthSource {
     fn reopen(&mut self) -> Result<(), String>;
 }
 
-/// A [`LiveSource`] read in order as [`Frames`].
-pub struct LiveFrames {
+/// A [`LiveSource`] read in order as a [`FrameStream`].
+pub struct LiveStream {
     source: Box<dyn LiveSource>,
     camera: CameraInfo,
-    ended: bool,
     lost: bool,
     reopened: u32,
 }
 
-impl LiveFrames {
+impl LiveStream {
     /// Wraps an open source.
     pub fn new(source: Box<dyn LiveSource>) -> Self {
         Self {
             camera: source.camera().clone(),
             source,
-            ended: false,
             lost: false,
             reopened: 0,
         }
@@ -47,23 +45,17 @@ impl LiveFrames {
     }
 }
 
-impl Frames for LiveFrames {
+impl FrameStream for LiveStream {
     fn camera(&self) -> &CameraInfo {
         &self.camera
     }
-    /// A recording's length; a device goes on until the program is stopped.
-    fn len(&self) -> usize {
-        self.source.length().unwrap_or(usize::MAX)
-    }
-    fn ended(&self) -> bool {
-        self.ended
-    }
-    fn read(&mut self, _index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+
+    fn next(&mut self, buf: &mut Vec<u16>) -> Next {
         if self.lost {
             if let Err(e) = self.source.reopen() {
                 // Not back yet: wait a little rather than spin.
                 std::thread::sleep(std::time::Duration::from_millis(250));
-                return Err(format!("source lost, not back yet: {e}"));
+                return Next::Lost(format!("not back yet: {e}"));
             }
             self.lost = false;
             self.reopened = self.reopened.saturating_add(1);
@@ -74,23 +66,26 @@ impl Frames for LiveFrames {
                 for v in 0..frame.height() {
                     buf.extend_from_slice(frame.row(v).unwrap_or(&[]));
                 }
-                Ok(info)
+                Next::Frame(info)
             }
-            Err(SourceError::End) => {
-                self.ended = true;
-                Err("end of source".into())
-            }
+            Err(SourceError::End) => Next::End,
             Err(SourceError::Lost) => {
                 self.lost = true;
-                Err("source lost".into())
+                Next::Lost("the device stopped giving frames".into())
             }
-            Err(e) => Err(e.to_string()),
+            Err(e) => Next::Bad(e.to_string()),
         }
+    }
+
+    /// A device delivers at the pace of the world; a recording as fast as
+    /// it is read.
+    fn live(&self) -> bool {
+        self.source.length().is_none()
     }
 }
 
 /// Opens a `v4l2:` or `openni2:` source, or says which feature it needs.
-pub fn open(spec: &SourceSpec) -> Result<LiveFrames, String> {
+pub fn open(spec: &SourceSpec) -> Result<LiveStream, String> {
     match spec {
         #[cfg(feature = "openni2")]
         SourceSpec::OpenNi2(uri) => {
@@ -102,7 +97,7 @@ pub fn open(spec: &SourceSpec) -> Result<LiveFrames, String> {
                     "omnisurf: openni2:{uri} reports no field of view; assuming 58 x 45 degrees"
                 );
             }
-            Ok(LiveFrames::new(Box::new(source)))
+            Ok(LiveStream::new(Box::new(source)))
         }
         #[cfg(not(feature = "openni2"))]
         SourceSpec::OpenNi2(_) => Err(not_built("openni2", "OpenNI2")),
@@ -117,7 +112,7 @@ pub fn open(spec: &SourceSpec) -> Result<LiveFrames, String> {
                     "omnisurf: v4l2:{spec}: no camera file or fov= given; assuming {h} x {v} degrees"
                 );
             }
-            Ok(LiveFrames::new(Box::new(source)))
+            Ok(LiveStream::new(Box::new(source)))
         }
         #[cfg(not(feature = "v4l2"))]
         SourceSpec::V4l2(_) => Err(not_built("v4l2", "V4L2")),
@@ -249,6 +244,7 @@ mod tests {
     use super::*;
     use omnisurf_core::camera::Intrinsics;
     use omnisurf_core::frame::{DepthFrame, FrameError};
+    use omnisurf_core::io::FrameInfo;
     use std::collections::VecDeque;
 
     /// A source that plays a script of results, and whose reopen fails
@@ -310,23 +306,19 @@ mod tests {
             refusals: 1,
             index: 0,
         };
-        let mut frames = LiveFrames::new(Box::new(source));
-        assert_eq!(frames.len(), usize::MAX, "a device has no end");
+        let mut stream = LiveStream::new(Box::new(source));
+        assert!(stream.live(), "a device delivers at its own pace");
         let mut buf = Vec::new();
-        assert_eq!(frames.read(0, &mut buf).map(|i| i.index), Ok(0));
+        assert!(matches!(stream.next(&mut buf), Next::Frame(i) if i.index == 0));
         assert_eq!(buf, [700; 4]);
-        assert_eq!(frames.read(1, &mut buf), Err("source lost".into()));
-        // Not back on the first try: the read fails and says so.
-        let err = frames.read(2, &mut buf).unwrap_err();
-        assert!(err.contains("not back"), "{err}");
-        // Back: the damaged frame is an error of its own, then frames again.
-        let err = frames.read(3, &mut buf).unwrap_err();
-        assert!(err.contains("bad frame"), "{err}");
-        assert_eq!(frames.reopened(), 1);
-        assert_eq!(frames.read(4, &mut buf).map(|i| i.index), Ok(1));
+        assert!(matches!(stream.next(&mut buf), Next::Lost(_)));
+        // Not back on the first try: still lost, and it says why.
+        assert!(matches!(stream.next(&mut buf), Next::Lost(e) if e.contains("not back")));
+        // Back: the damaged frame is bad on its own, then frames again.
+        assert!(matches!(stream.next(&mut buf), Next::Bad(e) if e.contains("bad frame")));
+        assert_eq!(stream.reopened(), 1);
+        assert!(matches!(stream.next(&mut buf), Next::Frame(i) if i.index == 1));
         assert_eq!(buf, [800; 4]);
-        assert!(!frames.ended());
-        assert!(frames.read(5, &mut buf).is_err());
-        assert!(frames.ended(), "the end of the source ends the run");
+        assert_eq!(stream.next(&mut buf), Next::End);
     }
 }

@@ -386,6 +386,16 @@ impl Device {
     }
 }
 
+// SAFETY (the three impls below): OpenNI2's C API may be called from any
+// thread (it reads frames on its drivers' threads and its own examples
+// read them in listener callbacks); a device, stream or recorder handle has
+// no thread affinity. Each wrapper owns its handle alone and is used
+// through `&mut`/ownership by one thread at a time, which is all `Send`
+// promises; none of them is `Sync`.
+unsafe impl Send for Device {}
+unsafe impl Send for Stream {}
+unsafe impl Send for Recorder {}
+
 impl Drop for Device {
     fn drop(&mut self) {
         // SAFETY: the handle is open and closed exactly once; its streams are
