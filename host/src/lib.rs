@@ -14,6 +14,7 @@ pub mod gestures;
 pub mod jsonl;
 pub mod live;
 pub mod picture;
+pub mod record;
 pub mod run;
 pub mod scenarios;
 pub mod sensors;

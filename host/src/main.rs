@@ -122,7 +122,7 @@ enum Command {
         #[arg(long)]
         board: Option<PathBuf>,
         /// Where events go, as many as wanted: jsonl:PATH, jsonl:-, stdout,
-        /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT].
+        /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME].
         #[arg(long)]
         sink: Vec<SinkSpec>,
         /// Stop at the first bad frame instead of skipping it.
@@ -131,7 +131,7 @@ enum Command {
         /// Seed of a sim: source.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Display size WxH, pixels (TUIO positions are normalised to it).
+        /// Display size WxH, pixels (TUIO positions are normalised to it; the uinput screen has it).
         #[arg(long)]
         display: Option<String>,
         /// Recognise gestures and send them (and their commands) to every sink.
@@ -140,6 +140,21 @@ enum Command {
         /// Gesture-to-command bindings (TOML); implies --gestures.
         #[arg(long)]
         gesture_map: Option<PathBuf>,
+    },
+    /// Write any source to a recording directory (frames, time stamps, camera), to replay later.
+    Record {
+        /// replay:DIR, fakenect:DIR or sim:SCENARIO.
+        #[arg(long)]
+        source: SourceSpec,
+        /// The recording directory to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop after this many frames (default: when the source ends).
+        #[arg(long)]
+        frames: Option<usize>,
+        /// Seed of a sim: source.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Print the messages of a capture, flagging bad CRCs, sequence gaps and stale heartbeats.
     Decode {
@@ -246,6 +261,12 @@ fn outputs(specs: &[SinkSpec], (width, height): (u32, u32)) -> Result<Outputs, S
                     omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)?;
                 out.sinks
                     .add(omnisurf_tuio::spawn(config).map_err(|e| format!("tuio:{rest}: {e}"))?);
+            }
+            SinkSpec::Uinput(name) => {
+                let config = omnisurf_uinput::UinputConfig::from_spec(name, width, height)?;
+                out.sinks.add(
+                    omnisurf_uinput::spawn(config).map_err(|e| format!("uinput:{name}: {e}"))?,
+                );
             }
         }
     }
@@ -463,6 +484,30 @@ fn execute(command: Command) -> Result<(), String> {
             eprintln!(
                 "{} frames ({} dropped), {} touches, {} events",
                 summary.frames, summary.frames_dropped, summary.touches, summary.events
+            );
+            Ok(())
+        }
+        Command::Record {
+            source,
+            out,
+            frames,
+            seed,
+        } => {
+            let mut stream = Sequential::new(open_frames(&source, seed)?);
+            let progress = scenarios::progress(
+                frames.unwrap_or(stream.len()).min(stream.len()) as u64,
+                "frames",
+            );
+            let summary = omnisurf::record::record(&mut stream, &out, frames, |s| {
+                progress.set_position(s.frames as u64)
+            })?;
+            progress.finish_and_clear();
+            println!(
+                "{}: {} frames ({} damaged, not written; source lost {} times)",
+                out.display(),
+                summary.frames,
+                summary.bad,
+                summary.lost
             );
             Ok(())
         }

@@ -59,7 +59,7 @@ rustup target list --installed | grep -qx x86_64-unknown-linux-gnu ||
     rustup target add x86_64-unknown-linux-gnu
 
 # --- the kernel: Debian's current linux-image-*-amd64, cached -------------
-cache="${OMNISURF_VM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/omnisurf-vm}"
+cache="${OMNISURF_VM_CACHE:-${XDG_CACHE_HOME:-${HOME:-/root}/.cache}/omnisurf-vm}"
 mkdir -p "$cache"
 kernel_pkg() { apt-cache depends linux-image-amd64 2>/dev/null |
     awk '/Depends: linux-image-[0-9]/ {print $2; exit}'; }
@@ -72,7 +72,8 @@ fi
 [ -n "$pkg" ] || die "apt offers no linux-image-amd64 package"
 kdir="$cache/$pkg"
 if [ ! -f "$kdir/.unpacked" ]; then
-    rm -rf "$kdir" "$cache/dl"
+    # A new kernel version replaces the old one (each is ~400 MB unpacked).
+    rm -rf "$cache"/linux-image-* "$cache/dl"
     mkdir -p "$cache/dl" "$kdir"
     (cd "$cache/dl" && apt-get download "$pkg" 2>&1 | grep -v "^W: Download is performed unsandboxed" || true)
     deb=$(ls "$cache"/dl/"$pkg"_*.deb 2>/dev/null | head -1)
@@ -89,7 +90,7 @@ moddir="$kdir/lib/modules/$kver"
 # --- modules in dependency order (from each .ko's own `depends=` field) ---
 declare -A ko_path=() loaded=()
 while IFS= read -r f; do
-    n="$(basename "$f" .ko)"; ko_path["${n//-/_}"]="$f"
+    n="${f##*/}"; n="${n%.ko}"; ko_path["${n//-/_}"]="$f"
 done < <(find "$moddir/kernel" -name '*.ko')
 order=()
 add_module() {
@@ -119,13 +120,13 @@ done
 programs+=("${exes[@]}")
 for p in "${programs[@]}"; do
     [ -x "$p" ] || die "test program $p is missing"
-    file "$p" 2>/dev/null | grep -q "dynamically linked" && die "$p is not statically linked"
+    ! ldd "$p" 2>&1 | grep -q "=>" || die "$p is not statically linked (it needs shared libraries)"
 done
 
 # --- the initramfs -----------------------------------------------------------
 work="$(mktemp -d "${TMPDIR:-/tmp}/omnisurf-vm.XXXXXX")"
-qpid=""
-cleanup() { [ -z "$qpid" ] || kill "$qpid" 2>/dev/null || true; rm -rf "$work"; }
+catpid=""
+cleanup() { [ -z "$catpid" ] || kill "$catpid" 2>/dev/null || true; rm -rf "$work"; }
 trap cleanup EXIT
 fs="$work/fs"
 mkdir -p "$fs"/{bin,dev,proc,sys,tmp,run,etc/vm,lib/modules,tests}
@@ -185,18 +186,23 @@ chmod +x "$fs/init"
 mon="$work/monitor"
 mkfifo "$mon.in" "$mon.out"
 log="$work/console.log"
+: > "$log"
 echo "vm: booting $pkg with modules [${order[*]}] and tests [$(tr '\n' ' ' < "$fs/etc/vm/tests")]"
 t0=$(date +%s)
 # QEMU opens both monitor pipes read-write, so neither open blocks; its
-# replies are drained into a file so it never stalls on a full pipe.
-timeout "$limit" qemu-system-x86_64 -m "$memory" -smp 1 \
-    -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
-    -append "console=ttyS0 panic=-1 quiet" \
-    -display none -serial stdio -monitor "pipe:$mon" -no-reboot \
-    "${qemu_extra[@]}" < /dev/null > "$work/serial" 2>"$work/qemu.err" &
-qpid=$!
-cat "$mon.out" > "$work/monitor.log" &
-tail -n +1 --pid="$qpid" -f "$work/serial" | while IFS= read -r line; do
+# replies are drained into a file so it never stalls on a full pipe. The
+# serial console is read line by line as it comes, to pass monitor requests.
+cat "$mon.out" > "$work/monitor.log" 2>/dev/null < /dev/null &
+catpid=$!
+{
+    rc=0
+    timeout "$limit" qemu-system-x86_64 -m "$memory" -smp 1 \
+        -kernel "$vmlinuz" -initrd "$work/initrd.gz" \
+        -append "console=ttyS0 panic=-1 quiet" \
+        -display none -serial stdio -monitor "pipe:$mon" -no-reboot \
+        "${qemu_extra[@]}" < /dev/null 2>"$work/qemu.err" || rc=$?
+    echo "$rc" > "$work/qemu.rc"
+} | while IFS= read -r line; do
     line="${line%$'\r'}"
     printf '%s\n' "$line" >> "$log"
     printf '  | %s\n' "$line"
@@ -205,11 +211,7 @@ tail -n +1 --pid="$qpid" -f "$work/serial" | while IFS= read -r line; do
             printf '%s\n' "${line#OMNISURF-VM-MONITOR }" > "$mon.in" ;;
     esac
 done
-set +e
-wait "$qpid"
-qrc=$?
-set -e
-qpid=""
+qrc="$(cat "$work/qemu.rc" 2>/dev/null || echo missing)"
 echo "vm: QEMU exited with $qrc after $(( $(date +%s) - t0 )) s"
 [ "$qrc" = 124 ] && echo "vm: the VM ran past the $limit s limit" >&2
 [ -s "$work/qemu.err" ] && sed 's/^/vm: qemu: /' "$work/qemu.err" >&2
