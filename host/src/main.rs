@@ -143,7 +143,7 @@ enum Command {
     },
     /// Write any source to a recording directory (frames, time stamps, camera), to replay later.
     Record {
-        /// replay:DIR, fakenect:DIR or sim:SCENARIO.
+        /// replay:DIR, fakenect:DIR, sim:SCENARIO, openni2:URI or v4l2:DEVICE.
         #[arg(long)]
         source: SourceSpec,
         /// The recording directory to write.
@@ -493,12 +493,21 @@ fn execute(command: Command) -> Result<(), String> {
             frames,
             seed,
         } => {
-            let mut stream = Sequential::new(open_frames(&source, seed)?);
-            let progress = scenarios::progress(
-                frames.unwrap_or(stream.len()).min(stream.len()) as u64,
-                "frames",
-            );
-            let summary = omnisurf::record::record(&mut stream, &out, frames, |s| {
+            // A live source has no length: it is recorded until --frames or its end.
+            let (mut stream, len): (Box<dyn FrameStream>, Option<usize>) =
+                if matches!(source, SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_)) {
+                    (Box::new(omnisurf::live::open(&source)?), None)
+                } else {
+                    let stream = Sequential::new(open_frames(&source, seed)?);
+                    let len = stream.len();
+                    (Box::new(stream), Some(len))
+                };
+            let total = match len {
+                Some(n) => frames.unwrap_or(n).min(n),
+                None => frames.unwrap_or(0),
+            };
+            let progress = scenarios::progress(total as u64, "frames");
+            let summary = omnisurf::record::record(stream.as_mut(), &out, frames, |s| {
                 progress.set_position(s.frames as u64)
             })?;
             progress.finish_and_clear();

@@ -81,3 +81,42 @@ fn devices_lists_what_this_build_reads() {
     assert!(stdout.contains("OpenNI2 devices:"), "{stdout}");
     assert!(stdout.contains("openni2:Dummy"), "{stdout}");
 }
+
+#[test]
+fn record_writes_a_recording_from_the_live_dummy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec");
+    let run = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args([
+            "record",
+            "--source",
+            "openni2:Dummy",
+            "--frames",
+            "12",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    let recording = omnisurf_replay::Recording::open(&out).unwrap();
+    assert_eq!(recording.len(), 12);
+    let camera = recording.camera();
+    assert_eq!(
+        (camera.intrinsics.width, camera.intrinsics.height),
+        (320, 240)
+    );
+    assert_eq!(camera.depth_unit_mm, 1.0);
+    // Times from the device clock, about 33 ms apart, as recorded.
+    let gaps: Vec<u64> = (1..12)
+        .map(|i| recording.t_us(i) - recording.t_us(i - 1))
+        .collect();
+    assert!(
+        gaps.iter().all(|&g| (20_000..50_000).contains(&g)),
+        "{gaps:?}"
+    );
+    let mut buf = Vec::new();
+    recording.read_frame(0, &mut buf).unwrap();
+    assert!(buf.iter().any(|&d| d > 0), "depths were written");
+}
