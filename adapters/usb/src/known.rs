@@ -72,7 +72,8 @@ const AZURE: &str = "needs the Azure Kinect Sensor SDK";
 pub const KNOWN: &[KnownDevice] = &[
     // libfreenect, src/freenect_internal.h: VID_MICROSOFT 0x45e,
     // PID_NUI_AUDIO 0x02ad, PID_NUI_CAMERA 0x02ae, PID_NUI_MOTOR 0x02b0,
-    // PID_K4W_CAMERA 0x02bf (Kinect for Windows).
+    // PID_K4W_CAMERA 0x02bf (Kinect for Windows). OpenNI2 reads a Kinect v1
+    // through libfreenect's OpenNI2 driver (see README, Live sources).
     known(
         VID_MICROSOFT,
         PID_KINECT_V1_CAMERA,
