@@ -12,6 +12,7 @@ pub mod fit;
 pub mod frames;
 pub mod gestures;
 pub mod jsonl;
+pub mod live;
 pub mod picture;
 pub mod record;
 pub mod run;

@@ -143,7 +143,7 @@ enum Command {
     },
     /// Write any source to a recording directory (frames, time stamps, camera), to replay later.
     Record {
-        /// replay:DIR, fakenect:DIR or sim:SCENARIO.
+        /// replay:DIR, fakenect:DIR, sim:SCENARIO, openni2:URI or v4l2:DEVICE.
         #[arg(long)]
         source: SourceSpec,
         /// The recording directory to write.
@@ -196,6 +196,9 @@ enum Command {
         #[arg(long, default_value_t = 15)]
         batches: usize,
     },
+    /// List the live depth sources this build can open (V4L2 nodes, OpenNI2
+    /// devices, known USB depth cameras) and the --source for each.
+    Devices,
     /// Simulate, calibrate, run and draw: no hardware, no arguments.
     Demo {
         /// Where demo.png and the recordings go.
@@ -222,10 +225,7 @@ fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames + Send>,
         SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
         SourceSpec::Sim(name) => scenarios::lateral(name, seed, 20.0)?.frames,
         SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
-            return Err(format!(
-            "live sources are not in this build yet: record with the camera's own tools and use {}",
-            "replay:DIR or fakenect:DIR"
-        ))
+            return Err("live sources are read in order by `omnisurf run` only".into())
         }
     })
 }
@@ -322,9 +322,11 @@ fn execute(command: Command) -> Result<(), String> {
                 .map(|h| cli::numbers::<4>(h, "horizon"))
                 .transpose()?;
             let mut frames = match source {
-                SourceSpec::Sim(_) => {
+                SourceSpec::Sim(_) | SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
                     return Err(
-                        "calibrate reads recordings: expected replay:DIR or fakenect:DIR".into(),
+                        "calibrate reads recordings: expected replay:DIR or fakenect:DIR \
+                         (record a live source first)"
+                            .into(),
                     )
                 }
                 s => open_frames(&s, 0)?,
@@ -449,6 +451,15 @@ fn execute(command: Command) -> Result<(), String> {
             let mut streams: Vec<Box<dyn FrameStream>> = Vec::new();
             let mut total = 0;
             for spec in &sources {
+                if matches!(spec, SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_)) {
+                    let live = omnisurf::live::open(spec)?;
+                    streams.push(if fault.is_empty() {
+                        Box::new(live)
+                    } else {
+                        Box::new(Faulty::new(live, fault.clone()))
+                    });
+                    continue;
+                }
                 let frames = Sequential::new(open_frames(spec, seed)?);
                 total = total.max(frames.len());
                 streams.push(match (realtime, fault.is_empty()) {
@@ -482,12 +493,21 @@ fn execute(command: Command) -> Result<(), String> {
             frames,
             seed,
         } => {
-            let mut stream = Sequential::new(open_frames(&source, seed)?);
-            let progress = scenarios::progress(
-                frames.unwrap_or(stream.len()).min(stream.len()) as u64,
-                "frames",
-            );
-            let summary = omnisurf::record::record(&mut stream, &out, frames, |s| {
+            // A live source has no length: it is recorded until --frames or its end.
+            let (mut stream, len): (Box<dyn FrameStream>, Option<usize>) =
+                if matches!(source, SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_)) {
+                    (Box::new(omnisurf::live::open(&source)?), None)
+                } else {
+                    let stream = Sequential::new(open_frames(&source, seed)?);
+                    let len = stream.len();
+                    (Box::new(stream), Some(len))
+                };
+            let total = match len {
+                Some(n) => frames.unwrap_or(n).min(n),
+                None => frames.unwrap_or(0),
+            };
+            let progress = scenarios::progress(total as u64, "frames");
+            let summary = omnisurf::record::record(stream.as_mut(), &out, frames, |s| {
                 progress.set_position(s.frames as u64)
             })?;
             progress.finish_and_clear();
@@ -570,6 +590,10 @@ fn execute(command: Command) -> Result<(), String> {
             Ok(())
         }
         Command::Bench { batches } => omnisurf::bench::command(batches),
+        Command::Devices => {
+            print!("{}", omnisurf::live::devices_report());
+            Ok(())
+        }
         Command::Demo { out } => omnisurf::demo::demo(&out),
     }
 }
