@@ -469,15 +469,15 @@ fn execute(command: Command) -> Result<(), String> {
                     (true, false) => Box::new(Faulty::new(Paced::new(frames), fault.clone())),
                 });
             }
-            let progress = scenarios::progress(total as u64, "frames");
+            outputs.progress = Some(scenarios::progress(total as u64, "frames"));
             let options = RunOptions {
                 strict,
                 calibration_id: calibration_id(&calibs[0]),
             };
-            let summary = run(streams, &mut sensors, &mut outputs, options, |_, _, _| {
-                progress.inc(1)
-            })?;
-            progress.finish_and_clear();
+            let summary = run(streams, &mut sensors, &mut outputs, options, |_, _, _| {})?;
+            if let Some(bar) = outputs.progress.take() {
+                bar.finish_and_clear();
+            }
             for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
                 eprintln!("sink {name}: {stats:?}");
             }

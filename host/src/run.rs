@@ -81,6 +81,9 @@ pub struct Outputs {
     /// Gesture recognition, if asked for: gestures and the commands they are
     /// bound to go to every output as their own events.
     pub gestures: Option<Gestures>,
+    /// A progress line for people (frames, frames per second, touches down,
+    /// frames dropped), updated every few steps.
+    pub progress: Option<indicatif::ProgressBar>,
 }
 
 /// The gesture recogniser of a run and the commands its gestures map to.
@@ -619,6 +622,18 @@ impl Loop<'_> {
             self.status_at = (self.summary.frames, info.t_us);
         }
         self.last = info;
+        if let Some(bar) = self
+            .out
+            .progress
+            .as_ref()
+            .filter(|_| self.summary.frames.is_multiple_of(10))
+        {
+            bar.set_position(self.summary.frames);
+            bar.set_message(format!(
+                "{fps:.1} frames/s, {} touches down, {} frames dropped",
+                stats.frames.touches_down, self.summary.frames_dropped
+            ));
+        }
         on_step(self.sensors, info, &self.events);
         Ok(())
     }
