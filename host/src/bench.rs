@@ -202,5 +202,10 @@ pub fn command(batches: usize) -> Result<(), String> {
         "contacts per frame {:.2}; size_of::<Pipeline>() = {} bytes",
         r.contacts_per_frame, r.pipeline_bytes
     );
+    let l = crate::bench_serial::serial_latency(&pipeline, &frames, &camera)?;
+    println!(
+        "frame arrival to its touch events' bytes read from a serial pty, at 30 fps: median {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} events)",
+        l.median_us, l.p99_us, l.max_us, l.events
+    );
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! The omnisurf program's library: calibration, running, evaluation, pictures.
 pub mod bench;
+pub mod bench_serial;
 pub mod board;
 pub mod calib_file;
 pub mod calibrate;

@@ -1,0 +1,139 @@
+//! Latency from a frame's arrival to its touch events' bytes readable at the
+//! far end of a serial link: the pipeline, the sink's queue and thread, the
+//! wire encoding and the write, through a pseudo-terminal pair (which adds
+//! no baud-rate delay: on a real UART add 10 bits per byte at its rate).
+//! Frames come at 30 fps, as from a camera, so the queue is not flooded.
+
+use std::io::Read;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+use omnisurf_core::config::MAX_EVENTS;
+use omnisurf_core::event::TouchEvent;
+use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::io::FrameInfo;
+use omnisurf_core::pipeline::Pipeline;
+use omnisurf_core::wire::{decode_frame, Message};
+use omnisurf_replay::CameraInfo;
+use omnisurf_serial::SerialConfig;
+use omnisurf_sinks::Output;
+use serialport::SerialPort;
+
+/// Frame-to-serial latency of touch events, µs.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SerialLatency {
+    /// Touch events measured.
+    pub events: usize,
+    /// Median.
+    pub median_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+/// Runs `frames` through `pipeline` at 30 fps into a serial sink on a pty
+/// and times each touch event from its frame's arrival to its bytes read.
+pub fn serial_latency(
+    pipeline: &Pipeline,
+    frames: &[Vec<u16>],
+    camera: &CameraInfo,
+) -> Result<SerialLatency, String> {
+    let (mut far, near) =
+        serialport::TTYPort::pair().map_err(|e| format!("making a pty pair: {e}"))?;
+    let path = near.name().ok_or("the pty has no name")?;
+    far.set_timeout(Duration::from_millis(50))
+        .map_err(|e| e.to_string())?;
+    let sink = omnisurf_serial::spawn(SerialConfig::new(&path, 115_200))
+        .map_err(|e| format!("serial:{path}: {e}"))?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let (arrived, arrivals) = mpsc::channel::<Instant>();
+    let reader = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || {
+            let mut pending = Vec::new();
+            let mut buf = [0u8; 4096];
+            while !stop.load(Ordering::Relaxed) {
+                let Ok(n) = far.read(&mut buf) else {
+                    continue; // timed out: look at `stop` again
+                };
+                let now = Instant::now();
+                for &b in buf.get(..n).unwrap_or(&[]) {
+                    pending.push(b);
+                    if b == 0 {
+                        if let Ok(repr) = decode_frame(&pending) {
+                            if matches!(repr.message, Message::Touch(_)) {
+                                let _ = arrived.send(now);
+                            }
+                        }
+                        pending.clear();
+                    }
+                }
+            }
+        })
+    };
+
+    let (w, h) = (camera.intrinsics.width, camera.intrinsics.height);
+    let mut p = Box::new(pipeline.clone());
+    let mut events: heapless::Vec<TouchEvent, MAX_EVENTS> = heapless::Vec::new();
+    let mut sent: Vec<Instant> = Vec::new();
+    // Give the sink's thread time to open the port.
+    std::thread::sleep(Duration::from_millis(300));
+    let start = Instant::now();
+    for (i, f) in frames.iter().enumerate() {
+        let due = start + Duration::from_micros(i as u64 * 33_333);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let arrival = Instant::now();
+        let frame = DepthFrame::new_checked(f, w, h, usize::from(w), camera.depth_unit_mm)
+            .map_err(|e| e.to_string())?;
+        events.clear();
+        let info = FrameInfo {
+            index: i as u32,
+            t_us: i as u64 * 33_333,
+        };
+        let stats = p
+            .process(&frame, info, &mut events)
+            .map_err(|e| e.to_string())?;
+        for e in &events {
+            sink.push(Output::Touch {
+                event: *e,
+                fingers: stats.touches_down,
+            });
+            sent.push(arrival);
+        }
+        sink.push(Output::FrameEnd {
+            frame: info.index,
+            t_us: info.t_us,
+        });
+    }
+    let mut latencies = Vec::with_capacity(sent.len());
+    for at in &sent {
+        let Ok(got) = arrivals.recv_timeout(Duration::from_secs(2)) else {
+            break;
+        };
+        latencies.push(got.duration_since(*at).as_secs_f64() * 1e6);
+    }
+    stop.store(true, Ordering::Relaxed);
+    let _ = reader.join();
+    let stats = sink.close(Duration::from_secs(1));
+    drop(near);
+    if latencies.len() != sent.len() || latencies.is_empty() {
+        return Err(format!(
+            "{} of {} touch events arrived on the pty (sink: {stats:?})",
+            latencies.len(),
+            sent.len()
+        ));
+    }
+    latencies.sort_by(f64::total_cmp);
+    let at = |q: f64| latencies[((latencies.len() - 1) as f64 * q).round() as usize];
+    Ok(SerialLatency {
+        events: latencies.len(),
+        median_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: at(1.0),
+    })
+}
