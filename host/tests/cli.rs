@@ -438,14 +438,46 @@ fn gestures_and_their_commands_reach_the_jsonl_sink() {
     assert!(err.contains("robot.toml"), "{err}");
 }
 
-/// Runs `omnisurf run` on a paced simulated camera with `fault` injected and
-/// returns each JSONL line with the time it arrived, until `stop` says so.
-fn timed_run(
-    calib: &Path,
-    fault: &str,
-    stop: impl Fn(&serde_json::Value) -> bool,
-) -> Vec<(std::time::Instant, serde_json::Value)> {
-    use std::io::BufRead;
+/// What a run on a paced camera said: each JSONL line, and each heartbeat
+/// read from its serial sink, with the time it arrived.
+struct Timed {
+    lines: Vec<(std::time::Instant, serde_json::Value)>,
+    heartbeats: Vec<(std::time::Instant, omnisurf_core::wire::Health)>,
+}
+
+/// Runs `omnisurf run` on a paced simulated camera with `fault` injected, its
+/// events to JSONL on stdout and its wire messages to a serial pty read here,
+/// until `stop` says so.
+fn timed_run(calib: &Path, fault: &str, stop: impl Fn(&serde_json::Value) -> bool) -> Timed {
+    use serialport::SerialPort;
+    use std::io::{BufRead, Read};
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let (mut far, near) = serialport::TTYPort::pair().unwrap();
+    far.set_timeout(std::time::Duration::from_millis(20))
+        .unwrap();
+    let done = std::sync::Arc::new(AtomicBool::new(false));
+    let reading = {
+        let done = std::sync::Arc::clone(&done);
+        std::thread::spawn(move || {
+            let (mut beats, mut pending, mut buf) = (Vec::new(), Vec::new(), [0u8; 4096]);
+            while !done.load(Ordering::Relaxed) {
+                let Ok(n) = far.read(&mut buf) else { continue };
+                let now = std::time::Instant::now();
+                for &b in &buf[..n] {
+                    pending.push(b);
+                    if b == 0 {
+                        if let Ok(r) = omnisurf_core::wire::decode_frame(&pending) {
+                            if let omnisurf_core::wire::Message::Heartbeat(h) = r.message {
+                                beats.push((now, h.health));
+                            }
+                        }
+                        pending.clear();
+                    }
+                }
+            }
+            beats
+        })
+    };
     let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args([
             "run",
@@ -460,6 +492,8 @@ fn timed_run(
             fault,
             "--sink",
             "jsonl:-",
+            "--sink",
+            &format!("serial:{}", near.name().unwrap()),
         ])
         .stdout(std::process::Stdio::piped())
         .spawn()
@@ -467,15 +501,18 @@ fn timed_run(
     let mut lines = Vec::new();
     for line in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
         let value: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
-        let done = stop(&value);
+        let finished = stop(&value);
         lines.push((std::time::Instant::now(), value));
-        if done {
+        if finished {
             break;
         }
     }
     let _ = child.kill();
     let _ = child.wait();
-    lines
+    done.store(true, Ordering::Relaxed);
+    let heartbeats = reading.join().unwrap();
+    drop(near);
+    Timed { lines, heartbeats }
 }
 
 /// A frame in the middle of the demo's first touch, from a run at full speed.
@@ -508,7 +545,8 @@ fn a_camera_that_dies_or_stalls_cancels_its_touches_says_so_and_recovers() {
         let recovered = |l: &serde_json::Value| {
             l["kind"] == "status" && l["health"] == "ok" && l["frame"].as_u64() > Some(f)
         };
-        let lines = timed_run(&calib, &format!("{fault}:{f}-{}", f + 20), recovered);
+        let Timed { lines, heartbeats } =
+            timed_run(&calib, &format!("{fault}:{f}-{}", f + 20), recovered);
         let lost = lines
             .iter()
             .position(|(_, l)| l["kind"] == "status" && l["health"] == "lost")
@@ -530,6 +568,19 @@ fn a_camera_that_dies_or_stalls_cancels_its_touches_says_so_and_recovers() {
         assert!(
             gap <= deadline_ms && gap >= at_least_ms,
             "{fault}: lost reported {gap} ms after the last frame"
+        );
+        // The robot controller's view: a heartbeat saying `lost` as soon.
+        let beat = heartbeats
+            .iter()
+            .find(|(_, h)| *h == omnisurf_core::wire::Health::Lost)
+            .unwrap_or_else(|| panic!("{fault}: no lost heartbeat on the serial link"));
+        let gap = beat
+            .0
+            .saturating_duration_since(lines[before].0)
+            .as_millis();
+        assert!(
+            gap <= deadline_ms && gap >= at_least_ms,
+            "{fault}: lost heartbeat {gap} ms after the last frame"
         );
         // Nothing stays down across the outage, and the source comes back.
         let down: std::collections::BTreeSet<u64> = lines[..=before]
