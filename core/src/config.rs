@@ -24,3 +24,13 @@ pub const MAX_ZONE_WIDTH: usize = 1280;
 /// Runs of columns on which L keeps one row: L may cross this many image
 /// rows (a 640-wide image rolled by up to 20°).
 pub const MAX_ZONE_SEGMENTS: usize = 256;
+
+/// Control points of a fitted surface: at most a 16x16 grid.
+pub const MAX_SURFACE_CONTROL: usize = 256;
+/// Knots per direction of a fitted surface: 16 control points of degree 3.
+pub const MAX_SURFACE_KNOTS: usize = 20;
+/// Candidate points kept per frame in surface mode (a hand and forearm seen
+/// from above at 0.8 m is about 2,500 samples on the default 2-pixel grid).
+pub const MAX_SURFACE_POINTS: usize = 8192;
+/// Fingertips examined per frame in surface mode.
+pub const MAX_FINGERTIPS: usize = 16;

@@ -15,6 +15,7 @@
 #[macro_use]
 mod log; // trace!/debug!/warn! (defmt, log or nothing); first, for textual scope
 pub mod blob;
+pub mod bspline;
 pub mod calib;
 pub mod camera;
 pub mod ccl;
@@ -27,6 +28,8 @@ pub mod io;
 pub mod kalman;
 pub mod pipeline;
 pub mod stats;
+pub mod surface;
+pub mod surface_pipeline;
 pub mod tracker;
 pub mod wire;
 pub mod zone;

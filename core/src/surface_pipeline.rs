@@ -1,0 +1,776 @@
+//! The surface method: band above the fitted surface → 3D CCL → hands →
+//! fingers → fingertips → distance to the surface → contacts → tracker.
+//!
+//! [`SurfaceDetector`] produces the same [`Detection`]s as the lateral
+//! detector, so both feed the same tracker, events and sinks.
+//! [`SurfacePipeline`] is one surface sensor with its tracker.
+//!
+//! Per frame, only the sampled depths are compared with the precomputed
+//! band ([`crate::surface`]); the exact distance to the B-spline is computed
+//! for fingertips only.
+
+use heapless::Vec;
+use nalgebra::{Vector2, Vector3};
+
+use crate::bspline::BSplineSurface;
+use crate::calib::CalibError;
+use crate::camera::Intrinsics;
+use crate::ccl::{self, Labels};
+use crate::config::{MAX_BLOBS, MAX_FINGERTIPS, MAX_POLYGON, MAX_SURFACE_POINTS, MAX_TRACKS};
+use crate::event::TouchEvent;
+use crate::frame::{DepthFrame, FrameError};
+use crate::geometry::{Homography, Polygon, Region, RigidTransform};
+use crate::io::FrameInfo;
+use crate::pipeline::Pipeline;
+use crate::stats::FrameStats;
+use crate::surface::{
+    self, BackgroundPixel, Band, BandSpec, DepthNoise, Grid, MapSetup, SurfaceDepth,
+};
+use crate::tracker::{Detection, Tracker, TrackerConfig};
+use crate::zone::ZonePoint;
+
+/// Thresholds of the surface method, mm unless named otherwise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceThresholds {
+    /// The candidate band above the surface.
+    pub band: BandSpec,
+    /// τd: largest 3D distance between neighbouring samples of one blob.
+    pub merge_distance_mm: f32,
+    /// Samples a hand blob needs.
+    pub min_hand_points: u16,
+    /// Fingers are the parts of a hand at most this far above its lowest point.
+    pub finger_band_mm: f32,
+    /// Samples a finger needs.
+    pub min_finger_points: u16,
+    /// Samples nearest the tip averaged into the fingertip (1..=16).
+    pub tip_points: u16,
+    /// The contact lies this far behind the averaged tip, towards the hand.
+    pub tip_offset_mm: f32,
+    /// τ: distance of the averaged tip from the surface when touching.
+    pub finger_thickness_mm: f32,
+    /// z to start a contact: d* ≤ τ + this.
+    pub touch_margin_mm: f32,
+    /// z to keep a contact (≥ `touch_margin_mm`): the hysteresis.
+    pub release_margin_mm: f32,
+}
+
+impl Default for SurfaceThresholds {
+    fn default() -> Self {
+        Self {
+            band: BandSpec::default(),
+            merge_distance_mm: 15.0,
+            min_hand_points: 12,
+            finger_band_mm: 18.0,
+            min_finger_points: 4,
+            tip_points: 6,
+            tip_offset_mm: 5.0,
+            finger_thickness_mm: 7.0,
+            touch_margin_mm: 4.0,
+            release_margin_mm: 6.0,
+        }
+    }
+}
+
+/// A contact found within this distance of one touching in the previous
+/// frame uses the release margin.
+const HYSTERESIS_RADIUS_MM: f32 = 25.0;
+/// Largest number of samples averaged at a tip.
+const MAX_TIP_POINTS: usize = 16;
+
+/// How the distance of a fingertip to the surface is measured.
+// The B-spline is 3 KB and the background variant holds nothing; made once
+// per calibration, so boxing would buy nothing (and the core has no alloc).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum SurfaceModel {
+    /// The fitted B-spline: the exact closest-point distance.
+    BSpline(BSplineSurface),
+    /// The per-pixel background (the baseline): depth difference at the
+    /// tip's sample converted to height.
+    Background,
+}
+
+/// Everything one surface sensor needs at run time, besides the per-sample
+/// buffers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceCalibration<const Q: usize = MAX_POLYGON> {
+    /// Camera intrinsics.
+    pub intrinsics: Intrinsics,
+    /// Camera frame to surface frame (a plane fitted to the empty surface is z = 0).
+    pub to_surface: RigidTransform,
+    /// H: surface xy (mm) to display (u, v).
+    pub homography: Homography,
+    /// Q: the workspace in surface xy, mm.
+    pub workspace: Polygon<Q>,
+    /// The surface model.
+    pub model: SurfaceModel,
+    /// Sensor noise σ(z), for the band.
+    pub noise: DepthNoise,
+    /// Image pixels between samples.
+    pub stride: u16,
+    /// Depth unit of the frames, mm.
+    pub depth_unit_mm: f32,
+    /// Thresholds.
+    pub thresholds: SurfaceThresholds,
+    /// Tracker settings.
+    pub tracker: TrackerConfig,
+}
+
+fn positive(v: f32) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+impl<const Q: usize> SurfaceCalibration<Q> {
+    /// Checks every field; the error names the first bad one.
+    pub fn new_checked(self) -> Result<Self, CalibError> {
+        let intrinsics = self
+            .intrinsics
+            .new_checked()
+            .map_err(|_| CalibError::Field("intrinsics"))?;
+        RigidTransform::new_checked(self.to_surface.rotation, self.to_surface.translation)
+            .map_err(|_| CalibError::Field("to_surface"))?;
+        Homography::new_checked(*self.homography.matrix())
+            .map_err(|_| CalibError::Field("homography"))?;
+        Polygon::<Q>::new_checked(self.workspace.vertices())
+            .map_err(|_| CalibError::Field("workspace"))?;
+        if !(self.noise.a_mm.is_finite()
+            && self.noise.b_per_mm.is_finite()
+            && self.noise.a_mm >= 0.0
+            && self.noise.b_per_mm >= 0.0)
+        {
+            return Err(CalibError::Field("noise"));
+        }
+        if self.stride == 0 || self.stride > 8 {
+            return Err(CalibError::Field("stride"));
+        }
+        if !positive(self.depth_unit_mm) {
+            return Err(CalibError::Field("depth_unit_mm"));
+        }
+        let t = &self.thresholds;
+        if !(t.band.low_mm.is_finite() && t.band.low_mm >= 0.0) {
+            return Err(CalibError::Field("band_low_mm"));
+        }
+        if !(t.band.high_mm.is_finite() && t.band.high_mm > t.band.low_mm) {
+            return Err(CalibError::Field("band_high_mm"));
+        }
+        if !(t.band.noise_sigmas.is_finite() && t.band.noise_sigmas >= 0.0) {
+            return Err(CalibError::Field("noise_sigmas"));
+        }
+        if !positive(t.merge_distance_mm) {
+            return Err(CalibError::Field("merge_distance_mm"));
+        }
+        if !positive(t.finger_band_mm) {
+            return Err(CalibError::Field("finger_band_mm"));
+        }
+        if !(1..=MAX_TIP_POINTS as u16).contains(&t.tip_points) {
+            return Err(CalibError::Field("tip_points"));
+        }
+        if !t.tip_offset_mm.is_finite() {
+            return Err(CalibError::Field("tip_offset_mm"));
+        }
+        if !(t.finger_thickness_mm.is_finite() && t.finger_thickness_mm >= 0.0) {
+            return Err(CalibError::Field("finger_thickness_mm"));
+        }
+        if !positive(t.touch_margin_mm) {
+            return Err(CalibError::Field("touch_margin_mm"));
+        }
+        if !(t.release_margin_mm.is_finite() && t.release_margin_mm >= t.touch_margin_mm) {
+            return Err(CalibError::Field("release_margin_mm"));
+        }
+        let tracker = self
+            .tracker
+            .new_checked()
+            .map_err(|_| CalibError::Field("tracker"))?;
+        Ok(Self {
+            intrinsics,
+            tracker,
+            ..self
+        })
+    }
+
+    /// The sample grid of this calibration.
+    pub fn grid(&self) -> Option<Grid> {
+        Grid::new(self.intrinsics.width, self.intrinsics.height, self.stride)
+    }
+}
+
+/// The caller's per-sample buffers, filled from the calibration's model.
+#[derive(Debug)]
+pub struct SurfaceMap<'a> {
+    /// Candidate bands, one per grid sample.
+    pub bands: &'a [Band],
+    /// Surface depths, one per grid sample.
+    pub depths: &'a [SurfaceDepth],
+}
+
+/// Why a surface map could not be made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum MapError {
+    /// The calibration is unusable.
+    Calib(CalibError),
+    /// A buffer is not one entry per grid sample.
+    BufferSize,
+    /// The background model is needed (the calibration's model is the
+    /// background) and was not given, or the B-spline given for a
+    /// background calibration.
+    WrongModel,
+    /// No sample sees the surface inside the workspace.
+    NothingVisible,
+}
+
+impl core::fmt::Display for MapError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Calib(e) => write!(f, "{e}"),
+            Self::BufferSize => write!(f, "surface map buffers are not one entry per grid sample"),
+            Self::WrongModel => write!(f, "the background model is missing or not expected"),
+            Self::NothingVisible => write!(f, "no sample sees the surface inside the workspace"),
+        }
+    }
+}
+
+impl core::error::Error for MapError {}
+
+/// Fills the caller's buffers for `calib` (with `background` when the
+/// model is the background). Returns the samples that see the surface in Q.
+pub fn fill_map<const Q: usize>(
+    calib: &SurfaceCalibration<Q>,
+    background: Option<&[BackgroundPixel]>,
+    bands: &mut [Band],
+    depths: &mut [SurfaceDepth],
+) -> Result<usize, MapError> {
+    let calib = calib.clone().new_checked().map_err(MapError::Calib)?;
+    let grid = calib
+        .grid()
+        .ok_or(MapError::Calib(CalibError::Field("stride")))?;
+    if bands.len() != grid.len() || depths.len() != grid.len() {
+        return Err(MapError::BufferSize);
+    }
+    let region = Region::new(calib.workspace.clone());
+    let setup = MapSetup {
+        intrinsics: &calib.intrinsics,
+        to_surface: &calib.to_surface,
+        workspace: &region,
+        grid,
+        band: calib.thresholds.band,
+        depth_unit_mm: calib.depth_unit_mm,
+    };
+    let seen = match (&calib.model, background) {
+        (SurfaceModel::BSpline(s), None) => {
+            surface::fill_from_bspline(&setup, s, &calib.noise, bands, depths)
+        }
+        (SurfaceModel::Background, Some(bg)) if bg.len() == grid.len() => {
+            surface::fill_from_background(&setup, bg, bands, depths)
+        }
+        _ => return Err(MapError::WrongModel),
+    };
+    if seen == 0 {
+        return Err(MapError::NothingVisible);
+    }
+    Ok(seen)
+}
+
+/// A hand blob's summary.
+#[derive(Debug, Clone, Copy)]
+struct Hand {
+    points: u16,
+    lowest_mm: f32,
+    sum_xy: Vector2<f32>,
+}
+
+/// One fingertip of the last frame, for inspection and pictures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fingertip {
+    /// Averaged tip, surface frame, mm.
+    pub tip: Vector3<f32>,
+    /// Contact point estimate (surface xy), mm.
+    pub contact: Vector2<f32>,
+    /// Image position of the tip sample nearest the end, pixels.
+    pub pixel: (u16, u16),
+    /// d*: the tip's distance to the surface, mm.
+    pub distance_mm: f32,
+    /// Whether it was called a contact.
+    pub touching: bool,
+}
+
+/// One surface sensor: frames in, contacts out.
+#[derive(Debug)]
+pub struct SurfaceDetector<
+    'a,
+    const P: usize = MAX_SURFACE_POINTS,
+    const B: usize = MAX_BLOBS,
+    const Q: usize = MAX_POLYGON,
+> {
+    calib: SurfaceCalibration<Q>,
+    grid: Grid,
+    map: SurfaceMap<'a>,
+    points: Vec<ZonePoint, P>,
+    heights: Vec<f32, P>,
+    labels: Labels<P>,
+    fingers: Vec<ZonePoint, P>,
+    finger_hand: Vec<u16, P>,
+    finger_labels: Labels<P>,
+    tips: Vec<Fingertip, MAX_FINGERTIPS>,
+    touching_before: Vec<Vector2<f32>, MAX_FINGERTIPS>,
+}
+
+impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, B, Q> {
+    /// A detector for a checked calibration and its filled map ([`fill_map`]).
+    pub fn new(calib: SurfaceCalibration<Q>, map: SurfaceMap<'a>) -> Result<Self, MapError> {
+        let calib = calib
+            .new_checked()
+            .inspect_err(|e| warn!("calibration refused: {:?}", e))
+            .map_err(MapError::Calib)?;
+        let grid = calib
+            .grid()
+            .ok_or(MapError::Calib(CalibError::Field("stride")))?;
+        if map.bands.len() != grid.len() || map.depths.len() != grid.len() {
+            return Err(MapError::BufferSize);
+        }
+        Ok(Self {
+            calib,
+            grid,
+            map,
+            points: Vec::new(),
+            heights: Vec::new(),
+            labels: Labels::new(),
+            fingers: Vec::new(),
+            finger_hand: Vec::new(),
+            finger_labels: Labels::new(),
+            tips: Vec::new(),
+            touching_before: Vec::new(),
+        })
+    }
+
+    /// The calibration in use.
+    pub fn calibration(&self) -> &SurfaceCalibration<Q> {
+        &self.calib
+    }
+
+    /// The last frame's candidate samples (`col`, `level` are grid coordinates).
+    pub fn points(&self) -> &[ZonePoint] {
+        &self.points
+    }
+
+    /// The last frame's hand labels, one per candidate.
+    pub fn labels(&self) -> &[u16] {
+        self.labels.as_slice()
+    }
+
+    /// The last frame's fingertips.
+    pub fn fingertips(&self) -> &[Fingertip] {
+        &self.tips
+    }
+
+    /// Finds this frame's contacts and appends them to `contacts`.
+    pub fn detect<const D: usize>(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        contacts: &mut Vec<Detection, D>,
+        stats: &mut FrameStats,
+    ) -> Result<(), FrameError> {
+        if frame.width() != self.calib.intrinsics.width
+            || frame.height() != self.calib.intrinsics.height
+        {
+            return Err(FrameError::WrongSize);
+        }
+        self.candidates(frame, stats);
+        let t = self.calib.thresholds;
+        ccl::label(&self.points, t.merge_distance_mm, &mut self.labels);
+        let hands = self.hands(stats);
+        self.finger_parts(&hands);
+        ccl::label(&self.fingers, t.merge_distance_mm, &mut self.finger_labels);
+        self.find_tips(&hands, stats);
+        self.touching_before.clear();
+        for tip in &self.tips {
+            if tip.touching {
+                let _ = self.touching_before.push(tip.contact);
+            }
+            let Some(uv) = self.calib.homography.apply(&tip.contact) else {
+                continue;
+            };
+            let detection = Detection {
+                u: uv.x,
+                v: uv.y,
+                x_mm: tip.contact.x,
+                y_mm: tip.contact.y,
+                height_mm: (tip.distance_mm - t.finger_thickness_mm).max(0.0),
+                touching: tip.touching,
+            };
+            if contacts.push(detection).is_err() {
+                stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
+            } else if tip.touching {
+                stats.contacts = stats.contacts.saturating_add(1);
+            } else {
+                stats.near = stats.near.saturating_add(1);
+            }
+        }
+        Ok(())
+    }
+
+    /// The sampled depths inside their bands, as points with their heights.
+    fn candidates(&mut self, frame: &DepthFrame<'_>, stats: &mut FrameStats) {
+        self.points.clear();
+        self.heights.clear();
+        let g = self.grid;
+        let step = usize::from(g.stride);
+        let cols = usize::from(g.cols);
+        let unit = frame.depth_unit_mm();
+        let mut kept = 0u32;
+        let mut dropped = 0u32;
+        for (r, (bands, depths)) in self
+            .map
+            .bands
+            .chunks_exact(cols)
+            .zip(self.map.depths.chunks_exact(cols))
+            .enumerate()
+        {
+            let y = (r * step) as u16;
+            let Some(row) = frame.row(y) else { break };
+            let mut c = 0usize;
+            // Runs of 16 samples with no candidate are skipped in one test.
+            for (chunk, band_chunk) in row.chunks(16 * step).zip(bands.chunks(16)) {
+                let any = chunk
+                    .iter()
+                    .step_by(step)
+                    .zip(band_chunk)
+                    .fold(false, |a, (&d, b)| a | b.contains(d));
+                if !any {
+                    c += band_chunk.len();
+                    continue;
+                }
+                for (&d, b) in chunk.iter().step_by(step).zip(band_chunk) {
+                    if b.contains(d) {
+                        let s = depths.get(c).copied().unwrap_or_default();
+                        let depth_mm = f32::from(d) * unit;
+                        let x = (c * step) as u16;
+                        let cam =
+                            self.calib
+                                .intrinsics
+                                .deproject(f32::from(x), f32::from(y), depth_mm);
+                        let point = ZonePoint {
+                            col: c as u16,
+                            level: r as u16,
+                            row: y,
+                            depth_mm,
+                            surface: self.calib.to_surface.apply(&cam),
+                        };
+                        if self.points.push(point).is_ok() {
+                            let _ = self.heights.push((s.depth_mm - depth_mm) * s.height_per_mm);
+                            kept += 1;
+                        } else {
+                            dropped += 1;
+                        }
+                    }
+                    c += 1;
+                }
+            }
+        }
+        stats.pixels_read = stats.pixels_read.saturating_add(g.len() as u32);
+        stats.in_range = stats.in_range.saturating_add(kept + dropped);
+        stats.points_kept = stats.points_kept.saturating_add(kept);
+        stats.points_dropped = stats.points_dropped.saturating_add(dropped);
+    }
+
+    /// Per hand label: size, lowest height and centroid; small ones are
+    /// marked with zero points.
+    fn hands(&self, stats: &mut FrameStats) -> Vec<Hand, B> {
+        let mut hands: Vec<Hand, B> = Vec::new();
+        let count = usize::from(self.labels.count());
+        for _ in 0..count.min(B) {
+            let _ = hands.push(Hand {
+                points: 0,
+                lowest_mm: f32::MAX,
+                sum_xy: Vector2::zeros(),
+            });
+        }
+        for ((p, &h), &l) in self
+            .points
+            .iter()
+            .zip(&self.heights)
+            .zip(self.labels.as_slice())
+        {
+            if let Some(hand) = hands.get_mut(usize::from(l)) {
+                hand.points = hand.points.saturating_add(1);
+                hand.lowest_mm = hand.lowest_mm.min(h);
+                hand.sum_xy += p.surface.xy();
+            }
+        }
+        stats.blobs_found = stats.blobs_found.saturating_add(self.labels.count());
+        stats.blobs_dropped = stats
+            .blobs_dropped
+            .saturating_add(count.saturating_sub(B) as u16);
+        let min = self.calib.thresholds.min_hand_points;
+        for hand in hands.iter_mut() {
+            if hand.points < min {
+                hand.points = 0;
+                stats.rejected_small = stats.rejected_small.saturating_add(1);
+            }
+        }
+        hands
+    }
+
+    /// The samples of each hand near its lowest point: its fingers.
+    fn finger_parts(&mut self, hands: &[Hand]) {
+        self.fingers.clear();
+        self.finger_hand.clear();
+        let band = self.calib.thresholds.finger_band_mm;
+        for ((p, &h), &l) in self
+            .points
+            .iter()
+            .zip(&self.heights)
+            .zip(self.labels.as_slice())
+        {
+            let Some(hand) = hands.get(usize::from(l)) else {
+                continue;
+            };
+            if hand.points > 0 && h <= hand.lowest_mm + band {
+                if self.fingers.push(*p).is_err() {
+                    break;
+                }
+                let _ = self.finger_hand.push(l);
+            }
+        }
+    }
+
+    /// Each finger's tip: the extreme sample away from its hand's centre,
+    /// averaged with the next few, its distance to the surface and the
+    /// contact decision.
+    fn find_tips(&mut self, hands: &[Hand], stats: &mut FrameStats) {
+        self.tips.clear();
+        let t = self.calib.thresholds;
+        let n = usize::from(self.finger_labels.count()).min(MAX_FINGERTIPS);
+        // Per finger: points, hand, centroid.
+        let mut fingers: [(u16, u16, Vector2<f32>); MAX_FINGERTIPS] =
+            [(0, 0, Vector2::zeros()); MAX_FINGERTIPS];
+        for ((p, &hand), &l) in self
+            .fingers
+            .iter()
+            .zip(&self.finger_hand)
+            .zip(self.finger_labels.as_slice())
+        {
+            if let Some(f) = fingers.get_mut(usize::from(l)) {
+                f.0 = f.0.saturating_add(1);
+                f.1 = hand;
+                f.2 += p.surface.xy();
+            }
+        }
+        for (k, &(count, hand, sum)) in fingers.iter().enumerate().take(n) {
+            if count < t.min_finger_points {
+                stats.rejected_narrow = stats.rejected_narrow.saturating_add(1);
+                continue;
+            }
+            let Some(h) = hands.get(usize::from(hand)) else {
+                continue;
+            };
+            let centre = sum / f32::from(count);
+            let hand_centre = h.sum_xy / f32::from(h.points.max(1));
+            let away = centre - hand_centre;
+            let dir = if away.norm() > 1.0 {
+                away.normalize()
+            } else {
+                // A hand that is all finger: away from the camera's foot.
+                let foot = self.calib.to_surface.translation.xy();
+                let a = centre - foot;
+                if a.norm() > 1.0 {
+                    a.normalize()
+                } else {
+                    Vector2::new(0.0, 1.0)
+                }
+            };
+            // The `tip_points` samples furthest along `dir`.
+            let mut best: Vec<(f32, usize), MAX_TIP_POINTS> = Vec::new();
+            let keep = usize::from(t.tip_points);
+            for (i, p) in self
+                .fingers
+                .iter()
+                .zip(self.finger_labels.as_slice())
+                .enumerate()
+                .filter(|(_, (_, &l))| usize::from(l) == k)
+                .map(|(i, (p, _))| (i, p))
+            {
+                let s = p.surface.xy().dot(&dir);
+                if best.len() < keep {
+                    let _ = best.push((s, i));
+                } else if let Some(worst) = best
+                    .iter_mut()
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
+                    .filter(|w| w.0 < s)
+                {
+                    *worst = (s, i);
+                }
+            }
+            let Some(&(_, end)) = best.iter().max_by(|a, b| a.0.total_cmp(&b.0)) else {
+                continue;
+            };
+            let mut tip = Vector3::zeros();
+            let mut depth_gap = 0.0;
+            for &(_, i) in &best {
+                if let Some(p) = self.fingers.get(i) {
+                    tip += p.surface;
+                    depth_gap += self.depth_gap(p);
+                }
+            }
+            let m = best.len().max(1) as f32;
+            tip /= m;
+            let distance = match &self.calib.model {
+                SurfaceModel::BSpline(s) => s.closest(&tip, s.guess(&tip.xy())).distance,
+                SurfaceModel::Background => depth_gap / m,
+            };
+            let contact = tip.xy() - dir * t.tip_offset_mm;
+            let was = self
+                .touching_before
+                .iter()
+                .any(|c| (c - contact).norm() < HYSTERESIS_RADIUS_MM);
+            let margin = if was {
+                t.release_margin_mm
+            } else {
+                t.touch_margin_mm
+            };
+            let pixel = self
+                .fingers
+                .get(end)
+                .map_or((0, 0), |p| self.grid.pixel(p.col, p.level));
+            let tip = Fingertip {
+                tip,
+                contact,
+                pixel,
+                distance_mm: distance,
+                touching: distance <= t.finger_thickness_mm + margin,
+            };
+            if self.tips.push(tip).is_err() {
+                stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
+            }
+        }
+    }
+
+    /// Height of a candidate above the background along its ray's normal.
+    fn depth_gap(&self, p: &ZonePoint) -> f32 {
+        let i = usize::from(p.level) * usize::from(self.grid.cols) + usize::from(p.col);
+        self.map
+            .depths
+            .get(i)
+            .map_or(0.0, |s| (s.depth_mm - p.depth_mm) * s.height_per_mm)
+    }
+}
+
+/// A detector and a tracker: frames in, touch events out.
+pub trait TouchPipeline {
+    /// Runs one frame; a frame of the wrong size is refused.
+    fn process<const E: usize>(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> Result<FrameStats, FrameError>;
+
+    /// The source was lost: every touch that is down is cancelled.
+    fn source_lost<const E: usize>(
+        &mut self,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> FrameStats;
+}
+
+impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeline
+    for Pipeline<P, B, T, Q>
+{
+    fn process<const E: usize>(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> Result<FrameStats, FrameError> {
+        Pipeline::process(self, frame, info, events)
+    }
+
+    fn source_lost<const E: usize>(
+        &mut self,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> FrameStats {
+        Pipeline::source_lost(self, info, events)
+    }
+}
+
+/// One surface sensor and its tracker.
+#[derive(Debug)]
+pub struct SurfacePipeline<
+    'a,
+    const P: usize = MAX_SURFACE_POINTS,
+    const B: usize = MAX_BLOBS,
+    const T: usize = MAX_TRACKS,
+    const Q: usize = MAX_POLYGON,
+> {
+    detector: SurfaceDetector<'a, P, B, Q>,
+    tracker: Tracker<T>,
+    sensor: u8,
+}
+
+impl<'a, const P: usize, const B: usize, const T: usize, const Q: usize>
+    SurfacePipeline<'a, P, B, T, Q>
+{
+    /// A pipeline for sensor `sensor` with a calibration and its filled map.
+    pub fn new(
+        calib: SurfaceCalibration<Q>,
+        map: SurfaceMap<'a>,
+        sensor: u8,
+    ) -> Result<Self, MapError> {
+        let tracker = Tracker::new(calib.tracker);
+        Ok(Self {
+            detector: SurfaceDetector::new(calib, map)?,
+            tracker,
+            sensor,
+        })
+    }
+
+    /// The detection stages, for inspection of the last frame.
+    pub fn detector(&self) -> &SurfaceDetector<'a, P, B, Q> {
+        &self.detector
+    }
+
+    /// The tracker.
+    pub fn tracker(&self) -> &Tracker<T> {
+        &self.tracker
+    }
+}
+
+impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeline
+    for SurfacePipeline<'_, P, B, T, Q>
+{
+    fn process<const E: usize>(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> Result<FrameStats, FrameError> {
+        let mut stats = FrameStats::default();
+        let mut contacts: Vec<Detection, MAX_FINGERTIPS> = Vec::new();
+        self.detector.detect(frame, &mut contacts, &mut stats)?;
+        let t = self
+            .tracker
+            .update(&contacts, info.index, info.t_us, self.sensor, events);
+        stats.tracks = t.tracks;
+        stats.touches_down = t.touches_down;
+        stats.tracks_refused = t.tracks_refused;
+        stats.events_dropped = t.events_dropped;
+        Ok(stats)
+    }
+
+    fn source_lost<const E: usize>(
+        &mut self,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> FrameStats {
+        let t = self
+            .tracker
+            .cancel_all(info.index, info.t_us, self.sensor, events);
+        FrameStats {
+            tracks: t.tracks,
+            touches_down: t.touches_down,
+            events_dropped: t.events_dropped,
+            ..FrameStats::default()
+        }
+    }
+}
