@@ -1,6 +1,7 @@
 //! The omnisurf program's library: calibration, running, evaluation, pictures.
 pub mod bench;
 pub mod board;
+pub mod bspline_fit;
 pub mod calib_file;
 pub mod calibrate;
 pub mod cli;
