@@ -49,6 +49,7 @@ mod math;
 pub mod render;
 pub mod rig;
 pub mod scenario;
+pub mod surface;
 #[cfg(test)]
 mod tests;
 #[cfg(feature = "replay")]
@@ -62,5 +63,6 @@ pub use scenario::{
     sensitivity, sensitivity_on, ContactTruth, FrameTruth, Scenario, SimRecording, TargetSpan, FPS,
     SENSITIVITY_HEIGHTS_MM,
 };
+pub use surface::{surface_calibration, surface_rig, surface_session, Relief, SurfaceKind, View};
 #[cfg(feature = "replay")]
 pub use write::{write_recording, write_scenario, write_scenario_with_progress};

@@ -154,6 +154,7 @@ struct StaticKey {
     surface: crate::rig::SurfaceExtent,
     background: Option<f32>,
     grazing: Option<Grazing>,
+    relief: crate::surface::Relief,
 }
 
 /// The grazing-angle loss model in terms of cos² of the incidence angle.
@@ -329,6 +330,7 @@ struct Prepared {
     background: Option<(f32, f32, f32)>,
     prims: Vec<Prim>,
     projector: Option<V3>,
+    relief: crate::surface::Relief,
 }
 
 /// Image disc bounding a sphere: centre, radius (pixels), nearest depth;
@@ -375,10 +377,11 @@ impl Prepared {
             projector: noise
                 .projector_offset_mm
                 .map(|b| rig.pose.centre() + r * f64::from(b)),
+            relief: rig.relief,
         };
         let baseline = noise.projector_offset_mm.map_or(0.0, f64::from);
         let (w, h) = (p.w as f64, p.h as f64);
-        for solid in scene.hands.iter().flat_map(|h| h.solids()) {
+        for solid in scene.hands.iter().flat_map(|h| rig.relief.drape(h)) {
             if p.prims.len() >= MAX_SOLIDS {
                 break;
             }
@@ -456,7 +459,22 @@ impl Prepared {
         let [cx, cy, cz] = self.cf;
         let mut best = NO_HIT;
         let mut t_best = f32::INFINITY;
-        if dz < 0.0 {
+        if !self.relief.is_flat() {
+            if let Some((t, n)) = self.relief.hit(self.c, dir) {
+                let p = self.c + dir * t;
+                let s = &self.surface;
+                let (x, y) = (p.x as f32, p.y as f32);
+                if x >= s[0] && x <= s[1] && y >= s[2] && y <= s[3] {
+                    let c = n.dot(dir) as f32;
+                    t_best = t as f32;
+                    best = Hit {
+                        z: t,
+                        id: ID_SURFACE,
+                        cos2: c * c * inv_len2,
+                    };
+                }
+            }
+        } else if dz < 0.0 {
             let t = -cz / dz;
             let x = cx + dx * t;
             let y = cy + dy * t;
@@ -640,6 +658,7 @@ fn primary_pass(
         surface: rig.surface,
         background: rig.background_mm,
         grazing: noise.grazing,
+        relief: rig.relief,
     };
     let base = match &mut scratch.base {
         Some((k, layer)) if *k == key => layer,

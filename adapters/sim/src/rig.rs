@@ -10,6 +10,7 @@ use omnisurf_core::geometry::{GeometryError, Homography, RigidTransform};
 use omnisurf_core::nalgebra::{Matrix3, Vector3};
 
 use crate::math::V3;
+use crate::surface::Relief;
 
 /// Focal length (pixels) of an Asus Xtion / Kinect v1 depth camera at 640x480
 /// (58° horizontal field of view: 320 / tan 29° = 577; 570.3 is the usual
@@ -219,6 +220,8 @@ pub struct Rig {
     pub user_yaw_deg: f32,
     /// The depth range [τa, τc] (mm, camera z) the paper used for this setup.
     pub depth_range_mm: (f32, f32),
+    /// Shape of the surface over z = 0 (flat for the lateral rigs).
+    pub relief: Relief,
 }
 
 /// Rows of finger above the farthest touch that the zone must also hold.
@@ -272,6 +275,7 @@ impl Rig {
             background_mm: Some(2600.0),
             user_yaw_deg: -90.0,
             depth_range_mm: (600.0, 1900.0),
+            relief: Relief::Flat,
         };
         rig.workspace = rig.visible_display(15.0);
         rig
@@ -323,6 +327,7 @@ impl Rig {
             background_mm: Some(3800.0),
             user_yaw_deg: -90.0,
             depth_range_mm: (1000.0, 1800.0),
+            relief: Relief::Flat,
         }
     }
 

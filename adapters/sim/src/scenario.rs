@@ -147,7 +147,7 @@ impl Pose {
         self
     }
 
-    fn at(mut self, x: f64, y: f64) -> Self {
+    pub(crate) fn at(mut self, x: f64, y: f64) -> Self {
         self.x = x;
         self.y = y;
         self
@@ -202,6 +202,13 @@ impl Track {
     pub(crate) fn then(&mut self, frames: u32, pose: Pose, ease: Ease) {
         let f = self.end() + frames.max(1);
         self.key(f, pose, ease);
+    }
+
+    /// Heights of the extended fingers above the reference pose's, in order.
+    pub(crate) fn set_finger_heights(&mut self, dh: &[f64]) {
+        for (f, &d) in self.fingers.iter_mut().zip(dh) {
+            f.dh = d;
+        }
     }
 
     fn start(&self) -> u32 {
@@ -345,8 +352,8 @@ impl Scenario {
                     y_mm: y,
                     height_mm: f.height_mm,
                     touching: f.touching(),
-                    depth_mm: rig.camera_depth([x, y, 0.0]),
-                    image: rig.project_world([x, y, 0.0]),
+                    depth_mm: rig.camera_depth([x, y, rig.relief.height(x, y)]),
+                    image: rig.project_world([x, y, rig.relief.height(x, y)]),
                     in_workspace: rig.workspace_contains(x, y),
                 }
             })
@@ -561,11 +568,11 @@ impl Script {
         }
     }
 
-    fn random_yaw(&mut self, spread: f64) -> f64 {
+    pub(crate) fn random_yaw(&mut self, spread: f64) -> f64 {
         f64::from(self.rig.user_yaw_deg) + self.rng.gen_range(-spread..=spread)
     }
 
-    fn random_pitch(&mut self) -> f64 {
+    pub(crate) fn random_pitch(&mut self) -> f64 {
         self.rng.gen_range(30.0..70.0)
     }
 
@@ -573,7 +580,7 @@ impl Script {
         polygon_contains(&self.inner, x as f32, y as f32)
     }
 
-    fn random_point(&mut self) -> (f64, f64) {
+    pub(crate) fn random_point(&mut self) -> (f64, f64) {
         let (x0, x1, y0, y1) = bounds(&self.inner);
         for _ in 0..200 {
             let x = self.rng.gen_range(x0..=x1);
@@ -587,7 +594,7 @@ impl Script {
     }
 
     /// A point about `dist` mm from (x, y) in a random direction, inside.
-    fn random_step(&mut self, x: f64, y: f64, dist: f64) -> (f64, f64) {
+    pub(crate) fn random_step(&mut self, x: f64, y: f64, dist: f64) -> (f64, f64) {
         for _ in 0..40 {
             let a: f64 = self.rng.gen_range(0.0..std::f64::consts::TAU);
             let (nx, ny) = (x + dist * a.cos(), y + dist * a.sin());
@@ -602,12 +609,12 @@ impl Script {
         (x + dx / l * d, y + dy / l * d)
     }
 
-    fn display_xy(&self, fu: f32, fv: f32) -> (f64, f64) {
+    pub(crate) fn display_xy(&self, fu: f32, fv: f32) -> (f64, f64) {
         let (x, y) = self.rig.display.from_fraction(fu, fv);
         (f64::from(x), f64::from(y))
     }
 
-    fn push_target(&mut self, start: u32, end: u32, x: f64, y: f64, h: f64, point: u32) {
+    pub(crate) fn push_target(&mut self, start: u32, end: u32, x: f64, y: f64, h: f64, point: u32) {
         let (u, v) = self.rig.display.to_uv(x as f32, y as f32);
         self.targets.push(TargetSpan {
             frame_start: start,
