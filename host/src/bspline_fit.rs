@@ -165,7 +165,13 @@ impl Domain {
 
 /// Heights of the n x n control points fitted to `samples` (those with
 /// `keep`), by the penalised normal equations.
-fn solve(samples: &[Vector3<f64>], keep: &[bool], d: &Domain, n: usize, smoothing: f64) -> Option<DVector<f64>> {
+fn solve(
+    samples: &[Vector3<f64>],
+    keep: &[bool],
+    d: &Domain,
+    n: usize,
+    smoothing: f64,
+) -> Option<DVector<f64>> {
     let k = knots(n);
     let m = n * n;
     let mut ata = DMatrix::<f64>::zeros(m, m);
@@ -259,7 +265,10 @@ fn grid_sides(max: usize) -> impl Iterator<Item = usize> {
 
 /// Fits a bicubic B-spline to surface-frame `samples` (mm), growing the
 /// control grid until the RMS error is within `options.max_rms_mm`.
-pub fn fit_surface(samples: &[Vector3<f64>], options: &FitOptions) -> Result<SurfaceFit, SurfaceFitError> {
+pub fn fit_surface(
+    samples: &[Vector3<f64>],
+    options: &FitOptions,
+) -> Result<SurfaceFit, SurfaceFitError> {
     let needed = 64;
     let finite: Vec<Vector3<f64>> = samples
         .iter()
@@ -353,14 +362,21 @@ mod tests {
             ..FitOptions::default()
         };
         let fit = fit_surface(&samples, &options).unwrap();
-        assert!(fit.max_mm <= 0.1, "{} mm max, {}x{}", fit.max_mm, fit.grid, fit.grid);
+        assert!(
+            fit.max_mm <= 0.1,
+            "{} mm max, {}x{}",
+            fit.max_mm,
+            fit.grid,
+            fit.grid
+        );
         assert!(fit.grid <= 16);
         assert_eq!(fit.samples_used, samples.len());
         // Between the samples too, through the core's evaluation.
         for &(x, y) in &[(-297.5, 12.5), (101.0, -173.0), (0.0, 0.0), (222.2, 199.0)] {
             let c = fit.surface.closest(
                 &omnisurf_core::nalgebra::Vector3::new(x as f32, y as f32, cylinder(x) as f32),
-                fit.surface.guess(&omnisurf_core::nalgebra::Vector2::new(x as f32, y as f32)),
+                fit.surface
+                    .guess(&omnisurf_core::nalgebra::Vector2::new(x as f32, y as f32)),
             );
             assert!(c.distance.abs() < 0.1, "({x}, {y}): {}", c.distance);
         }
@@ -377,14 +393,20 @@ mod tests {
             }
         }
         let fit = fit_surface(&samples, &FitOptions::default()).unwrap();
-        assert!(fit.rms_mm < 0.05 && fit.samples_used < samples.len(), "{fit:?}");
+        assert!(
+            fit.rms_mm < 0.05 && fit.samples_used < samples.len(),
+            "{fit:?}"
+        );
         // Pixel-scale bumps no 16x16 grid can follow.
         let rough: Vec<_> = samples
             .iter()
             .map(|p| Vector3::new(p.x, p.y, 10.0 * ((p.x * 0.9).sin() * (p.y * 0.7).cos())))
             .collect();
         let err = fit_surface(&rough, &FitOptions::default()).unwrap_err();
-        assert!(matches!(err, SurfaceFitError::NotReached { grid: 16, .. }), "{err}");
+        assert!(
+            matches!(err, SurfaceFitError::NotReached { grid: 16, .. }),
+            "{err}"
+        );
         assert!(err.to_string().contains("above E = 1.5 mm"), "{err}");
         assert!(matches!(
             fit_surface(&samples[..10], &FitOptions::default()),

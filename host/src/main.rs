@@ -37,6 +37,25 @@ enum Evaluation {
     Lateral,
     /// Gesture recognition on scripted simulated sequences.
     Gestures,
+    /// The surface method on simulated surfaces (flat, curved, concave, convex, bumpy).
+    Surface,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SurfaceModelArg {
+    /// B-spline surface fitted to the empty surface (the paper's method).
+    Bspline,
+    /// Per-pixel background mean and spread (the baseline).
+    Background,
+}
+
+impl From<SurfaceModelArg> for omnisurf::calibrate_surface::ModelChoice {
+    fn from(m: SurfaceModelArg) -> Self {
+        match m {
+            SurfaceModelArg::Bspline => Self::BSpline,
+            SurfaceModelArg::Background => Self::Background,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -157,6 +176,15 @@ enum Command {
         /// Minutes of touch episodes and of hovering.
         #[arg(long, default_value_t = 3.0)]
         minutes: f64,
+        /// Surface evaluation: seconds of session per surface type and view.
+        #[arg(long, default_value_t = 80.0)]
+        seconds: f32,
+        /// Surface evaluation: the surface model.
+        #[arg(long, value_enum, default_value = "bspline")]
+        model: SurfaceModelArg,
+        /// Surface evaluation: surface types (comma-separated; default all).
+        #[arg(long, value_delimiter = ',')]
+        surfaces: Vec<String>,
     },
     /// Benchmark the core pipeline against a plain copy of the zone.
     Bench {
@@ -449,8 +477,34 @@ fn execute(command: Command) -> Result<(), String> {
             pictures,
             seed,
             minutes,
+            seconds,
+            model,
+            surfaces,
         } => {
             let (json, table, name) = match method {
+                Evaluation::Surface => {
+                    let kinds = omnisurf_sim::SurfaceKind::ALL
+                        .into_iter()
+                        .filter(|k| surfaces.is_empty() || surfaces.iter().any(|s| s == k.name()))
+                        .collect::<Vec<_>>();
+                    if kinds.is_empty() {
+                        return Err(format!(
+                            "--surfaces: none of {surfaces:?} is flat, curved, concave, convex or bumpy"
+                        ));
+                    }
+                    let report = omnisurf::eval_surface::surface(
+                        seed,
+                        seconds,
+                        model.into(),
+                        &kinds,
+                        &pictures,
+                    )?;
+                    (
+                        serde_json::to_string_pretty(&report),
+                        report.table(),
+                        "eval-surface.json",
+                    )
+                }
                 Evaluation::Lateral => {
                     let report = omnisurf::eval::lateral(seed, minutes, &pictures)?;
                     (

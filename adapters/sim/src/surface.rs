@@ -98,7 +98,11 @@ impl Relief {
             } => {
                 let (bw, bh) = (f64::from(size_mm[0]), f64::from(size_mm[1]));
                 let row = (y / bh).floor();
-                let shift = if row.rem_euclid(2.0) > 0.5 { 0.5 * bw } else { 0.0 };
+                let shift = if row.rem_euclid(2.0) > 0.5 {
+                    0.5 * bw
+                } else {
+                    0.0
+                };
                 let fx = (x + shift) / bw;
                 let fy = y / bh;
                 let s = (std::f64::consts::PI * fx).sin() * (std::f64::consts::PI * fy).sin();
@@ -411,10 +415,7 @@ pub fn surface_session(rig: &Rig, duration_s: f32, seed: u64) -> Scenario {
         // Keep the whole hand inside: start near the centre band.
         let (x, y) = s.random_point();
         let (cx, cy) = rig.workspace_centre();
-        let (x, y) = (
-            0.6 * x + 0.4 * f64::from(cx),
-            0.6 * y + 0.4 * f64::from(cy),
-        );
+        let (x, y) = (0.6 * x + 0.4 * f64::from(cx), 0.6 * y + 0.4 * f64::from(cy));
         let mut pose = Pose {
             x,
             y,
@@ -466,7 +467,9 @@ mod tests {
         for view in View::ALL {
             let rig = surface_rig(SurfaceKind::Concave, view);
             let depth = render_depth(&rig, &Noise::none(), &Default::default(), 1);
-            let (u, v) = rig.project_world([100.0, 50.0, rig.relief.height(100.0, 50.0)]).expect("visible");
+            let (u, v) = rig
+                .project_world([100.0, 50.0, rig.relief.height(100.0, 50.0)])
+                .expect("visible");
             let want = rig.camera_depth([100.0, 50.0, rig.relief.height(100.0, 50.0)]);
             let got = f32::from(depth[v.round() as usize * 640 + u.round() as usize]);
             assert!((got - want).abs() < 3.0, "{view:?}: {got} vs {want}");
@@ -475,12 +478,18 @@ mod tests {
             for h in &hand.hands {
                 let solids = rig.relief.drape(h);
                 for (f, solid) in h.fingers.iter().zip(&solids) {
-                    let Solid::Cone(c) = solid else { panic!("finger is a cone") };
+                    let Solid::Cone(c) = solid else {
+                        panic!("finger is a cone")
+                    };
                     let tip = c.a;
                     let n = rig.relief.normal(tip.x, tip.y);
                     let base = V3::new(tip.x, tip.y, rig.relief.height64(tip.x, tip.y));
                     let gap = (tip - base).dot(n) - c.ra;
-                    assert!((gap - f64::from(f.height_mm)).abs() < 0.6, "{gap} vs {}", f.height_mm);
+                    assert!(
+                        (gap - f64::from(f.height_mm)).abs() < 0.6,
+                        "{gap} vs {}",
+                        f.height_mm
+                    );
                 }
             }
         }

@@ -1,0 +1,456 @@
+//! Surface calibration: the empty surface averaged per pixel over the first
+//! N frames, a plane through it for the surface frame, the B-spline fitted to
+//! it (or the per-pixel background kept as the model), the depth noise σ(z)
+//! measured from the per-pixel spread, then the target touches: the
+//! fingertip distance τ when touching, H from the touches to the targets,
+//! and Q around them.
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::geometry::{Homography, Polygon};
+use omnisurf_core::stats::FrameStats;
+use omnisurf_core::surface::{self, BackgroundPixel, Band, DepthNoise, Grid, SurfaceDepth};
+use omnisurf_core::surface_pipeline::{
+    fill_map, SurfaceCalibration, SurfaceDetector, SurfaceMap, SurfaceModel, SurfaceThresholds,
+};
+use omnisurf_core::tracker::{Detection, TrackerConfig};
+use omnisurf_replay::Target;
+
+use crate::bspline_fit::{fit_surface, FitOptions, SurfaceFit};
+use crate::calib_file::PlaneSection;
+use crate::calibrate::CalibrateError;
+use crate::fit::{self, RansacOptions};
+use crate::frames::Frames;
+
+/// Which surface model the calibration keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ModelChoice {
+    /// The fitted B-spline (the paper's method).
+    #[default]
+    BSpline,
+    /// The per-pixel background (mean and spread), the baseline.
+    Background,
+}
+
+/// What the operator chooses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceOptions {
+    /// Frames of the empty surface at the start of the recording.
+    pub empty_frames: usize,
+    /// The B-spline fit (E, largest grid).
+    pub fit: FitOptions,
+    /// The model kept.
+    pub model: ModelChoice,
+    /// Image pixels between samples.
+    pub stride: u16,
+    /// Thresholds (τ is measured and replaces `finger_thickness_mm`).
+    pub thresholds: SurfaceThresholds,
+    /// Tracker settings.
+    pub tracker: TrackerConfig,
+    /// Q in display coordinates; else the hull of the target touches grown
+    /// by `workspace_margin_mm`.
+    pub workspace_uv: Option<Vec<(f32, f32)>>,
+    /// Growth of the hull, mm.
+    pub workspace_margin_mm: f32,
+}
+
+impl Default for SurfaceOptions {
+    fn default() -> Self {
+        Self {
+            empty_frames: 30,
+            fit: FitOptions::default(),
+            model: ModelChoice::BSpline,
+            stride: 2,
+            thresholds: SurfaceThresholds::default(),
+            tracker: TrackerConfig::default(),
+            workspace_uv: None,
+            workspace_margin_mm: 100.0,
+        }
+    }
+}
+
+/// What the calibration measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceReport {
+    /// Pixels read in at least half of the empty frames.
+    pub valid_pixels: usize,
+    /// The B-spline fit (always made: it also checks the surface is smooth).
+    pub fit_rms_mm: f64,
+    /// Largest fit error, mm.
+    pub fit_max_mm: f64,
+    /// Control grid side.
+    pub fit_grid: usize,
+    /// Samples the fit used / was given.
+    pub fit_samples: (usize, usize),
+    /// σ(z) = a + b z².
+    pub noise: DepthNoise,
+    /// τ measured over the targets, mm.
+    pub finger_thickness_mm: f32,
+    /// Targets seen / given.
+    pub targets: (usize, usize),
+    /// RMS error of H, display pixels.
+    pub homography_rms_px: f32,
+    /// Vertices of Q.
+    pub workspace_vertices: usize,
+}
+
+impl std::fmt::Display for SurfaceReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "surface fit: RMS {:.2} mm, max {:.2} mm, {g}x{g} control points, {} of {} samples ({} valid pixels)",
+            self.fit_rms_mm, self.fit_max_mm, self.fit_samples.0, self.fit_samples.1, self.valid_pixels,
+            g = self.fit_grid
+        )?;
+        writeln!(
+            f,
+            "depth noise: sigma(z) = {:.3} mm + {:.3e} /mm * z^2 ({:.2} mm at 1 m)",
+            self.noise.a_mm,
+            self.noise.b_per_mm,
+            self.noise.sigma_mm(1000.0)
+        )?;
+        write!(
+            f,
+            "finger thickness tau {:.1} mm; H from {} of {} targets, RMS {:.2} px; Q {} vertices",
+            self.finger_thickness_mm,
+            self.targets.0,
+            self.targets.1,
+            self.homography_rms_px,
+            self.workspace_vertices
+        )
+    }
+}
+
+/// A calibrated surface sensor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceCalibrated {
+    /// The core's calibration.
+    pub calib: SurfaceCalibration,
+    /// The background per grid sample, when that is the model.
+    pub background: Option<Vec<BackgroundPixel>>,
+    /// The plane of the surface frame.
+    pub plane: PlaneSection,
+    /// What was measured.
+    pub report: SurfaceReport,
+}
+
+fn fail(step: &'static str) -> impl Fn(String) -> CalibrateError {
+    move |reason| CalibrateError { step, reason }
+}
+
+/// Buffers of a surface map, owned, for [`SurfaceMap`] to borrow.
+#[derive(Debug, Clone, Default)]
+pub struct MapBuffers {
+    /// Bands per sample.
+    pub bands: Vec<Band>,
+    /// Surface depths per sample.
+    pub depths: Vec<SurfaceDepth>,
+}
+
+impl MapBuffers {
+    /// Fills the buffers for `calib`.
+    pub fn new(
+        calib: &SurfaceCalibration,
+        background: Option<&[BackgroundPixel]>,
+    ) -> Result<Self, String> {
+        let grid = calib
+            .grid()
+            .ok_or_else(|| "surface: stride must be positive".to_string())?;
+        let mut b = Self {
+            bands: vec![Band::EMPTY; grid.len()],
+            depths: vec![SurfaceDepth::default(); grid.len()],
+        };
+        fill_map(calib, background, &mut b.bands, &mut b.depths).map_err(|e| e.to_string())?;
+        Ok(b)
+    }
+
+    /// The map the detector reads.
+    pub fn map(&self) -> SurfaceMap<'_> {
+        SurfaceMap {
+            bands: &self.bands,
+            depths: &self.depths,
+        }
+    }
+}
+
+/// Least squares σ = a + b z² over (depth, spread) pairs, a and b ≥ 0.
+fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
+    let n = pairs.len().max(1) as f64;
+    let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
+    for &(z, s) in pairs {
+        let x = z * z;
+        sx += x;
+        sy += s;
+        sxx += x * x;
+        sxy += x * s;
+    }
+    let den = n * sxx - sx * sx;
+    let (a, b) = if den.abs() > 1e-9 {
+        let b = (n * sxy - sx * sy) / den;
+        ((sy - b * sx) / n, b)
+    } else {
+        (sy / n, 0.0)
+    };
+    let (a, b) = if b < 0.0 {
+        (sy / n, 0.0)
+    } else {
+        (a.max(0.0), b)
+    };
+    DepthNoise {
+        a_mm: a as f32,
+        b_per_mm: b as f32,
+    }
+}
+
+fn median(values: &mut [f32]) -> Option<f32> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f32::total_cmp);
+    Some(values[values.len() / 2])
+}
+
+/// Calibrates a surface sensor from a recording whose first
+/// `options.empty_frames` frames show the empty surface and whose targets
+/// are touched later.
+pub fn calibrate_surface(
+    frames: &mut dyn Frames,
+    targets: &[Target],
+    options: &SurfaceOptions,
+) -> Result<SurfaceCalibrated, CalibrateError> {
+    let camera = frames.camera().clone();
+    let k = camera.intrinsics;
+    let (w, h) = (k.width, k.height);
+    let n = options.empty_frames;
+    if n == 0 || frames.len() < n {
+        return Err(fail("empty frames")(format!(
+            "the recording has {} frames, {n} empty ones were asked for",
+            frames.len()
+        )));
+    }
+    // 1. The empty surface, per pixel.
+    let mut empty = Vec::with_capacity(n);
+    let mut buf = Vec::new();
+    for i in 0..n {
+        frames.read(i, &mut buf).map_err(fail("empty frames"))?;
+        empty.push(buf.clone());
+    }
+    let views: Vec<DepthFrame<'_>> = empty
+        .iter()
+        .filter_map(|px| {
+            DepthFrame::new_checked(px, w, h, usize::from(w), camera.depth_unit_mm).ok()
+        })
+        .collect();
+    if views.len() != n {
+        return Err(fail("empty frames")("a frame has the wrong size".into()));
+    }
+    let full = Grid::new(w, h, 1).ok_or_else(|| fail("empty frames")("empty image".into()))?;
+    let mut per_pixel = vec![BackgroundPixel::default(); full.len()];
+    surface::fit_background(&views, full, &mut per_pixel);
+    let min_count = (n as u16).div_ceil(2);
+    let valid = per_pixel.iter().filter(|b| b.count >= min_count).count();
+    let needed = 2000;
+    if valid < needed {
+        return Err(fail("empty frames")(format!(
+            "only {valid} pixels read the empty surface in at least half of the {n} frames; {needed} are needed"
+        )));
+    }
+
+    // 2. Noise and the points of the surface (every 4th pixel).
+    let mut pairs = Vec::new();
+    let mut points = Vec::new();
+    for y in (0..h).step_by(4) {
+        for x in (0..w).step_by(4) {
+            let b = per_pixel[usize::from(y) * usize::from(w) + usize::from(x)];
+            if b.count >= min_count {
+                pairs.push((f64::from(b.mean_mm), f64::from(b.spread_mm)));
+                let p = k.deproject(f32::from(x), f32::from(y), b.mean_mm);
+                points.push(p.cast::<f64>());
+            }
+        }
+    }
+    let noise = noise_model(&pairs);
+    let ransac = RansacOptions {
+        threshold_mm: 30.0,
+        iterations: 300,
+        min_inlier_fraction: 0.2,
+        seed: 1,
+    };
+    let (plane, inliers) = fit::fit_plane_ransac(&points, &ransac)
+        .map_err(|e| fail("surface plane")(e.to_string()))?;
+    let frame64 =
+        fit::surface_frame_f64(&plane).map_err(|e| fail("surface plane")(e.to_string()))?;
+    let to_surface = frame64
+        .to_core()
+        .map_err(|e| fail("surface plane")(e.to_string()))?;
+    let samples: Vec<Vector3<f64>> = points.iter().map(|p| frame64.apply(p)).collect();
+
+    // 3. The B-spline.
+    let fitted: SurfaceFit =
+        fit_surface(&samples, &options.fit).map_err(|e| fail("surface fit")(e.to_string()))?;
+    let (mut lo, mut hi) = (
+        Vector2::new(f64::MAX, f64::MAX),
+        Vector2::new(f64::MIN, f64::MIN),
+    );
+    for p in &samples {
+        lo = lo.inf(&p.xy());
+        hi = hi.sup(&p.xy());
+    }
+    let domain: Vec<Vector2<f32>> = [
+        Vector2::new(lo.x, lo.y),
+        Vector2::new(hi.x, lo.y),
+        Vector2::new(hi.x, hi.y),
+        Vector2::new(lo.x, hi.y),
+    ]
+    .iter()
+    .map(|p| p.cast::<f32>())
+    .collect();
+    let everywhere =
+        Polygon::new_checked(&domain).map_err(|e| fail("surface fit")(e.to_string()))?;
+
+    let grid = Grid::new(w, h, options.stride)
+        .ok_or_else(|| fail("options")("stride must be positive".into()))?;
+    let background = match options.model {
+        ModelChoice::BSpline => None,
+        ModelChoice::Background => Some(
+            (0..grid.rows)
+                .flat_map(|r| (0..grid.cols).map(move |c| (c, r)))
+                .map(|(c, r)| {
+                    let (x, y) = grid.pixel(c, r);
+                    per_pixel[usize::from(y) * usize::from(w) + usize::from(x)]
+                })
+                .collect::<Vec<_>>(),
+        ),
+    };
+    let model = match options.model {
+        ModelChoice::BSpline => SurfaceModel::BSpline(fitted.surface.clone()),
+        ModelChoice::Background => SurfaceModel::Background,
+    };
+    let provisional = SurfaceCalibration {
+        intrinsics: k,
+        to_surface,
+        homography: Homography::new_checked(Matrix3::identity())
+            .map_err(|e| fail("targets")(e.to_string()))?,
+        workspace: everywhere,
+        model,
+        noise,
+        stride: options.stride,
+        depth_unit_mm: camera.depth_unit_mm,
+        thresholds: options.thresholds,
+        tracker: options.tracker,
+    };
+
+    // 4. The targets: the lowest fingertip of each held frame.
+    let buffers =
+        MapBuffers::new(&provisional, background.as_deref()).map_err(fail("surface map"))?;
+    let mut detector: SurfaceDetector = SurfaceDetector::new(provisional.clone(), buffers.map())
+        .map_err(|e| fail("surface map")(e.to_string()))?;
+    let mut seen: Vec<Vec<(Vector2<f32>, f32)>> = vec![Vec::new(); targets.len()];
+    for (t, seen) in targets.iter().zip(seen.iter_mut()) {
+        let (a, b) = (
+            t.frame_start.saturating_add(2),
+            t.frame_end.saturating_sub(2),
+        );
+        for i in a..=b {
+            let i = i as usize;
+            if i >= frames.len() || frames.read(i, &mut buf).is_err() {
+                continue;
+            }
+            let Ok(frame) =
+                DepthFrame::new_checked(&buf, w, h, usize::from(w), camera.depth_unit_mm)
+            else {
+                continue;
+            };
+            let mut contacts: heapless::Vec<Detection, 16> = heapless::Vec::new();
+            let mut stats = FrameStats::default();
+            if detector.detect(&frame, &mut contacts, &mut stats).is_err() {
+                continue;
+            }
+            if let Some(tip) = detector
+                .fingertips()
+                .iter()
+                .min_by(|a, b| a.distance_mm.total_cmp(&b.distance_mm))
+            {
+                seen.push((tip.contact, tip.distance_mm));
+            }
+        }
+    }
+    let mut src = Vec::new();
+    let mut dst = Vec::new();
+    let mut distances = Vec::new();
+    for (t, s) in targets.iter().zip(&seen) {
+        let mut xs: Vec<f32> = s.iter().map(|(p, _)| p.x).collect();
+        let mut ys: Vec<f32> = s.iter().map(|(p, _)| p.y).collect();
+        let mut ds: Vec<f32> = s.iter().map(|(_, d)| *d).collect();
+        if let (Some(x), Some(y), Some(d)) = (median(&mut xs), median(&mut ys), median(&mut ds)) {
+            src.push(Vector2::new(f64::from(x), f64::from(y)));
+            dst.push(Vector2::new(f64::from(t.u), f64::from(t.v)));
+            distances.push(d);
+        }
+    }
+    let (hm, rms) =
+        fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
+    let homography =
+        Homography::new_checked(hm.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
+    let tau =
+        median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
+
+    // 5. Q.
+    let polygon: Vec<Vector2<f64>> = match &options.workspace_uv {
+        Some(uv) => {
+            let inverse = homography
+                .inverse()
+                .ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
+            uv.iter()
+                .map(|&(u, v)| inverse.apply(&Vector2::new(u, v)).map(|p| p.cast::<f64>()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity".into()))?
+        }
+        None => {
+            let hull = fit::convex_hull(&src).map_err(|e| fail("workspace")(e.to_string()))?;
+            fit::grow_polygon(
+                &hull,
+                f64::from(options.workspace_margin_mm),
+                omnisurf_core::config::MAX_POLYGON,
+            )
+            .map_err(|e| fail("workspace")(e.to_string()))?
+        }
+    };
+    let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
+    let workspace =
+        Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))?;
+    let calib = SurfaceCalibration {
+        homography,
+        workspace,
+        thresholds: SurfaceThresholds {
+            finger_thickness_mm: tau.max(0.0),
+            ..options.thresholds
+        },
+        ..provisional
+    }
+    .new_checked()
+    .map_err(|e| fail("calibration")(e.to_string()))?;
+    let report = SurfaceReport {
+        valid_pixels: valid,
+        fit_rms_mm: fitted.rms_mm,
+        fit_max_mm: fitted.max_mm,
+        fit_grid: fitted.grid,
+        fit_samples: (fitted.samples_used, fitted.samples_given),
+        noise,
+        finger_thickness_mm: tau,
+        targets: (src.len(), targets.len()),
+        homography_rms_px: rms as f32,
+        workspace_vertices: vertices.len(),
+    };
+    let plane = PlaneSection {
+        normal: plane.normal.cast::<f32>().into(),
+        offset_mm: plane.offset as f32,
+        inliers: inliers as u32,
+    };
+    Ok(SurfaceCalibrated {
+        calib,
+        background,
+        plane,
+        report,
+    })
+}
