@@ -74,6 +74,8 @@ impl Default for SurfaceThresholds {
 /// A contact found within this distance of one touching in the previous
 /// frame uses the release margin.
 const HYSTERESIS_RADIUS_MM: f32 = 25.0;
+/// Marks a label that is no hand (too small, or beyond the capacity).
+const NO_HAND: u16 = u16::MAX;
 /// Largest number of samples averaged at a tip.
 const MAX_TIP_POINTS: usize = 16;
 
@@ -308,6 +310,8 @@ pub struct SurfaceDetector<
     points: Vec<ZonePoint, P>,
     heights: Vec<f32, P>,
     labels: Labels<P>,
+    /// Per hand label: its hand slot (or [`NO_HAND`]); its size while counting.
+    slot_of: Vec<u16, P>,
     fingers: Vec<ZonePoint, P>,
     finger_hand: Vec<u16, P>,
     finger_labels: Labels<P>,
@@ -335,6 +339,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             points: Vec::new(),
             heights: Vec::new(),
             labels: Labels::new(),
+            slot_of: Vec::new(),
             fingers: Vec::new(),
             finger_hand: Vec::new(),
             finger_labels: Labels::new(),
@@ -473,17 +478,40 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         stats.points_dropped = stats.points_dropped.saturating_add(dropped);
     }
 
-    /// Per hand label: size, lowest height and centroid; small ones are
-    /// marked with zero points.
-    fn hands(&self, stats: &mut FrameStats) -> Vec<Hand, B> {
-        let mut hands: Vec<Hand, B> = Vec::new();
+    /// The hands: labels with at least `min_hand_points` samples (up to `B`
+    /// of them, in label order), with their size, lowest height and
+    /// centroid. `slot_of` maps each label to its hand or [`NO_HAND`].
+    fn hands(&mut self, stats: &mut FrameStats) -> Vec<Hand, B> {
         let count = usize::from(self.labels.count());
-        for _ in 0..count.min(B) {
-            let _ = hands.push(Hand {
+        self.slot_of.clear();
+        for _ in 0..count {
+            if self.slot_of.push(0).is_err() {
+                break;
+            }
+        }
+        for &l in self.labels.as_slice() {
+            if let Some(n) = self.slot_of.get_mut(usize::from(l)) {
+                *n = n.saturating_add(1);
+            }
+        }
+        let min = self.calib.thresholds.min_hand_points;
+        let mut hands: Vec<Hand, B> = Vec::new();
+        for n in self.slot_of.iter_mut() {
+            if *n < min {
+                *n = NO_HAND;
+                stats.rejected_small = stats.rejected_small.saturating_add(1);
+                continue;
+            }
+            let hand = Hand {
                 points: 0,
                 lowest_mm: f32::MAX,
                 sum_xy: Vector2::zeros(),
-            });
+            };
+            *n = hands.len() as u16;
+            if hands.push(hand).is_err() {
+                *n = NO_HAND;
+                stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
+            }
         }
         for ((p, &h), &l) in self
             .points
@@ -491,23 +519,14 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             .zip(&self.heights)
             .zip(self.labels.as_slice())
         {
-            if let Some(hand) = hands.get_mut(usize::from(l)) {
+            let slot = self.slot_of.get(usize::from(l)).copied().unwrap_or(NO_HAND);
+            if let Some(hand) = hands.get_mut(usize::from(slot)) {
                 hand.points = hand.points.saturating_add(1);
                 hand.lowest_mm = hand.lowest_mm.min(h);
                 hand.sum_xy += p.surface.xy();
             }
         }
         stats.blobs_found = stats.blobs_found.saturating_add(self.labels.count());
-        stats.blobs_dropped = stats
-            .blobs_dropped
-            .saturating_add(count.saturating_sub(B) as u16);
-        let min = self.calib.thresholds.min_hand_points;
-        for hand in hands.iter_mut() {
-            if hand.points < min {
-                hand.points = 0;
-                stats.rejected_small = stats.rejected_small.saturating_add(1);
-            }
-        }
         hands
     }
 
@@ -522,14 +541,15 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             .zip(&self.heights)
             .zip(self.labels.as_slice())
         {
-            let Some(hand) = hands.get(usize::from(l)) else {
+            let slot = self.slot_of.get(usize::from(l)).copied().unwrap_or(NO_HAND);
+            let Some(hand) = hands.get(usize::from(slot)) else {
                 continue;
             };
-            if hand.points > 0 && h <= hand.lowest_mm + band {
+            if h <= hand.lowest_mm + band {
                 if self.fingers.push(*p).is_err() {
                     break;
                 }
-                let _ = self.finger_hand.push(l);
+                let _ = self.finger_hand.push(slot);
             }
         }
     }

@@ -11,7 +11,8 @@
 //! equations (NᵀN) z = Nᵀ q, with a small second-difference penalty that
 //! keeps control points without nearby samples (corners of an oblique view)
 //! determined. The grid grows from 4x4 until the RMS error is within E or
-//! the largest grid is reached; samples far off a fit are dropped once and
+//! the largest grid is reached (it also grows while the largest error is
+//! above 3 mm, so edges are followed too); samples far off a fit are dropped once and
 //! it is redone.
 
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -27,6 +28,9 @@ pub struct FitOptions {
     pub max_rms_mm: f64,
     /// Largest control grid side.
     pub max_grid: usize,
+    /// The grid also grows while the largest error is above this (mm), up
+    /// to the largest grid; only E decides whether the fit failed.
+    pub max_error_mm: f64,
     /// Samples further than this many RMS errors (and 3 mm) from the first
     /// fit of a grid are outliers, dropped before the refit.
     pub outlier_rms: f64,
@@ -39,6 +43,7 @@ impl Default for FitOptions {
         Self {
             max_rms_mm: 1.5,
             max_grid: 16,
+            max_error_mm: 3.0,
             outlier_rms: 4.0,
             smoothing: 1e-4,
         }
@@ -264,7 +269,9 @@ fn grid_sides(max: usize) -> impl Iterator<Item = usize> {
 }
 
 /// Fits a bicubic B-spline to surface-frame `samples` (mm), growing the
-/// control grid until the RMS error is within `options.max_rms_mm`.
+/// control grid until the RMS error is within `options.max_rms_mm` and the
+/// largest within `options.max_error_mm` (else the largest grid whose RMS
+/// is within E; an error if none is).
 pub fn fit_surface(
     samples: &[Vector3<f64>],
     options: &FitOptions,
@@ -323,12 +330,13 @@ pub fn fit_surface(
             samples_used: used,
             samples_given: samples.len(),
         };
-        if rms <= options.max_rms_mm {
+        if rms <= options.max_rms_mm && max <= options.max_error_mm {
             return Ok(fit);
         }
         last = Some(fit);
     }
     match last {
+        Some(f) if f.rms_mm <= options.max_rms_mm => Ok(f),
         Some(f) => Err(SurfaceFitError::NotReached {
             rms_mm: f.rms_mm,
             grid: f.grid,

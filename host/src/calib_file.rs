@@ -16,6 +16,8 @@ use omnisurf_core::tracker::TrackerConfig;
 use omnisurf_core::zone::ZoneSpec;
 use serde::{Deserialize, Serialize};
 
+pub use crate::calib_surface::SurfaceSection;
+
 /// The version this program writes and reads.
 pub const VERSION: u32 = 1;
 
@@ -41,8 +43,9 @@ pub struct SensorCalibration {
     pub depth_unit_mm: f32,
     /// Camera intrinsics.
     pub camera: CameraSection,
-    /// Zone Z.
-    pub zone: ZoneSection,
+    /// Zone Z (lateral sensors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zone: Option<ZoneSection>,
     /// Plane P in the camera frame (n · p + offset = 0), for reference.
     pub plane: PlaneSection,
     /// {R, t}.
@@ -51,10 +54,14 @@ pub struct SensorCalibration {
     pub homography: HomographySection,
     /// Q.
     pub workspace: WorkspaceSection,
-    /// Blob thresholds.
-    pub thresholds: ThresholdSection,
+    /// Blob thresholds (lateral sensors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thresholds: Option<ThresholdSection>,
     /// Tracker settings.
     pub tracker: TrackerSection,
+    /// The fitted surface and the surface method's thresholds (surface sensors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<SurfaceSection>,
 }
 
 /// Detection method of a sensor.
@@ -63,6 +70,8 @@ pub struct SensorCalibration {
 pub enum Mode {
     /// TR-459: camera along the surface.
     Lateral,
+    /// Omni-surface: camera looking at an arbitrary surface.
+    Surface,
 }
 
 /// `[sensor.camera]`.
@@ -173,17 +182,34 @@ impl std::fmt::Display for CalibFileError {
 
 impl std::error::Error for CalibFileError {}
 
-fn rows3(m: &Matrix3<f32>) -> [[f32; 3]; 3] {
+pub(crate) fn rows3(m: &Matrix3<f32>) -> [[f32; 3]; 3] {
     [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
 }
 
-fn matrix3(rows: &[[f32; 3]; 3]) -> Matrix3<f32> {
+pub(crate) fn matrix3(rows: &[[f32; 3]; 3]) -> Matrix3<f32> {
     Matrix3::from_fn(|r, c| rows[r][c])
 }
 
 impl SensorCalibration {
     /// The core's runtime calibration, checked; the error names the field.
     pub fn to_core(&self) -> Result<LateralCalibration, String> {
+        if self.mode != Mode::Lateral {
+            return Err(format!(
+                "sensor {}: field `mode`: not a lateral sensor",
+                self.id
+            ));
+        }
+        let missing = |f: &str| {
+            format!(
+                "sensor {}: missing field `{f}` (a lateral sensor needs it)",
+                self.id
+            )
+        };
+        let z = self.zone.as_ref().ok_or_else(|| missing("zone"))?;
+        let t = self
+            .thresholds
+            .as_ref()
+            .ok_or_else(|| missing("thresholds"))?;
         let c = &self.camera;
         let intrinsics = Intrinsics {
             distortion: c
@@ -193,7 +219,6 @@ impl SensorCalibration {
         }
         .new_checked()
         .map_err(|e| format!("sensor {}: camera: {e}", self.id))?;
-        let z = &self.zone;
         let zone = ZoneSpec {
             line: [(z.line[0][0], z.line[0][1]), (z.line[1][0], z.line[1][1])],
             rows: z.rows,
@@ -217,7 +242,6 @@ impl SensorCalibration {
             .collect();
         let workspace = Polygon::new_checked(&vertices)
             .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
-        let t = &self.thresholds;
         let k = &self.tracker;
         let calib = LateralCalibration {
             intrinsics,
@@ -275,14 +299,14 @@ impl SensorCalibration {
                 cy: i.cy,
                 distortion: i.distortion.map(|d| [d.k1, d.k2, d.p1, d.p2, d.k3]),
             },
-            zone: ZoneSection {
+            zone: Some(ZoneSection {
                 line: [[z.line[0].0, z.line[0].1], [z.line[1].0, z.line[1].1]],
                 rows: z.rows,
                 min_depth_mm: z.min_depth_mm,
                 max_depth_mm: z.max_depth_mm,
                 band_low_mm: z.band_low_mm,
                 band_high_mm: z.band_high_mm,
-            },
+            }),
             plane,
             to_surface: TransformSection {
                 rotation: rows3(&calib.to_surface.rotation),
@@ -301,7 +325,7 @@ impl SensorCalibration {
                     .map(|v| [v.x, v.y])
                     .collect(),
             },
-            thresholds: ThresholdSection {
+            thresholds: Some(ThresholdSection {
                 merge_distance_mm: calib.merge_distance_mm,
                 min_width_mm: b.min_width_mm,
                 max_width_mm: b.max_width_mm,
@@ -309,7 +333,7 @@ impl SensorCalibration {
                 touch_height_mm: b.touch_height_mm,
                 release_height_mm: b.release_height_mm,
                 tip_band_mm: b.tip_band_mm,
-            },
+            }),
             tracker: TrackerSection {
                 gate_px: k.gate,
                 dwell_frames: k.dwell_frames,
@@ -317,6 +341,7 @@ impl SensorCalibration {
                 process_noise: k.process_noise,
                 measurement_noise: k.measurement_noise,
             },
+            surface: None,
         }
     }
 }
@@ -341,7 +366,11 @@ impl CalibrationFile {
             return Err(err("field `sensor`: no sensor calibrated".into()));
         }
         for s in &file.sensor {
-            s.to_core().map_err(err)?;
+            match s.mode {
+                Mode::Lateral => s.to_core().map(drop),
+                Mode::Surface => s.to_surface_core().map(drop),
+            }
+            .map_err(err)?;
         }
         Ok(file)
     }

@@ -104,7 +104,7 @@ impl std::fmt::Display for SurfaceReport {
         )?;
         writeln!(
             f,
-            "depth noise: sigma(z) = {:.3} mm + {:.3e} /mm * z^2 ({:.2} mm at 1 m)",
+            "depth noise with the fit RMS: sigma(z) = {:.3} mm + {:.3e} /mm * z^2 ({:.2} mm at 1 m)",
             self.noise.a_mm,
             self.noise.b_per_mm,
             self.noise.sigma_mm(1000.0)
@@ -128,6 +128,8 @@ pub struct SurfaceCalibrated {
     pub calib: SurfaceCalibration,
     /// The background per grid sample, when that is the model.
     pub background: Option<Vec<BackgroundPixel>>,
+    /// The fitted B-spline (kept in the file whichever the model).
+    pub surface: omnisurf_core::bspline::BSplineSurface,
     /// The plane of the surface frame.
     pub plane: PlaneSection,
     /// What was measured.
@@ -288,6 +290,11 @@ pub fn calibrate_surface(
     // 3. The B-spline.
     let fitted: SurfaceFit =
         fit_surface(&samples, &options.fit).map_err(|e| fail("surface fit")(e.to_string()))?;
+    // The band's bottom must clear the fit's own error as well as the noise.
+    let noise = DepthNoise {
+        a_mm: noise.a_mm + fitted.rms_mm as f32,
+        ..noise
+    };
     let (mut lo, mut hi) = (
         Vector2::new(f64::MAX, f64::MAX),
         Vector2::new(f64::MIN, f64::MIN),
@@ -365,6 +372,21 @@ pub fn calibrate_surface(
             let mut stats = FrameStats::default();
             if detector.detect(&frame, &mut contacts, &mut stats).is_err() {
                 continue;
+            }
+            if std::env::var("OMNISURF_DEBUG").is_ok() {
+                eprintln!(
+                    "target frame {i}: {} points, {} hands, {} small, {} narrow, {} tips, {:?}",
+                    stats.points_kept,
+                    stats.blobs_found,
+                    stats.rejected_small,
+                    stats.rejected_narrow,
+                    detector.fingertips().len(),
+                    detector
+                        .fingertips()
+                        .iter()
+                        .map(|t| t.distance_mm)
+                        .collect::<Vec<_>>()
+                );
             }
             if let Some(tip) = detector
                 .fingertips()
@@ -449,6 +471,7 @@ pub fn calibrate_surface(
     };
     Ok(SurfaceCalibrated {
         calib,
+        surface: fitted.surface,
         background,
         plane,
         report,

@@ -12,6 +12,7 @@ use omnisurf::jsonl::JsonlWriter;
 use omnisurf::run::{run, Outputs, RunOptions};
 use omnisurf::scenarios;
 use omnisurf_core::pipeline::Pipeline;
+use omnisurf_core::surface_pipeline::SurfacePipeline;
 use omnisurf_replay::{Fakenect, Recording};
 
 #[derive(Parser)]
@@ -29,6 +30,8 @@ struct Cli {
 enum Method {
     /// TR-459: the camera looks along a flat surface.
     Lateral,
+    /// Omni-surface: the camera looks at a surface of any shape.
+    Surface,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -113,6 +116,15 @@ enum Command {
         /// Workspace Q in display coordinates, u,v;u,v;... (default: hull of the contacts).
         #[arg(long)]
         workspace: Option<String>,
+        /// Surface mode: frames of the empty surface at the start of the recording.
+        #[arg(long, default_value_t = 30)]
+        empty_frames: usize,
+        /// Surface mode: E, the RMS error the B-spline fit must reach, mm.
+        #[arg(long, default_value_t = 1.5)]
+        max_rms: f64,
+        /// Surface mode: the surface model.
+        #[arg(long, value_enum, default_value = "bspline")]
+        model: SurfaceModelArg,
     },
     /// Detect touches and write events.
     Run {
@@ -276,6 +288,49 @@ fn calibration_id(path: &std::path::Path) -> u32 {
 fn execute(command: Command) -> Result<(), String> {
     match command {
         Command::Sim {
+            method: Method::Surface,
+            scenario,
+            out,
+            seed,
+            duration,
+        } => {
+            let n = omnisurf::surface_cli::write_sim(&scenario, seed, duration, &out)?;
+            println!("wrote {n} frames of `{scenario}` to {}", out.display());
+            Ok(())
+        }
+        Command::Calibrate {
+            mode: Method::Surface,
+            source,
+            targets,
+            out,
+            workspace,
+            empty_frames,
+            max_rms,
+            model,
+            ..
+        } => {
+            let mut frames = match source {
+                SourceSpec::Sim(_) => {
+                    return Err(
+                        "calibrate reads recordings: expected replay:DIR or fakenect:DIR".into(),
+                    )
+                }
+                s => open_frames(&s, 0)?,
+            };
+            let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
+            let options = omnisurf::calibrate_surface::SurfaceOptions {
+                empty_frames,
+                fit: omnisurf::bspline_fit::FitOptions {
+                    max_rms_mm: max_rms,
+                    ..Default::default()
+                },
+                model: model.into(),
+                workspace_uv: workspace.as_deref().map(cli::polygon).transpose()?,
+                ..Default::default()
+            };
+            omnisurf::surface_cli::calibrate(frames.as_mut(), &targets, &options, &out)
+        }
+        Command::Sim {
             method: Method::Lateral,
             scenario,
             out,
@@ -305,6 +360,7 @@ fn execute(command: Command) -> Result<(), String> {
             zone_rows,
             depth_range,
             workspace,
+            ..
         } => {
             let [near, far] = cli::numbers::<2>(&depth_range, "depth range")?;
             let horizon = horizon
@@ -405,12 +461,6 @@ fn execute(command: Command) -> Result<(), String> {
             };
             let file = CalibrationFile::load(&calib).map_err(|e| e.to_string())?;
             let sensor = &file.sensor[0];
-            let core = sensor
-                .to_core()
-                .map_err(|e| format!("{}: {e}", calib.display()))?;
-            let mut pipeline: Box<Pipeline> = Box::new(
-                Pipeline::new(core, sensor.id).map_err(|e| format!("{}: {e}", calib.display()))?,
-            );
             let mut outputs = outputs(&sink, display)?;
             if gestures || gesture_map.is_some() {
                 let map = gesture_map
@@ -420,12 +470,43 @@ fn execute(command: Command) -> Result<(), String> {
                     .unwrap_or_default();
                 outputs.gestures = Some(omnisurf::run::Gestures::new(map));
             }
-            let mut frames = open_frames(&source, seed)?;
-            let progress = scenarios::progress(frames.len() as u64, "frames");
             let options = RunOptions {
                 strict,
                 calibration_id: calibration_id(&calib),
             };
+            if sensor.mode == omnisurf::calib_file::Mode::Surface {
+                let (core, maps) = omnisurf::surface_cli::load(sensor, &calib)?;
+                let mut pipeline: Box<SurfacePipeline> = Box::new(
+                    SurfacePipeline::new(core, maps.map(), sensor.id)
+                        .map_err(|e| format!("{}: {e}", calib.display()))?,
+                );
+                let mut frames = open_frames(&source, seed)?;
+                let progress = scenarios::progress(frames.len() as u64, "frames");
+                let summary = omnisurf::run::run_pipeline(
+                    frames.as_mut(),
+                    pipeline.as_mut(),
+                    &mut outputs,
+                    options,
+                    |_, _, _| progress.inc(1),
+                )?;
+                progress.finish_and_clear();
+                for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
+                    eprintln!("sink {name}: {stats:?}");
+                }
+                eprintln!(
+                    "{} frames ({} dropped), {} touches, {} events",
+                    summary.frames, summary.frames_dropped, summary.touches, summary.events
+                );
+                return Ok(());
+            }
+            let core = sensor
+                .to_core()
+                .map_err(|e| format!("{}: {e}", calib.display()))?;
+            let mut pipeline: Box<Pipeline> = Box::new(
+                Pipeline::new(core, sensor.id).map_err(|e| format!("{}: {e}", calib.display()))?,
+            );
+            let mut frames = open_frames(&source, seed)?;
+            let progress = scenarios::progress(frames.len() as u64, "frames");
             let summary = run(
                 frames.as_mut(),
                 &mut pipeline,

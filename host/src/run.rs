@@ -10,6 +10,7 @@ use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::gesture::{GestureConfig, GestureEvent, Recogniser};
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::Pipeline;
+use omnisurf_core::surface_pipeline::TouchPipeline;
 use omnisurf_core::wire::{self, Health, Heartbeat};
 use omnisurf_sinks::{Output, Sinks};
 
@@ -196,7 +197,18 @@ pub fn run(
     pipeline: &mut Pipeline,
     out: &mut Outputs,
     options: RunOptions,
-    mut on_frame: impl FnMut(&Pipeline, FrameInfo, &[TouchEvent]),
+    on_frame: impl FnMut(&Pipeline, FrameInfo, &[TouchEvent]),
+) -> Result<RunSummary, String> {
+    run_pipeline(frames, pipeline, out, options, on_frame)
+}
+
+/// [`run`] for any detector-and-tracker pipeline (lateral or surface).
+pub fn run_pipeline<P: TouchPipeline>(
+    frames: &mut dyn Frames,
+    pipeline: &mut P,
+    out: &mut Outputs,
+    options: RunOptions,
+    mut on_frame: impl FnMut(&P, FrameInfo, &[TouchEvent]),
 ) -> Result<RunSummary, String> {
     let camera = frames.camera().clone();
     let (width, height) = (camera.intrinsics.width, camera.intrinsics.height);

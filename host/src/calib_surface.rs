@@ -1,0 +1,344 @@
+//! The surface sensor's part of the calibration file: `[sensor.surface]`
+//! (the B-spline, σ(z), the thresholds) and the background model's sidecar
+//! file, both checked at load with errors that name the field.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Vector2, Vector3};
+use omnisurf_core::bspline::BSplineSurface;
+use omnisurf_core::camera::{Distortion, Intrinsics};
+use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
+use omnisurf_core::surface::{BackgroundPixel, BandSpec, DepthNoise};
+use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceModel, SurfaceThresholds};
+use omnisurf_core::tracker::TrackerConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::calib_file::{
+    matrix3, rows3, CameraSection, HomographySection, Mode, PlaneSection, SensorCalibration,
+    TrackerSection, TransformSection, WorkspaceSection,
+};
+
+/// Which model decides the distance to the surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    /// The fitted B-spline.
+    Bspline,
+    /// The per-pixel background (in `background_file`).
+    Background,
+}
+
+/// `[sensor.surface]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct SurfaceSection {
+    pub model: ModelKind,
+    /// Image pixels between samples.
+    pub stride: u16,
+    pub degree: [usize; 2],
+    /// Control grid (n_u, n_v); `control` holds n_u * n_v points, u major.
+    pub grid: [usize; 2],
+    pub knots_u: Vec<f32>,
+    pub knots_v: Vec<f32>,
+    pub control: Vec<[f32; 3]>,
+    pub fit_rms_mm: f32,
+    pub fit_max_mm: f32,
+    pub noise_a_mm: f32,
+    pub noise_b_per_mm: f32,
+    pub band_low_mm: f32,
+    pub band_high_mm: f32,
+    pub noise_sigmas: f32,
+    pub merge_distance_mm: f32,
+    pub min_hand_points: u16,
+    pub finger_band_mm: f32,
+    pub min_finger_points: u16,
+    pub tip_points: u16,
+    pub tip_offset_mm: f32,
+    pub finger_thickness_mm: f32,
+    pub touch_margin_mm: f32,
+    pub release_margin_mm: f32,
+    /// The background model's file, relative to the calibration file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub background_file: Option<String>,
+}
+
+impl SensorCalibration {
+    /// A surface sensor's sections.
+    pub fn from_surface_core(
+        id: u8,
+        calib: &SurfaceCalibration,
+        surface: &BSplineSurface,
+        fit: (f32, f32),
+        plane: PlaneSection,
+        rms_px: f32,
+        targets: u32,
+        background_file: Option<String>,
+    ) -> Self {
+        let i = &calib.intrinsics;
+        let t = &calib.thresholds;
+        let k = &calib.tracker;
+        let (du, dv) = surface.degree();
+        let (nu, nv) = surface.grid();
+        Self {
+            id,
+            mode: Mode::Surface,
+            depth_unit_mm: calib.depth_unit_mm,
+            camera: CameraSection {
+                width: i.width,
+                height: i.height,
+                fx: i.fx,
+                fy: i.fy,
+                cx: i.cx,
+                cy: i.cy,
+                distortion: i.distortion.map(|d| [d.k1, d.k2, d.p1, d.p2, d.k3]),
+            },
+            zone: None,
+            plane,
+            to_surface: TransformSection {
+                rotation: rows3(&calib.to_surface.rotation),
+                translation: calib.to_surface.translation.into(),
+            },
+            homography: HomographySection {
+                matrix: rows3(calib.homography.matrix()),
+                rms_px,
+                targets,
+            },
+            workspace: WorkspaceSection {
+                polygon_mm: calib
+                    .workspace
+                    .vertices()
+                    .iter()
+                    .map(|v| [v.x, v.y])
+                    .collect(),
+            },
+            thresholds: None,
+            tracker: TrackerSection {
+                gate_px: k.gate,
+                dwell_frames: k.dwell_frames,
+                coast_frames: k.coast_frames,
+                process_noise: k.process_noise,
+                measurement_noise: k.measurement_noise,
+            },
+            surface: Some(SurfaceSection {
+                model: match calib.model {
+                    SurfaceModel::BSpline(_) => ModelKind::Bspline,
+                    SurfaceModel::Background => ModelKind::Background,
+                },
+                stride: calib.stride,
+                degree: [du, dv],
+                grid: [nu, nv],
+                knots_u: surface.knots_u().to_vec(),
+                knots_v: surface.knots_v().to_vec(),
+                control: surface.control().iter().map(|c| [c.x, c.y, c.z]).collect(),
+                fit_rms_mm: fit.0,
+                fit_max_mm: fit.1,
+                noise_a_mm: calib.noise.a_mm,
+                noise_b_per_mm: calib.noise.b_per_mm,
+                band_low_mm: t.band.low_mm,
+                band_high_mm: t.band.high_mm,
+                noise_sigmas: t.band.noise_sigmas,
+                merge_distance_mm: t.merge_distance_mm,
+                min_hand_points: t.min_hand_points,
+                finger_band_mm: t.finger_band_mm,
+                min_finger_points: t.min_finger_points,
+                tip_points: t.tip_points,
+                tip_offset_mm: t.tip_offset_mm,
+                finger_thickness_mm: t.finger_thickness_mm,
+                touch_margin_mm: t.touch_margin_mm,
+                release_margin_mm: t.release_margin_mm,
+                background_file,
+            }),
+        }
+    }
+
+    /// The fitted B-spline of a surface sensor; the error names the field.
+    pub fn bspline(&self) -> Result<BSplineSurface, String> {
+        let s = self.surface_section()?;
+        let control: Vec<Vector3<f32>> = s.control.iter().map(|&c| Vector3::from(c)).collect();
+        BSplineSurface::new_checked(
+            (s.degree[0], s.degree[1]),
+            &s.knots_u,
+            &s.knots_v,
+            (s.grid[0], s.grid[1]),
+            &control,
+        )
+        .map_err(|e| format!("sensor {}: surface: {e}", self.id))
+    }
+
+    fn surface_section(&self) -> Result<&SurfaceSection, String> {
+        if self.mode != Mode::Surface {
+            return Err(format!(
+                "sensor {}: field `mode`: not a surface sensor",
+                self.id
+            ));
+        }
+        self.surface.as_ref().ok_or_else(|| {
+            format!(
+                "sensor {}: missing field `surface` (a surface sensor needs it)",
+                self.id
+            )
+        })
+    }
+
+    /// The core's surface calibration, checked; the error names the field.
+    pub fn to_surface_core(&self) -> Result<SurfaceCalibration, String> {
+        let s = self.surface_section()?;
+        let surface = self.bspline()?;
+        let c = &self.camera;
+        let intrinsics = Intrinsics {
+            distortion: c
+                .distortion
+                .map(|[k1, k2, p1, p2, k3]| Distortion { k1, k2, p1, p2, k3 }),
+            ..Intrinsics::pinhole(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
+        };
+        let to_surface = RigidTransform::new_checked(
+            matrix3(&self.to_surface.rotation),
+            Vector3::from(self.to_surface.translation),
+        )
+        .map_err(|e| format!("sensor {}: to_surface: {e}", self.id))?;
+        let homography = Homography::new_checked(matrix3(&self.homography.matrix))
+            .map_err(|e| format!("sensor {}: homography.matrix: {e}", self.id))?;
+        let vertices: Vec<Vector2<f32>> = self
+            .workspace
+            .polygon_mm
+            .iter()
+            .map(|&[x, y]| Vector2::new(x, y))
+            .collect();
+        let workspace = Polygon::new_checked(&vertices)
+            .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
+        let k = &self.tracker;
+        let calib = SurfaceCalibration {
+            intrinsics,
+            to_surface,
+            homography,
+            workspace,
+            model: match s.model {
+                ModelKind::Bspline => SurfaceModel::BSpline(surface),
+                ModelKind::Background => SurfaceModel::Background,
+            },
+            noise: DepthNoise {
+                a_mm: s.noise_a_mm,
+                b_per_mm: s.noise_b_per_mm,
+            },
+            stride: s.stride,
+            depth_unit_mm: self.depth_unit_mm,
+            thresholds: SurfaceThresholds {
+                band: BandSpec {
+                    low_mm: s.band_low_mm,
+                    high_mm: s.band_high_mm,
+                    noise_sigmas: s.noise_sigmas,
+                },
+                merge_distance_mm: s.merge_distance_mm,
+                min_hand_points: s.min_hand_points,
+                finger_band_mm: s.finger_band_mm,
+                min_finger_points: s.min_finger_points,
+                tip_points: s.tip_points,
+                tip_offset_mm: s.tip_offset_mm,
+                finger_thickness_mm: s.finger_thickness_mm,
+                touch_margin_mm: s.touch_margin_mm,
+                release_margin_mm: s.release_margin_mm,
+            },
+            tracker: TrackerConfig {
+                gate: k.gate_px,
+                dwell_frames: k.dwell_frames,
+                coast_frames: k.coast_frames,
+                process_noise: k.process_noise,
+                measurement_noise: k.measurement_noise,
+            },
+        };
+        calib
+            .clone()
+            .new_checked()
+            .map_err(|e| format!("sensor {}: surface.{e}", self.id))?;
+        if s.model == ModelKind::Background && s.background_file.is_none() {
+            return Err(format!(
+                "sensor {}: missing field `surface.background_file` (the background model needs it)",
+                self.id
+            ));
+        }
+        Ok(calib)
+    }
+
+    /// The background model of a surface sensor whose model is the
+    /// background, read from its file (relative to `calib_path`).
+    pub fn load_background(
+        &self,
+        calib_path: &Path,
+    ) -> Result<Option<Vec<BackgroundPixel>>, String> {
+        let s = self.surface_section()?;
+        let Some(name) = (s.model == ModelKind::Background)
+            .then_some(())
+            .and(s.background_file.as_ref())
+        else {
+            return Ok(None);
+        };
+        let path = sidecar(calib_path, name);
+        let calib = self.to_surface_core()?;
+        let grid = calib.grid().ok_or("surface.stride must be positive")?;
+        read_background(&path, grid.len()).map(Some)
+    }
+}
+
+fn sidecar(calib_path: &Path, name: &str) -> PathBuf {
+    calib_path.parent().unwrap_or(Path::new(".")).join(name)
+}
+
+/// Magic and version of the background file: `OSBG`, 1, then the sample
+/// count (u32) and per sample mean (f32), spread (f32), count (u16), all
+/// little-endian: exact on a round trip.
+const MAGIC: &[u8; 4] = b"OSBG";
+
+/// Writes a background model next to the calibration file.
+pub fn write_background(
+    calib_path: &Path,
+    name: &str,
+    pixels: &[BackgroundPixel],
+) -> Result<(), String> {
+    let path = sidecar(calib_path, name);
+    let mut out = Vec::with_capacity(12 + pixels.len() * 10);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&1u32.to_le_bytes());
+    out.extend_from_slice(&(pixels.len() as u32).to_le_bytes());
+    for p in pixels {
+        out.extend_from_slice(&p.mean_mm.to_le_bytes());
+        out.extend_from_slice(&p.spread_mm.to_le_bytes());
+        out.extend_from_slice(&p.count.to_le_bytes());
+    }
+    std::fs::write(&path, out).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+}
+
+fn read_background(path: &Path, samples: usize) -> Result<Vec<BackgroundPixel>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let bad = |what: &str| format!("{}: {what}", path.display());
+    if bytes.len() < 12 || &bytes[..4] != MAGIC {
+        return Err(bad("not an omnisurf background file"));
+    }
+    let word = |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+    if word(4) != 1 {
+        return Err(bad("field `version`: this program reads version 1"));
+    }
+    let n = word(8) as usize;
+    if n != samples || bytes.len() != 12 + 10 * n {
+        return Err(bad(&format!(
+            "field `samples`: {n}, the calibration's grid has {samples}"
+        )));
+    }
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let i = 12 + 10 * k;
+        let mean = f32::from_bits(word(i));
+        let spread = f32::from_bits(word(i + 4));
+        if !(mean.is_finite() && spread.is_finite() && mean >= 0.0 && spread >= 0.0) {
+            return Err(bad(&format!(
+                "sample {k}: mean or spread is not a finite depth"
+            )));
+        }
+        out.push(BackgroundPixel {
+            mean_mm: mean,
+            spread_mm: spread,
+            count: u16::from_le_bytes([bytes[i + 8], bytes[i + 9]]),
+        });
+    }
+    Ok(out)
+}
