@@ -342,3 +342,152 @@ fn read_background(path: &Path, samples: usize) -> Result<Vec<BackgroundPixel>, 
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib_file::{CalibrationFile, VERSION};
+    use nalgebra::Matrix3;
+
+    fn surface() -> BSplineSurface {
+        let knots = [0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0];
+        let g = [0.0, 1.0 / 6.0, 0.5, 5.0 / 6.0, 1.0];
+        let mut control = Vec::new();
+        for a in g {
+            for b in g {
+                let (x, y) = (-300.0 + 600.0 * a, -220.0 + 440.0 * b);
+                control.push(Vector3::new(x, y, 0.0001 * x * x - 3.3));
+            }
+        }
+        BSplineSurface::new_checked((3, 3), &knots, &knots, (5, 5), &control).unwrap()
+    }
+
+    fn sample(model: SurfaceModel, background_file: Option<String>) -> CalibrationFile {
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        let square = [
+            Vector2::new(-300.0, -220.0),
+            Vector2::new(300.0, -220.0),
+            Vector2::new(300.0, 220.0),
+            Vector2::new(-300.0, 220.0),
+        ];
+        let calib = SurfaceCalibration {
+            intrinsics: Intrinsics::pinhole(640, 480, 570.3, 570.3, 319.5, 239.5),
+            to_surface: RigidTransform::new_checked(down, Vector3::new(0.0, 0.0, 1000.125)).unwrap(),
+            homography: Homography::new_checked(Matrix3::new(
+                1.01, 0.002, 300.3, -0.001, 0.99, 220.7, 1e-6, 2e-7, 1.0,
+            ))
+            .unwrap(),
+            workspace: Polygon::new_checked(&square).unwrap(),
+            model,
+            noise: DepthNoise {
+                a_mm: 0.41,
+                b_per_mm: 1.51e-6,
+            },
+            stride: 2,
+            depth_unit_mm: 1.0,
+            thresholds: SurfaceThresholds {
+                finger_thickness_mm: 15.3,
+                ..SurfaceThresholds::default()
+            },
+            tracker: TrackerConfig::default(),
+        };
+        let plane = PlaneSection {
+            normal: [0.0, 0.0, -1.0],
+            offset_mm: 1000.125,
+            inliers: 9999,
+        };
+        CalibrationFile {
+            version: VERSION,
+            sensor: vec![SensorCalibration::from_surface_core(
+                0,
+                &calib,
+                &surface(),
+                (0.41, 1.9),
+                plane,
+                0.77,
+                9,
+                background_file,
+            )],
+        }
+    }
+
+    #[test]
+    fn a_surface_calibration_round_trips_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("calib.toml");
+        let file = sample(SurfaceModel::BSpline(surface()), None);
+        file.save(&path).unwrap();
+        let loaded = CalibrationFile::load(&path).unwrap();
+        assert_eq!(loaded, file);
+        let core = loaded.sensor[0].to_surface_core().unwrap();
+        assert_eq!(core, file.sensor[0].to_surface_core().unwrap());
+        assert_eq!(core.model, SurfaceModel::BSpline(surface()));
+        assert!(loaded.sensor[0].to_core().unwrap_err().contains("not a lateral sensor"));
+        // The background model and its file, exactly too.
+        let file = sample(SurfaceModel::Background, Some("calib.toml.background".into()));
+        file.save(&path).unwrap();
+        let grid = file.sensor[0].to_surface_core().unwrap().grid().unwrap();
+        let bg: Vec<BackgroundPixel> = (0..grid.len())
+            .map(|i| BackgroundPixel {
+                mean_mm: 1000.0 + i as f32 * 0.001,
+                spread_mm: 1.0 / (1.0 + i as f32),
+                count: (i % 31) as u16,
+            })
+            .collect();
+        write_background(&path, "calib.toml.background", &bg).unwrap();
+        let loaded = CalibrationFile::load(&path).unwrap();
+        assert_eq!(loaded, file);
+        assert_eq!(loaded.sensor[0].load_background(&path).unwrap(), Some(bg));
+    }
+
+    fn refused(edit: impl Fn(&str) -> String) -> String {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("calib.toml");
+        sample(SurfaceModel::BSpline(surface()), None).save(&path).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let edited = edit(&text);
+        assert_ne!(edited, text, "the edit changed nothing");
+        std::fs::write(&path, edited).unwrap();
+        let err = CalibrationFile::load(&path).unwrap_err().to_string();
+        assert!(err.starts_with(&path.display().to_string()), "{err}");
+        err
+    }
+
+    fn replace_line(t: &str, key: &str, line: &str) -> String {
+        let start = t.find(&format!("\n{key} = ")).unwrap() + 1;
+        let end = start + t[start..].find('\n').unwrap();
+        format!("{}{line}{}", &t[..start], &t[end..])
+    }
+
+    #[test]
+    fn a_corrupt_surface_is_refused_naming_the_field() {
+        let err = refused(|t| t.replacen("-3.299999952316284", "nan", 1));
+        assert!(err.contains("surface field `control`") && err.contains("not finite"), "{err}");
+        let err = refused(|t| {
+            replace_line(t, "knots_u", "knots_u = [0.0, 0.0, 0.0, 0.0, 0.7, 0.5, 1.0, 1.0, 1.0]")
+        });
+        assert!(err.contains("`knots_u`") && err.contains("must increase"), "{err}");
+        let err = refused(|t| {
+            replace_line(t, "knots_v", "knots_v = [0.0, 0.0, 0.0, 0.0, nan, 1.0, 1.0, 1.0, 1.0]")
+        });
+        assert!(err.contains("`knots_v`") && err.contains("not finite"), "{err}");
+        // A 17 x 17 grid is more than the core holds.
+        let err = refused(|t| {
+            let t = replace_line(t, "grid", "grid = [17, 17]");
+            let pts = vec!["[0.0, 0.0, 0.0]"; 289].join(", ");
+            let t = replace_line(&t, "control", &format!("control = [{pts}]"));
+            let knots: Vec<String> = (0..21).map(|i| format!("{:.1}", (i as f32 / 20.0))).collect();
+            let t = replace_line(&t, "knots_u", &format!("knots_u = [{}]", knots.join(", ")));
+            replace_line(&t, "knots_v", &format!("knots_v = [{}]", knots.join(", ")))
+        });
+        assert!(err.contains("surface field `grid`") && err.contains("capacity"), "{err}");
+        let err = refused(|t| replace_line(t, "tip_points", "tip_points = 0"));
+        assert!(err.contains("tip_points"), "{err}");
+        let err = refused(|t| replace_line(t, "release_margin_mm", "release_margin_mm = 1.0"));
+        assert!(err.contains("release_margin_mm"), "{err}");
+        let err = refused(|t| t.replacen("model = \"bspline\"", "model = \"background\"", 1));
+        assert!(err.contains("background_file"), "{err}");
+        let err = refused(|t| t.replacen("[sensor.surface]", "[sensor.surfaces]", 1));
+        assert!(err.contains("surface"), "{err}");
+    }
+}
