@@ -372,7 +372,8 @@ mod tests {
         ];
         let calib = SurfaceCalibration {
             intrinsics: Intrinsics::pinhole(640, 480, 570.3, 570.3, 319.5, 239.5),
-            to_surface: RigidTransform::new_checked(down, Vector3::new(0.0, 0.0, 1000.125)).unwrap(),
+            to_surface: RigidTransform::new_checked(down, Vector3::new(0.0, 0.0, 1000.125))
+                .unwrap(),
             homography: Homography::new_checked(Matrix3::new(
                 1.01, 0.002, 300.3, -0.001, 0.99, 220.7, 1e-6, 2e-7, 1.0,
             ))
@@ -422,9 +423,15 @@ mod tests {
         let core = loaded.sensor[0].to_surface_core().unwrap();
         assert_eq!(core, file.sensor[0].to_surface_core().unwrap());
         assert_eq!(core.model, SurfaceModel::BSpline(surface()));
-        assert!(loaded.sensor[0].to_core().unwrap_err().contains("not a lateral sensor"));
+        assert!(loaded.sensor[0]
+            .to_core()
+            .unwrap_err()
+            .contains("not a lateral sensor"));
         // The background model and its file, exactly too.
-        let file = sample(SurfaceModel::Background, Some("calib.toml.background".into()));
+        let file = sample(
+            SurfaceModel::Background,
+            Some("calib.toml.background".into()),
+        );
         file.save(&path).unwrap();
         let grid = file.sensor[0].to_surface_core().unwrap().grid().unwrap();
         let bg: Vec<BackgroundPixel> = (0..grid.len())
@@ -443,7 +450,9 @@ mod tests {
     fn refused(edit: impl Fn(&str) -> String) -> String {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("calib.toml");
-        sample(SurfaceModel::BSpline(surface()), None).save(&path).unwrap();
+        sample(SurfaceModel::BSpline(surface()), None)
+            .save(&path)
+            .unwrap();
         let text = std::fs::read_to_string(&path).unwrap();
         let edited = edit(&text);
         assert_ne!(edited, text, "the edit changed nothing");
@@ -462,25 +471,47 @@ mod tests {
     #[test]
     fn a_corrupt_surface_is_refused_naming_the_field() {
         let err = refused(|t| t.replacen("-3.299999952316284", "nan", 1));
-        assert!(err.contains("surface field `control`") && err.contains("not finite"), "{err}");
+        assert!(
+            err.contains("surface field `control`") && err.contains("not finite"),
+            "{err}"
+        );
         let err = refused(|t| {
-            replace_line(t, "knots_u", "knots_u = [0.0, 0.0, 0.0, 0.0, 0.7, 0.5, 1.0, 1.0, 1.0]")
+            replace_line(
+                t,
+                "knots_u",
+                "knots_u = [0.0, 0.0, 0.0, 0.0, 0.7, 0.5, 1.0, 1.0, 1.0]",
+            )
         });
-        assert!(err.contains("`knots_u`") && err.contains("must increase"), "{err}");
+        assert!(
+            err.contains("`knots_u`") && err.contains("must increase"),
+            "{err}"
+        );
         let err = refused(|t| {
-            replace_line(t, "knots_v", "knots_v = [0.0, 0.0, 0.0, 0.0, nan, 1.0, 1.0, 1.0, 1.0]")
+            replace_line(
+                t,
+                "knots_v",
+                "knots_v = [0.0, 0.0, 0.0, 0.0, nan, 1.0, 1.0, 1.0, 1.0]",
+            )
         });
-        assert!(err.contains("`knots_v`") && err.contains("not finite"), "{err}");
+        assert!(
+            err.contains("`knots_v`") && err.contains("not finite"),
+            "{err}"
+        );
         // A 17 x 17 grid is more than the core holds.
         let err = refused(|t| {
             let t = replace_line(t, "grid", "grid = [17, 17]");
             let pts = vec!["[0.0, 0.0, 0.0]"; 289].join(", ");
             let t = replace_line(&t, "control", &format!("control = [{pts}]"));
-            let knots: Vec<String> = (0..21).map(|i| format!("{:.1}", (i as f32 / 20.0))).collect();
+            let knots: Vec<String> = (0..21)
+                .map(|i| format!("{:.1}", (i as f32 / 20.0)))
+                .collect();
             let t = replace_line(&t, "knots_u", &format!("knots_u = [{}]", knots.join(", ")));
             replace_line(&t, "knots_v", &format!("knots_v = [{}]", knots.join(", ")))
         });
-        assert!(err.contains("surface field `grid`") && err.contains("capacity"), "{err}");
+        assert!(
+            err.contains("surface field `grid`") && err.contains("capacity"),
+            "{err}"
+        );
         let err = refused(|t| replace_line(t, "tip_points", "tip_points = 0"));
         assert!(err.contains("tip_points"), "{err}");
         let err = refused(|t| replace_line(t, "release_margin_mm", "release_margin_mm = 1.0"));

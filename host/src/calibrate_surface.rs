@@ -410,8 +410,35 @@ pub fn calibrate_surface(
             distances.push(d);
         }
     }
-    let (hm, rms) =
+    // H by DLT; a target whose touch was mis-seen (residual above 5 px and
+    // three times the median) is dropped and H refitted, while 6 remain.
+    let (mut hm, mut rms) =
         fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
+    while src.len() > 6 {
+        let residuals: Vec<f64> = src
+            .iter()
+            .zip(&dst)
+            .map(|(a, b)| fit::apply_homography(&hm, a).map_or(f64::MAX, |p| (p - b).norm()))
+            .collect();
+        let mut sorted = residuals.clone();
+        sorted.sort_by(f64::total_cmp);
+        let med = sorted[sorted.len() / 2];
+        let Some((worst, &r)) = residuals
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+        else {
+            break;
+        };
+        if r <= 5.0 || r <= 3.0 * med {
+            break;
+        }
+        src.remove(worst);
+        dst.remove(worst);
+        distances.remove(worst);
+        (hm, rms) =
+            fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
+    }
     let homography =
         Homography::new_checked(hm.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
     let tau =
