@@ -42,7 +42,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Times `work` over `frames` in `batches` batches, returning the median µs per frame.
-fn time_per_frame(frames: usize, batches: usize, mut work: impl FnMut(usize)) -> f64 {
+pub(crate) fn time_per_frame(frames: usize, batches: usize, mut work: impl FnMut(usize)) -> f64 {
     let mut samples = Vec::with_capacity(batches);
     for _ in 0..batches {
         let start = Instant::now();
@@ -200,5 +200,5 @@ pub fn command(batches: usize) -> Result<(), String> {
         "contacts per frame {:.2}; size_of::<Pipeline>() = {} bytes",
         r.contacts_per_frame, r.pipeline_bytes
     );
-    Ok(())
+    crate::bench_surface::command(batches)
 }

@@ -1,5 +1,6 @@
 //! The omnisurf program's library: calibration, running, evaluation, pictures.
 pub mod bench;
+pub mod bench_surface;
 pub mod board;
 pub mod bspline_fit;
 pub mod calib_file;
