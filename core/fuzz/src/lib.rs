@@ -8,6 +8,8 @@
 //! fuzzer's bit flips reach NaN, infinities and huge values directly, while
 //! a seed written from a real calibration starts deep inside the pipeline.
 
+pub mod surface;
+
 use std::collections::BTreeSet;
 
 use omnisurf_core::config::MAX_EVENTS;
