@@ -63,16 +63,26 @@ pub struct SurfaceSection {
     pub background_file: Option<String>,
 }
 
+/// What a surface calibration measured, kept in the file for reference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Figures {
+    /// B-spline fit RMS and largest error, mm.
+    pub fit_mm: (f32, f32),
+    /// The plane of the surface frame.
+    pub plane: PlaneSection,
+    /// RMS error of H, display pixels.
+    pub homography_rms_px: f32,
+    /// Targets H was fitted to.
+    pub targets: u32,
+}
+
 impl SensorCalibration {
     /// A surface sensor's sections.
     pub fn from_surface_core(
         id: u8,
         calib: &SurfaceCalibration,
         surface: &BSplineSurface,
-        fit: (f32, f32),
-        plane: PlaneSection,
-        rms_px: f32,
-        targets: u32,
+        figures: Figures,
         background_file: Option<String>,
     ) -> Self {
         let i = &calib.intrinsics;
@@ -94,15 +104,15 @@ impl SensorCalibration {
                 distortion: i.distortion.map(|d| [d.k1, d.k2, d.p1, d.p2, d.k3]),
             },
             zone: None,
-            plane,
+            plane: figures.plane,
             to_surface: TransformSection {
                 rotation: rows3(&calib.to_surface.rotation),
                 translation: calib.to_surface.translation.into(),
             },
             homography: HomographySection {
                 matrix: rows3(calib.homography.matrix()),
-                rms_px,
-                targets,
+                rms_px: figures.homography_rms_px,
+                targets: figures.targets,
             },
             workspace: WorkspaceSection {
                 polygon_mm: calib
@@ -131,8 +141,8 @@ impl SensorCalibration {
                 knots_u: surface.knots_u().to_vec(),
                 knots_v: surface.knots_v().to_vec(),
                 control: surface.control().iter().map(|c| [c.x, c.y, c.z]).collect(),
-                fit_rms_mm: fit.0,
-                fit_max_mm: fit.1,
+                fit_rms_mm: figures.fit_mm.0,
+                fit_max_mm: figures.fit_mm.1,
                 noise_a_mm: calib.noise.a_mm,
                 noise_b_per_mm: calib.noise.b_per_mm,
                 band_low_mm: t.band.low_mm,
@@ -403,10 +413,12 @@ mod tests {
                 0,
                 &calib,
                 &surface(),
-                (0.41, 1.9),
-                plane,
-                0.77,
-                9,
+                Figures {
+                    fit_mm: (0.41, 1.9),
+                    plane,
+                    homography_rms_px: 0.77,
+                    targets: 9,
+                },
                 background_file,
             )],
         }

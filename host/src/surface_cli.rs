@@ -8,7 +8,7 @@ use omnisurf_replay::Target;
 use omnisurf_sim::{surface_calibration, surface_rig, surface_session, SurfaceKind, View};
 
 use crate::calib_file::{CalibrationFile, SensorCalibration};
-use crate::calib_surface::write_background;
+use crate::calib_surface::{write_background, Figures};
 use crate::calibrate_surface::{calibrate_surface, MapBuffers, SurfaceOptions};
 use crate::frames::Frames;
 
@@ -75,10 +75,12 @@ pub fn calibrate(
         0,
         &cal.calib,
         &cal.surface,
-        (cal.report.fit_rms_mm as f32, cal.report.fit_max_mm as f32),
-        cal.plane,
-        cal.report.homography_rms_px,
-        cal.report.targets.0 as u32,
+        Figures {
+            fit_mm: (cal.report.fit_rms_mm as f32, cal.report.fit_max_mm as f32),
+            plane: cal.plane,
+            homography_rms_px: cal.report.homography_rms_px,
+            targets: cal.report.targets.0 as u32,
+        },
         background_file,
     );
     CalibrationFile {

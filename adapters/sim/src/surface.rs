@@ -444,6 +444,7 @@ pub fn surface_session(rig: &Rig, duration_s: f32, seed: u64) -> Scenario {
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used, clippy::panic)]
 mod tests {
     use super::*;
     use crate::render::{render_depth, Noise};
