@@ -794,3 +794,164 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeli
         }
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    const W: u16 = 64;
+    const H: u16 = 48;
+    const N: usize = W as usize * H as usize;
+    /// Samples of the 2-pixel grid.
+    const S: usize = (W as usize / 2) * (H as usize / 2);
+
+    /// A camera 1 m above a flat surface (a bicubic patch at z = 0), 1.67 mm a pixel.
+    fn calibration() -> SurfaceCalibration<4> {
+        let knots = [0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0];
+        let mut control: Vec<Vector3<f32>, 16> = Vec::new();
+        for i in 0..4 {
+            for j in 0..4 {
+                let g = |k: i32| -100.0 + 200.0 * k as f32 / 3.0;
+                control.push(Vector3::new(g(i), g(j), 0.0)).unwrap();
+            }
+        }
+        let surface =
+            BSplineSurface::new_checked((3, 3), &knots, &knots, (4, 4), &control).unwrap();
+        let down = Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+        SurfaceCalibration {
+            intrinsics: Intrinsics::pinhole(W, H, 600.0, 600.0, 31.5, 23.5),
+            to_surface: RigidTransform::new_checked(down, Vector3::new(0.0, 0.0, 1000.0)).unwrap(),
+            homography: Homography::new_checked(Matrix3::identity()).unwrap(),
+            workspace: Polygon::new_checked(&[
+                Vector2::new(-90.0, -90.0),
+                Vector2::new(90.0, -90.0),
+                Vector2::new(90.0, 90.0),
+                Vector2::new(-90.0, 90.0),
+            ])
+            .unwrap(),
+            model: SurfaceModel::BSpline(surface),
+            noise: DepthNoise {
+                a_mm: 0.2,
+                b_per_mm: 0.0,
+            },
+            stride: 2,
+            depth_unit_mm: 1.0,
+            thresholds: SurfaceThresholds {
+                finger_thickness_mm: 15.0,
+                ..SurfaceThresholds::default()
+            },
+            tracker: TrackerConfig::default(),
+        }
+    }
+
+    /// The empty surface at 1000 mm, a palm 75 mm up on rows 28.. and a
+    /// finger on rows 8..28 whose tip is `finger_mm` up, rising to the palm.
+    fn frame(finger_mm: u16) -> [u16; N] {
+        let mut px = [1000u16; N];
+        for y in 0..H {
+            for x in 0..W {
+                let i = usize::from(y) * usize::from(W) + usize::from(x);
+                if (28..48).contains(&y) && (12..52).contains(&x) {
+                    px[i] = 925;
+                } else if (8..28).contains(&y) && (27..37).contains(&x) {
+                    // Rising from the tip (row 8) to the palm's height at row 28.
+                    let rise = (75 - finger_mm.min(75)) * (y - 8) / 20;
+                    px[i] = 1000 - finger_mm - rise;
+                }
+            }
+        }
+        px
+    }
+
+    #[test]
+    fn a_finger_on_the_surface_touches_and_one_above_it_hovers_with_hysteresis() {
+        let calib = calibration();
+        let mut bands = [Band::EMPTY; S];
+        let mut depths = [SurfaceDepth::default(); S];
+        let seen = fill_map(&calib, None, &mut bands, &mut depths).unwrap();
+        assert!(seen > S / 2, "{seen}");
+        let map = SurfaceMap {
+            bands: &bands,
+            depths: &depths,
+        };
+        let mut d: SurfaceDetector<'_, 1024, 8, 4> = SurfaceDetector::new(calib, map).unwrap();
+        let mut run = |finger_mm: u16| {
+            let px = frame(finger_mm);
+            let f = DepthFrame::new_checked(&px, W, H, usize::from(W), 1.0).unwrap();
+            let mut out: Vec<Detection, 8> = Vec::new();
+            let mut stats = FrameStats::default();
+            d.detect(&f, &mut out, &mut stats).unwrap();
+            assert_eq!(out.len(), 1, "{finger_mm} mm: {out:?} {stats:?}");
+            (out[0], d.fingertips()[0])
+        };
+        let (touch, tip) = run(15);
+        assert!(touch.touching && touch.height_mm < 1.5, "{touch:?} {tip:?}");
+        assert!((tip.distance_mm - 15.0).abs() < 1.5, "{tip:?}");
+        // The tip is the finger's far end (row 8: y = +26 mm on the surface), less the offset.
+        assert!(
+            touch.x_mm.abs() < 3.0 && (touch.y_mm - 21.0).abs() < 4.0,
+            "{touch:?}"
+        );
+        // 5 mm above τ: between the enter (τ + 4) and leave (τ + 6) margins,
+        // so it stays down after a touch ...
+        let (held, _) = run(20);
+        assert!(held.touching, "{held:?}");
+        // ... but does not start one.
+        let (hover, _) = run(40);
+        assert!(
+            !hover.touching && (hover.height_mm - 25.0).abs() < 1.5,
+            "{hover:?}"
+        );
+        let (start, _) = run(20);
+        assert!(!start.touching, "{start:?}");
+    }
+
+    #[test]
+    fn noise_specks_and_wrong_sizes_are_not_fingers() {
+        let calib = calibration();
+        let mut bands = [Band::EMPTY; S];
+        let mut depths = [SurfaceDepth::default(); S];
+        fill_map(&calib, None, &mut bands, &mut depths).unwrap();
+        let wrong = [Band::EMPTY; S - 1];
+        assert_eq!(
+            SurfaceDetector::<'_, 1024, 8, 4>::new(
+                calib.clone(),
+                SurfaceMap {
+                    bands: &wrong[..],
+                    depths: &depths
+                }
+            )
+            .err(),
+            Some(MapError::BufferSize)
+        );
+        let mut d: SurfaceDetector<'_, 1024, 8, 4> = SurfaceDetector::new(
+            calib,
+            SurfaceMap {
+                bands: &bands,
+                depths: &depths,
+            },
+        )
+        .unwrap();
+        let mut px = [1000u16; N];
+        // Two diagonal chains of 10 samples, 20 mm up: smaller than a hand.
+        for k in 0..20usize {
+            px[(4 + 2 * (k % 10) + 24 * (k / 10)) * usize::from(W) + 4 + 2 * k] = 980;
+        }
+        let f = DepthFrame::new_checked(&px, W, H, usize::from(W), 1.0).unwrap();
+        let mut out: Vec<Detection, 8> = Vec::new();
+        let mut stats = FrameStats::default();
+        d.detect(&f, &mut out, &mut stats).unwrap();
+        assert!(
+            out.is_empty() && stats.rejected_small > 0,
+            "{out:?} {stats:?}"
+        );
+        let small = [0u16; 16];
+        let f = DepthFrame::new_checked(&small, 4, 4, 4, 1.0).unwrap();
+        assert_eq!(
+            d.detect(&f, &mut out, &mut stats),
+            Err(FrameError::WrongSize)
+        );
+    }
+}
