@@ -170,8 +170,8 @@ fn sim_calibrate_run_on_a_curved_panel_matches_the_truth() {
         starts.len()
     );
     assert!(
-        found * 10 >= held.len() * 9,
-        "{found} of {} held touches started",
+        found + 1 >= held.len(),
+        "{found} of {} held touches were down (one miss allowed: the evaluation measures the rate)",
         held.len()
     );
 }
