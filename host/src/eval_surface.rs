@@ -70,8 +70,11 @@ pub struct SurfaceRow {
     pub episode_precision: f64,
     /// Episode F1.
     pub episode_f1: f64,
-    /// Touches started with no finger touching nearby, per minute of frames
-    /// with fingers hovering 8–40 mm and none touching.
+    /// Tracked touches that started near a finger touching or less than
+    /// 10 mm up (the method's sensitivity) / all.
+    pub episode_precision_below_10mm: f64,
+    /// Touches started per minute of frames in which every finger is 8 mm
+    /// up or more (and one at most 40 mm).
     pub false_touches_per_min: f64,
     /// B-spline fit RMS, mm (worst of the two views).
     pub fit_rms_mm: f64,
@@ -111,6 +114,7 @@ struct Counts {
     episodes_seen: u64,
     starts: u64,
     starts_good: u64,
+    starts_low: u64,
     false_starts: u64,
     hover_frames: u64,
     frames: u64,
@@ -137,6 +141,7 @@ impl Counts {
         self.episodes_seen += o.episodes_seen;
         self.starts += o.starts;
         self.starts_good += o.starts_good;
+        self.starts_low += o.starts_low;
         self.false_starts += o.false_starts;
         self.hover_frames += o.hover_frames;
         self.frames += o.frames;
@@ -187,6 +192,7 @@ impl Counts {
             hover_height_error_mm: mean(&self.height_errors),
             episode_recall: er,
             episode_precision: ep,
+            episode_precision_below_10mm: ratio(self.starts_low, self.starts),
             episode_f1: f1(ep, er),
             false_touches_per_min: if self.hover_frames == 0 {
                 0.0
@@ -379,6 +385,9 @@ fn run_rig(
                 .iter()
                 .filter(|e| matches!(e.phase, Phase::Start | Phase::Move))
             {
+                let near_low = fingers.iter().any(|t| {
+                    t.height_mm < 10.0 && (t.u - ev.u).hypot(t.v - ev.v) * mm_per_px <= MATCH_MM
+                });
                 let mut near_touch = false;
                 for t in fingers.iter().filter(|t| t.touching) {
                     if (t.u - ev.u).hypot(t.v - ev.v) * mm_per_px <= MATCH_MM {
@@ -390,19 +399,17 @@ fn run_rig(
                 }
                 if ev.phase == Phase::Start {
                     c.starts += 1;
-                    if near_touch {
-                        c.starts_good += 1;
-                    } else {
-                        c.false_starts += 1;
-                    }
+                    c.starts_good += u64::from(near_touch);
+                    c.starts_low += u64::from(near_low);
                 }
             }
-            if fingers
-                .iter()
-                .any(|t| !t.touching && (8.0..=40.0).contains(&t.height_mm))
-                && !fingers.iter().any(|t| t.touching)
-            {
+            // Hovering frames: every finger 8 mm up or more, one at most 40 mm.
+            let hovering = !fingers.is_empty()
+                && fingers.iter().all(|t| t.height_mm >= 8.0)
+                && fingers.iter().any(|t| t.height_mm <= 40.0);
+            if hovering {
                 c.hover_frames += 1;
+                c.false_starts += events.iter().filter(|e| e.phase == Phase::Start).count() as u64;
             }
             if !picture_done
                 && fingers.len() >= 3
@@ -581,11 +588,11 @@ impl SurfaceEval {
     /// The Markdown table of the README.
     pub fn table(&self) -> String {
         let mut s = String::from(
-            "| surface | samples (touch / hover) | precision | recall | F1 | error mean / p95 mm | hovers ≥10 mm called touch | 1–4 / 4–7 / 7–10 mm called touch | hover height error mm | episode P / R / F1 | false touches /min hovering | fit RMS / max mm, grid |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "| surface | samples (touch / hover) | precision | recall | F1 | error mean / p95 mm | hovers ≥10 mm called touch | 1–4 / 4–7 / 7–10 mm called touch | hover height error mm | episode P / R / F1 (P with < 10 mm hovers) | false touches /min hovering 8–40 mm | fit RMS / max mm, grid |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in &self.rows {
             s += &format!(
-                "| {} | {} / {} | {:.2} % | {:.2} % | {:.2} % | {:.2} / {:.2} | {:.2} % | {:.0} / {:.0} / {:.0} % | {:.1} | {:.2} / {:.2} / {:.2} | {:.2} | {:.2} / {:.2}, {g}x{g} |\n",
+                "| {} | {} / {} | {:.2} % | {:.2} % | {:.2} % | {:.2} / {:.2} | {:.2} % | {:.0} / {:.0} / {:.0} % | {:.1} | {:.2} / {:.2} / {:.2} ({:.2}) | {:.2} | {:.2} / {:.2}, {g}x{g} |\n",
                 r.surface,
                 r.touching,
                 r.hovering,
@@ -602,6 +609,7 @@ impl SurfaceEval {
                 r.episode_precision,
                 r.episode_recall,
                 r.episode_f1,
+                r.episode_precision_below_10mm,
                 r.false_touches_per_min,
                 r.fit_rms_mm,
                 r.fit_max_mm,
