@@ -76,6 +76,8 @@ pub struct SurfaceRow {
     /// Touches started per minute of frames in which every finger is 8 mm
     /// up or more (and one at most 40 mm).
     pub false_touches_per_min: f64,
+    /// Recall by the number of extended fingers of the hand (1 to 5).
+    pub recall_by_fingers: [f64; 5],
     /// B-spline fit RMS, mm (worst of the two views).
     pub fit_rms_mm: f64,
     /// B-spline fit largest error, mm (worst of the two views).
@@ -107,6 +109,7 @@ struct Counts {
     fp: u64,
     fn_: u64,
     hover_fp: u64,
+    by_fingers: [(u64, u64); 5],
     near: [(u64, u64); 3],
     errors: Vec<f64>,
     height_errors: Vec<f64>,
@@ -131,6 +134,10 @@ impl Counts {
         self.fp += o.fp;
         self.fn_ += o.fn_;
         self.hover_fp += o.hover_fp;
+        for (a, b) in self.by_fingers.iter_mut().zip(&o.by_fingers) {
+            a.0 += b.0;
+            a.1 += b.1;
+        }
         for (a, b) in self.near.iter_mut().zip(&o.near) {
             a.0 += b.0;
             a.1 += b.1;
@@ -188,6 +195,7 @@ impl Counts {
                 .copied()
                 .unwrap_or(0.0),
             hover_false_rate: ratio(self.hover_fp, self.hovering),
+            recall_by_fingers: self.by_fingers.map(|(a, b)| ratio(a, b)),
             near_called: self.near.map(|(a, b)| ratio(a, b)),
             hover_height_error_mm: mean(&self.height_errors),
             episode_recall: er,
@@ -325,6 +333,12 @@ fn run_rig(
                 })
                 .collect();
             let truth = session.truth(i);
+            let hand_size: BTreeMap<u32, usize> = session
+                .scene(i)
+                .hands
+                .iter()
+                .flat_map(|h| h.fingers.iter().map(move |f| (f.id, h.fingers.len())))
+                .collect();
             let fingers: Vec<_> = truth.contacts.iter().filter(|t| t.in_workspace).collect();
             let pos: Vec<(f32, f32)> = fingers.iter().map(|t| (t.u, t.v)).collect();
             let matched = match_nearest(&pos, &dets, mm_per_px);
@@ -338,6 +352,9 @@ fn run_rig(
                 let called = det.is_some_and(|d| d.touching);
                 if t.touching {
                     c.touching += 1;
+                    let k = hand_size.get(&t.finger).copied().unwrap_or(1).clamp(1, 5) - 1;
+                    c.by_fingers[k].1 += 1;
+                    c.by_fingers[k].0 += u64::from(called);
                     if called {
                         c.tp += 1;
                         let d = det.map_or(0.0, |d| (d.u - t.u).hypot(d.v - t.v) * mm_per_px);
