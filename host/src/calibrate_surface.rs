@@ -373,21 +373,6 @@ pub fn calibrate_surface(
             if detector.detect(&frame, &mut contacts, &mut stats).is_err() {
                 continue;
             }
-            if std::env::var("OMNISURF_DEBUG").is_ok() {
-                eprintln!(
-                    "target frame {i}: {} points, {} hands, {} small, {} narrow, {} tips, {:?}",
-                    stats.points_kept,
-                    stats.blobs_found,
-                    stats.rejected_small,
-                    stats.rejected_narrow,
-                    detector.fingertips().len(),
-                    detector
-                        .fingertips()
-                        .iter()
-                        .map(|t| t.distance_mm)
-                        .collect::<Vec<_>>()
-                );
-            }
             if let Some(tip) = detector
                 .fingertips()
                 .iter()
