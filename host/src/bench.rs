@@ -44,7 +44,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Times `work` over `frames` in `batches` batches, returning the median µs per frame.
-fn time_per_frame(frames: usize, batches: usize, mut work: impl FnMut(usize)) -> f64 {
+pub(crate) fn time_per_frame(frames: usize, batches: usize, mut work: impl FnMut(usize)) -> f64 {
     let mut samples = Vec::with_capacity(batches);
     for _ in 0..batches {
         let start = Instant::now();
@@ -207,5 +207,5 @@ pub fn command(batches: usize) -> Result<(), String> {
         "frame arrival to its touch events' bytes read from a serial pty, at 30 fps: median {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} events)",
         l.median_us, l.p99_us, l.max_us, l.events
     );
-    Ok(())
+    crate::bench_surface::command(batches)
 }

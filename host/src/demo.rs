@@ -87,7 +87,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
         RunOptions::default(),
         |p, info, events| {
             all.extend_from_slice(events);
-            let Some(d) = p.detector(0) else {
+            let Some(d) = p.detector(0).and_then(|d| d.lateral()) else {
                 return;
             };
             let contacts = d
@@ -141,6 +141,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let mut depth = depth_image(&buf, w, h, camera.depth_unit_mm, (500.0, 2500.0));
     let zone = sensors
         .detector(0)
+        .and_then(|d| d.lateral())
         .map(|d| d.zone().clone())
         .ok_or("no sensor")?;
     draw_zone(&mut depth, &zone);

@@ -82,7 +82,7 @@ pub fn fusion(seed: u64, crossings: usize, pictures: &Path) -> Result<FusionEval
 pub fn calibrated(
     array: &SensorArray,
     seed: u64,
-) -> Result<(Sensors, Vec<CalibrationFigures>), String> {
+) -> Result<(Sensors<'static>, Vec<CalibrationFigures>), String> {
     let mut calibrations = Vec::new();
     let mut figures = Vec::new();
     for (k, rig) in array.sensors.iter().enumerate() {
@@ -93,7 +93,7 @@ pub fn calibrated(
         let (calib, _, report) =
             calibrate_lateral(session.frames.as_mut(), &session.targets, &options)
                 .map_err(|e| format!("{name}: {e}"))?;
-        calibrations.push((k as u8, calib));
+        calibrations.push((k as u8, calib.into()));
         figures.push(CalibrationFigures::from(&report));
     }
     Ok((
@@ -106,7 +106,7 @@ pub fn calibrated(
 pub fn fused_events(
     array: &SensorArray,
     script: &SimScenario,
-    sensors: &mut Sensors,
+    sensors: &mut Sensors<'_>,
 ) -> Result<(Vec<TouchEvent>, u64), String> {
     let streams: Vec<Box<dyn FrameStream>> = array
         .sensors

@@ -1,14 +1,19 @@
 //! The omnisurf program's library: calibration, running, evaluation, pictures.
 pub mod bench;
 pub mod bench_serial;
+pub mod bench_surface;
 pub mod board;
+pub mod bspline_fit;
 pub mod calib_file;
+pub mod calib_surface;
 pub mod calibrate;
+pub mod calibrate_surface;
 pub mod cli;
 pub mod demo;
 pub mod eval;
 pub mod eval_fusion;
 pub mod eval_gestures;
+pub mod eval_surface;
 pub mod fit;
 pub mod frames;
 pub mod gestures;
@@ -20,3 +25,4 @@ pub mod run;
 pub mod scenarios;
 pub mod sensors;
 pub mod stream;
+pub mod surface_cli;

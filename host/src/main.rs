@@ -11,7 +11,7 @@ use omnisurf::frames::Frames;
 use omnisurf::jsonl::JsonlWriter;
 use omnisurf::run::{run, Outputs, RunOptions};
 use omnisurf::scenarios;
-use omnisurf::sensors::Sensors;
+use omnisurf::sensors::{Calibration, Sensors};
 use omnisurf::stream::{Faulty, FrameStream, Paced, Sequential};
 use omnisurf_core::fusion::FusionConfig;
 use omnisurf_replay::{Fakenect, Recording};
@@ -31,6 +31,8 @@ struct Cli {
 enum Method {
     /// TR-459: the camera looks along a flat surface.
     Lateral,
+    /// Omni-surface: the camera looks at a surface of any shape.
+    Surface,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -41,6 +43,25 @@ enum Evaluation {
     Gestures,
     /// Several sensors as one surface: hand-overs on two- and three-sensor arrays.
     Fusion,
+    /// The surface method on simulated surfaces (flat, curved, concave, convex, bumpy).
+    Surface,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum SurfaceModelArg {
+    /// B-spline surface fitted to the empty surface (the paper's method).
+    Bspline,
+    /// Per-pixel background mean and spread (the baseline).
+    Background,
+}
+
+impl From<SurfaceModelArg> for omnisurf::calibrate_surface::ModelChoice {
+    fn from(m: SurfaceModelArg) -> Self {
+        match m {
+            SurfaceModelArg::Bspline => Self::BSpline,
+            SurfaceModelArg::Background => Self::Background,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -98,6 +119,15 @@ enum Command {
         /// Workspace Q in display coordinates, u,v;u,v;... (default: hull of the contacts).
         #[arg(long)]
         workspace: Option<String>,
+        /// Surface mode: frames of the empty surface at the start of the recording.
+        #[arg(long, default_value_t = 30)]
+        empty_frames: usize,
+        /// Surface mode: E, the RMS error the B-spline fit must reach, mm.
+        #[arg(long, default_value_t = 1.5)]
+        max_rms: f64,
+        /// Surface mode: the surface model.
+        #[arg(long, value_enum, default_value = "bspline")]
+        model: SurfaceModelArg,
     },
     /// Detect touches and write events.
     Run {
@@ -189,6 +219,15 @@ enum Command {
         /// Hand-overs per sensor array (fusion).
         #[arg(long, default_value_t = 120)]
         crossings: usize,
+        /// Surface evaluation: seconds of session per surface type and view.
+        #[arg(long, default_value_t = 80.0)]
+        seconds: f32,
+        /// Surface evaluation: the surface model.
+        #[arg(long, value_enum, default_value = "bspline")]
+        model: SurfaceModelArg,
+        /// Surface evaluation: surface types (comma-separated; default all).
+        #[arg(long, value_delimiter = ',')]
+        surfaces: Vec<String>,
     },
     /// Benchmark the core pipeline against a plain copy of the zone.
     Bench {
@@ -217,6 +256,16 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// A sensor's calibration as loaded, owning what its detector borrows.
+#[allow(clippy::large_enum_variant)] // one per sensor, made once
+enum Loaded {
+    Lateral(omnisurf_core::calib::LateralCalibration),
+    Surface(
+        omnisurf_core::surface_pipeline::SurfaceCalibration,
+        omnisurf::calibrate_surface::MapBuffers,
+    ),
 }
 
 fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames + Send>, String> {
@@ -286,6 +335,49 @@ fn calibration_id(path: &std::path::Path) -> u32 {
 fn execute(command: Command) -> Result<(), String> {
     match command {
         Command::Sim {
+            method: Method::Surface,
+            scenario,
+            out,
+            seed,
+            duration,
+        } => {
+            let n = omnisurf::surface_cli::write_sim(&scenario, seed, duration, &out)?;
+            println!("wrote {n} frames of `{scenario}` to {}", out.display());
+            Ok(())
+        }
+        Command::Calibrate {
+            mode: Method::Surface,
+            source,
+            targets,
+            out,
+            workspace,
+            empty_frames,
+            max_rms,
+            model,
+            ..
+        } => {
+            let mut frames = match source {
+                SourceSpec::Sim(_) => {
+                    return Err(
+                        "calibrate reads recordings: expected replay:DIR or fakenect:DIR".into(),
+                    )
+                }
+                s => open_frames(&s, 0)?,
+            };
+            let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
+            let options = omnisurf::calibrate_surface::SurfaceOptions {
+                empty_frames,
+                fit: omnisurf::bspline_fit::FitOptions {
+                    max_rms_mm: max_rms,
+                    ..Default::default()
+                },
+                model: model.into(),
+                workspace_uv: workspace.as_deref().map(cli::polygon).transpose()?,
+                ..Default::default()
+            };
+            omnisurf::surface_cli::calibrate(frames.as_mut(), &targets, &options, &out)
+        }
+        Command::Sim {
             method: Method::Lateral,
             scenario,
             out,
@@ -315,6 +407,7 @@ fn execute(command: Command) -> Result<(), String> {
             zone_rows,
             depth_range,
             workspace,
+            ..
         } => {
             let [near, far] = cli::numbers::<2>(&depth_range, "depth range")?;
             let horizon = horizon
@@ -421,23 +514,41 @@ fn execute(command: Command) -> Result<(), String> {
                 (None, Some(b)) => b.display,
                 (None, None) => (1024, 768),
             };
-            let mut calibrated = Vec::new();
+            // Every file's sensors in order; a surface sensor's map is kept
+            // here, borrowed by its detector.
+            let mut loaded = Vec::new();
             for path in &calibs {
                 let file = CalibrationFile::load(path).map_err(|e| e.to_string())?;
                 for sensor in &file.sensor {
-                    let core = sensor
-                        .to_core()
-                        .map_err(|e| format!("{}: {e}", path.display()))?;
-                    calibrated.push((sensor.id, core));
+                    let here = |e: String| format!("{}: {e}", path.display());
+                    loaded.push(match sensor.mode {
+                        omnisurf::calib_file::Mode::Surface => {
+                            let (core, maps) = omnisurf::surface_cli::load(sensor, path)?;
+                            (sensor.id, Loaded::Surface(core, maps))
+                        }
+                        omnisurf::calib_file::Mode::Lateral => {
+                            (sensor.id, Loaded::Lateral(sensor.to_core().map_err(here)?))
+                        }
+                    });
                 }
             }
-            if calibrated.len() != sources.len() {
+            if loaded.len() != sources.len() {
                 return Err(format!(
                     "{} sources for {} calibrated sensors: give one --source per sensor, in order",
                     sources.len(),
-                    calibrated.len()
+                    loaded.len()
                 ));
             }
+            let calibrated = loaded
+                .iter()
+                .map(|(id, l)| {
+                    let c = match l {
+                        Loaded::Lateral(c) => Calibration::Lateral(c.clone()),
+                        Loaded::Surface(c, maps) => Calibration::Surface(c.clone(), maps.map()),
+                    };
+                    (*id, c)
+                })
+                .collect();
             let mut sensors = Sensors::new(calibrated, FusionConfig::default())?;
             let mut outputs = outputs(&sink, display)?;
             if gestures || gesture_map.is_some() {
@@ -555,8 +666,34 @@ fn execute(command: Command) -> Result<(), String> {
             seed,
             minutes,
             crossings,
+            seconds,
+            model,
+            surfaces,
         } => {
             let (json, table, name) = match method {
+                Evaluation::Surface => {
+                    let kinds = omnisurf_sim::SurfaceKind::ALL
+                        .into_iter()
+                        .filter(|k| surfaces.is_empty() || surfaces.iter().any(|s| s == k.name()))
+                        .collect::<Vec<_>>();
+                    if kinds.is_empty() {
+                        return Err(format!(
+                            "--surfaces: none of {surfaces:?} is flat, curved, concave, convex or bumpy"
+                        ));
+                    }
+                    let report = omnisurf::eval_surface::surface(
+                        seed,
+                        seconds,
+                        model.into(),
+                        &kinds,
+                        &pictures,
+                    )?;
+                    (
+                        serde_json::to_string_pretty(&report),
+                        report.table(),
+                        "eval-surface.json",
+                    )
+                }
                 Evaluation::Lateral => {
                     let report = omnisurf::eval::lateral(seed, minutes, &pictures)?;
                     (

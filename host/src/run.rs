@@ -262,10 +262,10 @@ impl Source {
 /// last heartbeat per sensor says so.
 pub fn run(
     sources: Vec<Box<dyn FrameStream + '_>>,
-    sensors: &mut Sensors,
+    sensors: &mut Sensors<'_>,
     out: &mut Outputs,
     options: RunOptions,
-    mut on_step: impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
+    mut on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
 ) -> Result<RunSummary, String> {
     if sources.len() != sensors.len() {
         return Err(format!(
@@ -275,7 +275,7 @@ pub fn run(
         ));
     }
     let numbers: Vec<u8> = (0..sensors.len())
-        .map(|k| sensors.detector(k).map_or(k as u8, |d| d.sensor()))
+        .map(|k| sensors.sensor(k).unwrap_or(k as u8))
         .collect();
     std::thread::scope(|scope| {
         let mut streams = Vec::new();
@@ -322,9 +322,9 @@ pub fn run(
 }
 
 /// The state of a run.
-struct Loop<'a> {
+struct Loop<'a, 's> {
     sources: Vec<Source>,
-    sensors: &'a mut Sensors,
+    sensors: &'a mut Sensors<'s>,
     out: &'a mut Outputs,
     options: RunOptions,
     summary: RunSummary,
@@ -352,10 +352,10 @@ fn io(e: std::io::Error) -> String {
     format!("writing events: {e}")
 }
 
-impl Loop<'_> {
+impl Loop<'_, '_> {
     fn run(
         mut self,
-        on_step: &mut impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
+        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
     ) -> Result<RunSummary, String> {
         let live = self.sources.iter().any(|s| s.live);
         loop {
@@ -523,7 +523,7 @@ impl Loop<'_> {
     /// of it, one per source.
     fn step(
         &mut self,
-        on_step: &mut impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
+        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
     ) -> Result<(), String> {
         let Some(t0) = self.sources.iter().filter_map(Source::frame_t).min() else {
             return Ok(());
@@ -687,7 +687,7 @@ impl Loop<'_> {
     /// Every source has ended: touches still down are cancelled.
     fn finish(
         mut self,
-        on_step: &mut impl FnMut(&Sensors, FrameInfo, &[TouchEvent]),
+        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
     ) -> Result<RunSummary, String> {
         let last = self.last;
         self.events.clear();

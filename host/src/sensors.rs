@@ -1,8 +1,8 @@
-//! One surface seen by one or more sensors: a detector per sensor, the
-//! multi-sensor merge (`core::fusion`, TR-459 Sec. 3.3) and one tracker, so a
-//! finger keeps its touch id when it moves from one sensor's area into the
-//! next. With one sensor the merge is skipped and this is the core's
-//! `Pipeline`, step for step.
+//! One surface seen by one or more sensors: a detector per sensor (lateral
+//! or surface method), the multi-sensor merge (`core::fusion`, TR-459 Sec.
+//! 3.3) and one tracker, so a finger keeps its touch id when it moves from
+//! one sensor's area into the next. With one sensor the merge is skipped and
+//! this is the core's `Pipeline` (or `SurfacePipeline`), step for step.
 
 use omnisurf_core::calib::LateralCalibration;
 use omnisurf_core::config::{MAX_BLOBS, MAX_SENSORS};
@@ -12,6 +12,7 @@ use omnisurf_core::fusion::{Fusion, FusionConfig, FusionStats, SensorGeometry};
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::LateralDetector;
 use omnisurf_core::stats::FrameStats;
+use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceDetector, SurfaceMap};
 use omnisurf_core::tracker::{Detection, Tracker};
 
 /// Events of one time step.
@@ -20,10 +21,58 @@ pub type Events = heapless::Vec<TouchEvent, { omnisurf_core::config::MAX_EVENTS 
 /// Every sensor's detections of one step, before the merge.
 type StepDetections = heapless::Vec<Detection, { MAX_BLOBS * MAX_SENSORS }>;
 
+/// One sensor's calibration, by method. A surface sensor's map (per-sample
+/// band and surface depth) is borrowed from the caller, who keeps it.
+#[allow(clippy::large_enum_variant)] // a handful, made once per run
+pub enum Calibration<'a> {
+    /// TR-459: the camera looks along the surface.
+    Lateral(LateralCalibration),
+    /// Omni-surface: the camera looks at the surface.
+    Surface(SurfaceCalibration, SurfaceMap<'a>),
+}
+
+impl From<LateralCalibration> for Calibration<'_> {
+    fn from(c: LateralCalibration) -> Self {
+        Self::Lateral(c)
+    }
+}
+
+/// One sensor's detection stages.
+#[derive(Debug)]
+pub enum Detector<'a> {
+    /// The lateral method.
+    Lateral(Box<LateralDetector>),
+    /// The surface method.
+    Surface(Box<SurfaceDetector<'a>>),
+}
+
+impl Detector<'_> {
+    fn detect(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        out: &mut heapless::Vec<Detection, MAX_BLOBS>,
+        stats: &mut FrameStats,
+    ) -> Result<(), FrameError> {
+        match self {
+            Self::Lateral(d) => d.detect(frame, out, stats),
+            Self::Surface(d) => d.detect(frame, out, stats),
+        }
+    }
+
+    /// The lateral detector, if this is one (for pictures of its last frame).
+    pub fn lateral(&self) -> Option<&LateralDetector> {
+        match self {
+            Self::Lateral(d) => Some(d),
+            Self::Surface(_) => None,
+        }
+    }
+}
+
 /// The detectors, the merge and the tracker of one surface.
-#[derive(Debug, Clone)]
-pub struct Sensors {
-    detectors: Vec<Box<LateralDetector>>,
+#[derive(Debug)]
+pub struct Sensors<'a> {
+    detectors: Vec<Detector<'a>>,
+    numbers: Vec<u8>,
     fusion: Option<Fusion>,
     tracker: Tracker,
 }
@@ -40,48 +89,64 @@ pub struct StepStats {
     pub refused: Vec<(usize, FrameError)>,
 }
 
-impl Sensors {
+impl<'a> Sensors<'a> {
     /// Sensors from their calibrations (sensor number, calibration), in the
     /// order their sources are given; the tracker settings are the first's.
     pub fn new(
-        calibrations: Vec<(u8, LateralCalibration)>,
+        calibrations: Vec<(u8, Calibration<'a>)>,
         fusion: FusionConfig,
     ) -> Result<Self, String> {
-        let first = calibrations
-            .first()
-            .ok_or("no sensor calibrated")?
-            .1
-            .tracker;
         let mut geometry = Vec::new();
         let mut detectors = Vec::new();
+        let mut numbers = Vec::new();
+        let mut tracker = None;
         for (sensor, calib) in calibrations {
+            let (to_surface, homography, workspace) = match &calib {
+                Calibration::Lateral(c) => (c.to_surface, c.homography, c.workspace.clone()),
+                Calibration::Surface(c, _) => (c.to_surface, c.homography, c.workspace.clone()),
+            };
             geometry.push(
                 SensorGeometry::new_checked(
                     sensor,
-                    calib.to_surface.camera_position().xy(),
-                    calib.homography,
-                    &calib.workspace,
+                    to_surface.camera_position().xy(),
+                    homography,
+                    &workspace,
                 )
                 .map_err(|e| e.to_string())?,
             );
-            detectors.push(Box::new(
-                LateralDetector::new(calib, sensor).map_err(|e| format!("sensor {sensor}: {e}"))?,
-            ));
+            let refused = |e: &dyn std::fmt::Display| format!("sensor {sensor}: {e}");
+            detectors.push(match calib {
+                Calibration::Lateral(c) => {
+                    tracker.get_or_insert(c.tracker);
+                    Detector::Lateral(Box::new(
+                        LateralDetector::new(c, sensor).map_err(|e| refused(&e))?,
+                    ))
+                }
+                Calibration::Surface(c, map) => {
+                    tracker.get_or_insert(c.tracker);
+                    Detector::Surface(Box::new(
+                        SurfaceDetector::new(c, map, sensor).map_err(|e| refused(&e))?,
+                    ))
+                }
+            });
+            numbers.push(sensor);
         }
+        let tracker = tracker.ok_or("no sensor calibrated")?;
         let fusion = match geometry.len() {
             0 | 1 => None,
             _ => Some(Fusion::new_checked(&geometry, fusion).map_err(|e| e.to_string())?),
         };
         Ok(Self {
             detectors,
+            numbers,
             fusion,
-            tracker: Tracker::new(first),
+            tracker: Tracker::new(tracker),
         })
     }
 
     /// One sensor on its own.
-    pub fn single(calibration: LateralCalibration, sensor: u8) -> Result<Self, String> {
-        Self::new(vec![(sensor, calibration)], FusionConfig::default())
+    pub fn single(calibration: impl Into<Calibration<'a>>, sensor: u8) -> Result<Self, String> {
+        Self::new(vec![(sensor, calibration.into())], FusionConfig::default())
     }
 
     /// Number of sensors.
@@ -95,8 +160,13 @@ impl Sensors {
     }
 
     /// Detector `k` (in source order), for inspection of its last frame.
-    pub fn detector(&self, k: usize) -> Option<&LateralDetector> {
-        self.detectors.get(k).map(|d| d.as_ref())
+    pub fn detector(&self, k: usize) -> Option<&Detector<'a>> {
+        self.detectors.get(k)
+    }
+
+    /// The number of the sensor of source `k`.
+    pub fn sensor(&self, k: usize) -> Option<u8> {
+        self.numbers.get(k).copied()
     }
 
     /// The merge, if there are several sensors.
@@ -164,7 +234,7 @@ impl Sensors {
     /// Sensor `k` (source order) was lost: the touches it saw last are
     /// cancelled; with one sensor, all of them.
     pub fn sensor_lost(&mut self, k: usize, info: FrameInfo, events: &mut Events) -> u16 {
-        let Some(sensor) = self.detectors.get(k).map(|d| d.sensor()) else {
+        let Some(sensor) = self.sensor(k) else {
             return self.tracker.touches_down() as u16;
         };
         let t = if self.detectors.len() == 1 {

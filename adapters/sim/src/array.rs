@@ -10,6 +10,7 @@
 //! people mount them, and is calibrated on its own.
 
 use crate::rig::{xtion_intrinsics, CameraPose, Display, Rig, SurfaceExtent};
+use crate::surface::Relief;
 
 /// Distance between neighbouring sensors, mm.
 pub const SPACING_MM: f32 = 1200.0;
@@ -131,6 +132,7 @@ fn sensor(
         user_yaw_deg: -90.0,
         depth_range_mm: (NEAR_MM - 100.0, FAR_MM + 150.0),
         targets_uv: None,
+        relief: Relief::Flat,
     };
     rig.workspace = rig.visible_display(15.0);
     // Calibration targets over the largest x range seen at every depth.

@@ -10,6 +10,7 @@ use omnisurf_core::geometry::{GeometryError, Homography, RigidTransform};
 use omnisurf_core::nalgebra::{Matrix3, Vector3};
 
 use crate::math::V3;
+use crate::surface::Relief;
 
 /// Focal length (pixels) of an Asus Xtion / Kinect v1 depth camera at 640x480
 /// (58° horizontal field of view: 320 / tan 29° = 577; 570.3 is the usual
@@ -215,6 +216,8 @@ pub struct Rig {
     /// are spread; `None`: the whole display. A sensor of an array sees only
     /// its part of the shared display.
     pub targets_uv: Option<[f32; 4]>,
+    /// Shape of the surface over z = 0 (flat for the lateral rigs).
+    pub relief: Relief,
 }
 
 /// Rows of finger above the farthest touch that the zone must also hold.
@@ -269,6 +272,7 @@ impl Rig {
             user_yaw_deg: -90.0,
             depth_range_mm: (600.0, 1900.0),
             targets_uv: None,
+            relief: Relief::Flat,
         };
         rig.workspace = rig.visible_display(15.0);
         rig
@@ -321,6 +325,7 @@ impl Rig {
             user_yaw_deg: -90.0,
             depth_range_mm: (1000.0, 1800.0),
             targets_uv: None,
+            relief: Relief::Flat,
         }
     }
 
