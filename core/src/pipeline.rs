@@ -208,10 +208,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         let t = self
             .tracker
             .update(&contacts, info.index, info.t_us, events);
-        stats.tracks = t.tracks;
-        stats.touches_down = t.touches_down;
-        stats.tracks_refused = t.tracks_refused;
-        stats.events_dropped = t.events_dropped;
+        let stats = stats.with_tracking(&t);
         trace!(
             "frame {}: {} points, {} blobs, {} contacts, {} near, {} tracks, {} down",
             info.index,
@@ -239,12 +236,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         events: &mut Vec<TouchEvent, E>,
     ) -> FrameStats {
         let t = self.tracker.cancel_all(info.index, info.t_us, events);
-        FrameStats {
-            tracks: t.tracks,
-            touches_down: t.touches_down,
-            events_dropped: t.events_dropped,
-            ..FrameStats::default()
-        }
+        FrameStats::default().with_tracking(&t)
     }
 }
 

@@ -39,3 +39,17 @@ pub struct FrameStats {
     /// Events that did not fit the caller's event buffer.
     pub events_dropped: u16,
 }
+
+impl FrameStats {
+    /// These counters with the tracker's (tracks, touches down, refused,
+    /// dropped events) of the same frame.
+    pub fn with_tracking(self, t: &crate::tracker::TrackerStats) -> Self {
+        Self {
+            tracks: t.tracks,
+            touches_down: t.touches_down,
+            tracks_refused: t.tracks_refused,
+            events_dropped: self.events_dropped.saturating_add(t.events_dropped),
+            ..self
+        }
+    }
+}

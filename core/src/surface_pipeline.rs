@@ -777,10 +777,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeli
         let t = self
             .tracker
             .update(&contacts, info.index, info.t_us, events);
-        stats.tracks = t.tracks;
-        stats.touches_down = t.touches_down;
-        stats.tracks_refused = t.tracks_refused;
-        stats.events_dropped = t.events_dropped;
+        let stats = stats.with_tracking(&t);
         Ok(stats)
     }
 
@@ -790,12 +787,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeli
         events: &mut Vec<TouchEvent, E>,
     ) -> FrameStats {
         let t = self.tracker.cancel_all(info.index, info.t_us, events);
-        FrameStats {
-            tracks: t.tracks,
-            touches_down: t.touches_down,
-            events_dropped: t.events_dropped,
-            ..FrameStats::default()
-        }
+        FrameStats::default().with_tracking(&t)
     }
 }
 

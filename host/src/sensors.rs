@@ -224,10 +224,7 @@ impl<'a> Sensors<'a> {
         let t = self
             .tracker
             .update(detections, info.index, info.t_us, events);
-        stats.frames.tracks = t.tracks;
-        stats.frames.touches_down = t.touches_down;
-        stats.frames.tracks_refused = t.tracks_refused;
-        stats.frames.events_dropped = stats.frames.events_dropped.saturating_add(t.events_dropped);
+        stats.frames = stats.frames.with_tracking(&t);
         Ok(stats)
     }
 
