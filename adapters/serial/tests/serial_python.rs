@@ -206,7 +206,9 @@ fn peer_closes_and_reopens_mid_run() {
     assert!(resumed, "delivery did not resume: {:?}", sink.stats());
     let st = sink.close(Duration::from_secs(2));
     assert!(st.link_up);
-    assert!(worst < Duration::from_millis(5), "a push took {worst:?}");
+    // A push that waited for the port would take the write timeout (100 ms)
+    // or the reopen retry (200 ms); a busy machine may delay one by a few ms.
+    assert!(worst < Duration::from_millis(50), "a push took {worst:?}");
     // Sequence numbers show the outage as a gap.
     let got = reader.messages();
     assert!(got[0].seq >= 60, "{:?}", got[0].seq);
@@ -223,16 +225,22 @@ fn slow_reader_fills_the_queue_and_oldest_are_dropped() {
     cfg.capacity = 64;
     let sink = spawn(cfg).unwrap();
     let mut worst = Duration::ZERO;
+    let mut pushing = Duration::ZERO;
     let mut drops = Vec::new();
     let n = 20_000u32;
     for i in 0..n {
+        let t = Instant::now();
         push_timed(&sink, touch(i), &mut worst);
+        pushing += t.elapsed();
         if i % 2000 == 1999 {
             drops.push(sink.stats().dropped_overflow);
             std::thread::sleep(Duration::from_millis(20));
         }
     }
-    assert!(worst < Duration::from_millis(5), "a push took {worst:?}");
+    // Pushes that waited for this reader would take as long as it takes to
+    // read them: 20,000 touch frames at 32 kB/s, about 30 s.
+    assert!(pushing < Duration::from_secs(3), "pushing took {pushing:?}");
+    assert!(worst < Duration::from_millis(50), "a push took {worst:?}");
     assert!(
         drops.windows(2).all(|w| w[1] >= w[0]) && drops.last() > drops.first(),
         "{drops:?}"

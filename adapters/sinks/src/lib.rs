@@ -540,7 +540,9 @@ mod tests {
         for _ in 0..200 {
             sink.push(ev());
         }
-        assert!(t0.elapsed() < Duration::from_millis(50), "push blocked");
+        // Blocking on the 5 ms link would take a second; a busy machine
+        // may preempt the pushes for a few ms.
+        assert!(t0.elapsed() < Duration::from_millis(500), "push blocked");
         let st = sink.close(Duration::from_secs(2));
         let got: Vec<u32> = rx.try_iter().collect();
         assert!(st.dropped_overflow >= 150, "{st:?}");
