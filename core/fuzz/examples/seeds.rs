@@ -325,7 +325,7 @@ fn main() -> Result<()> {
 }
 
 /// The first `n` frames of a source.
-struct Truncated(Box<dyn omnisurf::frames::Frames>, usize);
+struct Truncated(Box<dyn omnisurf::frames::Frames + Send>, usize);
 
 impl omnisurf::frames::Frames for Truncated {
     fn camera(&self) -> &CameraInfo {
