@@ -78,6 +78,18 @@ const HYSTERESIS_RADIUS_MM: f32 = 25.0;
 const NO_HAND: u16 = u16::MAX;
 /// Largest number of samples averaged at a tip.
 const MAX_TIP_POINTS: usize = 16;
+/// Pixels averaged into the lowest part of a fingertip.
+const LOW_POINTS: usize = 10;
+/// Every pixel within this many grid samples of a tip's end is read.
+const REFINE_SAMPLES: i32 = 4;
+
+/// The lowest part of a fingertip: mean height (above the surface map) and
+/// mean position (surface frame) of its lowest pixels.
+#[derive(Debug, Clone, Copy)]
+struct LowPart {
+    height: f32,
+    point: Vector3<f32>,
+}
 
 /// How the distance of a fingertip to the surface is measured.
 // The B-spline is 3 KB and the background variant holds nothing; made once
@@ -393,7 +405,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         let hands = self.hands(stats);
         self.finger_parts(&hands);
         ccl::label(&self.fingers, t.merge_distance_mm, &mut self.finger_labels);
-        self.find_tips(&hands, stats);
+        self.find_tips(frame, &hands, stats);
         self.touching_before.clear();
         for tip in &self.tips {
             if tip.touching {
@@ -565,7 +577,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     /// Each finger's tip: the extreme sample away from its hand's centre,
     /// averaged with the next few, its distance to the surface and the
     /// contact decision.
-    fn find_tips(&mut self, hands: &[Hand], stats: &mut FrameStats) {
+    fn find_tips(&mut self, frame: &DepthFrame<'_>, hands: &[Hand], stats: &mut FrameStats) {
         self.tips.clear();
         let t = self.calib.thresholds;
         let n = usize::from(self.finger_labels.count()).min(MAX_FINGERTIPS);
@@ -633,18 +645,21 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 continue;
             };
             let mut tip = Vector3::zeros();
-            let mut depth_gap = 0.0;
             for &(_, i) in &best {
                 if let Some(p) = self.fingers.get(i) {
                     tip += p.surface;
-                    depth_gap += self.depth_gap(p);
                 }
             }
-            let m = best.len().max(1) as f32;
-            tip /= m;
+            tip /= best.len().max(1) as f32;
+            let Some(end_point) = self.fingers.get(end).copied() else {
+                continue;
+            };
+            let low = self.lowest_near_tip(frame, &end_point, &best);
             let distance = match &self.calib.model {
-                SurfaceModel::BSpline(s) => s.closest(&tip, s.guess(&tip.xy())).distance,
-                SurfaceModel::Background => depth_gap / m,
+                SurfaceModel::BSpline(s) => {
+                    s.closest(&low.point, s.guess(&low.point.xy())).distance
+                }
+                SurfaceModel::Background => low.height,
             };
             let contact = tip.xy() - dir * t.tip_offset_mm;
             let was = self
@@ -673,8 +688,89 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         }
     }
 
-    /// Height of a candidate above the background along its ray's normal.
-    fn depth_gap(&self, p: &ZonePoint) -> f32 {
+    /// The lowest part of a fingertip, read from every image pixel around
+    /// its end sample (the grid skips the thin crescent a steep finger
+    /// shows of its tip): the mean of the [`LOW_POINTS`] lowest candidates
+    /// within the merge distance of the tip's samples.
+    fn lowest_near_tip(
+        &self,
+        frame: &DepthFrame<'_>,
+        end: &ZonePoint,
+        tip_samples: &[(f32, usize)],
+    ) -> LowPart {
+        let g = self.grid;
+        let step = i32::from(g.stride);
+        let reach = REFINE_SAMPLES * step;
+        let (ex, ey) = g.pixel(end.col, end.level);
+        let (ex, ey) = (i32::from(ex), i32::from(ey));
+        let merge = self.calib.thresholds.merge_distance_mm;
+        let merge2 = merge * merge;
+        let unit = frame.depth_unit_mm();
+        let mut lowest: Vec<(f32, Vector3<f32>), LOW_POINTS> = Vec::new();
+        for y in (ey - reach).max(0)..=(ey + reach) {
+            let Some(row) = frame.row(y as u16) else {
+                break;
+            };
+            let level = (y + step / 2) / step;
+            for x in (ex - reach).max(0)..=(ex + reach) {
+                let Some(&d) = row.get(x as usize) else { break };
+                let col = (x + step / 2) / step;
+                if col >= i32::from(g.cols) || level >= i32::from(g.rows) {
+                    continue;
+                }
+                let i = level as usize * usize::from(g.cols) + col as usize;
+                let (Some(band), Some(s)) = (self.map.bands.get(i), self.map.depths.get(i)) else {
+                    continue;
+                };
+                if !band.contains(d) {
+                    continue;
+                }
+                let depth_mm = f32::from(d) * unit;
+                let cam = self
+                    .calib
+                    .intrinsics
+                    .deproject(x as f32, y as f32, depth_mm);
+                let point = self.calib.to_surface.apply(&cam);
+                let near_tip = tip_samples.iter().any(|&(_, k)| {
+                    self.fingers
+                        .get(k)
+                        .is_some_and(|q| (q.surface - point).norm_squared() < merge2)
+                });
+                if !near_tip {
+                    continue;
+                }
+                let height = (s.depth_mm - depth_mm) * s.height_per_mm;
+                if lowest.len() < LOW_POINTS {
+                    let _ = lowest.push((height, point));
+                } else if let Some(worst) = lowest
+                    .iter_mut()
+                    .max_by(|a, b| a.0.total_cmp(&b.0))
+                    .filter(|w| w.0 > height)
+                {
+                    *worst = (height, point);
+                }
+            }
+        }
+        let m = lowest.len().max(1) as f32;
+        let (height, point) = lowest
+            .iter()
+            .fold((0.0, Vector3::zeros()), |(h, p), (hk, pk)| (h + hk, p + pk));
+        if lowest.is_empty() {
+            // Cannot happen (the end sample is its own neighbour); the end
+            // sample stands in.
+            return LowPart {
+                height: self.height_of(end),
+                point: end.surface,
+            };
+        }
+        LowPart {
+            height: height / m,
+            point: point / m,
+        }
+    }
+
+    /// Height of a candidate above the surface map along its ray's normal.
+    fn height_of(&self, p: &ZonePoint) -> f32 {
         let i = usize::from(p.level) * usize::from(self.grid.cols) + usize::from(p.col);
         self.map
             .depths

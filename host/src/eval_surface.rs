@@ -8,6 +8,13 @@
 //! every frame: *touching* (0 mm) or *hovering* (10–40 mm up); fingers 1–10 mm
 //! up are neither and are reported apart (how often each is called a
 //! touch). A detection matches the truth finger within 20 mm of it.
+//!
+//! As in the paper's Table 1, whose samples are fingertips marked in the
+//! images, a touching fingertip is a sample when the sensor sees it: at
+//! least one depth pixel of its tip that camera and projector both reach
+//! ([`omnisurf_sim::visibility`]). Tips hidden behind their own finger or
+//! another one are counted apart, and recall and F1 over every finger,
+//! hidden ones included, are reported too.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -18,6 +25,7 @@ use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::surface::{self, Grid};
 use omnisurf_core::surface_pipeline::{SurfacePipeline, TouchPipeline};
+use omnisurf_sim::visibility::tip_pixels;
 use omnisurf_sim::write::{camera_info, replay_targets};
 use omnisurf_sim::{surface_calibration, surface_rig, surface_session, Rig, SurfaceKind, View};
 use serde::Serialize;
@@ -38,8 +46,10 @@ const CHUNK: u32 = 96;
 pub struct SurfaceRow {
     /// Surface type.
     pub surface: String,
-    /// Touching samples.
+    /// Touching samples (fingertips the sensor sees).
     pub touching: u64,
+    /// Touching fingers whose tip the sensor cannot see (not samples).
+    pub hidden_touching: u64,
     /// Hovering (10–40 mm) samples.
     pub hovering: u64,
     /// Touching samples called touches.
@@ -54,6 +64,10 @@ pub struct SurfaceRow {
     pub recall: f64,
     /// F1.
     pub f1: f64,
+    /// Recall over every touching finger, hidden tips included.
+    pub recall_all_fingers: f64,
+    /// F1 over every touching finger, hidden tips included.
+    pub f1_all_fingers: f64,
     /// Mean localisation error of the true positives, mm.
     pub error_mean_mm: f64,
     /// 95th percentile of it, mm.
@@ -104,6 +118,8 @@ pub struct SurfaceEval {
 #[derive(Default)]
 struct Counts {
     touching: u64,
+    hidden: u64,
+    hidden_called: u64,
     hovering: u64,
     tp: u64,
     fp: u64,
@@ -129,6 +145,8 @@ struct Counts {
 impl Counts {
     fn add(&mut self, o: &Counts) {
         self.touching += o.touching;
+        self.hidden += o.hidden;
+        self.hidden_called += o.hidden_called;
         self.hovering += o.hovering;
         self.tp += o.tp;
         self.fp += o.fp;
@@ -168,6 +186,9 @@ impl Counts {
         };
         let precision = ratio(self.tp, self.tp + self.fp);
         let recall = ratio(self.tp, self.tp + self.fn_);
+        let tp_all = self.tp + self.hidden_called;
+        let precision_all = ratio(tp_all, tp_all + self.fp);
+        let recall_all = ratio(tp_all, self.touching + self.hidden);
         let mut e = self.errors.clone();
         e.sort_by(f64::total_cmp);
         let mean = |v: &[f64]| {
@@ -182,6 +203,7 @@ impl Counts {
         SurfaceRow {
             surface: name.into(),
             touching: self.touching,
+            hidden_touching: self.hidden,
             hovering: self.hovering,
             true_positives: self.tp,
             false_positives: self.fp,
@@ -189,6 +211,8 @@ impl Counts {
             precision,
             recall,
             f1: f1(precision, recall),
+            recall_all_fingers: recall_all,
+            f1_all_fingers: f1(precision_all, recall_all),
             error_mean_mm: mean(&e),
             error_p95_mm: e
                 .get((e.len() as f64 * 0.95) as usize)
@@ -340,6 +364,10 @@ fn run_rig(
                 .flat_map(|h| h.fingers.iter().map(move |f| (f.id, h.fingers.len())))
                 .collect();
             let fingers: Vec<_> = truth.contacts.iter().filter(|t| t.in_workspace).collect();
+            let tip_pixels: BTreeMap<u32, u32> =
+                tip_pixels(&rig, &session.scene(i), session.noise.projector_offset_mm)
+                    .into_iter()
+                    .collect();
             let pos: Vec<(f32, f32)> = fingers.iter().map(|t| (t.u, t.v)).collect();
             let matched = match_nearest(&pos, &dets, mm_per_px);
             let mut used = vec![false; dets.len()];
@@ -350,7 +378,11 @@ fn run_rig(
                     used[*j] = true;
                 }
                 let called = det.is_some_and(|d| d.touching);
-                if t.touching {
+                let hidden = tip_pixels.get(&t.finger).is_none_or(|&n| n == 0);
+                if t.touching && hidden {
+                    c.hidden += 1;
+                    c.hidden_called += u64::from(called);
+                } else if t.touching {
                     c.touching += 1;
                     let k = hand_size.get(&t.finger).copied().unwrap_or(1).clamp(1, 5) - 1;
                     c.by_fingers[k].1 += 1;
@@ -605,17 +637,20 @@ impl SurfaceEval {
     /// The Markdown table of the README.
     pub fn table(&self) -> String {
         let mut s = String::from(
-            "| surface | samples (touch / hover) | precision | recall | F1 | error mean / p95 mm | hovers ≥10 mm called touch | 1–4 / 4–7 / 7–10 mm called touch | hover height error mm | episode P / R / F1 (P with < 10 mm hovers) | false touches /min hovering 8–40 mm | fit RMS / max mm, grid |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "| surface | samples (touch / hover), hidden tips | precision | recall | F1 | recall / F1 of all fingers | error mean / p95 mm | hovers ≥10 mm called touch | 1–4 / 4–7 / 7–10 mm called touch | hover height error mm | episode P / R / F1 (P with < 10 mm hovers) | false touches /min hovering 8–40 mm | fit RMS / max mm, grid |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in &self.rows {
             s += &format!(
-                "| {} | {} / {} | {:.2} % | {:.2} % | {:.2} % | {:.2} / {:.2} | {:.2} % | {:.0} / {:.0} / {:.0} % | {:.1} | {:.2} / {:.2} / {:.2} ({:.2}) | {:.2} | {:.2} / {:.2}, {g}x{g} |\n",
+                "| {} | {} / {}, {} | {:.2} % | {:.2} % | {:.2} % | {:.2} / {:.2} % | {:.2} / {:.2} | {:.2} % | {:.0} / {:.0} / {:.0} % | {:.1} | {:.2} / {:.2} / {:.2} ({:.2}) | {:.2} | {:.2} / {:.2}, {g}x{g} |\n",
                 r.surface,
                 r.touching,
                 r.hovering,
+                r.hidden_touching,
                 100.0 * r.precision,
                 100.0 * r.recall,
                 100.0 * r.f1,
+                100.0 * r.recall_all_fingers,
+                100.0 * r.f1_all_fingers,
                 r.error_mean_mm,
                 r.error_p95_mm,
                 100.0 * r.hover_false_rate,

@@ -54,6 +54,7 @@ pub mod scenario;
 pub mod surface;
 #[cfg(test)]
 mod tests;
+pub mod visibility;
 #[cfg(feature = "replay")]
 pub mod write;
 
