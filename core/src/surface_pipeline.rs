@@ -42,11 +42,10 @@ pub struct SurfaceThresholds {
     pub finger_band_mm: f32,
     /// Samples a finger needs.
     pub min_finger_points: u16,
-    /// Samples nearest the tip averaged into the fingertip (1..=16).
+    /// Samples furthest along the finger that make its tip (1..=16); the
+    /// pixels around them give its lowest part.
     pub tip_points: u16,
-    /// The contact lies this far behind the averaged tip, towards the hand.
-    pub tip_offset_mm: f32,
-    /// τ: distance of the averaged tip from the surface when touching.
+    /// τ: distance of a touching fingertip's lowest part from the surface.
     pub finger_thickness_mm: f32,
     /// z to start a contact: d* ≤ τ + this.
     pub touch_margin_mm: f32,
@@ -63,7 +62,6 @@ impl Default for SurfaceThresholds {
             finger_band_mm: 18.0,
             min_finger_points: 4,
             tip_points: 6,
-            tip_offset_mm: 5.0,
             finger_thickness_mm: 7.0,
             touch_margin_mm: 4.0,
             release_margin_mm: 6.0,
@@ -78,6 +76,67 @@ const HYSTERESIS_RADIUS_MM: f32 = 25.0;
 const NO_HAND: u16 = u16::MAX;
 /// Largest number of samples averaged at a tip.
 const MAX_TIP_POINTS: usize = 16;
+/// Samples tested at once by the band test.
+const RUN: usize = 16;
+/// Rows the first pass of the band test keeps (every other sampled row of
+/// a 2048-row image at stride 1).
+const MAX_FIRST_PASS_ROWS: usize = 1024;
+
+/// The runs of a sampled row that hold candidates: first and last index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Span {
+    first: u16,
+    last: u16,
+}
+
+impl Span {
+    const EMPTY: Self = Self {
+        first: u16::MAX,
+        last: 0,
+    };
+    const ALL: Self = Self {
+        first: 0,
+        last: u16::MAX,
+    };
+
+    fn is_empty(&self) -> bool {
+        self.first > self.last
+    }
+
+    fn with(self, run: u16) -> Self {
+        Self {
+            first: self.first.min(run),
+            last: self.last.max(run),
+        }
+    }
+
+    fn union(self, o: Self) -> Self {
+        Self {
+            first: self.first.min(o.first),
+            last: self.last.max(o.last),
+        }
+    }
+
+    /// One run more on either side (a neighbour's candidate at a run's edge).
+    fn widened(self) -> Self {
+        if self.is_empty() {
+            return self;
+        }
+        Self {
+            first: self.first.saturating_sub(1),
+            last: self.last.saturating_add(1),
+        }
+    }
+}
+
+/// What one row of the band test found.
+#[derive(Debug, Clone, Copy, Default)]
+struct RowCount {
+    tested: u32,
+    kept: u32,
+    dropped: u32,
+}
+
 /// Pixels averaged into the lowest part of a fingertip.
 const LOW_POINTS: usize = 10;
 /// Every pixel within this many grid samples of a tip's end is read.
@@ -178,9 +237,6 @@ impl<const Q: usize> SurfaceCalibration<Q> {
         }
         if !(1..=MAX_TIP_POINTS as u16).contains(&t.tip_points) {
             return Err(CalibError::Field("tip_points"));
-        }
-        if !t.tip_offset_mm.is_finite() {
-            return Err(CalibError::Field("tip_offset_mm"));
         }
         if !(t.finger_thickness_mm.is_finite() && t.finger_thickness_mm >= 0.0) {
             return Err(CalibError::Field("finger_thickness_mm"));
@@ -298,7 +354,7 @@ struct Hand {
 pub struct Fingertip {
     /// Averaged tip, surface frame, mm.
     pub tip: Vector3<f32>,
-    /// Contact point estimate (surface xy), mm.
+    /// Contact point: the surface point nearest the tip's lowest part (xy), mm.
     pub contact: Vector2<f32>,
     /// Image position of the tip sample nearest the end, pixels.
     pub pixel: (u16, u16),
@@ -330,6 +386,8 @@ pub struct SurfaceDetector<
     finger_labels: Labels<P>,
     tips: Vec<Fingertip, MAX_FINGERTIPS>,
     touching_before: Vec<Vector2<f32>, MAX_FINGERTIPS>,
+    /// Per row of the first pass: which runs hold candidates.
+    runs: Vec<Span, MAX_FIRST_PASS_ROWS>,
 }
 
 impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, B, Q> {
@@ -364,6 +422,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             finger_labels: Labels::new(),
             tips: Vec::new(),
             touching_before: Vec::new(),
+            runs: Vec::new(),
         })
     }
 
@@ -435,67 +494,127 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     }
 
     /// The sampled depths inside their bands, as points with their heights.
+    ///
+    /// Reading the frame is most of the per-frame cost, so it is read in two
+    /// passes: every other sampled row in full, noting which runs of
+    /// [`RUN`] samples hold candidates; then every sampled row in order, but
+    /// only the runs of its own and its neighbours' candidates (one run
+    /// either side). Every candidate 8-connected to one on a row of the
+    /// first pass is found; what lies on the skipped rows alone is a thing
+    /// one sample tall, too small to be a hand.
     fn candidates(&mut self, frame: &DepthFrame<'_>, stats: &mut FrameStats) {
         self.points.clear();
         self.heights.clear();
+        self.runs.clear();
         let g = self.grid;
-        let step = usize::from(g.stride);
         let cols = usize::from(g.cols);
-        let unit = frame.depth_unit_mm();
-        let mut kept = 0u32;
-        let mut dropped = 0u32;
-        for (r, (bands, depths)) in self
-            .map
-            .bands
-            .chunks_exact(cols)
-            .zip(self.map.depths.chunks_exact(cols))
-            .enumerate()
-        {
-            let y = (r * step) as u16;
-            let Some(row) = frame.row(y) else { break };
-            let mut c = 0usize;
-            // Runs of 16 samples with no candidate are skipped in one test.
-            for (chunk, band_chunk) in row.chunks(16 * step).zip(bands.chunks(16)) {
-                let any = chunk
-                    .iter()
-                    .step_by(step)
-                    .zip(band_chunk)
-                    .fold(false, |a, (&d, b)| a | b.contains(d));
-                if !any {
-                    c += band_chunk.len();
-                    continue;
-                }
-                for (&d, b) in chunk.iter().step_by(step).zip(band_chunk) {
-                    if b.contains(d) {
-                        let s = depths.get(c).copied().unwrap_or_default();
-                        let depth_mm = f32::from(d) * unit;
-                        let x = (c * step) as u16;
-                        let cam =
-                            self.calib
-                                .intrinsics
-                                .deproject(f32::from(x), f32::from(y), depth_mm);
-                        let point = ZonePoint {
-                            col: c as u16,
-                            level: r as u16,
-                            row: y,
-                            depth_mm,
-                            surface: self.calib.to_surface.apply(&cam),
-                        };
-                        if self.points.push(point).is_ok() {
-                            let _ = self.heights.push((s.depth_mm - depth_mm) * s.height_per_mm);
-                            kept += 1;
-                        } else {
-                            dropped += 1;
-                        }
-                    }
-                    c += 1;
+        let step = usize::from(g.stride);
+        let mut tested = 0u32;
+        for (r, bands) in self.map.bands.chunks_exact(cols).enumerate().step_by(2) {
+            let Some(row) = frame.row((r * step) as u16) else {
+                break;
+            };
+            let mut span = Span::EMPTY;
+            for (k, (pixels, band_run)) in row.chunks(RUN * step).zip(bands.chunks(RUN)).enumerate()
+            {
+                if any_candidate(pixels, band_run, step) {
+                    span = span.with(k as u16);
                 }
             }
+            tested = tested.saturating_add(g.cols.into());
+            if self.runs.push(span).is_err() {
+                break;
+            }
         }
-        stats.pixels_read = stats.pixels_read.saturating_add(g.len() as u32);
+        let first_pass_rows = usize::from(g.rows).div_ceil(2);
+        let (mut kept, mut dropped) = (0u32, 0u32);
+        for r in 0..usize::from(g.rows) {
+            let of = |i: usize| match self.runs.get(i) {
+                Some(&span) => span,
+                // Past the first pass's capacity: read the row whole.
+                None if i < first_pass_rows => Span::ALL,
+                None => Span::EMPTY,
+            };
+            let span = if r % 2 == 0 {
+                of(r / 2)
+            } else {
+                of(r / 2).union(of(r / 2 + 1)).widened()
+            };
+            if span.is_empty() {
+                continue;
+            }
+            let row = self.row_candidates(frame, r, span);
+            kept += row.kept;
+            dropped += row.dropped;
+            if r % 2 == 1 {
+                tested = tested.saturating_add(row.tested);
+            }
+        }
+        stats.pixels_read = stats.pixels_read.saturating_add(tested);
         stats.in_range = stats.in_range.saturating_add(kept + dropped);
         stats.points_kept = stats.points_kept.saturating_add(kept);
         stats.points_dropped = stats.points_dropped.saturating_add(dropped);
+    }
+
+    /// The candidates of sampled row `r` within the runs of `span`, appended
+    /// in column order.
+    fn row_candidates(&mut self, frame: &DepthFrame<'_>, r: usize, span: Span) -> RowCount {
+        let g = self.grid;
+        let cols = usize::from(g.cols);
+        let step = usize::from(g.stride);
+        let y = (r * step) as u16;
+        let (Some(row), Some(bands), Some(depths)) = (
+            frame.row(y),
+            self.map.bands.get(r * cols..(r + 1) * cols),
+            self.map.depths.get(r * cols..(r + 1) * cols),
+        ) else {
+            return RowCount::default();
+        };
+        let unit = frame.depth_unit_mm();
+        let mut count = RowCount::default();
+        let first = usize::from(span.first);
+        let runs = usize::from(span.last)
+            .saturating_sub(first)
+            .saturating_add(1);
+        for (k, (pixels, band_run)) in row
+            .chunks(RUN * step)
+            .zip(bands.chunks(RUN))
+            .enumerate()
+            .skip(first)
+            .take(runs)
+        {
+            count.tested += band_run.len() as u32;
+            if !any_candidate(pixels, band_run, step) {
+                continue;
+            }
+            for (j, (&d, b)) in pixels.iter().step_by(step).zip(band_run).enumerate() {
+                if !b.contains(d) {
+                    continue;
+                }
+                let c = k * RUN + j;
+                let s = depths.get(c).copied().unwrap_or_default();
+                let depth_mm = f32::from(d) * unit;
+                let x = (c * step) as u16;
+                let cam = self
+                    .calib
+                    .intrinsics
+                    .deproject(f32::from(x), f32::from(y), depth_mm);
+                let point = ZonePoint {
+                    col: c as u16,
+                    level: r as u16,
+                    row: y,
+                    depth_mm,
+                    surface: self.calib.to_surface.apply(&cam),
+                };
+                if self.points.push(point).is_ok() {
+                    let _ = self.heights.push((s.depth_mm - depth_mm) * s.height_per_mm);
+                    count.kept += 1;
+                } else {
+                    count.dropped += 1;
+                }
+            }
+        }
+        count
     }
 
     /// The hands: labels with at least `min_hand_points` samples (up to `B`
@@ -655,13 +774,13 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 continue;
             };
             let low = self.lowest_near_tip(frame, &end_point, &best);
-            let distance = match &self.calib.model {
+            let (distance, contact) = match &self.calib.model {
                 SurfaceModel::BSpline(s) => {
-                    s.closest(&low.point, s.guess(&low.point.xy())).distance
+                    let c = s.closest(&low.point, s.guess(&low.point.xy()));
+                    (c.distance, c.point.xy())
                 }
-                SurfaceModel::Background => low.height,
+                SurfaceModel::Background => (low.height, low.point.xy()),
             };
-            let contact = tip.xy() - dir * t.tip_offset_mm;
             let was = self
                 .touching_before
                 .iter()
@@ -777,6 +896,29 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             .get(i)
             .map_or(0.0, |s| (s.depth_mm - p.depth_mm) * s.height_per_mm)
     }
+}
+
+/// Whether any sample of a run of image pixels (every `step`-th one) is a
+/// candidate. The default stride over a whole run of 16 samples is spelled
+/// out with fixed sizes so the compiler vectorises it: this test is most
+/// of the per-frame work.
+#[inline(always)]
+fn any_candidate(pixels: &[u16], bands: &[Band], step: usize) -> bool {
+    if step == 2 {
+        if let (Ok(p), Ok(b)) = (
+            <&[u16; 32]>::try_from(pixels),
+            <&[Band; 16]>::try_from(bands),
+        ) {
+            return p.chunks_exact(2).zip(b).fold(false, |a, (pair, band)| {
+                a | pair.first().is_some_and(|&d| band.contains(d))
+            });
+        }
+    }
+    pixels
+        .iter()
+        .step_by(step)
+        .zip(bands)
+        .fold(false, |a, (&d, b)| a | b.contains(d))
 }
 
 /// A detector and a tracker: frames in, touch events out.
@@ -958,6 +1100,49 @@ mod tests {
     }
 
     #[test]
+    fn the_two_pass_band_test_finds_every_candidate_of_a_blob_two_rows_tall() {
+        let calib = calibration();
+        let mut bands = [Band::EMPTY; S];
+        let mut depths = [SurfaceDepth::default(); S];
+        fill_map(&calib, None, &mut bands, &mut depths).unwrap();
+        let map = SurfaceMap {
+            bands: &bands,
+            depths: &depths,
+        };
+        let mut d: SurfaceDetector<'_, 1024, 8, 4> = SurfaceDetector::new(calib, map, 0).unwrap();
+        // Blobs 30 mm up, starting on every row and column parity, from two
+        // sampled rows tall (4 pixels) up.
+        for (y0, x0, h) in [
+            (3u16, 5u16, 4u16),
+            (4, 6, 4),
+            (5, 40, 5),
+            (10, 20, 9),
+            (41, 50, 6),
+        ] {
+            let mut px = [1000u16; N];
+            for y in y0..(y0 + h).min(H) {
+                for x in x0..(x0 + 12).min(W) {
+                    px[usize::from(y) * usize::from(W) + usize::from(x)] = 970;
+                }
+            }
+            let f = DepthFrame::new_checked(&px, W, H, usize::from(W), 1.0).unwrap();
+            let mut stats = FrameStats::default();
+            d.candidates(&f, &mut stats);
+            let mut expected: Vec<(u16, u16), 1024> = Vec::new();
+            for (i, b) in bands.iter().enumerate() {
+                let (c, r) = ((i % (W as usize / 2)) as u16, (i / (W as usize / 2)) as u16);
+                if b.contains(px[usize::from(r * 2) * usize::from(W) + usize::from(c * 2)]) {
+                    expected.push((c, r)).unwrap();
+                }
+            }
+            let found: Vec<(u16, u16), 1024> =
+                d.points().iter().map(|p| (p.col, p.level)).collect();
+            assert!(!expected.is_empty());
+            assert_eq!(found, expected, "blob at ({x0}, {y0}), {h} rows");
+        }
+    }
+
+    #[test]
     fn a_finger_on_the_surface_touches_and_one_above_it_hovers_with_hysteresis() {
         let calib = calibration();
         let mut bands = [Band::EMPTY; S];
@@ -981,9 +1166,10 @@ mod tests {
         let (touch, tip) = run(15);
         assert!(touch.touching && touch.height_mm < 1.5, "{touch:?} {tip:?}");
         assert!((tip.distance_mm - 15.0).abs() < 1.5, "{tip:?}");
-        // The tip is the finger's far end (row 8: y = +26 mm on the surface), less the offset.
+        // The contact is under the finger's lowest part, its far end (row 8:
+        // y = +26 mm on the surface).
         assert!(
-            touch.x_mm.abs() < 3.0 && (touch.y_mm - 21.0).abs() < 4.0,
+            touch.x_mm.abs() < 3.0 && (touch.y_mm - 26.0).abs() < 1.5,
             "{touch:?}"
         );
         // 5 mm above τ: between the enter (τ + 4) and leave (τ + 6) margins,

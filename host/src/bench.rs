@@ -38,7 +38,7 @@ pub struct BenchReport {
     pub pipeline_bytes: usize,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
@@ -207,5 +207,5 @@ pub fn command(batches: usize) -> Result<(), String> {
         "frame arrival to its touch events' bytes read from a serial pty, at 30 fps: median {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} events)",
         l.median_us, l.p99_us, l.max_us, l.events
     );
-    crate::bench_surface::command(batches)
+    Ok(())
 }

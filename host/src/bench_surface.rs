@@ -14,7 +14,7 @@ use omnisurf_core::io::FrameInfo;
 use omnisurf_core::surface_pipeline::{SurfacePipeline, TouchPipeline};
 use omnisurf_sim::{surface_rig, surface_session, SurfaceKind, View};
 
-use crate::bench::time_per_frame;
+use crate::bench::{median, time_per_frame};
 use crate::calibrate_surface::{MapBuffers, ModelChoice};
 use crate::eval_surface::calibrate_rig;
 
@@ -29,6 +29,8 @@ pub struct SurfaceBenchRow {
     pub pipeline_us: f64,
     /// Median time of copying the whole frame, µs.
     pub copy_us: f64,
+    /// Median over batches of pipeline time / copy time of the same batch pair.
+    pub ratio: f64,
     /// Fingertips per frame (on average), to show the frames had a hand.
     pub tips_per_frame: f64,
 }
@@ -72,33 +74,42 @@ pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenc
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
     let mut copy = vec![0u16; usize::from(width) * usize::from(height)];
-    let copy_us = time_per_frame(frames.len(), batches, |i| {
-        copy.copy_from_slice(black_box(&frames[i]));
-        black_box(&copy);
-    });
     let mut p: Box<SurfacePipeline> = Box::new(
         SurfacePipeline::new(cal.calib.clone(), maps.map(), 0).map_err(|e| e.to_string())?,
     );
     let mut events: heapless::Vec<TouchEvent, MAX_EVENTS> = heapless::Vec::new();
     let mut tips = 0u64;
     let mut t = 0u64;
-    let pipeline_us = time_per_frame(frames.len(), batches, |i| {
-        events.clear();
-        t += 33_333;
-        let info = FrameInfo {
-            index: i as u32,
-            t_us: t,
-        };
-        if p.process(black_box(&views[i]), info, &mut events).is_ok() {
-            tips += p.detector().fingertips().len() as u64;
-        }
-        black_box(&events);
-    });
+    // Copy and pipeline batches alternate, so both see the same machine
+    // (this one is shared and its load changes by the second).
+    let (mut copies, mut runs, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..batches {
+        let copy_us = time_per_frame(frames.len(), 1, |i| {
+            copy.copy_from_slice(black_box(&frames[i]));
+            black_box(&copy);
+        });
+        let pipeline_us = time_per_frame(frames.len(), 1, |i| {
+            events.clear();
+            t += 33_333;
+            let info = FrameInfo {
+                index: i as u32,
+                t_us: t,
+            };
+            if p.process(black_box(&views[i]), info, &mut events).is_ok() {
+                tips += p.detector().fingertips().len() as u64;
+            }
+            black_box(&events);
+        });
+        copies.push(copy_us);
+        runs.push(pipeline_us);
+        ratios.push(pipeline_us / copy_us.max(1e-9));
+    }
     Ok(SurfaceBenchRow {
         width,
         height,
-        pipeline_us,
-        copy_us,
+        pipeline_us: median(runs),
+        copy_us: median(copies),
+        ratio: median(ratios),
         tips_per_frame: tips as f64 / (frames.len() * batches) as f64,
     })
 }
@@ -107,16 +118,13 @@ pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenc
 pub fn command(batches: usize) -> Result<(), String> {
     println!();
     println!("surface method, one hand on a curved panel seen from above, median of {batches} batches, one core");
-    println!("| frame | surface pipeline | plain copy of the frame | pipeline / copy | fingertips per frame |");
+    println!("| frame | surface pipeline | plain copy of the frame | pipeline / copy (median of batch pairs) | fingertips per frame |");
     println!("|---|---|---|---|---|");
     for (w, h) in [(640, 480), (1280, 720)] {
         let r = bench_size(w, h, batches)?;
         println!(
             "| {w}x{h} | {:.1} µs | {:.1} µs | {:.2}x | {:.2} |",
-            r.pipeline_us,
-            r.copy_us,
-            r.pipeline_us / r.copy_us.max(1e-9),
-            r.tips_per_frame
+            r.pipeline_us, r.copy_us, r.ratio, r.tips_per_frame
         );
     }
     println!(

@@ -27,7 +27,7 @@ struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Method {
     /// TR-459: the camera looks along a flat surface.
     Lateral,
@@ -229,11 +229,14 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         surfaces: Vec<String>,
     },
-    /// Benchmark the core pipeline against a plain copy of the zone.
+    /// Benchmark the core pipelines against a plain copy of what they read.
     Bench {
         /// Batches to take the median over.
         #[arg(long, default_value_t = 15)]
         batches: usize,
+        /// Only this method's rows (default: both).
+        #[arg(long, value_enum)]
+        method: Option<Method>,
     },
     /// List the live depth sources this build can open (V4L2 nodes, OpenNI2
     /// devices, known USB depth cameras) and the --source for each.
@@ -726,7 +729,15 @@ fn execute(command: Command) -> Result<(), String> {
             println!("wrote {}", out.display());
             Ok(())
         }
-        Command::Bench { batches } => omnisurf::bench::command(batches),
+        Command::Bench { batches, method } => {
+            if method != Some(Method::Surface) {
+                omnisurf::bench::command(batches)?;
+            }
+            if method != Some(Method::Lateral) {
+                omnisurf::bench_surface::command(batches)?;
+            }
+            Ok(())
+        }
         Command::Devices => {
             print!("{}", omnisurf::live::devices_report());
             Ok(())
