@@ -69,7 +69,9 @@ fi
 # --- Build ---------------------------------------------------------------
 cd "$here"
 cargo build --release -q
-elf="$here/target/thumbv7em-none-eabihf/release/omnisurf-qemu-mps2"
+# The firmware is its own workspace; CARGO_TARGET_DIR moves its output too.
+target_dir=${CARGO_TARGET_DIR:-$here/target}
+elf="$target_dir/thumbv7em-none-eabihf/release/omnisurf-qemu-mps2"
 
 # Section sizes: what is loaded into flash, and static RAM.
 section() {
@@ -88,7 +90,7 @@ for s in .data .bss .uninit; do
 done
 
 # --- Run on both machines --------------------------------------------------
-out_dir="$here/target/qemu-out"
+out_dir="$target_dir/qemu-out"
 mkdir -p "$out_dir"
 machines=("mps2-an386 cortex-m4" "mps2-an500 cortex-m7")
 for entry in "${machines[@]}"; do

@@ -11,7 +11,7 @@ use std::io::Write;
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, TryRecvError};
 use std::time::{Duration, Instant};
 
-use omnisurf_core::config::MAX_EVENTS;
+use omnisurf_core::config::{MAX_EVENTS, MAX_SENSORS};
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::gesture::{GestureConfig, GestureEvent, Recogniser};
@@ -29,6 +29,8 @@ use crate::stream::{FrameStream, Next};
 pub const HEARTBEAT_INTERVAL_US: u64 = 100_000;
 /// JSONL status lines, every second of frame time.
 const STATUS_INTERVAL_US: u64 = 1_000_000;
+/// One entry per source, without a heap allocation per time step.
+type PerSource<T> = heapless::Vec<T, MAX_SENSORS>;
 /// Frames of different sensors this close in time are one step (half a
 /// frame at 30 fps).
 const STEP_WINDOW_US: u64 = 16_667;
@@ -340,7 +342,7 @@ struct Loop<'a, 's> {
 }
 
 /// Gives the step's buffers back to their sources' threads.
-fn recycle(sources: &[Source], taken: Vec<(usize, FrameInfo, Vec<u16>)>) {
+fn recycle(sources: &[Source], taken: PerSource<(usize, FrameInfo, Vec<u16>)>) {
     for (k, _, buf) in taken {
         if let Some(s) = sources.get(k) {
             let _ = s.spare.send(buf);
@@ -398,7 +400,7 @@ impl Loop<'_, '_> {
                     Err(TryRecvError::Empty) => {}
                 }
             }
-            let waiting: Vec<usize> = (0..self.sources.len())
+            let waiting: PerSource<usize> = (0..self.sources.len())
                 .filter(|&k| self.sources.get(k).is_some_and(Source::waiting))
                 .collect();
             let have = self.sources.iter().any(|s| s.head.is_some());
@@ -528,12 +530,13 @@ impl Loop<'_, '_> {
         let Some(t0) = self.sources.iter().filter_map(Source::frame_t).min() else {
             return Ok(());
         };
-        let mut taken: Vec<(usize, FrameInfo, Vec<u16>)> = Vec::new();
+        let mut taken: PerSource<(usize, FrameInfo, Vec<u16>)> = PerSource::new();
         for (k, s) in self.sources.iter_mut().enumerate() {
             if s.frame_t().is_some_and(|t| t <= t0 + STEP_WINDOW_US) {
                 if let Some((Next::Frame(info), buf)) = s.head.take() {
                     s.last = info;
-                    taken.push((k, info, buf));
+                    // At most one frame per source, and Sensors takes at most MAX_SENSORS.
+                    let _ = taken.push((k, info, buf));
                 }
             }
         }
@@ -544,8 +547,8 @@ impl Loop<'_, '_> {
             index: first.index,
             t_us: t0,
         };
-        let mut frames = Vec::new();
-        let mut recovered = Vec::new();
+        let mut frames: PerSource<(usize, DepthFrame<'_>)> = PerSource::new();
+        let mut recovered: PerSource<usize> = PerSource::new();
         for (k, _, buf) in &taken {
             let Some(s) = self.sources.get(*k) else {
                 continue;
@@ -553,9 +556,9 @@ impl Loop<'_, '_> {
             let (w, h) = (s.camera.intrinsics.width, s.camera.intrinsics.height);
             match DepthFrame::new_checked(buf, w, h, usize::from(w), s.camera.depth_unit_mm) {
                 Ok(f) => {
-                    frames.push((*k, f));
+                    let _ = frames.push((*k, f));
                     if s.health == Health::Lost {
-                        recovered.push(*k);
+                        let _ = recovered.push(*k);
                     }
                 }
                 Err(e) if self.options.strict => {
