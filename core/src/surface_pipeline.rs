@@ -1099,12 +1099,18 @@ mod tests {
         px
     }
 
+    /// The calibration's map: bands, depths and the samples that see the surface.
+    fn filled_map(calib: &SurfaceCalibration<4>) -> ([Band; S], [SurfaceDepth; S], usize) {
+        let mut bands = [Band::EMPTY; S];
+        let mut depths = [SurfaceDepth::default(); S];
+        let seen = fill_map(calib, None, &mut bands, &mut depths).unwrap();
+        (bands, depths, seen)
+    }
+
     #[test]
     fn the_two_pass_band_test_finds_every_candidate_of_a_blob_two_rows_tall() {
         let calib = calibration();
-        let mut bands = [Band::EMPTY; S];
-        let mut depths = [SurfaceDepth::default(); S];
-        fill_map(&calib, None, &mut bands, &mut depths).unwrap();
+        let (bands, depths, _) = filled_map(&calib);
         let map = SurfaceMap {
             bands: &bands,
             depths: &depths,
@@ -1145,9 +1151,7 @@ mod tests {
     #[test]
     fn a_finger_on_the_surface_touches_and_one_above_it_hovers_with_hysteresis() {
         let calib = calibration();
-        let mut bands = [Band::EMPTY; S];
-        let mut depths = [SurfaceDepth::default(); S];
-        let seen = fill_map(&calib, None, &mut bands, &mut depths).unwrap();
+        let (bands, depths, seen) = filled_map(&calib);
         assert!(seen > S / 2, "{seen}");
         let map = SurfaceMap {
             bands: &bands,
@@ -1189,9 +1193,7 @@ mod tests {
     #[test]
     fn noise_specks_and_wrong_sizes_are_not_fingers() {
         let calib = calibration();
-        let mut bands = [Band::EMPTY; S];
-        let mut depths = [SurfaceDepth::default(); S];
-        fill_map(&calib, None, &mut bands, &mut depths).unwrap();
+        let (bands, depths, _) = filled_map(&calib);
         let wrong = [Band::EMPTY; S - 1];
         assert_eq!(
             SurfaceDetector::<'_, 1024, 8, 4>::new(
