@@ -36,7 +36,8 @@ pub struct SurfaceThresholds {
     pub band: BandSpec,
     /// τd: largest 3D distance between neighbouring samples of one blob.
     pub merge_distance_mm: f32,
-    /// Samples a hand blob needs.
+    /// Samples a blob needs to be a hand, or a part of one (a fingertip cut
+    /// off from its finger by a depth jump is 3–10 samples).
     pub min_hand_points: u16,
     /// Fingers are the parts of a hand at most this far above its lowest point.
     pub finger_band_mm: f32,
@@ -58,9 +59,9 @@ impl Default for SurfaceThresholds {
         Self {
             band: BandSpec::default(),
             merge_distance_mm: 15.0,
-            min_hand_points: 12,
+            min_hand_points: 3,
             finger_band_mm: 18.0,
-            min_finger_points: 4,
+            min_finger_points: 2,
             tip_points: 6,
             finger_thickness_mm: 7.0,
             touch_margin_mm: 4.0,
@@ -139,6 +140,8 @@ struct RowCount {
 
 /// Pixels averaged into the lowest part of a fingertip.
 const LOW_POINTS: usize = 10;
+/// Fingertips closer than this are parts of one finger, mm.
+const SAME_FINGER_MM: f32 = 15.0;
 /// Every pixel within this many grid samples of a tip's end is read.
 const REFINE_SAMPLES: i32 = 4;
 
@@ -801,7 +804,17 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 distance_mm: distance,
                 touching: distance <= t.finger_thickness_mm + margin,
             };
-            if self.tips.push(tip).is_err() {
+            // Two parts of one finger (a tip cut off from its body by a
+            // depth jump) give one fingertip: the lower one.
+            if let Some(same) = self
+                .tips
+                .iter_mut()
+                .find(|o| (o.contact - tip.contact).norm() < SAME_FINGER_MM)
+            {
+                if tip.distance_mm < same.distance_mm {
+                    *same = tip;
+                }
+            } else if self.tips.push(tip).is_err() {
                 stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
             }
         }
@@ -1191,6 +1204,38 @@ mod tests {
     }
 
     #[test]
+    fn a_tip_cut_off_from_its_finger_by_a_depth_jump_is_one_touching_fingertip() {
+        let calib = calibration();
+        let (bands, depths, _) = filled_map(&calib);
+        let map = SurfaceMap {
+            bands: &bands,
+            depths: &depths,
+        };
+        let mut d: SurfaceDetector<'_, 1024, 8, 4> = SurfaceDetector::new(calib, map, 0).unwrap();
+        // The finger of `frame(15)`, but rows 12.. are 20 mm higher: the
+        // tip (rows 8..12) is a blob of its own, too small to be a hand,
+        // 7 mm from the end of the rest of the finger.
+        let mut px = frame(15);
+        for y in 12..28usize {
+            for x in 27..37usize {
+                px[y * usize::from(W) + x] -= 20;
+            }
+        }
+        let f = DepthFrame::new_checked(&px, W, H, usize::from(W), 1.0).unwrap();
+        let mut out: Vec<Detection, 8> = Vec::new();
+        let mut stats = FrameStats::default();
+        d.detect(&f, &mut out, &mut stats).unwrap();
+        // One touch, at the tip; the raised rest of the hand hovers.
+        let touches: Vec<&Detection, 8> = out.iter().filter(|c| c.touching).collect();
+        assert_eq!(touches.len(), 1, "{out:?} {:?}", d.fingertips());
+        assert!((touches[0].y_mm - 26.0).abs() < 2.0, "{out:?}");
+        assert!(
+            out.iter().all(|c| c.touching || c.height_mm > 40.0),
+            "{out:?}"
+        );
+    }
+
+    #[test]
     fn noise_specks_and_wrong_sizes_are_not_fingers() {
         let calib = calibration();
         let (bands, depths, _) = filled_map(&calib);
@@ -1217,9 +1262,14 @@ mod tests {
         )
         .unwrap();
         let mut px = [1000u16; N];
-        // Two diagonal chains of 10 samples, 20 mm up: smaller than a hand.
-        for k in 0..20usize {
-            px[(4 + 2 * (k % 10) + 24 * (k / 10)) * usize::from(W) + 4 + 2 * k] = 980;
+        // Specks 20 mm up, alone or in pairs, each 3 samples from the next:
+        // smaller than the smallest hand (a tip cut off from its finger).
+        for k in 0..10usize {
+            let (x, y) = (4 + 6 * (k % 5), 4 + 12 * (k / 5));
+            px[y * usize::from(W) + x] = 980;
+            if k % 2 == 0 {
+                px[y * usize::from(W) + x + 2] = 980;
+            }
         }
         let f = DepthFrame::new_checked(&px, W, H, usize::from(W), 1.0).unwrap();
         let mut out: Vec<Detection, 8> = Vec::new();
