@@ -858,6 +858,18 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                     continue;
                 }
                 let depth_mm = f32::from(d) * unit;
+                let height = (s.depth_mm - depth_mm) * s.height_per_mm;
+                // Only a pixel lower than the highest kept one can enter, so
+                // the others are not deprojected.
+                let highest = lowest
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+                    .map(|(k, p)| (k, p.0));
+                let full = lowest.len() == LOW_POINTS;
+                if full && highest.is_some_and(|(_, h)| h <= height) {
+                    continue;
+                }
                 let cam = self
                     .calib
                     .intrinsics
@@ -871,15 +883,15 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 if !near_tip {
                     continue;
                 }
-                let height = (s.depth_mm - depth_mm) * s.height_per_mm;
-                if lowest.len() < LOW_POINTS {
-                    let _ = lowest.push((height, point));
-                } else if let Some(worst) = lowest
-                    .iter_mut()
-                    .max_by(|a, b| a.0.total_cmp(&b.0))
-                    .filter(|w| w.0 > height)
-                {
-                    *worst = (height, point);
+                match highest {
+                    Some((k, _)) if full => {
+                        if let Some(slot) = lowest.get_mut(k) {
+                            *slot = (height, point);
+                        }
+                    }
+                    _ => {
+                        let _ = lowest.push((height, point));
+                    }
                 }
             }
         }
@@ -1120,15 +1132,19 @@ mod tests {
         (bands, depths, seen)
     }
 
+    fn detector<'a>(
+        calib: SurfaceCalibration<4>,
+        bands: &'a [Band],
+        depths: &'a [SurfaceDepth],
+    ) -> SurfaceDetector<'a, 1024, 8, 4> {
+        SurfaceDetector::new(calib, SurfaceMap { bands, depths }, 0).unwrap()
+    }
+
     #[test]
     fn the_two_pass_band_test_finds_every_candidate_of_a_blob_two_rows_tall() {
         let calib = calibration();
         let (bands, depths, _) = filled_map(&calib);
-        let map = SurfaceMap {
-            bands: &bands,
-            depths: &depths,
-        };
-        let mut d: SurfaceDetector<'_, 1024, 8, 4> = SurfaceDetector::new(calib, map, 0).unwrap();
+        let mut d = detector(calib, &bands, &depths);
         // Blobs 30 mm up, starting on every row and column parity, from two
         // sampled rows tall (4 pixels) up.
         for (y0, x0, h) in [
@@ -1207,11 +1223,7 @@ mod tests {
     fn a_tip_cut_off_from_its_finger_by_a_depth_jump_is_one_touching_fingertip() {
         let calib = calibration();
         let (bands, depths, _) = filled_map(&calib);
-        let map = SurfaceMap {
-            bands: &bands,
-            depths: &depths,
-        };
-        let mut d: SurfaceDetector<'_, 1024, 8, 4> = SurfaceDetector::new(calib, map, 0).unwrap();
+        let mut d = detector(calib, &bands, &depths);
         // The finger of `frame(15)`, but rows 12.. are 20 mm higher: the
         // tip (rows 8..12) is a blob of its own, too small to be a hand,
         // 7 mm from the end of the rest of the finger.
