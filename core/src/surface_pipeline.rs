@@ -37,7 +37,9 @@ pub struct SurfaceThresholds {
     /// τd: largest 3D distance between neighbouring samples of one blob.
     pub merge_distance_mm: f32,
     /// Samples a blob needs to be a hand, or a part of one (a fingertip cut
-    /// off from its finger by a depth jump is 3–10 samples).
+    /// off from its finger by a depth jump is 3–10 samples). A smaller blob
+    /// low in the band is a fingertip only when it sits on a patch of
+    /// image pixels.
     pub min_hand_points: u16,
     /// Fingers are the parts of a hand at most this far above its lowest point.
     pub finger_band_mm: f32,
@@ -48,7 +50,8 @@ pub struct SurfaceThresholds {
     pub tip_points: u16,
     /// τ: distance of a touching fingertip's lowest part from the surface.
     pub finger_thickness_mm: f32,
-    /// z to start a contact: d* ≤ τ + this.
+    /// z to start a contact: d* ≤ τ + this. Half of the 10 mm a hover
+    /// must be to be told from a touch.
     pub touch_margin_mm: f32,
     /// z to keep a contact (≥ `touch_margin_mm`): the hysteresis.
     pub release_margin_mm: f32,
@@ -64,8 +67,8 @@ impl Default for SurfaceThresholds {
             min_finger_points: 2,
             tip_points: 6,
             finger_thickness_mm: 7.0,
-            touch_margin_mm: 4.0,
-            release_margin_mm: 6.0,
+            touch_margin_mm: 5.0,
+            release_margin_mm: 7.0,
         }
     }
 }
@@ -73,8 +76,26 @@ impl Default for SurfaceThresholds {
 /// A contact found within this distance of one touching in the previous
 /// frame uses the release margin.
 const HYSTERESIS_RADIUS_MM: f32 = 25.0;
-/// Marks a label that is no hand (too small, or beyond the capacity).
+/// Marks a label that is no hand (beyond the capacity).
 const NO_HAND: u16 = u16::MAX;
+/// Marks a label too small to be a hand: perhaps a fingertip's sliver.
+const FRAGMENT: u16 = u16::MAX - 1;
+/// A blob too small to be a hand is a fingertip seen in a few pixels when
+/// at least this many image pixels around one of its samples (within
+/// [`FRAGMENT_REACH`]) lie in the band within [`FRAGMENT_DEPTH_MM`] of its
+/// depth: a tip's sliver is a patch of surface, while a flying pixel at a
+/// depth edge or a noise speck stands alone.
+const MIN_FRAGMENT_PIXELS: u16 = 4;
+/// Pixels each side of a fragment's sample that its patch is looked for in.
+const FRAGMENT_REACH: i32 = 2;
+/// Depth difference within which a pixel is of a fragment's patch, mm.
+const FRAGMENT_DEPTH_MM: f32 = 8.0;
+/// τd of the fingers within a hand, mm: smaller than a hand's, because the
+/// tip of a finger seen just past the body of the one in front of it (two
+/// fingers in a row along the line of sight) is 10–15 mm behind that body.
+/// Parts of one finger split by it are joined again as one fingertip
+/// ([`SAME_FINGER_MM`]).
+const FINGER_MERGE_MM: f32 = 10.0;
 /// Largest number of samples averaged at a tip.
 const MAX_TIP_POINTS: usize = 16;
 /// Samples tested at once by the band test.
@@ -382,7 +403,8 @@ pub struct SurfaceDetector<
     points: Vec<ZonePoint, P>,
     heights: Vec<f32, P>,
     labels: Labels<P>,
-    /// Per hand label: its hand slot (or [`NO_HAND`]); its size while counting.
+    /// Per hand label: its hand slot (or [`NO_HAND`], [`FRAGMENT`]); its
+    /// size while counting.
     slot_of: Vec<u16, P>,
     fingers: Vec<ZonePoint, P>,
     finger_hand: Vec<u16, P>,
@@ -466,8 +488,9 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         ccl::label(&self.points, t.merge_distance_mm, &mut self.labels);
         let hands = self.hands(stats);
         self.finger_parts(&hands);
-        ccl::label(&self.fingers, t.merge_distance_mm, &mut self.finger_labels);
+        ccl::label(&self.fingers, FINGER_MERGE_MM, &mut self.finger_labels);
         self.find_tips(frame, &hands, stats);
+        self.fragment_tips(frame, stats);
         self.touching_before.clear();
         for tip in &self.tips {
             if tip.touching {
@@ -640,7 +663,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         let mut hands: Vec<Hand, B> = Vec::new();
         for n in self.slot_of.iter_mut() {
             if *n < min {
-                *n = NO_HAND;
+                *n = FRAGMENT;
                 stats.rejected_small = stats.rejected_small.saturating_add(1);
                 continue;
             }
@@ -776,47 +799,133 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             let Some(end_point) = self.fingers.get(end).copied() else {
                 continue;
             };
-            let low = self.lowest_near_tip(frame, &end_point, &best);
-            let (distance, contact) = match &self.calib.model {
-                SurfaceModel::BSpline(s) => {
-                    let c = s.closest(&low.point, s.guess(&low.point.xy()));
-                    (c.distance, c.point.xy())
-                }
-                SurfaceModel::Background => (low.height, low.point.xy()),
-            };
-            let was = self
-                .touching_before
+            let near: Vec<Vector3<f32>, MAX_TIP_POINTS> = best
                 .iter()
-                .any(|c| (c - contact).norm() < HYSTERESIS_RADIUS_MM);
-            let margin = if was {
-                t.release_margin_mm
-            } else {
-                t.touch_margin_mm
+                .filter_map(|&(_, i)| self.fingers.get(i).map(|p| p.surface))
+                .collect();
+            let low = self.lowest_near_tip(frame, &end_point, &near);
+            self.add_tip(tip, &end_point, &low, stats);
+        }
+    }
+
+    /// Fingertips seen in a few pixels only: blobs too small to be a hand
+    /// (a steep finger's tip cut off from its body by a depth jump, or
+    /// peeping past the finger in front of it) that lie low in the band and
+    /// whose samples sit on a patch of image pixels.
+    fn fragment_tips(&mut self, frame: &DepthFrame<'_>, stats: &mut FrameStats) {
+        let band = self.calib.thresholds.finger_band_mm;
+        let mut done: Vec<u16, MAX_FINGERTIPS> = Vec::new();
+        for i in 0..self.points.len() {
+            let (Some(&p), Some(&h), Some(&l)) = (
+                self.points.get(i),
+                self.heights.get(i),
+                self.labels.as_slice().get(i),
+            ) else {
+                break;
             };
-            let pixel = self
-                .fingers
-                .get(end)
-                .map_or((0, 0), |p| self.grid.pixel(p.col, p.level));
-            let tip = Fingertip {
-                tip,
-                contact,
-                pixel,
-                distance_mm: distance,
-                touching: distance <= t.finger_thickness_mm + margin,
-            };
-            // Two parts of one finger (a tip cut off from its body by a
-            // depth jump) give one fingertip: the lower one.
-            if let Some(same) = self
-                .tips
-                .iter_mut()
-                .find(|o| (o.contact - tip.contact).norm() < SAME_FINGER_MM)
-            {
-                if tip.distance_mm < same.distance_mm {
-                    *same = tip;
-                }
-            } else if self.tips.push(tip).is_err() {
-                stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
+            let small = self.slot_of.get(usize::from(l)) == Some(&FRAGMENT);
+            if !small || h > band || done.contains(&l) || !self.is_patch(frame, &p) {
+                continue;
             }
+            if done.push(l).is_err() {
+                break;
+            }
+            // The fragment's samples (fewer than a hand's), its end the lowest.
+            let mut near: Vec<Vector3<f32>, MAX_TIP_POINTS> = Vec::new();
+            let mut end = (p, h);
+            for ((q, &hq), _) in self
+                .points
+                .iter()
+                .zip(&self.heights)
+                .zip(self.labels.as_slice())
+                .filter(|(_, &lq)| lq == l)
+            {
+                let _ = near.push(q.surface);
+                if hq < end.1 {
+                    end = (*q, hq);
+                }
+            }
+            let tip = near.iter().sum::<Vector3<f32>>() / near.len().max(1) as f32;
+            let low = self.lowest_near_tip(frame, &end.0, &near);
+            self.add_tip(tip, &end.0, &low, stats);
+        }
+    }
+
+    /// Whether at least [`MIN_FRAGMENT_PIXELS`] image pixels around sample
+    /// `p` are candidates at nearly its depth.
+    fn is_patch(&self, frame: &DepthFrame<'_>, p: &ZonePoint) -> bool {
+        let g = self.grid;
+        let step = i32::from(g.stride);
+        let (x0, y0) = g.pixel(p.col, p.level);
+        let (x0, y0) = (i32::from(x0), i32::from(y0));
+        let unit = frame.depth_unit_mm();
+        let mut count = 0u16;
+        for y in (y0 - FRAGMENT_REACH).max(0)..=(y0 + FRAGMENT_REACH) {
+            let Some(row) = frame.row(y as u16) else {
+                break;
+            };
+            let level = (y + step / 2) / step;
+            for x in (x0 - FRAGMENT_REACH).max(0)..=(x0 + FRAGMENT_REACH) {
+                let Some(&d) = row.get(x as usize) else { break };
+                let col = (x + step / 2) / step;
+                if col >= i32::from(g.cols) || level >= i32::from(g.rows) {
+                    continue;
+                }
+                let i = level as usize * usize::from(g.cols) + col as usize;
+                let in_band = self.map.bands.get(i).is_some_and(|b| b.contains(d));
+                if in_band && (f32::from(d) * unit - p.depth_mm).abs() <= FRAGMENT_DEPTH_MM {
+                    count += 1;
+                }
+            }
+        }
+        count >= MIN_FRAGMENT_PIXELS
+    }
+
+    /// Adds the fingertip whose samples average `tip`, with its end sample
+    /// and lowest part: its distance to the surface, its contact point and
+    /// the decision with hysteresis. Two parts of one finger (a tip cut off
+    /// from its body by a depth jump) give one fingertip: the lower one.
+    fn add_tip(
+        &mut self,
+        tip: Vector3<f32>,
+        end: &ZonePoint,
+        low: &LowPart,
+        stats: &mut FrameStats,
+    ) {
+        let t = self.calib.thresholds;
+        let (distance, contact) = match &self.calib.model {
+            SurfaceModel::BSpline(s) => {
+                let c = s.closest(&low.point, s.guess(&low.point.xy()));
+                (c.distance, c.point.xy())
+            }
+            SurfaceModel::Background => (low.height, low.point.xy()),
+        };
+        let was = self
+            .touching_before
+            .iter()
+            .any(|c| (c - contact).norm() < HYSTERESIS_RADIUS_MM);
+        let margin = if was {
+            t.release_margin_mm
+        } else {
+            t.touch_margin_mm
+        };
+        let tip = Fingertip {
+            tip,
+            contact,
+            pixel: self.grid.pixel(end.col, end.level),
+            distance_mm: distance,
+            touching: distance <= t.finger_thickness_mm + margin,
+        };
+        if let Some(same) = self
+            .tips
+            .iter_mut()
+            .find(|o| (o.contact - tip.contact).norm() < SAME_FINGER_MM)
+        {
+            if tip.distance_mm < same.distance_mm {
+                *same = tip;
+            }
+        } else if self.tips.push(tip).is_err() {
+            stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
         }
     }
 
@@ -828,7 +937,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         &self,
         frame: &DepthFrame<'_>,
         end: &ZonePoint,
-        tip_samples: &[(f32, usize)],
+        near: &[Vector3<f32>],
     ) -> LowPart {
         let g = self.grid;
         let step = i32::from(g.stride);
@@ -875,11 +984,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                     .intrinsics
                     .deproject(x as f32, y as f32, depth_mm);
                 let point = self.calib.to_surface.apply(&cam);
-                let near_tip = tip_samples.iter().any(|&(_, k)| {
-                    self.fingers
-                        .get(k)
-                        .is_some_and(|q| (q.surface - point).norm_squared() < merge2)
-                });
+                let near_tip = near.iter().any(|q| (q - point).norm_squared() < merge2);
                 if !near_tip {
                     continue;
                 }
@@ -1205,9 +1310,9 @@ mod tests {
             touch.x_mm.abs() < 3.0 && (touch.y_mm - 26.0).abs() < 1.5,
             "{touch:?}"
         );
-        // 5 mm above τ: between the enter (τ + 4) and leave (τ + 6) margins,
+        // 6 mm above τ: between the enter (τ + 5) and leave (τ + 7) margins,
         // so it stays down after a touch ...
-        let (held, _) = run(20);
+        let (held, _) = run(21);
         assert!(held.touching, "{held:?}");
         // ... but does not start one.
         let (hover, _) = run(40);
@@ -1215,7 +1320,7 @@ mod tests {
             !hover.touching && (hover.height_mm - 25.0).abs() < 1.5,
             "{hover:?}"
         );
-        let (start, _) = run(20);
+        let (start, _) = run(21);
         assert!(!start.touching, "{start:?}");
     }
 
@@ -1245,6 +1350,60 @@ mod tests {
             out.iter().all(|c| c.touching || c.height_mm > 40.0),
             "{out:?}"
         );
+    }
+
+    /// Detections of one frame.
+    fn detect_frame(
+        d: &mut SurfaceDetector<'_, 1024, 8, 4>,
+        px: &[u16; N],
+    ) -> (Vec<Detection, 8>, FrameStats) {
+        let f = DepthFrame::new_checked(px, W, H, usize::from(W), 1.0).unwrap();
+        let mut out: Vec<Detection, 8> = Vec::new();
+        let mut stats = FrameStats::default();
+        d.detect(&f, &mut out, &mut stats).unwrap();
+        (out, stats)
+    }
+
+    /// Sets the pixels of rows `ys` and columns `xs` to `depth`.
+    fn fill(
+        px: &mut [u16; N],
+        ys: core::ops::Range<usize>,
+        xs: core::ops::Range<usize>,
+        depth: u16,
+    ) {
+        for y in ys {
+            for x in xs.clone() {
+                px[y * usize::from(W) + x] = depth;
+            }
+        }
+    }
+
+    #[test]
+    fn a_fingertip_seen_past_the_finger_in_front_in_a_few_pixels_touches() {
+        let calib = calibration();
+        let (bands, depths, _) = filled_map(&calib);
+        let mut d = detector(calib, &bands, &depths);
+        // A hand 40 mm up hides all of a touching finger but a sliver of
+        // its tip, 2 x 4 pixels 10 mm up: two samples, no hand.
+        let mut px = [1000u16; N];
+        fill(&mut px, 10..40, 10..30, 960);
+        fill(&mut px, 20..24, 30..32, 990);
+        let (out, stats) = detect_frame(&mut d, &px);
+        let touches: Vec<&Detection, 8> = out.iter().filter(|c| c.touching).collect();
+        assert_eq!(touches.len(), 1, "{out:?} {stats:?}");
+        assert!(stats.rejected_small > 0, "{stats:?}");
+        // Columns 30..32 are x = -3..0 mm; rows 20..24 y = 0..6 mm.
+        assert!(
+            (touches[0].x_mm + 1.5).abs() < 3.0 && (touches[0].y_mm - 3.0).abs() < 3.5,
+            "{out:?}"
+        );
+        // A flying pixel at the same place, or a pair of them, is no touch.
+        let mut px = [1000u16; N];
+        fill(&mut px, 10..40, 10..30, 960);
+        fill(&mut px, 20..21, 30..31, 990);
+        fill(&mut px, 30..32, 30..31, 990);
+        let (out, _) = detect_frame(&mut d, &px);
+        assert!(out.iter().all(|c| !c.touching), "{out:?}");
     }
 
     #[test]
