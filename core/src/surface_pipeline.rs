@@ -85,9 +85,9 @@ const FRAGMENT: u16 = u16::MAX - 1;
 /// [`FRAGMENT_REACH`]) lie in the band within [`FRAGMENT_DEPTH_MM`] of its
 /// depth: a tip's sliver is a patch of surface, while a flying pixel at a
 /// depth edge or a noise speck stands alone.
-const MIN_FRAGMENT_PIXELS: u16 = 4;
+const MIN_FRAGMENT_PIXELS: usize = 4;
 /// Pixels each side of a fragment's sample that its patch is looked for in.
-const FRAGMENT_REACH: i32 = 2;
+const FRAGMENT_REACH: u16 = 2;
 /// Depth difference within which a pixel is of a fragment's patch, mm.
 const FRAGMENT_DEPTH_MM: f32 = 8.0;
 /// τd of the fingers within a hand, mm: smaller than a hand's, because the
@@ -164,7 +164,7 @@ const LOW_POINTS: usize = 10;
 /// Fingertips closer than this are parts of one finger, mm.
 const SAME_FINGER_MM: f32 = 15.0;
 /// Every pixel within this many grid samples of a tip's end is read.
-const REFINE_SAMPLES: i32 = 4;
+const REFINE_SAMPLES: u16 = 4;
 
 /// The lowest part of a fingertip: mean height (above the surface map) and
 /// mean position (surface frame) of its lowest pixels.
@@ -854,30 +854,14 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     /// Whether at least [`MIN_FRAGMENT_PIXELS`] image pixels around sample
     /// `p` are candidates at nearly its depth.
     fn is_patch(&self, frame: &DepthFrame<'_>, p: &ZonePoint) -> bool {
-        let g = self.grid;
-        let step = i32::from(g.stride);
-        let (x0, y0) = g.pixel(p.col, p.level);
-        let (x0, y0) = (i32::from(x0), i32::from(y0));
         let unit = frame.depth_unit_mm();
-        let mut count = 0u16;
-        for y in (y0 - FRAGMENT_REACH).max(0)..=(y0 + FRAGMENT_REACH) {
-            let Some(row) = frame.row(y as u16) else {
-                break;
-            };
-            let level = (y + step / 2) / step;
-            for x in (x0 - FRAGMENT_REACH).max(0)..=(x0 + FRAGMENT_REACH) {
-                let Some(&d) = row.get(x as usize) else { break };
-                let col = (x + step / 2) / step;
-                if col >= i32::from(g.cols) || level >= i32::from(g.rows) {
-                    continue;
-                }
-                let i = level as usize * usize::from(g.cols) + col as usize;
-                let in_band = self.map.bands.get(i).is_some_and(|b| b.contains(d));
-                if in_band && (f32::from(d) * unit - p.depth_mm).abs() <= FRAGMENT_DEPTH_MM {
-                    count += 1;
-                }
-            }
-        }
+        let centre = self.grid.pixel(p.col, p.level);
+        let count = window(self.grid, frame, centre, FRAGMENT_REACH)
+            .filter(|&(_, _, d, i)| {
+                self.map.bands.get(i).is_some_and(|b| b.contains(d))
+                    && (f32::from(d) * unit - p.depth_mm).abs() <= FRAGMENT_DEPTH_MM
+            })
+            .count();
         count >= MIN_FRAGMENT_PIXELS
     }
 
@@ -940,63 +924,49 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         near: &[Vector3<f32>],
     ) -> LowPart {
         let g = self.grid;
-        let step = i32::from(g.stride);
-        let reach = REFINE_SAMPLES * step;
-        let (ex, ey) = g.pixel(end.col, end.level);
-        let (ex, ey) = (i32::from(ex), i32::from(ey));
+        let reach = REFINE_SAMPLES.saturating_mul(g.stride);
         let merge = self.calib.thresholds.merge_distance_mm;
         let merge2 = merge * merge;
         let unit = frame.depth_unit_mm();
         let mut lowest: Vec<(f32, Vector3<f32>), LOW_POINTS> = Vec::new();
-        for y in (ey - reach).max(0)..=(ey + reach) {
-            let Some(row) = frame.row(y as u16) else {
-                break;
+        let centre = g.pixel(end.col, end.level);
+        for (x, y, d, i) in window(g, frame, centre, reach) {
+            let (Some(band), Some(s)) = (self.map.bands.get(i), self.map.depths.get(i)) else {
+                continue;
             };
-            let level = (y + step / 2) / step;
-            for x in (ex - reach).max(0)..=(ex + reach) {
-                let Some(&d) = row.get(x as usize) else { break };
-                let col = (x + step / 2) / step;
-                if col >= i32::from(g.cols) || level >= i32::from(g.rows) {
-                    continue;
-                }
-                let i = level as usize * usize::from(g.cols) + col as usize;
-                let (Some(band), Some(s)) = (self.map.bands.get(i), self.map.depths.get(i)) else {
-                    continue;
-                };
-                if !band.contains(d) {
-                    continue;
-                }
-                let depth_mm = f32::from(d) * unit;
-                let height = (s.depth_mm - depth_mm) * s.height_per_mm;
-                // Only a pixel lower than the highest kept one can enter, so
-                // the others are not deprojected.
-                let highest = lowest
-                    .iter()
-                    .enumerate()
-                    .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
-                    .map(|(k, p)| (k, p.0));
-                let full = lowest.len() == LOW_POINTS;
-                if full && highest.is_some_and(|(_, h)| h <= height) {
-                    continue;
-                }
-                let cam = self
-                    .calib
-                    .intrinsics
-                    .deproject(x as f32, y as f32, depth_mm);
-                let point = self.calib.to_surface.apply(&cam);
-                let near_tip = near.iter().any(|q| (q - point).norm_squared() < merge2);
-                if !near_tip {
-                    continue;
-                }
-                match highest {
-                    Some((k, _)) if full => {
-                        if let Some(slot) = lowest.get_mut(k) {
-                            *slot = (height, point);
-                        }
+            if !band.contains(d) {
+                continue;
+            }
+            let depth_mm = f32::from(d) * unit;
+            let height = (s.depth_mm - depth_mm) * s.height_per_mm;
+            // Only a pixel lower than the highest kept one can enter, so
+            // the others are not deprojected.
+            let highest = lowest
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+                .map(|(k, p)| (k, p.0));
+            let full = lowest.len() == LOW_POINTS;
+            if full && highest.is_some_and(|(_, h)| h <= height) {
+                continue;
+            }
+            let cam = self
+                .calib
+                .intrinsics
+                .deproject(f32::from(x), f32::from(y), depth_mm);
+            let point = self.calib.to_surface.apply(&cam);
+            let near_tip = near.iter().any(|q| (q - point).norm_squared() < merge2);
+            if !near_tip {
+                continue;
+            }
+            match highest {
+                Some((k, _)) if full => {
+                    if let Some(slot) = lowest.get_mut(k) {
+                        *slot = (height, point);
                     }
-                    _ => {
-                        let _ = lowest.push((height, point));
-                    }
+                }
+                _ => {
+                    let _ = lowest.push((height, point));
                 }
             }
         }
@@ -1026,6 +996,24 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             .get(i)
             .map_or(0.0, |s| (s.depth_mm - p.depth_mm) * s.height_per_mm)
     }
+}
+
+/// The image pixels within `reach` of pixel `centre` (a square), each as
+/// (x, y, raw depth, index of its nearest sample).
+fn window<'f>(
+    grid: Grid,
+    frame: &'f DepthFrame<'_>,
+    (cx, cy): (u16, u16),
+    reach: u16,
+) -> impl Iterator<Item = (u16, u16, u16, usize)> + 'f {
+    (cy.saturating_sub(reach)..=cy.saturating_add(reach))
+        .filter_map(move |y| frame.row(y).map(|row| (y, row)))
+        .flat_map(move |(y, row)| {
+            (cx.saturating_sub(reach)..=cx.saturating_add(reach)).filter_map(move |x| {
+                let d = *row.get(usize::from(x))?;
+                Some((x, y, d, grid.nearest(x, y)?))
+            })
+        })
 }
 
 /// Whether any sample of a run of image pixels (every `step`-th one) is a
