@@ -132,16 +132,6 @@ impl Grid {
             row.saturating_mul(self.stride),
         )
     }
-
-    /// Index of the sample nearest image pixel (x, y); `None` past the grid.
-    #[inline]
-    pub fn nearest(&self, x: u16, y: u16) -> Option<usize> {
-        let half = self.stride / 2;
-        let col = x.saturating_add(half).checked_div(self.stride)?;
-        let row = y.saturating_add(half).checked_div(self.stride)?;
-        (col < self.cols && row < self.rows)
-            .then(|| usize::from(row) * usize::from(self.cols) + usize::from(col))
-    }
 }
 
 fn raw(mm: f32, unit_mm: f32, up: bool) -> u16 {

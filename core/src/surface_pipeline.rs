@@ -856,12 +856,14 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     fn is_patch(&self, frame: &DepthFrame<'_>, p: &ZonePoint) -> bool {
         let unit = frame.depth_unit_mm();
         let centre = self.grid.pixel(p.col, p.level);
-        let count = window(self.grid, frame, centre, FRAGMENT_REACH)
-            .filter(|&(_, _, d, i)| {
-                self.map.bands.get(i).is_some_and(|b| b.contains(d))
-                    && (f32::from(d) * unit - p.depth_mm).abs() <= FRAGMENT_DEPTH_MM
-            })
-            .count();
+        let mut count = 0;
+        for_window(self.grid, frame, centre, FRAGMENT_REACH, |_, _, d, i| {
+            if self.map.bands.get(i).is_some_and(|b| b.contains(d))
+                && (f32::from(d) * unit - p.depth_mm).abs() <= FRAGMENT_DEPTH_MM
+            {
+                count += 1;
+            }
+        });
         count >= MIN_FRAGMENT_PIXELS
     }
 
@@ -930,12 +932,12 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         let unit = frame.depth_unit_mm();
         let mut lowest: Vec<(f32, Vector3<f32>), LOW_POINTS> = Vec::new();
         let centre = g.pixel(end.col, end.level);
-        for (x, y, d, i) in window(g, frame, centre, reach) {
+        for_window(g, frame, centre, reach, |x, y, d, i| {
             let (Some(band), Some(s)) = (self.map.bands.get(i), self.map.depths.get(i)) else {
-                continue;
+                return;
             };
             if !band.contains(d) {
-                continue;
+                return;
             }
             let depth_mm = f32::from(d) * unit;
             let height = (s.depth_mm - depth_mm) * s.height_per_mm;
@@ -948,7 +950,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 .map(|(k, p)| (k, p.0));
             let full = lowest.len() == LOW_POINTS;
             if full && highest.is_some_and(|(_, h)| h <= height) {
-                continue;
+                return;
             }
             let cam = self
                 .calib
@@ -957,7 +959,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             let point = self.calib.to_surface.apply(&cam);
             let near_tip = near.iter().any(|q| (q - point).norm_squared() < merge2);
             if !near_tip {
-                continue;
+                return;
             }
             match highest {
                 Some((k, _)) if full => {
@@ -969,7 +971,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                     let _ = lowest.push((height, point));
                 }
             }
-        }
+        });
         let m = lowest.len().max(1) as f32;
         let (height, point) = lowest
             .iter()
@@ -998,22 +1000,42 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     }
 }
 
-/// The image pixels within `reach` of pixel `centre` (a square), each as
-/// (x, y, raw depth, index of its nearest sample).
-fn window<'f>(
+/// Calls `f(x, y, raw depth, index of the nearest sample)` for each image
+/// pixel within `reach` of pixel `centre` (a square), row by row. Plain
+/// loops rather than an iterator adapter: this runs for every pixel around
+/// every fingertip.
+#[inline]
+fn for_window(
     grid: Grid,
-    frame: &'f DepthFrame<'_>,
+    frame: &DepthFrame<'_>,
     (cx, cy): (u16, u16),
     reach: u16,
-) -> impl Iterator<Item = (u16, u16, u16, usize)> + 'f {
-    (cy.saturating_sub(reach)..=cy.saturating_add(reach))
-        .filter_map(move |y| frame.row(y).map(|row| (y, row)))
-        .flat_map(move |(y, row)| {
-            (cx.saturating_sub(reach)..=cx.saturating_add(reach)).filter_map(move |x| {
-                let d = *row.get(usize::from(x))?;
-                Some((x, y, d, grid.nearest(x, y)?))
-            })
-        })
+    mut f: impl FnMut(u16, u16, u16, usize),
+) {
+    let cols = usize::from(grid.cols);
+    let half = grid.stride / 2;
+    for y in cy.saturating_sub(reach)..=cy.saturating_add(reach) {
+        let Some(row) = frame.row(y) else {
+            break;
+        };
+        let Some(level) = y.saturating_add(half).checked_div(grid.stride) else {
+            return;
+        };
+        if level >= grid.rows {
+            break;
+        }
+        let x0 = cx.saturating_sub(reach);
+        let x1 = cx.saturating_add(reach);
+        for (x, &d) in (x0..=x1).zip(row.get(usize::from(x0)..).unwrap_or(&[])) {
+            let Some(col) = x.saturating_add(half).checked_div(grid.stride) else {
+                return;
+            };
+            if col >= grid.cols {
+                break;
+            }
+            f(x, y, d, usize::from(level) * cols + usize::from(col));
+        }
+    }
 }
 
 /// Whether any sample of a run of image pixels (every `step`-th one) is a
