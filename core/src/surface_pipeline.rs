@@ -86,6 +86,12 @@ const FRAGMENT: u16 = u16::MAX - 1;
 /// depth: a tip's sliver is a patch of surface, while a flying pixel at a
 /// depth edge or a noise speck stands alone.
 const MIN_FRAGMENT_PIXELS: usize = 4;
+/// A fragment this close to a contact that touched in the previous frame,
+/// mm, needs only [`HELD_FRAGMENT_PIXELS`]: a touching tip that sinks
+/// behind the finger in front of it keeps touching while a sliver shows.
+const HELD_FRAGMENT_MM: f32 = 10.0;
+/// Pixels a held fragment's patch needs (its own sample and one more).
+const HELD_FRAGMENT_PIXELS: usize = 2;
 /// Pixels each side of a fragment's sample that its patch is looked for in.
 const FRAGMENT_REACH: u16 = 2;
 /// Depth difference within which a pixel is of a fragment's patch, mm.
@@ -827,7 +833,19 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 break;
             };
             let small = self.slot_of.get(usize::from(l)) == Some(&FRAGMENT);
-            if !small || h > band || done.contains(&l) || !self.is_patch(frame, &p) {
+            if !small || h > band || done.contains(&l) {
+                continue;
+            }
+            let held = self
+                .touching_before
+                .iter()
+                .any(|c| (c - p.surface.xy()).norm() < HELD_FRAGMENT_MM);
+            let need = if held {
+                HELD_FRAGMENT_PIXELS
+            } else {
+                MIN_FRAGMENT_PIXELS
+            };
+            if !self.is_patch(frame, &p, need) {
                 continue;
             }
             if done.push(l).is_err() {
@@ -854,9 +872,9 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         }
     }
 
-    /// Whether at least [`MIN_FRAGMENT_PIXELS`] image pixels around sample
-    /// `p` are candidates at nearly its depth.
-    fn is_patch(&self, frame: &DepthFrame<'_>, p: &ZonePoint) -> bool {
+    /// Whether at least `need` image pixels around sample `p` are
+    /// candidates at nearly its depth.
+    fn is_patch(&self, frame: &DepthFrame<'_>, p: &ZonePoint, need: usize) -> bool {
         let unit = frame.depth_unit_mm();
         let centre = self.grid.pixel(p.col, p.level);
         let mut count = 0;
@@ -867,7 +885,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 count += 1;
             }
         });
-        count >= MIN_FRAGMENT_PIXELS
+        count >= need
     }
 
     /// Adds the fingertip whose samples average `tip`, with its end sample
@@ -1445,6 +1463,28 @@ mod tests {
         fill(&mut px, 20..21, 30..31, 990);
         fill(&mut px, 30..32, 30..31, 990);
         let (out, _) = detect_frame(&mut d, &px);
+        assert!(out.iter().all(|c| !c.touching), "{out:?}");
+    }
+
+    #[test]
+    fn a_touching_tip_that_sinks_behind_the_finger_in_front_keeps_touching() {
+        let calib = calibration();
+        let (bands, depths, _) = filled_map(&calib);
+        // The sliver of the test above, then only 2 pixels of it.
+        let mut sliver = [1000u16; N];
+        fill(&mut sliver, 10..40, 10..30, 960);
+        fill(&mut sliver, 20..24, 30..32, 990);
+        let mut thin = [1000u16; N];
+        fill(&mut thin, 10..40, 10..30, 960);
+        fill(&mut thin, 21..23, 30..31, 990);
+        let mut d = detector(calib.clone(), &bands, &depths);
+        let (out, _) = detect_frame(&mut d, &sliver);
+        assert_eq!(out.iter().filter(|c| c.touching).count(), 1, "{out:?}");
+        let (out, _) = detect_frame(&mut d, &thin);
+        assert_eq!(out.iter().filter(|c| c.touching).count(), 1, "{out:?}");
+        // Two pixels where nothing touched before are no touch.
+        let mut fresh = detector(calib, &bands, &depths);
+        let (out, _) = detect_frame(&mut fresh, &thin);
         assert!(out.iter().all(|c| !c.touching), "{out:?}");
     }
 
