@@ -954,6 +954,9 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         let merge2 = merge * merge;
         let unit = frame.depth_unit_mm();
         let mut lowest: Vec<(f32, Vector3<f32>), LOW_POINTS> = Vec::new();
+        // The highest pixel kept (index, height): once the list is full only
+        // a lower one enters, so the others are not deprojected.
+        let mut highest = (0, f32::MIN);
         let centre = g.pixel(end.col, end.level);
         for_window(g, frame, centre, reach, |x, y, d, i| {
             let (Some(band), Some(s)) = (self.map.bands.get(i), self.map.depths.get(i)) else {
@@ -964,15 +967,8 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             }
             let depth_mm = f32::from(d) * unit;
             let height = (s.depth_mm - depth_mm) * s.height_per_mm;
-            // Only a pixel lower than the highest kept one can enter, so
-            // the others are not deprojected.
-            let highest = lowest
-                .iter()
-                .enumerate()
-                .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
-                .map(|(k, p)| (k, p.0));
             let full = lowest.len() == LOW_POINTS;
-            if full && highest.is_some_and(|(_, h)| h <= height) {
+            if full && highest.1 <= height {
                 return;
             }
             let cam = self
@@ -984,15 +980,20 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             if !near_tip {
                 return;
             }
-            match highest {
-                Some((k, _)) if full => {
-                    if let Some(slot) = lowest.get_mut(k) {
-                        *slot = (height, point);
-                    }
+            if full {
+                if let Some(slot) = lowest.get_mut(highest.0) {
+                    *slot = (height, point);
                 }
-                _ => {
-                    let _ = lowest.push((height, point));
+                highest = lowest
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+                    .map_or((0, f32::MIN), |(k, p)| (k, p.0));
+            } else {
+                if height >= highest.1 {
+                    highest = (lowest.len(), height);
                 }
+                let _ = lowest.push((height, point));
             }
         });
         if lowest.is_empty() {
