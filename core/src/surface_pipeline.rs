@@ -165,11 +165,8 @@ struct RowCount {
     dropped: u32,
 }
 
-/// Pixels that make the lowest part of a fingertip.
-const LOW_POINTS: usize = 16;
-/// Steepest height slope along a finger that the lowest part follows to
-/// its tip: tan 80°.
-const MAX_SLOPE: f32 = 5.7;
+/// Pixels averaged into the lowest part of a fingertip.
+const LOW_POINTS: usize = 10;
 /// Fingertips closer than this are parts of one finger, mm.
 const SAME_FINGER_MM: f32 = 15.0;
 /// Every pixel within this many grid samples of a tip's end is read.
@@ -812,7 +809,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 .iter()
                 .filter_map(|&(_, i)| self.fingers.get(i).map(|p| p.surface))
                 .collect();
-            let low = self.lowest_near_tip(frame, &end_point, &near, Some(dir));
+            let low = self.lowest_near_tip(frame, &end_point, &near);
             self.add_tip(tip, &end_point, &low, stats);
         }
     }
@@ -867,7 +864,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 }
             }
             let tip = near.iter().sum::<Vector3<f32>>() / near.len().max(1) as f32;
-            let low = self.lowest_near_tip(frame, &end.0, &near, None);
+            let low = self.lowest_near_tip(frame, &end.0, &near);
             self.add_tip(tip, &end.0, &low, stats);
         }
     }
@@ -939,14 +936,12 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     /// The lowest part of a fingertip, read from every image pixel around
     /// its end sample (the grid skips the thin crescent a steep finger
     /// shows of its tip): the mean of the [`LOW_POINTS`] lowest candidates
-    /// within the merge distance of the tip's samples, followed `along`
-    /// the finger to where they end ([`drop_to_end`]).
+    /// within the merge distance of the tip's samples.
     fn lowest_near_tip(
         &self,
         frame: &DepthFrame<'_>,
         end: &ZonePoint,
         near: &[Vector3<f32>],
-        along: Option<Vector2<f32>>,
     ) -> LowPart {
         let g = self.grid;
         let reach = REFINE_SAMPLES.saturating_mul(g.stride);
@@ -1008,13 +1003,9 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         let (height, point) = lowest
             .iter()
             .fold((0.0, Vector3::zeros()), |(h, p), (hk, pk)| (h + hk, p + pk));
-        let (height, point) = (height / m, point / m);
-        let drop = along.map_or(0.0, |dir| drop_to_end(&lowest, height, point, dir));
-        // Lowered, not moved: the contact is under the tip's sphere, behind
-        // the end of the pixels seen.
         LowPart {
-            height: height - drop,
-            point: point - Vector3::z() * drop,
+            height: height / m,
+            point: point / m,
         }
     }
 
@@ -1026,29 +1017,6 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             .get(i)
             .map_or(0.0, |s| (s.depth_mm - p.depth_mm) * s.height_per_mm)
     }
-}
-
-/// How much lower than their mean height the pixels `lowest` (height,
-/// point) are where they end along `dir`: their least-squares slope of
-/// height along `dir` (none when they climb towards the end, at most
-/// [`MAX_SLOPE`]) times the distance from their mean to that end. The
-/// lowest pixels of a steep finger seen from above climb its body, several
-/// mm a pixel: their mean is well above its tip.
-fn drop_to_end(
-    lowest: &[(f32, Vector3<f32>)],
-    mean_height: f32,
-    mean_point: Vector3<f32>,
-    dir: Vector2<f32>,
-) -> f32 {
-    let mean_s = mean_point.xy().dot(&dir);
-    let (mut sh, mut ss, mut end) = (0.0, 0.0, 0.0f32);
-    for (h, p) in lowest {
-        let s = p.xy().dot(&dir) - mean_s;
-        sh += s * (h - mean_height);
-        ss += s * s;
-        end = end.max(s);
-    }
-    (-sh / ss.max(1.0)).clamp(0.0, MAX_SLOPE) * end
 }
 
 /// Calls `f(x, y, raw depth, index of the nearest sample)` for each image
@@ -1486,39 +1454,6 @@ mod tests {
         // Two pixels where nothing touched before are no touch.
         let mut fresh = detector(calib, &bands, &depths);
         let (out, _) = detect_frame(&mut fresh, &thin);
-        assert!(out.iter().all(|c| !c.touching), "{out:?}");
-    }
-
-    #[test]
-    fn a_steep_finger_touches_by_its_tip_not_by_the_mean_of_its_lowest_pixels() {
-        let calib = calibration();
-        let (bands, depths, _) = filled_map(&calib);
-        let mut d = detector(calib, &bands, &depths);
-        // The palm of `frame`, and a finger 4 pixels wide whose tip (row 8)
-        // is `tip_mm` up, climbing 6 mm a pixel (a finger at 75° seen from
-        // above): its 16 lowest pixels average 9 mm above its tip.
-        let steep = |tip_mm: u16| {
-            let mut px = [1000u16; N];
-            fill(&mut px, 28..48, 12..52, 925);
-            for y in 8..28u16 {
-                let height = (tip_mm + 6 * (y - 8)).min(75);
-                fill(
-                    &mut px,
-                    usize::from(y)..usize::from(y) + 1,
-                    30..34,
-                    1000 - height,
-                );
-            }
-            px
-        };
-        let (out, stats) = detect_frame(&mut d, &steep(15));
-        assert_eq!(out.len(), 1, "{out:?} {stats:?}");
-        assert!(out[0].touching && out[0].height_mm < 2.0, "{out:?}");
-        // Its contact is near its tip (row 8: y = +26 mm), under its
-        // lowest pixels.
-        assert!((out[0].y_mm - 24.0).abs() < 2.0, "{out:?}");
-        // 12 mm higher, it hovers (and was touching: the release margin).
-        let (out, _) = detect_frame(&mut d, &steep(27));
         assert!(out.iter().all(|c| !c.touching), "{out:?}");
     }
 
