@@ -88,7 +88,8 @@ fn read_can(sock: &CanSocket, stop: &AtomicBool) -> Result<Vec<CanFrame>, String
     }
 }
 
-/// The evdev node of the input device called `name`, once it exists.
+/// The evdev node of the input device called `name`, once it exists: its
+/// sysfs entry appears a moment before devtmpfs makes the node.
 fn find_device(name: &str) -> Option<PathBuf> {
     let dir = std::fs::read_dir("/sys/class/input").ok()?;
     dir.flatten()
@@ -98,6 +99,7 @@ fn find_device(name: &str) -> Option<PathBuf> {
                 .is_ok_and(|n| n.trim_end() == name)
         })
         .map(|e| Path::new("/dev/input").join(e.file_name()))
+        .filter(|node| node.exists())
 }
 
 fn jsonl_touches() -> Result<Vec<Line>, String> {
