@@ -477,7 +477,9 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         &self.tips
     }
 
-    /// Finds this frame's contacts and appends them to `contacts`.
+    /// Finds this frame's contacts and appends them to `contacts`: the
+    /// touching fingertips, and those within the release height (they keep
+    /// a touch down but cannot start one, as in the lateral pipeline).
     pub fn detect<const D: usize>(
         &mut self,
         frame: &DepthFrame<'_>,
@@ -498,9 +500,15 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         self.find_tips(frame, &hands, stats);
         self.fragment_tips(frame, stats);
         self.touching_before.clear();
+        let release = t.finger_thickness_mm + t.release_margin_mm;
         for tip in &self.tips {
             if tip.touching {
                 let _ = self.touching_before.push(tip.contact);
+            } else if tip.distance_mm > release {
+                // Hovering: it must neither keep a touch down nor start one
+                // (the tracker counts every detection it is handed).
+                stats.rejected_hovering = stats.rejected_hovering.saturating_add(1);
+                continue;
             }
             let Some(uv) = self.calib.homography.apply(&tip.contact) else {
                 continue;
@@ -1192,6 +1200,8 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeli
 #[allow(clippy::unwrap_used, clippy::indexing_slicing)]
 mod tests {
     use super::*;
+    use crate::config::COAST_FRAMES;
+    use crate::event::Phase;
     use nalgebra::Matrix3;
 
     const W: u16 = 64;
@@ -1327,10 +1337,11 @@ mod tests {
             let mut out: Vec<Detection, 8> = Vec::new();
             let mut stats = FrameStats::default();
             d.detect(&f, &mut out, &mut stats).unwrap();
-            assert_eq!(out.len(), 1, "{finger_mm} mm: {out:?} {stats:?}");
-            (out[0], d.fingertips()[0])
+            assert_eq!(d.fingertips().len(), 1, "{finger_mm} mm: {stats:?}");
+            (out.first().copied(), d.fingertips()[0])
         };
         let (touch, tip) = run(15);
+        let touch = touch.unwrap();
         assert!(touch.touching && touch.height_mm < 1.5, "{touch:?} {tip:?}");
         assert!((tip.distance_mm - 15.0).abs() < 1.5, "{tip:?}");
         // The contact is under the finger's lowest part, its far end (row 8:
@@ -1342,15 +1353,60 @@ mod tests {
         // 6 mm above τ: between the enter (τ + 5) and leave (τ + 7) margins,
         // so it stays down after a touch ...
         let (held, _) = run(21);
-        assert!(held.touching, "{held:?}");
-        // ... but does not start one.
-        let (hover, _) = run(40);
-        assert!(
-            !hover.touching && (hover.height_mm - 25.0).abs() < 1.5,
-            "{hover:?}"
-        );
+        assert!(held.is_some_and(|h| h.touching), "{held:?}");
+        // ... but does not start one. A hover above the leave margin is no
+        // contact: its height is the fingertip's.
+        let (hover, tip) = run(40);
+        assert!(hover.is_none(), "{hover:?}");
+        assert!((tip.distance_mm - 40.0).abs() < 1.5, "{tip:?}");
         let (start, _) = run(21);
-        assert!(!start.touching, "{start:?}");
+        assert!(start.is_some_and(|s| !s.touching), "{start:?}");
+    }
+
+    #[test]
+    fn a_touch_ends_when_its_finger_lifts_and_a_hovering_finger_starts_none() {
+        let calib = calibration();
+        let (bands, depths, _) = filled_map(&calib);
+        let map = SurfaceMap {
+            bands: &bands,
+            depths: &depths,
+        };
+        let mut p: SurfacePipeline<'_, 1024, 8, 4, 4> =
+            SurfacePipeline::new(calib, map, 0).unwrap();
+        let mut index = 0;
+        let mut run = |finger_mm: u16, frames: u32| {
+            let px = frame(finger_mm);
+            let f = DepthFrame::new_checked(&px, W, H, usize::from(W), 1.0).unwrap();
+            let mut all: Vec<TouchEvent, 64> = Vec::new();
+            for _ in 0..frames {
+                let info = FrameInfo {
+                    index,
+                    t_us: u64::from(index) * 33_333,
+                };
+                index += 1;
+                let mut events: Vec<TouchEvent, 8> = Vec::new();
+                p.process(&f, info, &mut events).unwrap();
+                for e in &events {
+                    all.push(*e).unwrap();
+                }
+            }
+            all
+        };
+        let down = run(15, 10);
+        assert_eq!(down[0].phase, Phase::Start, "{down:?}");
+        assert!(down.iter().skip(1).all(|e| e.phase == Phase::Move));
+        // Lifted 25 mm: the touch coasts, then ends; it does not follow the
+        // hovering finger.
+        let lifted = run(40, 30);
+        let end = lifted.iter().position(|e| e.phase == Phase::End);
+        assert!(
+            end.is_some_and(|k| k <= usize::from(COAST_FRAMES)),
+            "{lifted:?}"
+        );
+        assert_eq!(lifted.iter().filter(|e| e.phase == Phase::End).count(), 1);
+        assert!(lifted.iter().all(|e| e.height_mm < 7.0), "{lifted:?}");
+        // Hovering at the leave margin, after no touch: nothing starts.
+        assert_eq!(run(21, 30), []);
     }
 
     #[test]

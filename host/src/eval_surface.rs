@@ -90,6 +90,10 @@ pub struct SurfaceRow {
     /// Touches started per minute of frames in which every finger is 8 mm
     /// up or more (and one at most 40 mm).
     pub false_touches_per_min: f64,
+    /// Events of touches that are down (start or move) near a touching
+    /// finger / all of them: a touch held after its finger lifted, or
+    /// following a hovering one, lowers it.
+    pub down_on_touch: f64,
     /// Recall by the number of extended fingers of the hand (1 to 5).
     pub recall_by_fingers: [f64; 5],
     /// B-spline fit RMS, mm (worst of the two views).
@@ -134,6 +138,8 @@ struct Counts {
     starts: u64,
     starts_good: u64,
     starts_low: u64,
+    downs: u64,
+    downs_good: u64,
     false_starts: u64,
     hover_frames: u64,
     frames: u64,
@@ -167,6 +173,8 @@ impl Counts {
         self.starts += o.starts;
         self.starts_good += o.starts_good;
         self.starts_low += o.starts_low;
+        self.downs += o.downs;
+        self.downs_good += o.downs_good;
         self.false_starts += o.false_starts;
         self.hover_frames += o.hover_frames;
         self.frames += o.frames;
@@ -225,6 +233,7 @@ impl Counts {
             episode_recall: er,
             episode_precision: ep,
             episode_precision_below_10mm: ratio(self.starts_low, self.starts),
+            down_on_touch: ratio(self.downs_good, self.downs),
             episode_f1: f1(ep, er),
             false_touches_per_min: if self.hover_frames == 0 {
                 0.0
@@ -446,6 +455,8 @@ fn run_rig(
                         }
                     }
                 }
+                c.downs += 1;
+                c.downs_good += u64::from(near_touch);
                 if ev.phase == Phase::Start {
                     c.starts += 1;
                     c.starts_good += u64::from(near_touch);
@@ -637,11 +648,11 @@ impl SurfaceEval {
     /// The Markdown table of the README.
     pub fn table(&self) -> String {
         let mut s = String::from(
-            "| surface | samples (touch / hover), hidden tips | precision | recall | F1 | recall / F1 of all fingers | error mean / p95 mm | hovers ≥10 mm called touch | 1–4 / 4–7 / 7–10 mm called touch | hover height error mm | episode P / R / F1 (P with < 10 mm hovers) | false touches /min hovering 8–40 mm | fit RMS / max mm, grid |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "| surface | samples (touch / hover), hidden tips | precision | recall | F1 | recall / F1 of all fingers | error mean / p95 mm | hovers ≥10 mm called touch | 1–4 / 4–7 / 7–10 mm called touch | hover height error mm | episode P / R / F1 (P with < 10 mm hovers) | false touches /min hovering 8–40 mm | touch events on a touching finger | fit RMS / max mm, grid |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         );
         for r in &self.rows {
             s += &format!(
-                "| {} | {} / {}, {} | {:.2} % | {:.2} % | {:.2} % | {:.2} / {:.2} % | {:.2} / {:.2} | {:.2} % | {:.0} / {:.0} / {:.0} % | {:.1} | {:.2} / {:.2} / {:.2} ({:.2}) | {:.2} | {:.2} / {:.2}, {g}x{g} |\n",
+                "| {} | {} / {}, {} | {:.2} % | {:.2} % | {:.2} % | {:.2} / {:.2} % | {:.2} / {:.2} | {:.2} % | {:.0} / {:.0} / {:.0} % | {:.1} | {:.2} / {:.2} / {:.2} ({:.2}) | {:.2} | {:.2} % | {:.2} / {:.2}, {g}x{g} |\n",
                 r.surface,
                 r.touching,
                 r.hovering,
@@ -663,6 +674,7 @@ impl SurfaceEval {
                 r.episode_f1,
                 r.episode_precision_below_10mm,
                 r.false_touches_per_min,
+                100.0 * r.down_on_touch,
                 r.fit_rms_mm,
                 r.fit_max_mm,
                 g = r.fit_grid

@@ -160,6 +160,28 @@ fn sim_calibrate_run_on_a_curved_panel_matches_the_truth() {
             })
     };
     let found = held.iter().filter(|e| down_near(e)).count();
+    // No touch stays down on a hovering finger: every start or move lies on
+    // a finger that was less than 10 mm up in that frame or the 5 before it
+    // (the tracker's coast after a lift).
+    let hovering: Vec<&Touch> = touches
+        .iter()
+        .filter(|(p, _)| p == "start" || p == "move")
+        .map(|(_, t)| t)
+        .filter(|t| {
+            !truth
+                .iter()
+                .filter(|f| f.frame + 5 >= t.frame && f.frame <= t.frame)
+                .any(|f| {
+                    f.contacts
+                        .iter()
+                        .any(|c| c.height_mm < 10.0 && (c.u - t.u).hypot(c.v - t.v) <= 20.0)
+                })
+        })
+        .collect();
+    assert!(
+        hovering.is_empty(),
+        "touches down on a hovering finger: {hovering:?}"
+    );
     assert!(
         !held.is_empty() && !starts.is_empty(),
         "{held:?} {starts:?}"
