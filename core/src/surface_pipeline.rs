@@ -165,8 +165,15 @@ struct RowCount {
     dropped: u32,
 }
 
-/// Pixels averaged into the lowest part of a fingertip.
-const LOW_POINTS: usize = 10;
+/// Pixels that make the lowest part of a fingertip.
+const LOW_POINTS: usize = 16;
+/// Steepest height slope along a finger that the lowest part follows to
+/// its tip: tan 80°.
+const MAX_SLOPE: f32 = 5.7;
+/// Standard errors taken off that drop: the tip is lowered only as far as
+/// its pixels show it is lower (a one-sided 98 % bound), so a noisy or
+/// curved set does not turn a near hover into a touch.
+const DROP_SIGMAS: f32 = 2.0;
 /// Fingertips closer than this are parts of one finger, mm.
 const SAME_FINGER_MM: f32 = 15.0;
 /// Every pixel within this many grid samples of a tip's end is read.
@@ -817,7 +824,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 .iter()
                 .filter_map(|&(_, i)| self.fingers.get(i).map(|p| p.surface))
                 .collect();
-            let low = self.lowest_near_tip(frame, &end_point, &near);
+            let low = self.lowest_near_tip(frame, &end_point, &near, Some(dir));
             self.add_tip(tip, &end_point, &low, stats);
         }
     }
@@ -872,7 +879,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 }
             }
             let tip = near.iter().sum::<Vector3<f32>>() / near.len().max(1) as f32;
-            let low = self.lowest_near_tip(frame, &end.0, &near);
+            let low = self.lowest_near_tip(frame, &end.0, &near, None);
             self.add_tip(tip, &end.0, &low, stats);
         }
     }
@@ -944,12 +951,14 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     /// The lowest part of a fingertip, read from every image pixel around
     /// its end sample (the grid skips the thin crescent a steep finger
     /// shows of its tip): the mean of the [`LOW_POINTS`] lowest candidates
-    /// within the merge distance of the tip's samples.
+    /// within the merge distance of the tip's samples, followed `along`
+    /// the finger to where they end ([`drop_to_end`]).
     fn lowest_near_tip(
         &self,
         frame: &DepthFrame<'_>,
         end: &ZonePoint,
         near: &[Vector3<f32>],
+        along: Option<Vector2<f32>>,
     ) -> LowPart {
         let g = self.grid;
         let reach = REFINE_SAMPLES.saturating_mul(g.stride);
@@ -1011,9 +1020,13 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         let (height, point) = lowest
             .iter()
             .fold((0.0, Vector3::zeros()), |(h, p), (hk, pk)| (h + hk, p + pk));
+        let (height, point) = (height / m, point / m);
+        let drop = along.map_or(0.0, |dir| drop_to_end(&lowest, height, point, dir));
+        // Lowered, not moved: the contact is under the tip's sphere, behind
+        // the end of the pixels seen.
         LowPart {
-            height: height / m,
-            point: point / m,
+            height: height - drop,
+            point: point - Vector3::z() * drop,
         }
     }
 
@@ -1025,6 +1038,41 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
             .get(i)
             .map_or(0.0, |s| (s.depth_mm - p.depth_mm) * s.height_per_mm)
     }
+}
+
+/// How much lower than their mean height the pixels `lowest` (height,
+/// point) are where they end along `dir`: their least-squares slope of
+/// height along `dir` (none when they climb towards the end, at most
+/// [`MAX_SLOPE`]) times the distance from their mean to that end, less
+/// [`DROP_SIGMAS`] standard errors of that product (from the fit's
+/// residuals). The lowest pixels of a steep finger seen from above climb
+/// its body, several mm a pixel: their mean is well above its tip.
+fn drop_to_end(
+    lowest: &[(f32, Vector3<f32>)],
+    mean_height: f32,
+    mean_point: Vector3<f32>,
+    dir: Vector2<f32>,
+) -> f32 {
+    let mean_s = mean_point.xy().dot(&dir);
+    let (mut sh, mut ss, mut end) = (0.0, 0.0, 0.0f32);
+    for (h, p) in lowest {
+        let s = p.xy().dot(&dir) - mean_s;
+        sh += s * (h - mean_height);
+        ss += s * s;
+        end = end.max(s);
+    }
+    let ss = ss.max(1.0);
+    let slope = -sh / ss;
+    let residuals: f32 = lowest
+        .iter()
+        .map(|(h, p)| {
+            let r = h - mean_height + slope * (p.xy().dot(&dir) - mean_s);
+            r * r
+        })
+        .sum();
+    let dof = (lowest.len() as f32 - 2.0).max(1.0);
+    let standard_error = libm::sqrtf(residuals / dof / ss) * end;
+    (slope.clamp(0.0, MAX_SLOPE) * end - DROP_SIGMAS * standard_error).max(0.0)
 }
 
 /// Calls `f(x, y, raw depth, index of the nearest sample)` for each image
@@ -1511,6 +1559,66 @@ mod tests {
         let mut fresh = detector(calib, &bands, &depths);
         let (out, _) = detect_frame(&mut fresh, &thin);
         assert!(out.iter().all(|c| !c.touching), "{out:?}");
+    }
+
+    #[test]
+    fn a_steep_finger_touches_by_its_tip_not_by_the_mean_of_its_lowest_pixels() {
+        let calib = calibration();
+        let (bands, depths, _) = filled_map(&calib);
+        let mut d = detector(calib, &bands, &depths);
+        // The palm of `frame`, and a finger 4 pixels wide whose tip (row 8)
+        // is `tip_mm` up, climbing 6 mm a pixel (a finger at 75° seen from
+        // above): its 16 lowest pixels average 9 mm above its tip.
+        let steep = |tip_mm: u16| {
+            let mut px = [1000u16; N];
+            fill(&mut px, 28..48, 12..52, 925);
+            for y in 8..28u16 {
+                let height = (tip_mm + 6 * (y - 8)).min(75);
+                fill(
+                    &mut px,
+                    usize::from(y)..usize::from(y) + 1,
+                    30..34,
+                    1000 - height,
+                );
+            }
+            px
+        };
+        let (out, stats) = detect_frame(&mut d, &steep(15));
+        assert_eq!(out.len(), 1, "{out:?} {stats:?}");
+        assert!(out[0].touching && out[0].height_mm < 2.0, "{out:?}");
+        // Its contact is near its tip (row 8: y = +26 mm), under its
+        // lowest pixels.
+        assert!((out[0].y_mm - 24.0).abs() < 2.0, "{out:?}");
+        // 12 mm higher, it hovers (and was touching: the release margin).
+        let (out, _) = detect_frame(&mut d, &steep(27));
+        assert!(out.iter().all(|c| !c.touching), "{out:?}");
+        let tip = d.fingertips()[0];
+        assert!(!tip.touching && tip.distance_mm > 25.0, "{tip:?}");
+    }
+
+    #[test]
+    fn the_drop_to_a_tip_is_its_slope_when_its_pixels_lie_on_a_line_and_none_when_they_scatter() {
+        let dir = Vector2::new(0.0, 1.0);
+        // Eight pixels 2 mm apart along the finger, the last at its end.
+        let at = |k: usize, h: f32| (h, Vector3::new(0.0, 2.0 * k as f32, h));
+        let mean = |p: &[(f32, Vector3<f32>)]| {
+            let m = p.len() as f32;
+            let (h, q) = p
+                .iter()
+                .fold((0.0, Vector3::zeros()), |(h, q), (hk, qk)| (h + hk, q + qk));
+            (h / m, q / m)
+        };
+        // On a line falling 3 mm a mm: 3 times the 7 mm from their mean to the end.
+        let line: Vec<_, 8> = (0..8).map(|k| at(k, 40.0 - 3.0 * 2.0 * k as f32)).collect();
+        let (h, q) = mean(&line);
+        assert!((drop_to_end(&line, h, q, dir) - 21.0).abs() < 0.01);
+        // Heights alternating ±3 mm about 20, lower on the last: a slope of
+        // 0.14 by chance, well inside its standard error.
+        let scatter: Vec<_, 8> = (0..8)
+            .map(|k| at(k, if k % 2 == 0 { 23.0 } else { 17.0 }))
+            .collect();
+        let (h, q) = mean(&scatter);
+        assert_eq!(drop_to_end(&scatter, h, q, dir), 0.0);
     }
 
     #[test]
