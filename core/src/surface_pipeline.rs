@@ -9,6 +9,8 @@
 //! band ([`crate::surface`]); the exact distance to the B-spline is computed
 //! for fingertips only.
 
+use core::num::NonZeroU16;
+
 use heapless::Vec;
 use nalgebra::{Vector2, Vector3};
 
@@ -1077,8 +1079,8 @@ fn drop_to_end(
 
 /// Calls `f(x, y, raw depth, index of the nearest sample)` for each image
 /// pixel within `reach` of pixel `centre` (a square), row by row. Plain
-/// loops rather than an iterator adapter: this runs for every pixel around
-/// every fingertip.
+/// loops with the sample column counted along the row rather than divided
+/// out: this runs for every pixel around every fingertip.
 #[inline]
 fn for_window(
     grid: Grid,
@@ -1087,28 +1089,38 @@ fn for_window(
     reach: u16,
     mut f: impl FnMut(u16, u16, u16, usize),
 ) {
+    let Some(stride) = NonZeroU16::new(grid.stride) else {
+        return;
+    };
     let cols = usize::from(grid.cols);
-    let half = grid.stride / 2;
+    let half = stride.get() / 2;
+    let (x0, x1) = (cx.saturating_sub(reach), cx.saturating_add(reach));
+    // The first pixel's sample column, and how many pixels past that
+    // column's first one it is.
+    let first = (
+        x0.saturating_add(half) / stride,
+        x0.saturating_add(half) % stride,
+    );
     for y in cy.saturating_sub(reach)..=cy.saturating_add(reach) {
         let Some(row) = frame.row(y) else {
             break;
         };
-        let Some(level) = y.saturating_add(half).checked_div(grid.stride) else {
-            return;
-        };
+        let level = y.saturating_add(half) / stride;
         if level >= grid.rows {
             break;
         }
-        let x0 = cx.saturating_sub(reach);
-        let x1 = cx.saturating_add(reach);
+        let base = usize::from(level) * cols;
+        let (mut col, mut past) = first;
         for (x, &d) in (x0..=x1).zip(row.get(usize::from(x0)..).unwrap_or(&[])) {
-            let Some(col) = x.saturating_add(half).checked_div(grid.stride) else {
-                return;
-            };
             if col >= grid.cols {
                 break;
             }
-            f(x, y, d, usize::from(level) * cols + usize::from(col));
+            f(x, y, d, base + usize::from(col));
+            past = past.saturating_add(1);
+            if past == stride.get() {
+                past = 0;
+                col = col.saturating_add(1);
+            }
         }
     }
 }
