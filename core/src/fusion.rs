@@ -346,6 +346,7 @@ impl<const S: usize, const Q: usize> Fusion<S, Q> {
             y_mm: xy.y,
             height_mm: members.detection.height_mm,
             touching: members.detection.touching,
+            lifted: members.detection.lifted,
             sensor: seed.detection.sensor,
         }
     }
@@ -391,6 +392,7 @@ struct Sum {
     height: f32,
     weight: f32,
     touching: bool,
+    lifted: bool,
 }
 
 impl Sum {
@@ -401,6 +403,7 @@ impl Sum {
             height: 0.0,
             weight: 0.0,
             touching: false,
+            lifted: true,
         };
         sum.add(it);
         sum
@@ -416,6 +419,8 @@ impl Sum {
         // Either sensor seeing contact is contact: a start still needs the
         // tracker's dwell, and a miss is the costlier error at a seam.
         self.touching |= d.touching;
+        // Lifted only when every sensor sees it lifted.
+        self.lifted &= d.lifted;
     }
 
     /// The sums as an item shaped like `seed` (position, height, touching).
@@ -437,6 +442,7 @@ impl Sum {
                 v: uv.y,
                 height_mm: height,
                 touching: self.touching,
+                lifted: self.lifted,
                 ..seed.detection
             },
             ..*seed
@@ -509,6 +515,7 @@ mod tests {
             y_mm: v,
             height_mm: 1.0,
             touching: true,
+            lifted: false,
             sensor,
         }
     }
@@ -587,6 +594,28 @@ mod tests {
         let (out, _) = fuse(&two(), &[at(0, 0.0, 1500.0), near]);
         assert!(out[0].touching);
         assert!(out[0].height_mm > 1.0 && out[0].height_mm < 3.0);
+    }
+
+    #[test]
+    fn lifted_only_if_every_sensor_sees_it_lifted() {
+        let lifted = |sensor, u| Detection {
+            touching: false,
+            lifted: true,
+            height_mm: 30.0,
+            ..at(sensor, u, 1500.0)
+        };
+        let near = Detection {
+            touching: false,
+            height_mm: 3.0,
+            ..at(1, 2.0, 1500.0)
+        };
+        let (out, _) = fuse(&two(), &[lifted(0, 0.0), near]);
+        assert!(
+            out.len() == 1 && !out[0].lifted && !out[0].touching,
+            "{out:?}"
+        );
+        let (out, _) = fuse(&two(), &[lifted(0, 0.0), lifted(1, 2.0)]);
+        assert!(out.len() == 1 && out[0].lifted, "{out:?}");
     }
 
     #[test]

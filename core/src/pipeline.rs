@@ -139,6 +139,7 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
                         y_mm: b.contact.y,
                         height_mm: b.bottom_mm.max(0.0),
                         touching: b.verdict == Verdict::Contact,
+                        lifted: false,
                         sensor: self.sensor,
                     };
                     if contacts.push(detection).is_err() {

@@ -487,8 +487,9 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     }
 
     /// Finds this frame's contacts and appends them to `contacts`: the
-    /// touching fingertips, and those within the release height (they keep
-    /// a touch down but cannot start one, as in the lateral pipeline).
+    /// touching fingertips, those within the release height (they keep a
+    /// touch down but cannot start one, as in the lateral pipeline), and
+    /// those above it as lifted (they end the touch they lift from).
     pub fn detect<const D: usize>(
         &mut self,
         frame: &DepthFrame<'_>,
@@ -513,12 +514,8 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         for tip in &self.tips {
             if tip.touching {
                 let _ = self.touching_before.push(tip.contact);
-            } else if tip.distance_mm > release {
-                // Hovering: it must neither keep a touch down nor start one
-                // (the tracker counts every detection it is handed).
-                stats.rejected_hovering = stats.rejected_hovering.saturating_add(1);
-                continue;
             }
+            let lifted = !tip.touching && tip.distance_mm > release;
             let Some(uv) = self.calib.homography.apply(&tip.contact) else {
                 continue;
             };
@@ -529,12 +526,15 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 y_mm: tip.contact.y,
                 height_mm: (tip.distance_mm - t.finger_thickness_mm).max(0.0),
                 touching: tip.touching,
+                lifted,
                 sensor: self.sensor,
             };
             if contacts.push(detection).is_err() {
                 stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
             } else if tip.touching {
                 stats.contacts = stats.contacts.saturating_add(1);
+            } else if lifted {
+                stats.rejected_hovering = stats.rejected_hovering.saturating_add(1);
             } else {
                 stats.near = stats.near.saturating_add(1);
             }
@@ -1260,7 +1260,6 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeli
 #[allow(clippy::unwrap_used, clippy::indexing_slicing)]
 mod tests {
     use super::*;
-    use crate::config::COAST_FRAMES;
     use crate::event::Phase;
     use nalgebra::Matrix3;
 
@@ -1414,13 +1413,16 @@ mod tests {
         // so it stays down after a touch ...
         let (held, _) = run(21);
         assert!(held.is_some_and(|h| h.touching), "{held:?}");
-        // ... but does not start one. A hover above the leave margin is no
-        // contact: its height is the fingertip's.
+        // ... but does not start one. A hover above the leave margin is
+        // lifted.
         let (hover, tip) = run(40);
-        assert!(hover.is_none(), "{hover:?}");
+        assert!(
+            hover.is_some_and(|h| h.lifted && !h.touching && (h.height_mm - 25.0).abs() < 1.5),
+            "{hover:?}"
+        );
         assert!((tip.distance_mm - 40.0).abs() < 1.5, "{tip:?}");
         let (start, _) = run(21);
-        assert!(start.is_some_and(|s| !s.touching), "{start:?}");
+        assert!(start.is_some_and(|s| !s.touching && !s.lifted), "{start:?}");
     }
 
     #[test]
@@ -1455,14 +1457,11 @@ mod tests {
         let down = run(15, 10);
         assert_eq!(down[0].phase, Phase::Start, "{down:?}");
         assert!(down.iter().skip(1).all(|e| e.phase == Phase::Move));
-        // Lifted 25 mm: the touch coasts, then ends; it does not follow the
-        // hovering finger.
+        // Lifted 25 mm: the touch ends on the next frame (one lost from
+        // sight would coast); it does not follow the hovering finger.
         let lifted = run(40, 30);
         let end = lifted.iter().position(|e| e.phase == Phase::End);
-        assert!(
-            end.is_some_and(|k| k <= usize::from(COAST_FRAMES)),
-            "{lifted:?}"
-        );
+        assert_eq!(end, Some(1), "{lifted:?}");
         assert_eq!(lifted.iter().filter(|e| e.phase == Phase::End).count(), 1);
         assert!(lifted.iter().all(|e| e.height_mm < 7.0), "{lifted:?}");
         // Hovering at the leave margin, after no touch: nothing starts.

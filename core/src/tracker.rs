@@ -55,6 +55,11 @@ pub struct Detection {
     /// Low enough to start a touch. A detection that is not can only keep a
     /// track alive (the release side of the touch hysteresis).
     pub touching: bool,
+    /// Seen above the release height: the surface method sees a lifted
+    /// finger, where the lateral one loses it. A touch it pairs with ends on
+    /// the next frame unless that frame sees it down again (a lost touch
+    /// coasts `coast_frames`); a tentative one is dropped.
+    pub lifted: bool,
     /// The sensor that saw it (after fusion: the one that saw it best). A
     /// track's events carry the sensor of its last detection, so a touch
     /// handed over between sensors keeps its id and changes its sensor.
@@ -262,6 +267,11 @@ impl Track {
         config: &TrackerConfig,
         ids: &mut Ids<N>,
     ) -> Option<(u16, Phase)> {
+        // A lifted finger is a miss that leaves one frame to come back.
+        let (detection, missed_at_least) = match detection {
+            Some(d) if d.lifted => (None, config.coast_frames.saturating_sub(1)),
+            other => (other, 0),
+        };
         match (self.status, detection) {
             (Status::Tentative { seen }, Some(d)) => {
                 self.correct(d);
@@ -279,11 +289,13 @@ impl Track {
                 self.status = Status::Down { id, missed: 0 };
                 Some((id, Phase::Move))
             }
-            (Status::Down { id, missed }, None) if missed < config.coast_frames => {
+            (Status::Down { id, missed }, None)
+                if missed.max(missed_at_least) < config.coast_frames =>
+            {
                 self.adopt_estimate();
                 self.status = Status::Down {
                     id,
-                    missed: missed + 1,
+                    missed: missed.max(missed_at_least) + 1,
                 };
                 Some((id, Phase::Move))
             }
@@ -705,6 +717,7 @@ mod tests {
             y_mm: v / 2.0,
             height_mm: 1.0,
             touching: true,
+            lifted: false,
             sensor: 1,
         }
     }
@@ -809,6 +822,37 @@ mod tests {
                 "a resting finger stays down"
             );
         }
+    }
+
+    #[test]
+    fn a_lifted_finger_ends_its_touch_on_the_next_frame_unless_it_comes_back() {
+        let lifted = Detection {
+            touching: false,
+            lifted: true,
+            height_mm: 30.0,
+            ..at_uv(100.0, 100.0)
+        };
+        let mut run = Run::<4>::new();
+        down_at(&mut run, at_uv(100.0, 100.0));
+        // One lifted frame coasts; back down, the touch goes on.
+        assert_eq!(phases(&run.frame(&[lifted]).0), [(0, Phase::Move)]);
+        assert_eq!(
+            phases(&run.frame(&[at_uv(100.0, 100.0)]).0),
+            [(0, Phase::Move)]
+        );
+        // Lifted, then lifted or lost: it ends, where a lost one coasts.
+        assert_eq!(phases(&run.frame(&[lifted]).0), [(0, Phase::Move)]);
+        assert_eq!(phases(&run.frame(&[lifted]).0), [(0, Phase::End)]);
+        down_at(&mut run, at_uv(100.0, 100.0));
+        assert_eq!(phases(&run.frame(&[lifted]).0), [(1, Phase::Move)]);
+        assert_eq!(phases(&run.frame(&[]).0), [(1, Phase::End)]);
+        // A tentative touch seen lifted is dropped: its dwell starts over.
+        for _ in 1..DWELL_FRAMES {
+            run.frame(&[at_uv(100.0, 100.0)]);
+        }
+        let (events, stats) = run.frame(&[lifted]);
+        assert!(events.is_empty() && stats.tracks == 0, "{events:?}");
+        assert!(run.frame(&[at_uv(100.0, 100.0)]).0.is_empty());
     }
 
     fn down_at<const N: usize>(run: &mut Run<N>, d: Detection) {
@@ -1182,7 +1226,13 @@ mod tests {
                     for (f, (u, v, du, dv)) in fingers.iter().enumerate() {
                         if mask & (1 << f) != 0 {
                             let k = frame as f32;
-                            let _ = detections.push(at_uv(u + du * k, v + dv * k));
+                            // Now and then some fingers are seen lifted.
+                            let lifted = *special == 3 && mask_b & (1 << f) != 0;
+                            let _ = detections.push(Detection {
+                                touching: !lifted,
+                                lifted,
+                                ..at_uv(u + du * k, v + dv * k)
+                            });
                         }
                     }
                     for (u, v) in clutter {

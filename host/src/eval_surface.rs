@@ -94,6 +94,9 @@ pub struct SurfaceRow {
     /// finger / all of them: a touch held after its finger lifted, or
     /// following a hovering one, lowers it.
     pub down_on_touch: f64,
+    /// Tracked touches started per truth touch episode: above 1 when a
+    /// touch breaks up (or starts from a near hover).
+    pub starts_per_episode: f64,
     /// Recall by the number of extended fingers of the hand (1 to 5).
     pub recall_by_fingers: [f64; 5],
     /// B-spline fit RMS, mm (worst of the two views).
@@ -234,6 +237,7 @@ impl Counts {
             episode_precision: ep,
             episode_precision_below_10mm: ratio(self.starts_low, self.starts),
             down_on_touch: ratio(self.downs_good, self.downs),
+            starts_per_episode: ratio(self.starts, self.episodes),
             episode_f1: f1(ep, er),
             false_touches_per_min: if self.hover_frames == 0 {
                 0.0
