@@ -11,6 +11,10 @@ use crate::error::OpenNi2Error;
 use crate::ffi::{property, Device, Recorder, Runtime, Stream, VideoMode, Wait};
 use crate::format::{self, ModeRequest, NOMINAL_FOV_RAD};
 
+/// Reads for one frame: a device that hands out only the frame before for
+/// this long has stalled.
+const MAX_REPEATS: usize = 8;
+
 /// How to open a device.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct OpenOptions {
@@ -75,6 +79,10 @@ pub struct OpenNi2Source {
     /// `t_us` it maps to, so that time keeps increasing across a reopen.
     time_origin: Option<(u64, u64)>,
     last_t_us: u64,
+    /// Device timestamp and frame counter of the last frame read since
+    /// (re)opening: the runtime hands a busy reader the same frame twice.
+    last_read: Option<(u64, i32)>,
+    repeats: u32,
 }
 
 impl OpenNi2Source {
@@ -96,6 +104,8 @@ impl OpenNi2Source {
             bad_frames: 0,
             time_origin: None,
             last_t_us: 0,
+            last_read: None,
+            repeats: 0,
         })
     }
 
@@ -108,6 +118,7 @@ impl OpenNi2Source {
         self.mode = mode;
         self.length = length;
         self.time_origin = None;
+        self.last_read = None;
         Ok(())
     }
 
@@ -156,6 +167,12 @@ impl OpenNi2Source {
         self.bad_frames
     }
 
+    /// Frames the runtime handed out again, skipped so far (on a busy
+    /// machine it does: the pipeline must not see one frame twice).
+    pub fn repeats(&self) -> u32 {
+        self.repeats
+    }
+
     /// Starts recording the stream to an `.oni` file with OpenNI2's own
     /// recorder; it is finished by [`stop_recording`](Self::stop_recording),
     /// a reopen, or dropping the source.
@@ -191,8 +208,27 @@ impl OpenNi2Source {
                 SourceError::Lost
             });
         };
-        let ready = open.stream.wait(i32::from(self.options.timeout_ms));
-        if !matches!(ready, Ok(Wait::Ready)) {
+        // A frame handed out again is skipped; one handed out over and over
+        // is a stalled device.
+        let mut read = None;
+        for _ in 0..MAX_REPEATS {
+            let ready = open.stream.wait(i32::from(self.options.timeout_ms));
+            if !matches!(ready, Ok(Wait::Ready)) {
+                break;
+            }
+            let Ok((header, copied)) = open.stream.read_into(&mut self.pixels) else {
+                self.open = None;
+                return Err(SourceError::Lost);
+            };
+            if self.last_read == Some((header.timestamp, header.frame_index)) {
+                self.repeats = self.repeats.saturating_add(1);
+                continue;
+            }
+            self.last_read = Some((header.timestamp, header.frame_index));
+            read = Some((header, copied));
+            break;
+        }
+        let Some((header, copied)) = read else {
             // A recording that stalls has ended early; a device that stalls is gone.
             self.open = None;
             return Err(if self.length.is_some() {
@@ -200,10 +236,6 @@ impl OpenNi2Source {
             } else {
                 SourceError::Lost
             });
-        }
-        let Ok((header, copied)) = open.stream.read_into(&mut self.pixels) else {
-            self.open = None;
-            return Err(SourceError::Lost);
         };
         let (w, h) = (self.mode.resolution_x, self.mode.resolution_y);
         let expected = usize::try_from(w).unwrap_or(0) * usize::try_from(h).unwrap_or(0);
@@ -267,6 +299,7 @@ impl std::fmt::Debug for OpenNi2Source {
             .field("camera", &self.camera)
             .field("delivered", &self.delivered)
             .field("bad_frames", &self.bad_frames)
+            .field("repeats", &self.repeats)
             .finish_non_exhaustive()
     }
 }

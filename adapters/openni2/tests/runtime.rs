@@ -61,8 +61,11 @@ fn dummy_device_streams_depth_frames() {
         assert!(pixels.iter().any(|&d| d > 0), "frames carry depth");
     }
     // The Dummy's pattern moves from frame to frame, so frames can be told
-    // apart (on a busy machine the runtime hands out many twice: at a load
-    // of 4, 17 of 29 pairs differed; a frozen source has none).
+    // apart (a frozen source has none). On a busy machine the runtime hands
+    // out frames twice (at a load of 4, 17 of 29 pairs differed; a CI run
+    // beside an evaluation saw every frame twice, with the same timestamp):
+    // the source skips a frame with the timestamp and counter of the one
+    // before, so times below always increase.
     let moved = frames.windows(2).filter(|w| w[0].0 != w[1].0).count();
     assert!(
         moved * 3 >= frames.len(),
