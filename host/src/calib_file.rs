@@ -190,6 +190,119 @@ pub(crate) fn matrix3(rows: &[[f32; 3]; 3]) -> Matrix3<f32> {
     Matrix3::from_fn(|r, c| rows[r][c])
 }
 
+impl CameraSection {
+    /// The section of `i`.
+    pub fn of(i: &Intrinsics) -> Self {
+        Self {
+            width: i.width,
+            height: i.height,
+            fx: i.fx,
+            fy: i.fy,
+            cx: i.cx,
+            cy: i.cy,
+            distortion: i.distortion.map(|d| [d.k1, d.k2, d.p1, d.p2, d.k3]),
+        }
+    }
+
+    /// The intrinsics, not yet checked.
+    pub fn intrinsics(&self) -> Intrinsics {
+        Intrinsics {
+            distortion: self.distortion.map(|[k1, k2, p1, p2, k3]| Distortion {
+                k1,
+                k2,
+                p1,
+                p2,
+                k3,
+            }),
+            ..Intrinsics::pinhole(self.width, self.height, self.fx, self.fy, self.cx, self.cy)
+        }
+    }
+}
+
+impl TrackerSection {
+    /// The section of `k`.
+    pub fn of(k: &TrackerConfig) -> Self {
+        Self {
+            gate_px: k.gate,
+            dwell_frames: k.dwell_frames,
+            coast_frames: k.coast_frames,
+            process_noise: k.process_noise,
+            measurement_noise: k.measurement_noise,
+        }
+    }
+
+    /// The tracker settings.
+    pub fn config(&self) -> TrackerConfig {
+        TrackerConfig {
+            gate: self.gate_px,
+            dwell_frames: self.dwell_frames,
+            coast_frames: self.coast_frames,
+            process_noise: self.process_noise,
+            measurement_noise: self.measurement_noise,
+        }
+    }
+}
+
+/// Where a sensor sits, as the core holds it: {R, t}, H and Q.
+pub(crate) struct Placement {
+    pub to_surface: RigidTransform,
+    pub homography: Homography,
+    pub workspace: Polygon,
+}
+
+impl TransformSection {
+    /// The section of `t`.
+    pub fn of(t: &RigidTransform) -> Self {
+        Self {
+            rotation: rows3(&t.rotation),
+            translation: t.translation.into(),
+        }
+    }
+}
+
+impl WorkspaceSection {
+    /// The section of `q`.
+    pub fn of(q: &Polygon) -> Self {
+        Self {
+            polygon_mm: q.vertices().iter().map(|v| [v.x, v.y]).collect(),
+        }
+    }
+}
+
+impl SensorCalibration {
+    /// The sensor's camera, checked.
+    pub(crate) fn checked_intrinsics(&self) -> Result<Intrinsics, String> {
+        self.camera
+            .intrinsics()
+            .new_checked()
+            .map_err(|e| format!("sensor {}: camera: {e}", self.id))
+    }
+
+    /// {R, t}, H and Q, checked; the error names the field.
+    pub(crate) fn placement(&self) -> Result<Placement, String> {
+        let to_surface = RigidTransform::new_checked(
+            matrix3(&self.to_surface.rotation),
+            Vector3::from(self.to_surface.translation),
+        )
+        .map_err(|e| format!("sensor {}: to_surface: {e}", self.id))?;
+        let homography = Homography::new_checked(matrix3(&self.homography.matrix))
+            .map_err(|e| format!("sensor {}: homography.matrix: {e}", self.id))?;
+        let vertices: Vec<Vector2<f32>> = self
+            .workspace
+            .polygon_mm
+            .iter()
+            .map(|&[x, y]| Vector2::new(x, y))
+            .collect();
+        let workspace = Polygon::new_checked(&vertices)
+            .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
+        Ok(Placement {
+            to_surface,
+            homography,
+            workspace,
+        })
+    }
+}
+
 impl SensorCalibration {
     /// The core's runtime calibration, checked; the error names the field.
     pub fn to_core(&self) -> Result<LateralCalibration, String> {
@@ -210,15 +323,7 @@ impl SensorCalibration {
             .thresholds
             .as_ref()
             .ok_or_else(|| missing("thresholds"))?;
-        let c = &self.camera;
-        let intrinsics = Intrinsics {
-            distortion: c
-                .distortion
-                .map(|[k1, k2, p1, p2, k3]| Distortion { k1, k2, p1, p2, k3 }),
-            ..Intrinsics::pinhole(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
-        }
-        .new_checked()
-        .map_err(|e| format!("sensor {}: camera: {e}", self.id))?;
+        let intrinsics = self.checked_intrinsics()?;
         let zone = ZoneSpec {
             line: [(z.line[0][0], z.line[0][1]), (z.line[1][0], z.line[1][1])],
             rows: z.rows,
@@ -227,22 +332,11 @@ impl SensorCalibration {
             band_low_mm: z.band_low_mm,
             band_high_mm: z.band_high_mm,
         };
-        let to_surface = RigidTransform::new_checked(
-            matrix3(&self.to_surface.rotation),
-            Vector3::from(self.to_surface.translation),
-        )
-        .map_err(|e| format!("sensor {}: to_surface: {e}", self.id))?;
-        let homography = Homography::new_checked(matrix3(&self.homography.matrix))
-            .map_err(|e| format!("sensor {}: homography.matrix: {e}", self.id))?;
-        let vertices: Vec<Vector2<f32>> = self
-            .workspace
-            .polygon_mm
-            .iter()
-            .map(|&[x, y]| Vector2::new(x, y))
-            .collect();
-        let workspace = Polygon::new_checked(&vertices)
-            .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
-        let k = &self.tracker;
+        let Placement {
+            to_surface,
+            homography,
+            workspace,
+        } = self.placement()?;
         let calib = LateralCalibration {
             intrinsics,
             zone,
@@ -258,13 +352,7 @@ impl SensorCalibration {
                 release_height_mm: t.release_height_mm,
                 tip_band_mm: t.tip_band_mm,
             },
-            tracker: TrackerConfig {
-                gate: k.gate_px,
-                dwell_frames: k.dwell_frames,
-                coast_frames: k.coast_frames,
-                process_noise: k.process_noise,
-                measurement_noise: k.measurement_noise,
-            },
+            tracker: self.tracker.config(),
         };
         calib
             .clone()
@@ -282,23 +370,13 @@ impl SensorCalibration {
         rms_px: f32,
         targets: u32,
     ) -> Self {
-        let i = &calib.intrinsics;
         let z = &calib.zone;
         let b = &calib.blobs;
-        let k = &calib.tracker;
         Self {
             id,
             mode: Mode::Lateral,
             depth_unit_mm,
-            camera: CameraSection {
-                width: i.width,
-                height: i.height,
-                fx: i.fx,
-                fy: i.fy,
-                cx: i.cx,
-                cy: i.cy,
-                distortion: i.distortion.map(|d| [d.k1, d.k2, d.p1, d.p2, d.k3]),
-            },
+            camera: CameraSection::of(&calib.intrinsics),
             zone: Some(ZoneSection {
                 line: [[z.line[0].0, z.line[0].1], [z.line[1].0, z.line[1].1]],
                 rows: z.rows,
@@ -308,23 +386,13 @@ impl SensorCalibration {
                 band_high_mm: z.band_high_mm,
             }),
             plane,
-            to_surface: TransformSection {
-                rotation: rows3(&calib.to_surface.rotation),
-                translation: calib.to_surface.translation.into(),
-            },
+            to_surface: TransformSection::of(&calib.to_surface),
             homography: HomographySection {
                 matrix: rows3(calib.homography.matrix()),
                 rms_px,
                 targets,
             },
-            workspace: WorkspaceSection {
-                polygon_mm: calib
-                    .workspace
-                    .vertices()
-                    .iter()
-                    .map(|v| [v.x, v.y])
-                    .collect(),
-            },
+            workspace: WorkspaceSection::of(&calib.workspace),
             thresholds: Some(ThresholdSection {
                 merge_distance_mm: calib.merge_distance_mm,
                 min_width_mm: b.min_width_mm,
@@ -334,13 +402,7 @@ impl SensorCalibration {
                 release_height_mm: b.release_height_mm,
                 tip_band_mm: b.tip_band_mm,
             }),
-            tracker: TrackerSection {
-                gate_px: k.gate,
-                dwell_frames: k.dwell_frames,
-                coast_frames: k.coast_frames,
-                process_noise: k.process_noise,
-                measurement_noise: k.measurement_noise,
-            },
+            tracker: TrackerSection::of(&calib.tracker),
             surface: None,
         }
     }

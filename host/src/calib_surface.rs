@@ -4,17 +4,14 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 use omnisurf_core::bspline::BSplineSurface;
-use omnisurf_core::camera::{Distortion, Intrinsics};
-use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
 use omnisurf_core::surface::{BackgroundPixel, BandSpec, DepthNoise};
 use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceModel, SurfaceThresholds};
-use omnisurf_core::tracker::TrackerConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::calib_file::{
-    matrix3, rows3, CameraSection, HomographySection, Mode, PlaneSection, SensorCalibration,
+    rows3, CameraSection, HomographySection, Mode, Placement, PlaneSection, SensorCalibration,
     TrackerSection, TransformSection, WorkspaceSection,
 };
 
@@ -84,51 +81,25 @@ impl SensorCalibration {
         figures: Figures,
         background_file: Option<String>,
     ) -> Self {
-        let i = &calib.intrinsics;
         let t = &calib.thresholds;
-        let k = &calib.tracker;
         let (du, dv) = surface.degree();
         let (nu, nv) = surface.grid();
         Self {
             id,
             mode: Mode::Surface,
             depth_unit_mm: calib.depth_unit_mm,
-            camera: CameraSection {
-                width: i.width,
-                height: i.height,
-                fx: i.fx,
-                fy: i.fy,
-                cx: i.cx,
-                cy: i.cy,
-                distortion: i.distortion.map(|d| [d.k1, d.k2, d.p1, d.p2, d.k3]),
-            },
+            camera: CameraSection::of(&calib.intrinsics),
             zone: None,
             plane: figures.plane,
-            to_surface: TransformSection {
-                rotation: rows3(&calib.to_surface.rotation),
-                translation: calib.to_surface.translation.into(),
-            },
+            to_surface: TransformSection::of(&calib.to_surface),
             homography: HomographySection {
                 matrix: rows3(calib.homography.matrix()),
                 rms_px: figures.homography_rms_px,
                 targets: figures.targets,
             },
-            workspace: WorkspaceSection {
-                polygon_mm: calib
-                    .workspace
-                    .vertices()
-                    .iter()
-                    .map(|v| [v.x, v.y])
-                    .collect(),
-            },
+            workspace: WorkspaceSection::of(&calib.workspace),
             thresholds: None,
-            tracker: TrackerSection {
-                gate_px: k.gate,
-                dwell_frames: k.dwell_frames,
-                coast_frames: k.coast_frames,
-                process_noise: k.process_noise,
-                measurement_noise: k.measurement_noise,
-            },
+            tracker: TrackerSection::of(&calib.tracker),
             surface: Some(SurfaceSection {
                 model: match calib.model {
                     SurfaceModel::BSpline(_) => ModelKind::Bspline,
@@ -193,29 +164,12 @@ impl SensorCalibration {
     pub fn to_surface_core(&self) -> Result<SurfaceCalibration, String> {
         let s = self.surface_section()?;
         let surface = self.bspline()?;
-        let c = &self.camera;
-        let intrinsics = Intrinsics {
-            distortion: c
-                .distortion
-                .map(|[k1, k2, p1, p2, k3]| Distortion { k1, k2, p1, p2, k3 }),
-            ..Intrinsics::pinhole(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
-        };
-        let to_surface = RigidTransform::new_checked(
-            matrix3(&self.to_surface.rotation),
-            Vector3::from(self.to_surface.translation),
-        )
-        .map_err(|e| format!("sensor {}: to_surface: {e}", self.id))?;
-        let homography = Homography::new_checked(matrix3(&self.homography.matrix))
-            .map_err(|e| format!("sensor {}: homography.matrix: {e}", self.id))?;
-        let vertices: Vec<Vector2<f32>> = self
-            .workspace
-            .polygon_mm
-            .iter()
-            .map(|&[x, y]| Vector2::new(x, y))
-            .collect();
-        let workspace = Polygon::new_checked(&vertices)
-            .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
-        let k = &self.tracker;
+        let intrinsics = self.checked_intrinsics()?;
+        let Placement {
+            to_surface,
+            homography,
+            workspace,
+        } = self.placement()?;
         let calib = SurfaceCalibration {
             intrinsics,
             to_surface,
@@ -246,13 +200,7 @@ impl SensorCalibration {
                 touch_margin_mm: s.touch_margin_mm,
                 release_margin_mm: s.release_margin_mm,
             },
-            tracker: TrackerConfig {
-                gate: k.gate_px,
-                dwell_frames: k.dwell_frames,
-                coast_frames: k.coast_frames,
-                process_noise: k.process_noise,
-                measurement_noise: k.measurement_noise,
-            },
+            tracker: self.tracker.config(),
         };
         calib
             .clone()
@@ -354,7 +302,10 @@ fn read_background(path: &Path, samples: usize) -> Result<Vec<BackgroundPixel>, 
 mod tests {
     use super::*;
     use crate::calib_file::{CalibrationFile, VERSION};
-    use nalgebra::Matrix3;
+    use nalgebra::{Matrix3, Vector2};
+    use omnisurf_core::camera::Intrinsics;
+    use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
+    use omnisurf_core::tracker::TrackerConfig;
 
     fn surface() -> BSplineSurface {
         let knots = [0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0];
@@ -529,5 +480,7 @@ mod tests {
         assert!(err.contains("background_file"), "{err}");
         let err = refused(|t| t.replacen("[sensor.surface]", "[sensor.surfaces]", 1));
         assert!(err.contains("surface"), "{err}");
+        let err = refused(|t| replace_line(t, "fx", "fx = nan"));
+        assert!(err.contains("camera") && err.contains("fx"), "{err}");
     }
 }

@@ -99,7 +99,7 @@ impl std::fmt::Display for CalibrateError {
 
 impl std::error::Error for CalibrateError {}
 
-fn fail(step: &'static str) -> impl Fn(String) -> CalibrateError {
+pub(crate) fn fail(step: &'static str) -> impl Fn(String) -> CalibrateError {
     move |reason| CalibrateError { step, reason }
 }
 
@@ -243,29 +243,12 @@ pub fn calibrate_lateral(
     let homography =
         Homography::new_checked(h.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
 
-    let polygon: Vec<Vector2<f64>> = match &options.workspace_uv {
-        Some(uv) => {
-            let inverse = homography
-                .inverse()
-                .ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
-            uv.iter()
-                .map(|&(u, v)| inverse.apply(&Vector2::new(u, v)).map(|p| p.cast::<f64>()))
-                .collect::<Option<_>>()
-                .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity".into()))?
-        }
-        None => {
-            let hull = fit::convex_hull(&contacts).map_err(|e| fail("workspace")(e.to_string()))?;
-            fit::grow_polygon(
-                &hull,
-                f64::from(options.workspace_margin_mm),
-                omnisurf_core::config::MAX_POLYGON,
-            )
-            .map_err(|e| fail("workspace")(e.to_string()))?
-        }
-    };
-    let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
-    let workspace =
-        Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))?;
+    let workspace = workspace_polygon(
+        &homography,
+        options.workspace_uv.as_deref(),
+        &contacts,
+        options.workspace_margin_mm,
+    )?;
 
     let calib = LateralCalibration {
         intrinsics,
@@ -298,7 +281,7 @@ pub fn calibrate_lateral(
         targets_given: targets.len(),
         homography_rms_px: rms as f32,
         workspace_contacts: contacts.len(),
-        workspace_vertices: vertices.len(),
+        workspace_vertices: calib.workspace.vertices().len(),
     };
     Ok((calib, plane_section, report))
 }
@@ -337,12 +320,44 @@ fn for_each_frame(
     progress.finish_and_clear();
 }
 
-fn median(values: &mut [f32]) -> Option<f32> {
+pub(crate) fn median(values: &mut [f32]) -> Option<f32> {
     if values.is_empty() {
         return None;
     }
     values.sort_by(f32::total_cmp);
     Some(values[values.len() / 2])
+}
+
+/// Q: the display's corners `workspace_uv` mapped back through H, or else
+/// the convex hull of the target touches grown by `margin_mm`.
+pub(crate) fn workspace_polygon(
+    homography: &Homography,
+    workspace_uv: Option<&[(f32, f32)]>,
+    touches: &[Vector2<f64>],
+    margin_mm: f32,
+) -> Result<Polygon, CalibrateError> {
+    let polygon: Vec<Vector2<f64>> = match workspace_uv {
+        Some(uv) => {
+            let inverse = homography
+                .inverse()
+                .ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
+            uv.iter()
+                .map(|&(u, v)| inverse.apply(&Vector2::new(u, v)).map(|p| p.cast::<f64>()))
+                .collect::<Option<_>>()
+                .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity".into()))?
+        }
+        None => {
+            let hull = fit::convex_hull(touches).map_err(|e| fail("workspace")(e.to_string()))?;
+            fit::grow_polygon(
+                &hull,
+                f64::from(margin_mm),
+                omnisurf_core::config::MAX_POLYGON,
+            )
+            .map_err(|e| fail("workspace")(e.to_string()))?
+        }
+    };
+    let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
+    Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))
 }
 
 /// A proposed zone: L and τh, read off a calibration recording.

@@ -18,7 +18,7 @@ use omnisurf_replay::Target;
 
 use crate::bspline_fit::{fit_surface, FitOptions, SurfaceFit};
 use crate::calib_file::PlaneSection;
-use crate::calibrate::CalibrateError;
+use crate::calibrate::{fail, median, workspace_polygon, CalibrateError};
 use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
 
@@ -136,10 +136,6 @@ pub struct SurfaceCalibrated {
     pub report: SurfaceReport,
 }
 
-fn fail(step: &'static str) -> impl Fn(String) -> CalibrateError {
-    move |reason| CalibrateError { step, reason }
-}
-
 /// Buffers of a surface map, owned, for [`SurfaceMap`] to borrow.
 #[derive(Debug, Clone, Default)]
 pub struct MapBuffers {
@@ -202,14 +198,6 @@ fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
         a_mm: a as f32,
         b_per_mm: b as f32,
     }
-}
-
-fn median(values: &mut [f32]) -> Option<f32> {
-    if values.is_empty() {
-        return None;
-    }
-    values.sort_by(f32::total_cmp);
-    Some(values[values.len() / 2])
 }
 
 /// Calibrates a surface sensor from a recording whose first
@@ -430,29 +418,12 @@ pub fn calibrate_surface(
         median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
 
     // 5. Q.
-    let polygon: Vec<Vector2<f64>> = match &options.workspace_uv {
-        Some(uv) => {
-            let inverse = homography
-                .inverse()
-                .ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
-            uv.iter()
-                .map(|&(u, v)| inverse.apply(&Vector2::new(u, v)).map(|p| p.cast::<f64>()))
-                .collect::<Option<_>>()
-                .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity".into()))?
-        }
-        None => {
-            let hull = fit::convex_hull(&src).map_err(|e| fail("workspace")(e.to_string()))?;
-            fit::grow_polygon(
-                &hull,
-                f64::from(options.workspace_margin_mm),
-                omnisurf_core::config::MAX_POLYGON,
-            )
-            .map_err(|e| fail("workspace")(e.to_string()))?
-        }
-    };
-    let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
-    let workspace =
-        Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))?;
+    let workspace = workspace_polygon(
+        &homography,
+        options.workspace_uv.as_deref(),
+        &src,
+        options.workspace_margin_mm,
+    )?;
     let calib = SurfaceCalibration {
         homography,
         workspace,
@@ -474,7 +445,7 @@ pub fn calibrate_surface(
         finger_thickness_mm: tau,
         targets: (src.len(), targets.len()),
         homography_rms_px: rms as f32,
-        workspace_vertices: vertices.len(),
+        workspace_vertices: calib.workspace.vertices().len(),
     };
     let plane = PlaneSection {
         normal: plane.normal.cast::<f32>().into(),
