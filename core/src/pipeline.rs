@@ -206,28 +206,13 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         let mut stats = FrameStats::default();
         let mut contacts: Vec<Detection, B> = Vec::new();
         self.detector.detect(frame, &mut contacts, &mut stats)?;
-        let t = self
-            .tracker
-            .update(&contacts, info.index, info.t_us, events);
-        let stats = stats.with_tracking(&t);
-        trace!(
-            "frame {}: {} points, {} blobs, {} contacts, {} near, {} tracks, {} down",
-            info.index,
-            stats.points_kept,
-            stats.blobs_found,
-            stats.contacts,
-            stats.near,
-            stats.tracks,
-            stats.touches_down
-        );
-        if stats.points_dropped > 0
-            || stats.blobs_dropped > 0
-            || stats.tracks_refused > 0
-            || stats.events_dropped > 0
-        {
-            debug!("frame {}: dropped something: {:?}", info.index, stats);
-        }
-        Ok(stats)
+        Ok(track_frame(
+            &mut self.tracker,
+            &contacts,
+            info,
+            stats,
+            events,
+        ))
     }
 
     /// The source was lost: every touch that is down is cancelled.
@@ -239,6 +224,38 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         let t = self.tracker.cancel_all(info.index, info.t_us, events);
         FrameStats::default().with_tracking(&t)
     }
+}
+
+/// One frame's contacts through the tracker: its events appended to
+/// `events`, its counts added to the detector's `stats`, and what was
+/// dropped logged. Both methods' pipelines end a frame with it.
+pub(crate) fn track_frame<const T: usize, const E: usize>(
+    tracker: &mut Tracker<T>,
+    contacts: &[Detection],
+    info: FrameInfo,
+    stats: FrameStats,
+    events: &mut Vec<TouchEvent, E>,
+) -> FrameStats {
+    let t = tracker.update(contacts, info.index, info.t_us, events);
+    let stats = stats.with_tracking(&t);
+    trace!(
+        "frame {}: {} points, {} blobs, {} contacts, {} near, {} tracks, {} down",
+        info.index,
+        stats.points_kept,
+        stats.blobs_found,
+        stats.contacts,
+        stats.near,
+        stats.tracks,
+        stats.touches_down
+    );
+    if stats.points_dropped > 0
+        || stats.blobs_dropped > 0
+        || stats.tracks_refused > 0
+        || stats.events_dropped > 0
+    {
+        debug!("frame {}: dropped something: {:?}", info.index, stats);
+    }
+    stats
 }
 
 #[cfg(test)]

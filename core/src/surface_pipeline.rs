@@ -23,7 +23,7 @@ use crate::event::TouchEvent;
 use crate::frame::{DepthFrame, FrameError};
 use crate::geometry::{Homography, Polygon, Region, RigidTransform};
 use crate::io::FrameInfo;
-use crate::pipeline::Pipeline;
+use crate::pipeline::{track_frame, Pipeline};
 use crate::stats::FrameStats;
 use crate::surface::{
     self, BackgroundPixel, Band, BandSpec, DepthNoise, Grid, MapSetup, SurfaceDepth,
@@ -1239,11 +1239,13 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeli
         let mut stats = FrameStats::default();
         let mut contacts: Vec<Detection, MAX_FINGERTIPS> = Vec::new();
         self.detector.detect(frame, &mut contacts, &mut stats)?;
-        let t = self
-            .tracker
-            .update(&contacts, info.index, info.t_us, events);
-        let stats = stats.with_tracking(&t);
-        Ok(stats)
+        Ok(track_frame(
+            &mut self.tracker,
+            &contacts,
+            info,
+            stats,
+            events,
+        ))
     }
 
     fn source_lost<const E: usize>(
