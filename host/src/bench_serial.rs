@@ -11,7 +11,6 @@ use std::time::{Duration, Instant};
 
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::TouchEvent;
-use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::Pipeline;
 use omnisurf_core::wire::{decode_frame, Message};
@@ -75,7 +74,6 @@ pub fn serial_latency(
         })
     };
 
-    let (w, h) = (camera.intrinsics.width, camera.intrinsics.height);
     let mut p = Box::new(pipeline.clone());
     let mut events: heapless::Vec<TouchEvent, MAX_EVENTS> = heapless::Vec::new();
     let mut sent: Vec<Instant> = Vec::new();
@@ -88,8 +86,7 @@ pub fn serial_latency(
             std::thread::sleep(wait);
         }
         let arrival = Instant::now();
-        let frame = DepthFrame::new_checked(f, w, h, usize::from(w), camera.depth_unit_mm)
-            .map_err(|e| e.to_string())?;
+        let frame = camera.frame(f).map_err(|e| e.to_string())?;
         events.clear();
         let info = FrameInfo {
             index: i as u32,

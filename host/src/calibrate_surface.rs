@@ -227,9 +227,7 @@ pub fn calibrate_surface(
     }
     let views: Vec<DepthFrame<'_>> = empty
         .iter()
-        .filter_map(|px| {
-            DepthFrame::new_checked(px, w, h, usize::from(w), camera.depth_unit_mm).ok()
-        })
+        .filter_map(|px| camera.frame(px).ok())
         .collect();
     if views.len() != n {
         return Err(fail("empty frames")("a frame has the wrong size".into()));
@@ -351,9 +349,7 @@ pub fn calibrate_surface(
             if i >= frames.len() || frames.read(i, &mut buf).is_err() {
                 continue;
             }
-            let Ok(frame) =
-                DepthFrame::new_checked(&buf, w, h, usize::from(w), camera.depth_unit_mm)
-            else {
+            let Ok(frame) = camera.frame(&buf) else {
                 continue;
             };
             let mut contacts: heapless::Vec<Detection, 16> = heapless::Vec::new();

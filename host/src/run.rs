@@ -553,8 +553,7 @@ impl Loop<'_, '_> {
             let Some(s) = self.sources.get(*k) else {
                 continue;
             };
-            let (w, h) = (s.camera.intrinsics.width, s.camera.intrinsics.height);
-            match DepthFrame::new_checked(buf, w, h, usize::from(w), s.camera.depth_unit_mm) {
+            match s.camera.frame(buf) {
                 Ok(f) => {
                     let _ = frames.push((*k, f));
                     if s.health == Health::Lost {

@@ -24,6 +24,7 @@ use std::fs;
 use std::path::Path;
 
 use omnisurf_core::camera::{Distortion, Intrinsics};
+use omnisurf_core::frame::{DepthFrame, FrameError};
 use toml::{Table, Value};
 
 use crate::error::{ReplayError, ReplayErrorKind};
@@ -56,6 +57,18 @@ const KNOWN_KEYS: [&str; 13] = [
 ];
 
 impl CameraInfo {
+    /// A frame of this camera over `pixels`: rows packed, no padding.
+    pub fn frame<'a>(&self, pixels: &'a [u16]) -> Result<DepthFrame<'a>, FrameError> {
+        let i = &self.intrinsics;
+        DepthFrame::new_checked(
+            pixels,
+            i.width,
+            i.height,
+            usize::from(i.width),
+            self.depth_unit_mm,
+        )
+    }
+
     /// Reads and validates a `camera.toml`.
     pub fn load(path: &Path) -> Result<Self, ReplayError> {
         let text = fs::read_to_string(path).map_err(|e| ReplayError::io(path, e))?;

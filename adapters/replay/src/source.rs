@@ -144,15 +144,7 @@ impl ReplaySource {
             index: u32::try_from(index).unwrap_or(u32::MAX),
             t_us: self.reader.t_us(index),
         };
-        let cam = self.reader.camera();
-        let i = &cam.intrinsics;
-        let frame = DepthFrame::new_checked(
-            &self.pixels,
-            i.width,
-            i.height,
-            usize::from(i.width),
-            cam.depth_unit_mm,
-        );
+        let frame = self.reader.camera().frame(&self.pixels);
         match frame {
             Ok(frame) => Some(Ok((frame, info))),
             // Cannot happen for a camera that `open` validated; reported

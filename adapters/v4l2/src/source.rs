@@ -210,15 +210,10 @@ impl V4l2Source {
 impl DepthSource for V4l2Source {
     fn next_frame(&mut self) -> Result<(DepthFrame<'_>, FrameInfo), SourceError> {
         let info = self.read()?;
-        let i = &self.camera.intrinsics;
-        let frame = DepthFrame::new_checked(
-            &self.pixels,
-            i.width,
-            i.height,
-            usize::from(i.width),
-            self.camera.depth_unit_mm,
-        )
-        .map_err(SourceError::BadFrame)?;
+        let frame = self
+            .camera
+            .frame(&self.pixels)
+            .map_err(SourceError::BadFrame)?;
         Ok((frame, info))
     }
 }
