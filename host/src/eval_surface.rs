@@ -11,7 +11,8 @@
 //!
 //! As in the paper's Table 1, whose samples are fingertips marked in the
 //! images, a touching fingertip is a sample when the sensor sees it: at
-//! least one depth pixel of its tip that camera and projector both reach
+//! least one depth pixel of its tip (the half of the tip sphere beyond its
+//! centre) that camera and projector both reach
 //! ([`omnisurf_sim::visibility`]). Tips hidden behind their own finger or
 //! another one are counted apart, and recall and F1 over every finger,
 //! hidden ones included, are reported too.

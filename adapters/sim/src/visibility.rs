@@ -14,10 +14,13 @@ use crate::rig::Rig;
 /// A point closer than this to where its ray first meets the scene is seen.
 const SEEN_TOLERANCE_MM: f64 = 0.5;
 
-/// Per extended finger (id, pixels): the depth pixels whose ray meets that
-/// finger's tip sphere first, at a point the projector lights too (when the
-/// noise model has one, `projector_offset_mm`). Sensor noise and dropouts
-/// are not counted: this is what the geometry lets the sensor see.
+/// Per extended finger (id, pixels): the depth pixels whose ray first meets
+/// that finger's tip, at a point the projector lights too (when the noise
+/// model has one, `projector_offset_mm`). The tip is the half of the tip
+/// sphere beyond its centre along the finger: the finger's body next to
+/// it, which lies within the tolerance of the sphere for a few mm, is no
+/// tip. Sensor noise and dropouts are not counted: this is what the
+/// geometry lets the sensor see.
 pub fn tip_pixels(rig: &Rig, scene: &Scene, projector_offset_mm: Option<f32>) -> Vec<(u32, u32)> {
     let solids: Vec<Solid> = scene
         .hands
@@ -45,6 +48,7 @@ pub fn tip_pixels(rig: &Rig, scene: &Scene, projector_offset_mm: Option<f32>) ->
             let centre = ground + rig.relief.normal(xd, yd) * (f64::from(f.height_mm) + r);
             let c = rig.pose.cam_from_world(centre);
             let mut pixels = 0u32;
+            let along = (f.tip_centre(&hand.shape) - f.knuckle(&hand.shape)).unit();
             if c.z > r {
                 let (u, v) = (cx + fx * c.x / c.z, cy + fy * c.y / c.z);
                 let reach = (fx.max(fy) * r / (c.z - r)).ceil() + 1.0;
@@ -60,8 +64,9 @@ pub fn tip_pixels(rig: &Rig, scene: &Scene, projector_offset_mm: Option<f32>) ->
                             continue;
                         };
                         let p = camera + dir * t;
-                        if (p - centre).len() <= r + SEEN_TOLERANCE_MM
-                            && projector.is_none_or(|o| lit(&solids, rig, o, p))
+                        let on_tip = (p - centre).len() <= r + SEEN_TOLERANCE_MM
+                            && (p - centre).dot(along) >= 0.0;
+                        if on_tip && projector.is_none_or(|o| lit(&solids, rig, o, p))
                         {
                             pixels += 1;
                         }
@@ -125,8 +130,9 @@ mod tests {
         let away = forward.y.atan2(forward.x).to_degrees() as f32;
         let shallow = tip_pixels(&rig, &one_finger(30.0, away + 180.0), Some(75.0));
         let steep = tip_pixels(&rig, &one_finger(75.0, away), Some(75.0));
-        // A 15 mm tip 1.25 m away spans about 7 pixels.
-        assert!(shallow[0].1 >= 20, "{shallow:?}");
-        assert!(steep[0].1 <= 3, "{steep:?}");
+        // A 15 mm tip 1.25 m away spans about 7 pixels; its end cap, seen
+        // from above the finger, most of 7 x 3.
+        assert!(shallow[0].1 >= 15, "{shallow:?}");
+        assert_eq!(steep[0].1, 0, "{steep:?}");
     }
 }
