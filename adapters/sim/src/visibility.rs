@@ -66,8 +66,7 @@ pub fn tip_pixels(rig: &Rig, scene: &Scene, projector_offset_mm: Option<f32>) ->
                         let p = camera + dir * t;
                         let on_tip = (p - centre).len() <= r + SEEN_TOLERANCE_MM
                             && (p - centre).dot(along) >= 0.0;
-                        if on_tip && projector.is_none_or(|o| lit(&solids, rig, o, p))
-                        {
+                        if on_tip && projector.is_none_or(|o| lit(&solids, rig, o, p)) {
                             pixels += 1;
                         }
                     }
