@@ -133,5 +133,10 @@ mod tests {
         // from above the finger, most of 7 x 3.
         assert!(shallow[0].1 >= 15, "{shallow:?}");
         assert_eq!(steep[0].1, 0, "{steep:?}");
+        // Turned away, a 40° finger hides its tip behind its own body too,
+        // though 4 pixels of that body lie within the tolerance of the tip
+        // sphere: they are no tip.
+        let away_40 = tip_pixels(&rig, &one_finger(40.0, away), Some(75.0));
+        assert_eq!(away_40[0].1, 0, "{away_40:?}");
     }
 }
