@@ -301,9 +301,7 @@ impl SensorCalibration {
             workspace,
         })
     }
-}
 
-impl SensorCalibration {
     /// The core's runtime calibration, checked; the error names the field.
     pub fn to_core(&self) -> Result<LateralCalibration, String> {
         if self.mode != Mode::Lateral {
