@@ -182,11 +182,11 @@ impl std::fmt::Display for CalibFileError {
 
 impl std::error::Error for CalibFileError {}
 
-pub(crate) fn rows3(m: &Matrix3<f32>) -> [[f32; 3]; 3] {
+fn rows3(m: &Matrix3<f32>) -> [[f32; 3]; 3] {
     [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
 }
 
-pub(crate) fn matrix3(rows: &[[f32; 3]; 3]) -> Matrix3<f32> {
+fn matrix3(rows: &[[f32; 3]; 3]) -> Matrix3<f32> {
     Matrix3::from_fn(|r, c| rows[r][c])
 }
 
@@ -256,6 +256,17 @@ impl TransformSection {
         Self {
             rotation: rows3(&t.rotation),
             translation: t.translation.into(),
+        }
+    }
+}
+
+impl HomographySection {
+    /// The section of `h`, with its fit to `targets` touches.
+    pub fn of(h: &Homography, rms_px: f32, targets: u32) -> Self {
+        Self {
+            matrix: rows3(h.matrix()),
+            rms_px,
+            targets,
         }
     }
 }
@@ -385,11 +396,7 @@ impl SensorCalibration {
             }),
             plane,
             to_surface: TransformSection::of(&calib.to_surface),
-            homography: HomographySection {
-                matrix: rows3(calib.homography.matrix()),
-                rms_px,
-                targets,
-            },
+            homography: HomographySection::of(&calib.homography, rms_px, targets),
             workspace: WorkspaceSection::of(&calib.workspace),
             thresholds: Some(ThresholdSection {
                 merge_distance_mm: calib.merge_distance_mm,

@@ -11,7 +11,7 @@ use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceModel, SurfaceT
 use serde::{Deserialize, Serialize};
 
 use crate::calib_file::{
-    rows3, CameraSection, HomographySection, Mode, Placement, PlaneSection, SensorCalibration,
+    CameraSection, HomographySection, Mode, Placement, PlaneSection, SensorCalibration,
     TrackerSection, TransformSection, WorkspaceSection,
 };
 
@@ -92,11 +92,11 @@ impl SensorCalibration {
             zone: None,
             plane: figures.plane,
             to_surface: TransformSection::of(&calib.to_surface),
-            homography: HomographySection {
-                matrix: rows3(calib.homography.matrix()),
-                rms_px: figures.homography_rms_px,
-                targets: figures.targets,
-            },
+            homography: HomographySection::of(
+                &calib.homography,
+                figures.homography_rms_px,
+                figures.targets,
+            ),
             workspace: WorkspaceSection::of(&calib.workspace),
             thresholds: None,
             tracker: TrackerSection::of(&calib.tracker),
