@@ -21,6 +21,8 @@ use crate::calib_file::PlaneSection;
 use crate::calibrate::{fail, median, workspace_polygon, CalibrateError};
 use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
+use crate::surface_region::{find_region, REGION_STEP};
+use crate::targets::{fit_homography, TargetTouch, TouchList};
 
 /// Which surface model the calibration keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -92,10 +94,24 @@ pub struct SurfaceReport {
     pub homography_rms_px: f32,
     /// Vertices of Q.
     pub workspace_vertices: usize,
+    /// The region of the surface: grid samples kept / that read the empty
+    /// surface, and the pieces the view fell into.
+    pub region: (usize, usize, usize),
+    /// What was seen of each target's touch.
+    pub touches: Vec<TargetTouch>,
 }
 
 impl std::fmt::Display for SurfaceReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (kept, valid, pieces) = self.region;
+        writeln!(
+            f,
+            "surface region: {kept} of {valid} samples that read the empty surface ({:.1} %); \
+             {} left out, in {} pieces off the surface",
+            100.0 * kept as f64 / valid.max(1) as f64,
+            valid - kept,
+            pieces.saturating_sub(1)
+        )?;
         writeln!(
             f,
             "surface fit: RMS {:.2} mm, max {:.2} mm, {g}x{g} control points, {} of {} samples ({} valid pixels)",
@@ -117,7 +133,8 @@ impl std::fmt::Display for SurfaceReport {
             self.targets.1,
             self.homography_rms_px,
             self.workspace_vertices
-        )
+        )?;
+        write!(f, "{}", TouchList(&self.touches))
     }
 }
 
@@ -244,20 +261,51 @@ pub fn calibrate_surface(
         )));
     }
 
-    // 2. Noise and the points of the surface (every 4th pixel).
-    let mut pairs = Vec::new();
+    // 2. The region of the surface: the piece of the view the hand was
+    // over while touching the targets (the middle frame of each hold).
+    let noise_pairs = |keep: &dyn Fn(u16, u16) -> bool| {
+        let mut pairs = Vec::new();
+        for y in (0..h).step_by(usize::from(REGION_STEP)) {
+            for x in (0..w).step_by(usize::from(REGION_STEP)) {
+                let b = per_pixel[usize::from(y) * usize::from(w) + usize::from(x)];
+                if b.count >= min_count && keep(x, y) {
+                    pairs.push((f64::from(b.mean_mm), f64::from(b.spread_mm)));
+                }
+            }
+        }
+        pairs
+    };
+    let view_noise = noise_model(&noise_pairs(&|_, _| true));
+    let mut holds = Vec::new();
+    for t in targets {
+        let i = (t.frame_start as usize + t.frame_end as usize) / 2;
+        if i < frames.len() && frames.read(i, &mut buf).is_ok() && buf.len() == full.len() {
+            holds.push(buf.clone());
+        }
+    }
+    let hold_views: Vec<&[u16]> = holds.iter().map(Vec::as_slice).collect();
+    let region = find_region(
+        &k,
+        &per_pixel,
+        min_count,
+        &view_noise,
+        camera.depth_unit_mm,
+        &hold_views,
+    );
+    // Noise and the points of the surface, over the region.
+    let noise = noise_model(&noise_pairs(&|x, y| region.contains_pixel(x, y)));
     let mut points = Vec::new();
-    for y in (0..h).step_by(4) {
-        for x in (0..w).step_by(4) {
+    for y in (0..h).step_by(usize::from(REGION_STEP)) {
+        for x in (0..w).step_by(usize::from(REGION_STEP)) {
             let b = per_pixel[usize::from(y) * usize::from(w) + usize::from(x)];
-            if b.count >= min_count {
-                pairs.push((f64::from(b.mean_mm), f64::from(b.spread_mm)));
-                let p = k.deproject(f32::from(x), f32::from(y), b.mean_mm);
-                points.push(p.cast::<f64>());
+            if b.count >= min_count && region.contains_pixel(x, y) {
+                points.push(
+                    k.deproject(f32::from(x), f32::from(y), b.mean_mm)
+                        .cast::<f64>(),
+                );
             }
         }
     }
-    let noise = noise_model(&pairs);
     let ransac = RansacOptions {
         threshold_mm: 30.0,
         iterations: 300,
@@ -338,13 +386,12 @@ pub fn calibrate_surface(
         MapBuffers::new(&provisional, background.as_deref()).map_err(fail("surface map"))?;
     let mut detector: SurfaceDetector = SurfaceDetector::new(provisional.clone(), buffers.map(), 0)
         .map_err(|e| fail("surface map")(e.to_string()))?;
-    let mut seen: Vec<Vec<(Vector2<f32>, f32)>> = vec![Vec::new(); targets.len()];
-    for (t, seen) in targets.iter().zip(seen.iter_mut()) {
-        let (a, b) = (
-            t.frame_start.saturating_add(2),
-            t.frame_end.saturating_sub(2),
-        );
-        for i in a..=b {
+    let mut touches = Vec::with_capacity(targets.len());
+    for t in targets {
+        // Every frame of the hold but its first and last (the finger
+        // settling or leaving).
+        let mut per_frame = Vec::new();
+        for i in t.frame_start.saturating_add(1)..t.frame_end {
             let i = i as usize;
             if i >= frames.len() || frames.read(i, &mut buf).is_err() {
                 continue;
@@ -357,59 +404,28 @@ pub fn calibrate_surface(
             if detector.detect(&frame, &mut contacts, &mut stats).is_err() {
                 continue;
             }
-            if let Some(tip) = detector
-                .fingertips()
-                .iter()
-                .min_by(|a, b| a.distance_mm.total_cmp(&b.distance_mm))
-            {
-                seen.push((tip.contact, tip.distance_mm));
-            }
+            per_frame.push(
+                detector
+                    .fingertips()
+                    .iter()
+                    .map(|tip| (tip.contact, tip.distance_mm))
+                    .collect::<Vec<_>>(),
+            );
         }
+        touches.push(TargetTouch::from_frames(*t, &per_frame));
     }
-    let mut src = Vec::new();
-    let mut dst = Vec::new();
-    let mut distances = Vec::new();
-    for (t, s) in targets.iter().zip(&seen) {
-        let mut xs: Vec<f32> = s.iter().map(|(p, _)| p.x).collect();
-        let mut ys: Vec<f32> = s.iter().map(|(p, _)| p.y).collect();
-        let mut ds: Vec<f32> = s.iter().map(|(_, d)| *d).collect();
-        if let (Some(x), Some(y), Some(d)) = (median(&mut xs), median(&mut ys), median(&mut ds)) {
-            src.push(Vector2::new(f64::from(x), f64::from(y)));
-            dst.push(Vector2::new(f64::from(t.u), f64::from(t.v)));
-            distances.push(d);
-        }
-    }
-    // H by DLT; a target whose touch was mis-seen (residual above 5 px and
-    // three times the median) is dropped and H refitted, while 6 remain.
-    let (mut hm, mut rms) =
-        fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
-    while src.len() > 6 {
-        let residuals: Vec<f64> = src
-            .iter()
-            .zip(&dst)
-            .map(|(a, b)| fit::apply_homography(&hm, a).map_or(f64::MAX, |p| (p - b).norm()))
-            .collect();
-        let mut sorted = residuals.clone();
-        sorted.sort_by(f64::total_cmp);
-        let med = sorted[sorted.len() / 2];
-        let Some((worst, &r)) = residuals
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-        else {
-            break;
-        };
-        if r <= 5.0 || r <= 3.0 * med {
-            break;
-        }
-        src.remove(worst);
-        dst.remove(worst);
-        distances.remove(worst);
-        (hm, rms) =
-            fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
-    }
+    let (hm, rms) = fit_homography(&mut touches)?;
+    let kept: Vec<&TargetTouch> = touches
+        .iter()
+        .filter(|t| t.contact.is_some() && !t.outlier)
+        .collect();
+    let src: Vec<Vector2<f64>> = kept
+        .iter()
+        .filter_map(|t| t.contact.map(|c| c.cast::<f64>()))
+        .collect();
     let homography =
         Homography::new_checked(hm.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
+    let mut distances: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let tau =
         median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
 
@@ -442,6 +458,8 @@ pub fn calibrate_surface(
         targets: (src.len(), targets.len()),
         homography_rms_px: rms as f32,
         workspace_vertices: calib.workspace.vertices().len(),
+        region: (region.len(), region.valid, region.pieces),
+        touches,
     };
     let plane = PlaneSection {
         normal: plane.normal.cast::<f32>().into(),

@@ -26,3 +26,5 @@ pub mod scenarios;
 pub mod sensors;
 pub mod stream;
 pub mod surface_cli;
+pub mod surface_region;
+pub mod targets;

@@ -1,0 +1,353 @@
+//! The touches on the calibration targets, for both methods: which
+//! contact in each held frame is the user's fingertip, where it was over the
+//! hold, and the homography from those places to the targets, checked
+//! before anything is written.
+//!
+//! A hold is several frames of one finger resting on one target. Noise
+//! specks, the other fingers, a thumb or a fist may show contacts too, but
+//! only the fingertip stays at one place in most frames of the hold, so the
+//! place with most frames of support is taken.
+
+use std::fmt;
+
+use nalgebra::{Matrix3, Vector2};
+use omnisurf_replay::Target;
+
+use crate::calibrate::{fail, median, CalibrateError};
+use crate::fit;
+
+/// Contacts within this distance of each other (mm) are one place.
+const SAME_PLACE_MM: f32 = 15.0;
+/// A place needs contacts in this share of the hold's frames at least.
+const MIN_SUPPORT: f32 = 0.4;
+/// Fewest targets H is fitted from: one more than the four that fix it
+/// exactly, so that every fit is checked by a target it did not need.
+const MIN_TARGETS: usize = 5;
+/// How far from its target (mm on the surface) a touch may be, at least,
+/// whatever its spread: a finger's own width, where a user aims.
+const MIN_AIM_ERROR_MM: f32 = 12.0;
+/// ... and in spreads of the touch's contact over its hold.
+const AIM_SPREADS: f32 = 4.0;
+
+/// What was seen of one target's touch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TargetTouch {
+    /// The target as given.
+    pub target: Target,
+    /// Frames of the hold that were read.
+    pub frames: usize,
+    /// Frames in which the touch was seen at its place.
+    pub seen: usize,
+    /// The place: median contact, surface frame, mm.
+    pub contact: Option<Vector2<f32>>,
+    /// RMS distance of the contacts from the place, mm.
+    pub spread_mm: f32,
+    /// The method's measurement of the touch (surface: d*, lateral: the
+    /// blob's bottom height), median over the place's contacts, mm.
+    pub value_mm: f32,
+    /// Distance of H(contact) from the target, display units (after the fit).
+    pub residual: Option<f32>,
+    /// Left out of H: the touch disagrees with the others.
+    pub outlier: bool,
+}
+
+impl TargetTouch {
+    /// The place of one target's touch from the contacts of its held
+    /// frames, one list per frame (contact, value).
+    pub fn from_frames(target: Target, per_frame: &[Vec<(Vector2<f32>, f32)>]) -> Self {
+        let all: Vec<(usize, Vector2<f32>, f32)> = per_frame
+            .iter()
+            .enumerate()
+            .flat_map(|(i, c)| c.iter().map(move |&(p, v)| (i, p, v)))
+            .collect();
+        // The contact with most frames holding one within SAME_PLACE_MM;
+        // ties to the lower value (the finger resting on the target).
+        let support = |p: Vector2<f32>| {
+            let mut frames: Vec<usize> = all
+                .iter()
+                .filter(|(_, q, _)| (q - p).norm() <= SAME_PLACE_MM)
+                .map(|(i, _, _)| *i)
+                .collect();
+            frames.dedup();
+            frames.len()
+        };
+        let best = all
+            .iter()
+            .map(|&(_, p, v)| (support(p), v, p))
+            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+        let mut touch = Self {
+            target,
+            frames: per_frame.len(),
+            seen: 0,
+            contact: None,
+            spread_mm: 0.0,
+            value_mm: 0.0,
+            residual: None,
+            outlier: false,
+        };
+        let Some((seen, _, centre)) = best else {
+            return touch;
+        };
+        touch.seen = seen;
+        if (seen as f32) < MIN_SUPPORT * per_frame.len() as f32 {
+            return touch;
+        }
+        // Per frame, the contact nearest the centre.
+        let near: Vec<(Vector2<f32>, f32)> = per_frame
+            .iter()
+            .filter_map(|c| {
+                c.iter()
+                    .filter(|(q, _)| (q - centre).norm() <= SAME_PLACE_MM)
+                    .min_by(|a, b| (a.0 - centre).norm().total_cmp(&(b.0 - centre).norm()))
+                    .copied()
+            })
+            .collect();
+        let mut xs: Vec<f32> = near.iter().map(|(p, _)| p.x).collect();
+        let mut ys: Vec<f32> = near.iter().map(|(p, _)| p.y).collect();
+        let mut vs: Vec<f32> = near.iter().map(|(_, v)| *v).collect();
+        if let (Some(x), Some(y), Some(v)) = (median(&mut xs), median(&mut ys), median(&mut vs)) {
+            let c = Vector2::new(x, y);
+            let ms = near
+                .iter()
+                .map(|(p, _)| (p - c).norm_squared())
+                .sum::<f32>()
+                / near.len() as f32;
+            touch.contact = Some(c);
+            touch.spread_mm = ms.sqrt();
+            touch.value_mm = v;
+        }
+        touch
+    }
+
+    /// The target as a display point.
+    fn uv(&self) -> Vector2<f64> {
+        Vector2::new(f64::from(self.target.u), f64::from(self.target.v))
+    }
+}
+
+impl fmt::Display for TargetTouch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let t = &self.target;
+        write!(
+            f,
+            "target ({:.1}, {:.1}), frames {}-{}: ",
+            t.u, t.v, t.frame_start, t.frame_end
+        )?;
+        match self.contact {
+            None if self.seen == 0 => write!(f, "no fingertip seen in {} frames", self.frames),
+            None => write!(
+                f,
+                "not seen: the fingertip stayed at one place in {} of {} frames",
+                self.seen, self.frames
+            ),
+            Some(c) => {
+                write!(
+                    f,
+                    "touch at ({:.1}, {:.1}) mm in {} of {} frames, spread {:.1} mm, height {:.1} mm",
+                    c.x, c.y, self.seen, self.frames, self.spread_mm, self.value_mm
+                )?;
+                if let Some(r) = self.residual {
+                    write!(f, ", H residual {r:.2}")?;
+                }
+                if self.outlier {
+                    write!(f, " (left out: disagrees with the others)")?;
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// The targets' touches, one line each.
+pub struct TouchList<'a>(pub &'a [TargetTouch]);
+
+impl fmt::Display for TouchList<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, t) in self.0.iter().enumerate() {
+            write!(f, "\n  {}. {t}", i + 1)?;
+        }
+        Ok(())
+    }
+}
+
+/// H from the touches that were seen to their targets, by DLT; a touch
+/// further from its target than the bound is left out while more than
+/// [`MIN_TARGETS`] remain, and if any kept one still is, the calibration is
+/// refused. The bound is per touch, in display units: display units per mm
+/// at the touch times the larger of [`MIN_AIM_ERROR_MM`] and
+/// [`AIM_SPREADS`] spreads. Returns H and its RMS residual; the touches get
+/// their residuals and outlier marks.
+pub fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64), CalibrateError> {
+    let seen: Vec<usize> = (0..touches.len())
+        .filter(|&i| touches[i].contact.is_some())
+        .collect();
+    if seen.len() < MIN_TARGETS {
+        return Err(fail("targets")(format!(
+            "{} of {} targets' touches were seen, {MIN_TARGETS} are needed for H:{}",
+            seen.len(),
+            touches.len(),
+            TouchList(touches)
+        )));
+    }
+    let mut kept = seen.clone();
+    loop {
+        let src: Vec<Vector2<f64>> = kept.iter().map(|&i| contact64(&touches[i])).collect();
+        let dst: Vec<Vector2<f64>> = kept.iter().map(|&i| touches[i].uv()).collect();
+        let (h, rms) = fit::fit_homography(&src, &dst)
+            .map_err(|e| fail("homography")(format!("{e}; the touches:{}", TouchList(touches))))?;
+        let mut worst: Option<(usize, f32)> = None;
+        for &i in &seen {
+            let t = &mut touches[i];
+            let r = residual(&h, t);
+            t.residual = r;
+            t.outlier = !kept.contains(&i);
+            let over = match (r, bound(&h, t)) {
+                (Some(r), Some(b)) => r / b,
+                _ => f32::INFINITY,
+            };
+            if kept.contains(&i) && over > 1.0 && worst.is_none_or(|(_, w)| over > w) {
+                worst = Some((i, over));
+            }
+        }
+        match worst {
+            None => return Ok((h, rms)),
+            Some((i, _)) if kept.len() > MIN_TARGETS => kept.retain(|&k| k != i),
+            Some(_) => {
+                return Err(fail("homography")(format!(
+                    "the touches do not agree with the targets: with {} targets left, some lie \
+                     further from their targets than a finger's width or {AIM_SPREADS} spreads \
+                     of their touch (check the targets CSV's frames and coordinates, and that \
+                     one finger touched each target):{}",
+                    kept.len(),
+                    TouchList(touches)
+                )))
+            }
+        }
+    }
+}
+
+fn contact64(t: &TargetTouch) -> Vector2<f64> {
+    t.contact.map_or(Vector2::zeros(), |c| c.cast::<f64>())
+}
+
+fn residual(h: &Matrix3<f64>, t: &TargetTouch) -> Option<f32> {
+    fit::apply_homography(h, &contact64(t)).map(|p| (p - t.uv()).norm() as f32)
+}
+
+/// The largest residual a touch may have, display units.
+fn bound(h: &Matrix3<f64>, t: &TargetTouch) -> Option<f32> {
+    let c = contact64(t);
+    let at = fit::apply_homography(h, &c)?;
+    let units_per_mm = [Vector2::x(), Vector2::y()]
+        .iter()
+        .filter_map(|d| fit::apply_homography(h, &(c + d)).map(|p| (p - at).norm()))
+        .fold(0.0f64, f64::max) as f32;
+    let mm = MIN_AIM_ERROR_MM.max(AIM_SPREADS * t.spread_mm);
+    (units_per_mm.is_finite() && units_per_mm > 0.0).then_some(units_per_mm * mm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(u: f32, v: f32) -> Target {
+        Target {
+            frame_start: 0,
+            frame_end: 7,
+            u,
+            v,
+        }
+    }
+
+    #[test]
+    fn the_place_held_in_most_frames_wins_over_lower_specks() {
+        let finger = Vector2::new(100.0, 50.0);
+        let frames: Vec<Vec<(Vector2<f32>, f32)>> = (0..8)
+            .map(|i| {
+                let speck = Vector2::new(-300.0 + 90.0 * i as f32, 200.0);
+                let mut c = vec![(speck, 2.0)];
+                if i != 3 {
+                    c.push((finger + Vector2::new(0.5 * i as f32, 0.0), 9.0));
+                }
+                c
+            })
+            .collect();
+        let t = TargetTouch::from_frames(target(1.0, 2.0), &frames);
+        assert_eq!((t.seen, t.frames), (7, 8));
+        let c = t.contact.unwrap_or_default();
+        assert!((c - finger).norm() <= 3.5, "{c:?}");
+        assert_eq!(t.value_mm, 9.0);
+        // Specks alone are no touch.
+        let specks: Vec<Vec<_>> = frames.iter().map(|c| vec![c[0]]).collect();
+        let t = TargetTouch::from_frames(target(1.0, 2.0), &specks);
+        assert!(t.contact.is_none() && t.seen == 1);
+        assert!(t.to_string().contains("1 of 8 frames"), "{t}");
+    }
+
+    fn touch(u: f32, v: f32, contact: Vector2<f32>) -> TargetTouch {
+        TargetTouch {
+            target: target(u, v),
+            frames: 8,
+            seen: 8,
+            contact: Some(contact),
+            spread_mm: 1.0,
+            value_mm: 5.0,
+            residual: None,
+            outlier: false,
+        }
+    }
+
+    /// Targets at 2 display units per mm; one touch 40 mm off.
+    #[test]
+    fn a_touch_off_its_target_is_left_out_and_named() {
+        let mut touches: Vec<TargetTouch> = (0..9)
+            .map(|i| {
+                let (x, y) = ((i % 3) as f32 * 200.0, (i / 3) as f32 * 150.0);
+                touch(2.0 * x + 100.0, 2.0 * y + 50.0, Vector2::new(x, y))
+            })
+            .collect();
+        touches[4].contact = touches[4].contact.map(|c| c + Vector2::new(40.0, 0.0));
+        let (h, rms) = fit_homography(&mut touches).unwrap_or((Matrix3::zeros(), f64::MAX));
+        assert!(rms < 1e-3, "{rms}");
+        assert!(touches[4].outlier && touches.iter().filter(|t| t.outlier).count() == 1);
+        assert!((touches[4].residual.unwrap_or(0.0) - 80.0).abs() < 0.5);
+        assert!((h[(0, 0)] / h[(2, 2)] - 2.0).abs() < 1e-6);
+        // Three touches off, in ways no H explains, with five targets: refused.
+        let mut few: Vec<TargetTouch> = touches[..5].to_vec();
+        for (k, t) in few.iter_mut().enumerate().take(3) {
+            t.contact = t
+                .contact
+                .map(|c| c + Vector2::new(0.0, 60.0 * (k as f32 + 1.0)));
+        }
+        let e = fit_homography(&mut few)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.contains("do not agree") && e.contains("H residual"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn too_few_touches_seen_say_which_were_not() {
+        let mut touches: Vec<TargetTouch> = (0..6)
+            .map(|i| touch(i as f32, 0.0, Vector2::new(i as f32 * 10.0, (i * i) as f32)))
+            .collect();
+        touches[1].contact = None;
+        touches[1].seen = 0;
+        touches[2].contact = None;
+        let e = fit_homography(&mut touches)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.contains("4 of 6 targets") && e.contains("no fingertip seen"),
+            "{e}"
+        );
+        assert!(
+            e.contains("2. target (1.0, 0.0)") && e.contains("not seen"),
+            "{e}"
+        );
+    }
+}
