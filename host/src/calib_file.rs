@@ -1,5 +1,5 @@
 //! The calibration file: one versioned TOML document holding, per sensor,
-//! everything `omnisurf run` needs (DESIGN.md, "Calibration").
+//! everything `omnisurf run` needs (docs/formats.md, "Calibration file").
 //!
 //! Loading checks every field twice: serde names a missing or mistyped key,
 //! and the core's `new_checked` names a value out of range. Either way the

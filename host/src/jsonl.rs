@@ -1,4 +1,4 @@
-//! The JSONL event format of DESIGN.md: one JSON object per line.
+//! The JSONL event format (docs/formats.md, "Events"): one JSON object per line.
 
 use std::fmt::Write as _;
 use std::io::Write;

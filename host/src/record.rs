@@ -1,4 +1,4 @@
-//! `omnisurf record`: any source to a recording directory (DESIGN.md,
+//! `omnisurf record`: any source to a recording directory (docs/formats.md,
 //! "Recording directory"), frames with their time stamps, so that a live run
 //! can be replayed and shared. Damaged frames are skipped and counted; a lost
 //! source is waited for; the recording ends when the source does, or after

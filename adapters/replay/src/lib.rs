@@ -1,4 +1,4 @@
-//! Depth recordings on disk: the recording directory of `DESIGN.md`
+//! Depth recordings on disk: the recording directory of `docs/formats.md`
 //! (read with [`Recording`], written with [`RecordingWriter`]), libfreenect
 //! "fakenect" dumps ([`Fakenect`]), the simulator's ground truth
 //! ([`read_truth`]) and calibration targets ([`read_targets`]).

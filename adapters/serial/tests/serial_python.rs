@@ -23,7 +23,7 @@ use omnisurf_serial::{open_port, spawn, SerialConfig};
 use omnisurf_sinks::{scripted_run, Output};
 use serde_json::json;
 
-/// The JSONL of DESIGN.md for the messages of a run (seq as the sink numbers them).
+/// The JSONL (docs/formats.md) for the messages of a run (seq as the sink numbers them).
 fn jsonl(outputs: &[Output]) -> String {
     let mut s = String::new();
     let mut seq = 0u32;
