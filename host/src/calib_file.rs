@@ -416,39 +416,52 @@ impl SensorCalibration {
 impl CalibrationFile {
     /// Reads and checks a calibration file.
     pub fn load(path: &Path) -> Result<Self, CalibFileError> {
-        let err = |message: String| CalibFileError {
+        let text = std::fs::read_to_string(path).map_err(|e| CalibFileError {
+            path: path.to_path_buf(),
+            message: format!("cannot read: {e}"),
+        })?;
+        Self::from_str(&text).map_err(|message| CalibFileError {
             path: path.to_path_buf(),
             message,
-        };
-        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        })
+    }
+
+    /// Parses and checks a calibration file's text: every field what `run`
+    /// accepts (a surface sensor's background sidecar is read by
+    /// [`SensorCalibration::load_background`]).
+    #[allow(clippy::should_implement_trait)]
+    pub fn from_str(text: &str) -> Result<Self, String> {
         let file: Self =
-            toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().replace('\n', " ")))?;
+            toml::from_str(text).map_err(|e| e.to_string().trim_end().replace('\n', " "))?;
         if file.version != VERSION {
-            return Err(err(format!(
+            return Err(format!(
                 "field `version`: this program reads version {VERSION}, found {}",
                 file.version
-            )));
+            ));
         }
         if file.sensor.is_empty() {
-            return Err(err("field `sensor`: no sensor calibrated".into()));
+            return Err("field `sensor`: no sensor calibrated".into());
         }
         for s in &file.sensor {
             match s.mode {
                 Mode::Lateral => s.to_core().map(drop),
                 Mode::Surface => s.to_surface_core().map(drop),
-            }
-            .map_err(err)?;
+            }?;
         }
         Ok(file)
     }
 
-    /// Writes the file (whole, or not at all: through a temporary file).
+    /// Writes the file (whole, or not at all: through a temporary file),
+    /// after reading its text back as `load` will: a file `run` would
+    /// refuse is never written.
     pub fn save(&self, path: &Path) -> Result<(), CalibFileError> {
         let err = |message: String| CalibFileError {
             path: path.to_path_buf(),
             message,
         };
         let text = toml::to_string(self).map_err(|e| err(e.to_string()))?;
+        Self::from_str(&text)
+            .map_err(|e| err(format!("not written: it would not load again: {e}")))?;
         let tmp = path.with_extension("toml.tmp");
         std::fs::write(&tmp, text).map_err(|e| err(format!("cannot write: {e}")))?;
         std::fs::rename(&tmp, path).map_err(|e| err(format!("cannot write: {e}")))
@@ -570,5 +583,48 @@ mod tests {
             err.contains("homography") && err.contains("singular"),
             "{err}"
         );
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(128))]
+        /// Whatever `save` writes, `load` reads: a calibration with a
+        /// self-crossing workspace, a singular H, an empty zone or a
+        /// non-finite number is refused before anything is written.
+        #[test]
+        fn whatever_is_saved_loads(
+            polygon in proptest::collection::vec((-3000.0..3000.0f32, -3000.0..3000.0f32), 0..9),
+            h in proptest::array::uniform9(-2.0..2.0f32),
+            singular in proptest::bool::ANY,
+            rows in 0u16..600,
+            depths in (-100.0..3000.0f32, -100.0..3000.0f32),
+            nan_at in 0usize..12,
+        ) {
+            let mut file = sample();
+            let s = &mut file.sensor[0];
+            s.workspace.polygon_mm = polygon.iter().map(|&(x, y)| [x, y]).collect();
+            let mut m = [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], h[8]]];
+            if singular {
+                m[2] = m[1];
+            }
+            if let Some(v) = m.iter_mut().flatten().nth(nan_at) {
+                *v = f32::NAN;
+            }
+            s.homography.matrix = m;
+            if let Some(z) = s.zone.as_mut() {
+                z.rows = rows;
+                (z.min_depth_mm, z.max_depth_mm) = depths;
+            }
+            let dir = tempfile::tempdir().map_err(|e| proptest::test_runner::TestCaseError::fail(e.to_string()))?;
+            let path = dir.path().join("c.toml");
+            match file.save(&path) {
+                Ok(()) => {
+                    proptest::prop_assert!(CalibrationFile::load(&path).is_ok());
+                }
+                Err(e) => {
+                    proptest::prop_assert!(!path.exists(), "refused but written: {}", e);
+                    proptest::prop_assert!(e.to_string().contains("would not load"), "{}", e);
+                }
+            }
+        }
     }
 }

@@ -21,6 +21,7 @@ use omnisurf_replay::Target;
 use crate::calib_file::PlaneSection;
 use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
+use crate::targets::{fit_homography, TargetTouch};
 
 /// What the operator chooses; everything else is measured.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,6 +81,8 @@ pub struct LateralReport {
     pub workspace_contacts: usize,
     /// Vertices of Q.
     pub workspace_vertices: usize,
+    /// What was seen of each target's touch.
+    pub touches: Vec<TargetTouch>,
 }
 
 /// A calibration that could not be made, naming the step.
@@ -205,43 +208,43 @@ pub fn calibrate_lateral(
     let mut detector: Box<LateralDetector> = Box::new(
         LateralDetector::new(measure(to_surface), 0).map_err(|e| fail("zone")(e.to_string()))?,
     );
-    let mut per_target: Vec<Vec<(Vector2<f32>, f32)>> = vec![Vec::new(); targets.len()];
+    let mut per_target: Vec<Vec<Vec<(Vector2<f32>, f32)>>> = vec![Vec::new(); targets.len()];
     let mut contacts: Vec<Vector2<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, frame| {
+        let touching = det.blobs().iter().filter(|b| b.verdict == Verdict::Contact);
         // The fingertip touching the target is the lowest one in view.
-        let Some(b) = det
-            .blobs()
-            .iter()
-            .filter(|b| b.verdict == Verdict::Contact)
+        if let Some(b) = touching
+            .clone()
             .min_by(|a, b| a.bottom_mm.total_cmp(&b.bottom_mm))
-        else {
-            return;
-        };
-        contacts.push(b.contact.cast::<f64>());
+        {
+            contacts.push(b.contact.cast::<f64>());
+        }
+        // Every frame of a hold but its first and last (the finger settling
+        // or leaving); which contact is the touch, its place tells.
         if let Some(t) = target_of(targets, frame) {
-            per_target[t].push((b.contact, b.bottom_mm));
+            if frame > targets[t].frame_start && frame < targets[t].frame_end {
+                per_target[t].push(touching.map(|b| (b.contact, b.bottom_mm)).collect());
+            }
         }
     });
+    let mut touches: Vec<TargetTouch> = targets
+        .iter()
+        .zip(&per_target)
+        .map(|(t, seen)| TargetTouch::from_frames(*t, seen))
+        .collect();
+    let (h, rms) = fit_homography(&mut touches)?;
+    let kept: Vec<&TargetTouch> = touches
+        .iter()
+        .filter(|t| t.contact.is_some() && !t.outlier)
+        .collect();
 
     // The touches define height zero: shift P by their median bottom height.
-    let mut bottoms: Vec<f32> = per_target.iter().flatten().map(|&(_, h)| h).collect();
+    let mut bottoms: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let height_offset_mm = median(&mut bottoms).unwrap_or(0.0);
     to_surface.translation.z -= height_offset_mm;
-
-    let mut src = Vec::new();
-    let mut dst = Vec::new();
-    for (t, seen) in targets.iter().zip(&per_target) {
-        let mut xs: Vec<f32> = seen.iter().map(|(p, _)| p.x).collect();
-        let mut ys: Vec<f32> = seen.iter().map(|(p, _)| p.y).collect();
-        if let (Some(x), Some(y)) = (median(&mut xs), median(&mut ys)) {
-            src.push(Vector2::new(f64::from(x), f64::from(y)));
-            dst.push(Vector2::new(f64::from(t.u), f64::from(t.v)));
-        }
-    }
-    let (h, rms) =
-        fit::fit_homography(&src, &dst).map_err(|e| fail("homography")(e.to_string()))?;
     let homography =
         Homography::new_checked(h.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
+    let targets_used = kept.len();
 
     let workspace = workspace_polygon(
         &homography,
@@ -277,11 +280,12 @@ pub fn calibrate_lateral(
         plane_samples: samples.len(),
         plane_inliers: inliers,
         height_offset_mm,
-        targets_used: src.len(),
+        targets_used,
         targets_given: targets.len(),
         homography_rms_px: rms as f32,
         workspace_contacts: contacts.len(),
         workspace_vertices: calib.workspace.vertices().len(),
+        touches,
     };
     Ok((calib, plane_section, report))
 }

@@ -24,6 +24,12 @@ use crate::frames::Frames;
 use crate::surface_region::{find_region, REGION_STEP};
 use crate::targets::{fit_homography, TargetTouch, TouchList};
 
+/// The range of τ a fingertip resting on the surface can give, mm: a
+/// little below the surface (noise) up to a thick finger's whole thickness.
+const MIN_TAU_MM: f32 = -5.0;
+/// See [`MIN_TAU_MM`].
+const MAX_TAU_MM: f32 = 25.0;
+
 /// Which surface model the calibration keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ModelChoice {
@@ -429,6 +435,18 @@ pub fn calibrate_surface(
     let tau =
         median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
 
+    // A touching tip's lowest part is seen at most about a finger's
+    // thickness from the surface (from straight above, at its side); more
+    // means the touches seen were not fingers on the surface.
+    if !(MIN_TAU_MM..=MAX_TAU_MM).contains(&tau) {
+        return Err(fail("finger thickness")(format!(
+            "the touching fingertips were seen {tau:.1} mm from the surface, outside the \
+             {MIN_TAU_MM}-{MAX_TAU_MM} mm of a fingertip resting on it (is the empty surface at \
+             the start of the recording, --empty-frames, the same surface the targets are on?):{}",
+            TouchList(&touches)
+        )));
+    }
+
     // 5. Q.
     let workspace = workspace_polygon(
         &homography,
@@ -447,6 +465,8 @@ pub fn calibrate_surface(
     }
     .new_checked()
     .map_err(|e| fail("calibration")(e.to_string()))?;
+    // What `run` fills from the file must fill.
+    MapBuffers::new(&calib, background.as_deref()).map_err(fail("check"))?;
     let report = SurfaceReport {
         valid_pixels: valid,
         fit_rms_mm: fitted.rms_mm,

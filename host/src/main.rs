@@ -449,15 +449,39 @@ fn execute(command: Command) -> Result<(), String> {
                 ..LateralOptions::default()
             };
             let unit = frames.camera().depth_unit_mm;
-            let (calib, plane, report) = calibrate_lateral(frames.as_mut(), &targets, &options)
-                .map_err(|e| e.to_string())?;
+            let result = calibrate_lateral(frames.as_mut(), &targets, &options);
+            let missed = result
+                .as_ref()
+                .map_or(true, |(_, _, r)| r.targets_used < r.targets_given);
+            // A zone given by hand that misses targets: say what the
+            // recording proposes.
+            let hint = if horizon.is_some() && missed {
+                match propose_horizon(frames.as_mut(), (near, far)) {
+                    Ok(p) => format!(
+                        "\nthe given zone (L, {zone_rows} rows, depth {near:.0}-{far:.0} mm) misses \
+                         targets; the recording proposes --horizon {:.1},{:.1},{:.1},{:.1} \
+                         --zone-rows {} (or leave --horizon out)",
+                        p.line[0].0, p.line[0].1, p.line[1].0, p.line[1].1, p.rows
+                    ),
+                    Err(e) => format!("\nno zone could be proposed either: {e}"),
+                }
+            } else {
+                String::new()
+            };
+            let (calib, plane, report) = result.map_err(|e| format!("{e}{hint}"))?;
+            if !hint.is_empty() {
+                eprintln!("warning: {}", hint.trim_start());
+            }
             println!(
                 "plane: {} of {} fingertip samples are inliers; touches moved P by {:+.2} mm",
                 report.plane_inliers, report.plane_samples, report.height_offset_mm
             );
             println!(
-                "homography: {} of {} targets, RMS error {:.2} px",
-                report.targets_used, report.targets_given, report.homography_rms_px
+                "homography: {} of {} targets, RMS error {:.2} px{}",
+                report.targets_used,
+                report.targets_given,
+                report.homography_rms_px,
+                omnisurf::targets::TouchList(&report.touches)
             );
             println!(
                 "workspace: {} vertices around {} contacts",
