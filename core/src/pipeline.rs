@@ -5,7 +5,7 @@
 //! sensor and one tracker.
 
 use heapless::Vec;
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 
 use crate::blob::{self, Blob, Verdict};
 use crate::calib::{CalibError, LateralCalibration};
@@ -128,7 +128,7 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         stats.blobs_dropped = stats.blobs_dropped.saturating_add(dropped);
         for b in &self.blobs {
             let counter = match b.verdict {
-                Verdict::Contact | Verdict::Near => {
+                Verdict::Contact | Verdict::Near | Verdict::Hovering => {
                     let Some(uv) = self.calib.homography.apply(&b.contact) else {
                         continue;
                     };
@@ -139,27 +139,129 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
                         y_mm: b.contact.y,
                         height_mm: b.bottom_mm.max(0.0),
                         touching: b.verdict == Verdict::Contact,
-                        lifted: false,
+                        // Above the release height: it ends the touch it
+                        // rose from, as the surface method's do.
+                        lifted: b.verdict == Verdict::Hovering,
                         sensor: self.sensor,
                     };
                     if contacts.push(detection).is_err() {
                         stats.blobs_dropped = stats.blobs_dropped.saturating_add(1);
                         continue;
                     }
-                    if detection.touching {
-                        &mut stats.contacts
-                    } else {
-                        &mut stats.near
+                    match b.verdict {
+                        Verdict::Contact => &mut stats.contacts,
+                        Verdict::Near => &mut stats.near,
+                        _ => &mut stats.rejected_hovering,
                     }
                 }
                 Verdict::Narrow => &mut stats.rejected_narrow,
                 Verdict::Wide => &mut stats.rejected_wide,
                 Verdict::Small => &mut stats.rejected_small,
-                Verdict::Hovering => &mut stats.rejected_hovering,
             };
             *counter = counter.saturating_add(1);
         }
         Ok(())
+    }
+
+    /// What the camera sees where a touch was, at (x, y) on P (mm): a
+    /// finger that left the zone upwards, or quicker than the zone could
+    /// follow, leaves the background in view there; one hidden behind
+    /// another finger, or lost to dropout, does not.
+    pub fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
+        let t = &self.calib.to_surface;
+        let (mut behind, mut at, mut nearer) = (0u16, 0u16, 0u16);
+        for h in LIFT_PROBE_HEIGHTS_MM {
+            let camera = t.rotation.transpose() * (Vector3::new(x_mm, y_mm, h) - t.translation);
+            let Some((u, v)) = self.calib.intrinsics.project(&camera) else {
+                continue;
+            };
+            let (u, v) = (libm::roundf(u) as i32, libm::roundf(v) as i32);
+            for dv in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
+                for du in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
+                    let (Ok(x), Ok(y)) = (u16::try_from(u + du), u16::try_from(v + dv)) else {
+                        continue;
+                    };
+                    let Some(z) = frame.depth_mm(x, y) else {
+                        continue;
+                    };
+                    if z > camera.z + LIFT_FINGER_DEPTH_MM {
+                        behind += 1;
+                    } else if z < camera.z - LIFT_FINGER_DEPTH_MM {
+                        nearer += 1;
+                    } else {
+                        at += 1;
+                    }
+                }
+            }
+        }
+        if nearer == 0 && at == 0 && behind >= LIFT_MIN_BEHIND {
+            SpotView::Background
+        } else if nearer > 0 {
+            SpotView::Hidden
+        } else {
+            SpotView::Unclear
+        }
+    }
+}
+
+/// Heights above P at which [`LateralDetector::view_at`] looks for a
+/// finger, mm: within a resting fingertip (14–20 mm thick).
+const LIFT_PROBE_HEIGHTS_MM: [f32; 2] = [4.0, 9.0];
+/// Pixels either side of each probe.
+const LIFT_PROBE_RADIUS_PX: i32 = 2;
+/// Readings within this of the probe's depth are the finger itself (its
+/// front is up to its radius nearer), mm.
+const LIFT_FINGER_DEPTH_MM: f32 = 25.0;
+/// Readings beyond the probe that show the background, at least.
+const LIFT_MIN_BEHIND: u16 = 12;
+
+/// What [`LateralDetector::view_at`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SpotView {
+    /// The background: nothing is there any more.
+    Background,
+    /// Something nearer the camera is in front.
+    Hidden,
+    /// Readings missing, or something at the spot the zone did not see.
+    Unclear,
+}
+
+/// Appends lifted detections for the touches that are down but that no
+/// detection of this frame (`contacts`, this sensor's) is near, where this
+/// sensor sees the background: the finger left (a finger hidden or lost to
+/// dropout coasts instead). With several sensors, each adds its own, and a
+/// merged touch is lifted only when every sensor sees it lifted.
+pub fn lifted_from_view<
+    const T: usize,
+    const P: usize,
+    const B: usize,
+    const Q: usize,
+    const D: usize,
+>(
+    detector: &LateralDetector<P, B, Q>,
+    tracker: &Tracker<T>,
+    frame: &DepthFrame<'_>,
+    contacts: &mut Vec<Detection, D>,
+) {
+    let near = detector.calib.merge_distance_mm * 2.0;
+    let mut lifted: Vec<Detection, T> = Vec::new();
+    for d in tracker.down() {
+        let seen = contacts.iter().any(|c| {
+            let (dx, dy) = (c.x_mm - d.x_mm, c.y_mm - d.y_mm);
+            dx * dx + dy * dy <= near * near
+        });
+        if !seen && detector.view_at(frame, d.x_mm, d.y_mm) == SpotView::Background {
+            let _ = lifted.push(Detection {
+                touching: false,
+                lifted: true,
+                sensor: detector.sensor,
+                ..*d
+            });
+        }
+    }
+    for d in lifted {
+        // Full: the touch coasts as before, nothing is lost.
+        let _ = contacts.push(d);
     }
 }
 
@@ -206,6 +308,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> Pipeline<P,
         let mut stats = FrameStats::default();
         let mut contacts: Vec<Detection, B> = Vec::new();
         self.detector.detect(frame, &mut contacts, &mut stats)?;
+        lifted_from_view(&self.detector, &self.tracker, frame, &mut contacts);
         Ok(track_frame(
             &mut self.tracker,
             &contacts,

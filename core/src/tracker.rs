@@ -410,6 +410,15 @@ impl<const N: usize> Tracker<N> {
         &self.config
     }
 
+    /// The last detection (with the estimated display position) of every
+    /// touch that is down.
+    pub fn down(&self) -> impl Iterator<Item = &Detection> + '_ {
+        self.tracks
+            .iter()
+            .filter(|t| t.id().is_some())
+            .map(|t| &t.last)
+    }
+
     /// Touches currently down (reported by a start and not yet ended).
     pub fn touches_down(&self) -> usize {
         self.tracks.iter().filter(|t| t.id().is_some()).count()
@@ -571,11 +580,17 @@ impl<const N: usize> Tracker<N> {
         let n = predicted.len().max(columns.len());
         let forbidden = n as f32 + 1.0;
         let mut cost = [[forbidden; N]; N];
-        for (row, p) in cost.iter_mut().zip(predicted.iter()) {
+        for ((row, p), track) in cost
+            .iter_mut()
+            .zip(predicted.iter())
+            .zip(self.tracks.iter())
+        {
             for (c, &(k, _)) in row.iter_mut().zip(columns.iter()) {
                 let Some(d) = detections.get(k) else { continue };
                 let dist2 = d2(p, d);
-                if dist2 <= gate2 {
+                // A lifted finger ends only its own touch, not a neighbour's
+                // whose fingertip this frame missed.
+                if dist2 <= gate2 && (!d.lifted || same_finger(&track.last, d)) {
                     *c = dist2 / gate2;
                 }
             }
@@ -589,6 +604,16 @@ impl<const N: usize> Tracker<N> {
         }
         pairs
     }
+}
+
+/// A lifted detection pairs only with a touch whose last contact lay
+/// within this distance on the surface, mm: less than the distance between
+/// two fingers side by side.
+const LIFTED_SAME_FINGER_MM: f32 = 15.0;
+
+fn same_finger(a: &Detection, b: &Detection) -> bool {
+    let (dx, dy) = (a.x_mm - b.x_mm, a.y_mm - b.y_mm);
+    dx * dx + dy * dy <= LIFTED_SAME_FINGER_MM * LIFTED_SAME_FINGER_MM
 }
 
 /// Marks "no row" / "no column" in [`assign`].

@@ -10,7 +10,7 @@ use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::{DepthFrame, FrameError};
 use omnisurf_core::fusion::{Fusion, FusionConfig, FusionStats, SensorGeometry};
 use omnisurf_core::io::FrameInfo;
-use omnisurf_core::pipeline::LateralDetector;
+use omnisurf_core::pipeline::{lifted_from_view, LateralDetector};
 use omnisurf_core::stats::FrameStats;
 use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceDetector, SurfaceMap};
 use omnisurf_core::tracker::{Detection, Tracker};
@@ -56,6 +56,19 @@ impl Detector<'_> {
         match self {
             Self::Lateral(d) => d.detect(frame, out, stats),
             Self::Surface(d) => d.detect(frame, out, stats),
+        }
+    }
+
+    /// A lateral sensor's lifted detections for the touches it no longer
+    /// sees (the surface method sees its lifted fingers in its band).
+    fn lifted(
+        &self,
+        tracker: &Tracker,
+        frame: &DepthFrame<'_>,
+        out: &mut heapless::Vec<Detection, MAX_BLOBS>,
+    ) {
+        if let Self::Lateral(d) = self {
+            lifted_from_view(d, tracker, frame, out);
         }
     }
 
@@ -202,6 +215,7 @@ impl<'a> Sensors<'a> {
                 stats.refused.push((*k, e));
                 continue;
             }
+            detector.lifted(&self.tracker, frame, &mut mine);
             add(&mut stats.frames, &frame_stats);
             for d in mine {
                 let _ = found.push(d); // MAX_BLOBS per sensor, MAX_SENSORS sensors
