@@ -162,7 +162,10 @@ impl From<&LateralReport> for CalibrationFigures {
 }
 
 /// Runs a scenario and returns every event.
-fn events_of(scenario: &mut Scenario, pipeline: &Pipeline) -> Result<Vec<TouchEvent>, String> {
+pub(crate) fn events_of(
+    scenario: &mut Scenario,
+    pipeline: &Pipeline,
+) -> Result<Vec<TouchEvent>, String> {
     let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
     let mut all = Vec::new();
     run(
@@ -192,7 +195,7 @@ fn median(values: &mut [f32]) -> Option<f32> {
     Some(values[values.len() / 2])
 }
 
-fn localisation(
+pub(crate) fn localisation(
     scenario: &mut Scenario,
     events: &[TouchEvent],
     pictures: &Path,
@@ -237,7 +240,7 @@ fn localisation(
     })
 }
 
-fn sensitivity(scenario: &Scenario, events: &[TouchEvent]) -> Sensitivity {
+pub(crate) fn sensitivity(scenario: &Scenario, events: &[TouchEvent]) -> Sensitivity {
     // Each target is one (point, height) hold; detected when a touch is down during it.
     let mut by_point: BTreeMap<u32, Vec<(f64, bool)>> = BTreeMap::new();
     for ((t, &height), &point) in scenario
@@ -338,12 +341,12 @@ fn truth_episodes(truth: &[TruthFrame]) -> Vec<TruthEpisode> {
 }
 
 /// A reported touch: events from `start` to `end` or `cancel`.
-struct Track {
-    first: u32,
-    path: BTreeMap<u32, (f32, f32)>,
+pub(crate) struct Track {
+    pub(crate) first: u32,
+    pub(crate) path: BTreeMap<u32, (f32, f32)>,
 }
 
-fn tracks(events: &[TouchEvent]) -> Vec<Track> {
+pub(crate) fn tracks(events: &[TouchEvent]) -> Vec<Track> {
     let mut open: BTreeMap<u16, Track> = BTreeMap::new();
     let mut done = Vec::new();
     for e in events {
@@ -371,7 +374,7 @@ fn tracks(events: &[TouchEvent]) -> Vec<Track> {
 
 /// Scores reported touches against true episodes. A touch matches the
 /// episode it follows (within `match_px`) on the most frames.
-fn episodes(scenario: &Scenario, events: &[TouchEvent], match_px: f32) -> Episodes {
+pub(crate) fn episodes(scenario: &Scenario, events: &[TouchEvent], match_px: f32) -> Episodes {
     let truth = truth_episodes(&scenario.truth);
     let reported = tracks(events);
     let mut matched_tracks = 0;

@@ -124,7 +124,7 @@ pub struct SurfaceEval {
 }
 
 #[derive(Default)]
-struct Counts {
+pub(crate) struct Counts {
     touching: u64,
     hidden: u64,
     hidden_called: u64,
@@ -153,7 +153,7 @@ struct Counts {
 }
 
 impl Counts {
-    fn add(&mut self, o: &Counts) {
+    pub(crate) fn add(&mut self, o: &Counts) {
         self.touching += o.touching;
         self.hidden += o.hidden;
         self.hidden_called += o.hidden_called;
@@ -187,7 +187,7 @@ impl Counts {
         self.grid = self.grid.max(o.grid);
     }
 
-    fn row(&self, name: &str) -> SurfaceRow {
+    pub(crate) fn row(&self, name: &str) -> SurfaceRow {
         let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
         let f1 = |p: f64, r: f64| {
             if p + r > 0.0 {
@@ -323,10 +323,25 @@ fn run_rig(
     let rig = surface_rig(kind, view);
     let (cal, empty) = calibrate_rig(&rig, model, seed)?;
     eprintln!("{}: {}", rig.name, cal.report);
+    let session = surface_session(&rig, seconds, seed ^ 0x55);
+    let c = score_session(&rig, &cal, &session, Some(pictures), &mut |_, _| {})?;
+    residual_picture(&rig, &cal, &empty, pictures)?;
+    Ok(c)
+}
+
+/// Runs `session` through the surface pipeline of `cal` and counts it
+/// against its truth; `on_frame` sees each frame's events. Writes a
+/// detections picture into `pictures`, if given.
+pub(crate) fn score_session(
+    rig: &Rig,
+    cal: &SurfaceCalibrated,
+    session: &omnisurf_sim::Scenario,
+    pictures: Option<&Path>,
+    on_frame: &mut dyn FnMut(u32, &[TouchEvent]),
+) -> Result<Counts, String> {
     let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref())?;
     let mut pipeline: SurfacePipeline =
         SurfacePipeline::new(cal.calib.clone(), buffers.map(), 0).map_err(|e| e.to_string())?;
-    let session = surface_session(&rig, seconds, seed ^ 0x55);
     let mm_per_px = rig.display.mm_per_px;
     let (w, h) = (rig.intrinsics.width, rig.intrinsics.height);
     let mut c = Counts {
@@ -356,6 +371,7 @@ fn run_rig(
             pipeline
                 .process(&frame, info, &mut events)
                 .map_err(|e| e.to_string())?;
+            on_frame(i, &events);
             let detector = pipeline.detector();
             let dets: Vec<Det> = detector
                 .fingertips()
@@ -476,27 +492,27 @@ fn run_rig(
                 c.hover_frames += 1;
                 c.false_starts += events.iter().filter(|e| e.phase == Phase::Start).count() as u64;
             }
-            if !picture_done
-                && fingers.len() >= 3
-                && fingers.iter().filter(|t| t.touching).count() >= 1
-            {
+            if let Some(pictures) = pictures.filter(|_| {
+                !picture_done
+                    && fingers.len() >= 3
+                    && fingers.iter().filter(|t| t.touching).count() >= 1
+            }) {
                 picture_done = true;
                 detections_picture(
-                    &rig,
+                    rig,
                     px,
                     &dets,
                     &fingers
                         .iter()
                         .map(|t| (t.u, t.v, t.touching))
                         .collect::<Vec<_>>(),
-                    &cal,
+                    cal,
                     pictures,
                 )?;
             }
         }
         start = end;
     }
-    residual_picture(&rig, &cal, &empty, pictures)?;
     c.episodes_seen = seen.len() as u64;
     Ok(c)
 }

@@ -13,6 +13,7 @@ pub mod demo;
 pub mod eval;
 pub mod eval_fusion;
 pub mod eval_gestures;
+pub mod eval_robustness;
 pub mod eval_surface;
 pub mod fit;
 pub mod frames;

@@ -45,6 +45,9 @@ enum Evaluation {
     Fusion,
     /// The surface method on simulated surfaces (flat, curved, concave, convex, bumpy).
     Surface,
+    /// Both methods on randomised rooms, placements, sensors and hands
+    /// (`--out` is a directory).
+    Robustness,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -228,6 +231,12 @@ enum Command {
         /// Surface evaluation: surface types (comma-separated; default all).
         #[arg(long, value_delimiter = ',')]
         surfaces: Vec<String>,
+        /// Robustness: randomised rigs per method and surface type.
+        #[arg(long, default_value_t = 5)]
+        rigs: usize,
+        /// Robustness: write each rig's calibration session to OUT/KIND-I/.
+        #[arg(long)]
+        keep_recordings: bool,
     },
     /// Benchmark the core pipelines against a plain copy of what they read.
     Bench {
@@ -672,8 +681,34 @@ fn execute(command: Command) -> Result<(), String> {
             seconds,
             model,
             surfaces,
+            rigs,
+            keep_recordings,
         } => {
             let (json, table, name) = match method {
+                Evaluation::Robustness => {
+                    let dir = out.clone().unwrap_or_else(|| PathBuf::from("robustness"));
+                    let kinds = omnisurf_sim::SurfaceKind::ALL
+                        .into_iter()
+                        .filter(|k| surfaces.is_empty() || surfaces.iter().any(|s| s == k.name()))
+                        .collect::<Vec<_>>();
+                    let report = omnisurf::eval_robustness::robustness(
+                        &omnisurf::eval_robustness::RobustOptions {
+                            rigs,
+                            seed,
+                            out: dir.clone(),
+                            keep_recordings,
+                            lateral: surfaces.is_empty() || surfaces.iter().any(|s| s == "lateral"),
+                            surfaces: kinds,
+                        },
+                    )?;
+                    let json = serde_json::to_string_pretty(&report);
+                    println!("{}", report.table());
+                    let path = dir.join("eval-robustness.json");
+                    std::fs::write(&path, json.map_err(|e| e.to_string())?)
+                        .map_err(|e| format!("{}: {e}", path.display()))?;
+                    println!("wrote {}", path.display());
+                    return Ok(());
+                }
                 Evaluation::Surface => {
                     let kinds = omnisurf_sim::SurfaceKind::ALL
                         .into_iter()

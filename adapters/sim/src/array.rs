@@ -133,6 +133,7 @@ fn sensor(
         depth_range_mm: (NEAR_MM - 100.0, FAR_MM + 150.0),
         targets_uv: None,
         relief: Relief::Flat,
+        room: Default::default(),
     };
     rig.workspace = rig.visible_display(15.0);
     // Calibration targets over the largest x range seen at every depth.

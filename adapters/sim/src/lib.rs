@@ -48,9 +48,12 @@ mod geom;
 pub mod gestures;
 pub mod hand;
 mod math;
+pub mod random;
 pub mod render;
 pub mod rig;
+pub mod room;
 pub mod scenario;
+pub mod sensor;
 pub mod surface;
 #[cfg(test)]
 mod tests;

@@ -155,6 +155,7 @@ struct StaticKey {
     background: Option<f32>,
     grazing: Option<Grazing>,
     relief: crate::surface::Relief,
+    room: crate::room::Room,
 }
 
 /// The grazing-angle loss model in terms of cos² of the incidence angle.
@@ -331,6 +332,8 @@ struct Prepared {
     prims: Vec<Prim>,
     projector: Option<V3>,
     relief: crate::surface::Relief,
+    /// Floor, walls, table sides and objects (empty for the preset rigs).
+    room: crate::room::PreparedRoom,
 }
 
 /// Image disc bounding a sphere: centre, radius (pixels), nearest depth;
@@ -378,6 +381,11 @@ impl Prepared {
                 .projector_offset_mm
                 .map(|b| rig.pose.centre() + r * f64::from(b)),
             relief: rig.relief,
+            room: if rig.room.is_empty() {
+                crate::room::PreparedRoom::default()
+            } else {
+                rig.room.prepare(&rig.surface, rig.relief)
+            },
         };
         let baseline = noise.projector_offset_mm.map_or(0.0, f64::from);
         let (w, h) = (p.w as f64, p.h as f64);
@@ -497,6 +505,17 @@ impl Prepared {
                     id: ID_BACKGROUND,
                     cos2: dn * dn * inv_len2,
                 };
+            }
+        }
+        if !self.room.is_empty() {
+            if let Some((t, cos2)) = self.room.hit(self.c, dir) {
+                if best.id == ID_NONE || t < best.z {
+                    best = Hit {
+                        z: t,
+                        id: ID_BACKGROUND,
+                        cos2,
+                    };
+                }
             }
         }
         best
@@ -659,6 +678,7 @@ fn primary_pass(
         background: rig.background_mm,
         grazing: noise.grazing,
         relief: rig.relief,
+        room: rig.room.clone(),
     };
     let base = match &mut scratch.base {
         Some((k, layer)) if *k == key => layer,

@@ -10,6 +10,7 @@ use omnisurf_core::geometry::{GeometryError, Homography, RigidTransform};
 use omnisurf_core::nalgebra::{Matrix3, Vector3};
 
 use crate::math::V3;
+use crate::room::Room;
 use crate::surface::Relief;
 
 /// Focal length (pixels) of an Asus Xtion / Kinect v1 depth camera at 640x480
@@ -218,6 +219,9 @@ pub struct Rig {
     pub targets_uv: Option<[f32; 4]>,
     /// Shape of the surface over z = 0 (flat for the lateral rigs).
     pub relief: Relief,
+    /// Floor, walls, the table's side faces and objects on the surface
+    /// (empty for the presets).
+    pub room: Room,
 }
 
 /// Rows of finger above the farthest touch that the zone must also hold.
@@ -273,6 +277,7 @@ impl Rig {
             depth_range_mm: (600.0, 1900.0),
             targets_uv: None,
             relief: Relief::Flat,
+            room: Room::default(),
         };
         rig.workspace = rig.visible_display(15.0);
         rig
@@ -326,6 +331,7 @@ impl Rig {
             depth_range_mm: (1000.0, 1800.0),
             targets_uv: None,
             relief: Relief::Flat,
+            room: Room::default(),
         }
     }
 

@@ -351,6 +351,7 @@ pub fn surface_rig(kind: SurfaceKind, view: View) -> Rig {
         depth_range_mm: (500.0, 2000.0),
         targets_uv: None,
         relief: kind.relief(),
+        room: Default::default(),
     }
 }
 

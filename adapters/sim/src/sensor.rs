@@ -1,0 +1,230 @@
+//! Sensor effects beyond the renderer's per-pixel model, applied to a
+//! rendered frame: what real depth cameras add and the preset scenarios
+//! leave out.
+//!
+//! - *Spatially correlated noise*: block matching (Kinect v1's correlation
+//!   window, a D4xx's stereo matcher) makes neighbouring pixels err
+//!   together. Modelled as a disparity error field, Gaussian nodes every
+//!   `block_px` pixels interpolated bilinearly; a new field every frame,
+//!   plus a fixed one (the sensor's own pattern).
+//! - *Per-frame depth offset jitter*: the whole image moves by a common
+//!   disparity offset from frame to frame.
+//! - *Disparity quantisation* again after the above: 1/8 px (Kinect v1,
+//!   Xtion) or a finer subpixel step (D4xx-like).
+//! - *Dropouts in clusters*: discs of missing pixels, a new set every frame.
+//! - *Flying pixels* at every depth edge of the frame (table edges, the
+//!   floor, objects), not only the hands': a blend of the two sides.
+//!
+//! Deterministic from the frame seed; counter-based, so the order pixels
+//! are visited in does not matter.
+
+use crate::math::mix64;
+use crate::render::{inverse_normal_cdf, Disparity};
+use crate::rig::Rig;
+
+/// The extra effects, all in the sensor's disparity terms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorExtra {
+    /// Baseline × focal length of the disparity, mm·px (75 × 580 for Kinect v1).
+    pub baseline_focal: f32,
+    /// σ of the per-frame correlated disparity field, px.
+    pub correlated_px: f32,
+    /// σ of the fixed correlated disparity field, px.
+    pub fixed_px: f32,
+    /// Distance between the field's nodes, px.
+    pub block_px: f32,
+    /// σ of the per-frame disparity offset shared by every pixel, px.
+    pub offset_px: f32,
+    /// Quantisation after the noise, `None`: none.
+    pub disparity: Option<Disparity>,
+    /// Mean number of dropout clusters per frame.
+    pub clusters: f32,
+    /// Radii of the clusters, px (uniform in the range).
+    pub cluster_radius_px: (f32, f32),
+    /// Probability that a pixel at a depth edge (jump above `edge_mm`)
+    /// reads a blend of the two sides.
+    pub flying: f32,
+    /// Probability that such a pixel has no reading.
+    pub edge_drop: f32,
+    /// A depth edge is a jump of more than this between neighbours, mm.
+    pub edge_mm: f32,
+    /// Seed of the fixed field.
+    pub seed: u64,
+}
+
+/// A standard normal deviate from a 64-bit hash.
+fn gauss(h: u64) -> f32 {
+    let p = ((h >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+    inverse_normal_cdf(p) as f32
+}
+
+fn unit(h: u64) -> f32 {
+    (h >> 40) as f32 * (1.0 / 16_777_216.0)
+}
+
+fn hash(key: u64, i: u64) -> u64 {
+    mix64(key ^ mix64(i.wrapping_add(0x5E45_0000)))
+}
+
+/// A Gaussian field on nodes `block` px apart, interpolated.
+struct Field {
+    nodes: Vec<f32>,
+    nx: usize,
+    block: f32,
+}
+
+impl Field {
+    fn new(key: u64, w: usize, h: usize, block: f32, sigma: f32) -> Self {
+        let block = block.max(1.0);
+        let nx = (w as f32 / block).ceil() as usize + 2;
+        let ny = (h as f32 / block).ceil() as usize + 2;
+        // Bilinear interpolation of independent nodes has a smaller variance
+        // in between (down to 1/4 at cell centres); scale the nodes so the
+        // average variance is sigma².
+        let k = sigma / (4.0f32 / 9.0).sqrt();
+        let nodes = (0..nx * ny)
+            .map(|i| k * gauss(hash(key, i as u64)))
+            .collect();
+        Self { nodes, nx, block }
+    }
+
+    #[inline]
+    fn at(&self, x: usize, y: usize) -> f32 {
+        let fx = x as f32 / self.block;
+        let fy = y as f32 / self.block;
+        let (ix, iy) = (fx as usize, fy as usize);
+        let (tx, ty) = (fx - ix as f32, fy - iy as f32);
+        let g = |i: usize, j: usize| self.nodes.get(j * self.nx + i).copied().unwrap_or(0.0);
+        let top = g(ix, iy) * (1.0 - tx) + g(ix + 1, iy) * tx;
+        let bottom = g(ix, iy + 1) * (1.0 - tx) + g(ix + 1, iy + 1) * tx;
+        top * (1.0 - ty) + bottom * ty
+    }
+}
+
+impl SensorExtra {
+    /// Applies the effects to `out` (a frame of `rig`, depth units),
+    /// `seed` choosing the frame's realisation.
+    pub fn apply(&self, rig: &Rig, out: &mut [u16], seed: u64) {
+        let (w, h) = (
+            usize::from(rig.intrinsics.width),
+            usize::from(rig.intrinsics.height),
+        );
+        if out.len() < w * h || w == 0 || h == 0 {
+            return;
+        }
+        let unit_mm = rig.depth_unit_mm.max(1e-6);
+        let key = mix64(seed ^ 0x0005_E450_0000_0001);
+        // Flying pixels and edge losses, from the frame as rendered.
+        if self.flying > 0.0 || self.edge_drop > 0.0 {
+            let src = out.to_vec();
+            let thr = self.edge_mm / unit_mm;
+            for y in 0..h {
+                for x in 0..w {
+                    let i = y * w + x;
+                    let z = f32::from(src[i]);
+                    if z <= 0.0 {
+                        continue;
+                    }
+                    // The farther neighbour across a jump, if any.
+                    let mut far = 0.0f32;
+                    for (nx, ny) in [
+                        (x.wrapping_sub(1), y),
+                        (x + 1, y),
+                        (x, y.wrapping_sub(1)),
+                        (x, y + 1),
+                    ] {
+                        if nx < w && ny < h {
+                            let n = f32::from(src[ny * w + nx]);
+                            if n > 0.0 && (n - z).abs() > thr && n > far {
+                                far = n;
+                            }
+                        }
+                    }
+                    if far <= 0.0 {
+                        continue;
+                    }
+                    let r = unit(hash(key ^ 0xF1, i as u64));
+                    if r < self.edge_drop {
+                        out[i] = 0;
+                    } else if r < self.edge_drop + self.flying {
+                        let t = unit(hash(key ^ 0xF2, i as u64));
+                        out[i] = (z + t * (far - z)).round().max(1.0) as u16;
+                    }
+                }
+            }
+        }
+        // Correlated disparity noise, offset, quantisation.
+        let bf = self.baseline_focal.max(1.0);
+        let frame_field = (self.correlated_px > 0.0)
+            .then(|| Field::new(key ^ 0xC0, w, h, self.block_px, self.correlated_px));
+        let fixed_field = (self.fixed_px > 0.0).then(|| {
+            Field::new(
+                mix64(self.seed ^ 0xF1_0ED),
+                w,
+                h,
+                self.block_px,
+                self.fixed_px,
+            )
+        });
+        let offset = self.offset_px * gauss(hash(key, 0x0FF5E7));
+        let quant = self
+            .disparity
+            .map(|d| d.baseline_mm * d.focal_px / d.step_px.max(1e-6));
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if out[i] == 0 {
+                    continue;
+                }
+                let z = f32::from(out[i]) * unit_mm;
+                let mut dd = offset;
+                if let Some(f) = &frame_field {
+                    dd += f.at(x, y);
+                }
+                if let Some(f) = &fixed_field {
+                    dd += f.at(x, y);
+                }
+                // Disparity bf / z; an error dd moves depth by -z² dd / bf.
+                let d = bf / z + dd;
+                if d <= 0.0 {
+                    out[i] = 0;
+                    continue;
+                }
+                let mut zn = bf / d;
+                if let Some(k) = quant {
+                    let level = (k / zn).round();
+                    if level < 1.0 {
+                        out[i] = 0;
+                        continue;
+                    }
+                    zn = k / level;
+                }
+                out[i] = (zn / unit_mm).round().clamp(1.0, 65535.0) as u16;
+            }
+        }
+        // Dropout clusters.
+        if self.clusters > 0.0 {
+            let base = self.clusters.floor();
+            let n = base as usize + usize::from(unit(hash(key, 0xC1)) < self.clusters - base);
+            // Between 0 and twice the mean, uniformly.
+            let n = (unit(hash(key, 0xC2)) * 2.0 * n as f32).round() as usize;
+            let (r0, r1) = self.cluster_radius_px;
+            for c in 0..n {
+                let hc = hash(key ^ 0xC3, c as u64);
+                let cx = unit(hc) * w as f32;
+                let cy = unit(mix64(hc)) * h as f32;
+                let r = r0 + (r1 - r0) * unit(mix64(hc ^ 1));
+                let (y0, y1) = ((cy - r).max(0.0) as usize, ((cy + r) as usize).min(h - 1));
+                let (x0, x1) = ((cx - r).max(0.0) as usize, ((cx + r) as usize).min(w - 1));
+                for y in y0..=y1 {
+                    for x in x0..=x1 {
+                        let (dx, dy) = (x as f32 - cx, y as f32 - cy);
+                        if dx * dx + dy * dy <= r * r {
+                            out[y * w + x] = 0;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
