@@ -31,7 +31,7 @@ use omnisurf_core::pipeline::Pipeline;
 use omnisurf_replay::{CameraInfo, RecordingWriter, Target};
 use omnisurf_sim::random::{
     random_lateral_calibration, random_lateral_rig, random_session, random_surface_calibration,
-    random_surface_rig, PartKind, RandomRig, SessionPart, TIP_RADIUS_MM,
+    random_surface_rig, PartKind, RandomRig, SessionPart,
 };
 use omnisurf_sim::write::{camera_info, replay_targets};
 use omnisurf_sim::{Scenario as SimScenario, SurfaceKind, SENSITIVITY_HEIGHTS_MM};
@@ -49,7 +49,7 @@ use crate::scenarios::from_sim;
 /// (the calibration's default, as a user would record).
 const EMPTY_FRAMES: u32 = 30;
 /// Seconds of the scored session per rig.
-const SESSION_S: f32 = 30.0;
+const SESSION_S: f32 = 20.0;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -89,6 +89,8 @@ pub struct RigOutcome {
     pub figures: BTreeMap<String, f64>,
     /// Wall-clock seconds the rig took.
     pub seconds: f64,
+    /// Of which calibrating (rendering its session included).
+    pub calibration_seconds: f64,
 }
 
 /// A figure over the rigs of a kind.
@@ -301,9 +303,10 @@ fn calibration_picture(scen: &SimScenario, dir: &Path, name: &str) -> Result<(),
     let mut buf = vec![0u16; scen.frame_len()];
     scen.render_frame(t.frame_start, &mut buf);
     let k = &scen.rig.intrinsics;
-    let range = match scen.rig.relief {
-        _ if scen.rig.pose.pitch_deg < 10.0 => (300.0, 4000.0),
-        _ => (400.0, 2600.0),
+    let range = if scen.rig.pose.pitch_deg < 10.0 {
+        (300.0, 4000.0)
+    } else {
+        (400.0, 2600.0)
     };
     depth_image(
         &buf,
@@ -335,6 +338,7 @@ fn surface_rig_outcome(
         calibration: None,
         figures: BTreeMap::new(),
         seconds: 0.0,
+        calibration_seconds: 0.0,
     };
     let result = (|| -> Result<(), String> {
         let scen = random_surface_calibration(&r, EMPTY_FRAMES, seed ^ 0xCA1);
@@ -359,6 +363,7 @@ fn surface_rig_outcome(
             calibrate_surface(&mut Rendered::new(&scen), &targets, &options)
                 .map_err(|e| e.to_string())
         };
+        o.calibration_seconds = t0.elapsed().as_secs_f64();
         let cal = cal.map_err(|e| format!("calibration: {e}"))?;
         o.calibrated = true;
         o.calibration = Some(cal.report.to_string().replace('\n', "; "));
@@ -412,6 +417,7 @@ fn lateral_rig_outcome(index: usize, seed: u64, out: &Path, keep: bool) -> RigOu
         calibration: None,
         figures: BTreeMap::new(),
         seconds: 0.0,
+        calibration_seconds: 0.0,
     };
     let result = (|| -> Result<(), String> {
         let scen = random_lateral_calibration(&r, EMPTY_FRAMES, seed ^ 0xCA1);
@@ -445,6 +451,7 @@ fn lateral_rig_outcome(index: usize, seed: u64, out: &Path, keep: bool) -> RigOu
         } else {
             calibrate(&mut Rendered::new(&scen))
         };
+        o.calibration_seconds = t0.elapsed().as_secs_f64();
         let (calib, _, report) = cal.map_err(|e| format!("calibration: {e}"))?;
         o.calibrated = true;
         o.calibration = Some(format!(
@@ -587,6 +594,48 @@ fn release_frames(
     (!lat.is_empty()).then(|| lat.iter().sum::<f64>() / lat.len() as f64)
 }
 
+/// Copies the pictures of each kind's worst rig (by its first figure, or
+/// its first failed rig) to `pictures/worst-KIND-*.png`.
+fn worst_pictures(out: &Path, kinds: &[KindSummary], rigs: &[RigOutcome]) {
+    let pictures = out.join("pictures");
+    for k in kinds {
+        let worst = k.figures.first().map(|f| f.worst_rig).or_else(|| {
+            rigs.iter()
+                .find(|o| o.kind == k.kind && !o.calibrated)
+                .map(|o| o.index)
+        });
+        let Some(i) = worst else { continue };
+        let Some(rig) = rigs.iter().find(|o| o.kind == k.kind && o.index == i) else {
+            continue;
+        };
+        let name = format!("{}-{i}", k.kind);
+        let mut sources = vec![(
+            pictures.join(format!("{name}-calibration.png")),
+            "calibration",
+        )];
+        if k.kind == "lateral" {
+            sources.push((pictures.join(&name).join("tracks.png"), "tracks"));
+            sources.push((
+                pictures.join(&name).join("eval-localisation.png"),
+                "localisation",
+            ));
+        } else {
+            sources.push((
+                pictures.join(format!(
+                    "surface-{}-random-{}-detections.png",
+                    k.kind, rig.seed
+                )),
+                "detections",
+            ));
+        }
+        for (src, what) in sources {
+            if src.exists() {
+                let _ = std::fs::copy(&src, pictures.join(format!("worst-{}-{what}.png", k.kind)));
+            }
+        }
+    }
+}
+
 fn summarise(kind: &str, outcomes: &[&RigOutcome], figures: &[(&str, bool)]) -> KindSummary {
     let calibrated = outcomes.iter().filter(|o| o.calibrated).count();
     let failures = outcomes
@@ -689,7 +738,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
                     ),
                 };
                 eprintln!(
-                    "{}-{}: {} in {:.1} s{}",
+                    "{}-{}: {} in {:.1} s (calibration {:.1} s){}",
                     o.kind,
                     o.index,
                     if o.calibrated {
@@ -698,6 +747,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
                         "NOT calibrated"
                     },
                     o.seconds,
+                    o.calibration_seconds,
                     o.failure
                         .as_ref()
                         .map(|f| format!(" — {f}"))
@@ -721,7 +771,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
         let of: Vec<&RigOutcome> = rigs.iter().filter(|o| o.kind == k.name()).collect();
         kinds.push(summarise(k.name(), &of, &SURFACE_FIGURES));
     }
-    let _ = TIP_RADIUS_MM;
+    worst_pictures(out, &kinds, &rigs);
     Ok(RobustEval {
         seed: options.seed,
         rigs_per_kind: options.rigs,

@@ -228,3 +228,89 @@ impl SensorExtra {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::{surface_rig, SurfaceKind, View};
+
+    fn extra() -> SensorExtra {
+        SensorExtra {
+            baseline_focal: 75.0 * 580.0,
+            correlated_px: 0.08,
+            fixed_px: 0.02,
+            block_px: 8.0,
+            offset_px: 0.02,
+            disparity: Some(Disparity {
+                baseline_mm: 75.0,
+                focal_px: 580.0,
+                step_px: 0.125,
+            }),
+            clusters: 10.0,
+            cluster_radius_px: (2.0, 6.0),
+            flying: 0.3,
+            edge_drop: 0.1,
+            edge_mm: 30.0,
+            seed: 3,
+        }
+    }
+
+    #[test]
+    fn the_effects_are_deterministic_correlated_and_quantised() {
+        let rig = surface_rig(SurfaceKind::Flat, View::Above);
+        let flat = vec![1000u16; 640 * 480];
+        let e = extra();
+        let mut a = flat.clone();
+        let mut b = flat.clone();
+        e.apply(&rig, &mut a, 7);
+        e.apply(&rig, &mut b, 7);
+        assert_eq!(a, b);
+        let mut c = flat.clone();
+        e.apply(&rig, &mut c, 8);
+        assert_ne!(a, c);
+        // Every reading lies on a disparity level.
+        let k = 75.0 * 580.0 / 0.125;
+        let levels: Vec<u16> = (200..600).map(|l| (k / l as f32).round() as u16).collect();
+        assert!(a.iter().all(|&d| d == 0 || levels.contains(&d)));
+        // Some clusters of dropouts.
+        let zeros = a.iter().filter(|&&d| d == 0).count();
+        assert!(zeros > 0 && zeros < 640 * 480 / 20, "{zeros}");
+        // Neighbours err together: the error's lag-1 correlation is high.
+        let err: Vec<f32> = a.iter().map(|&d| f32::from(d) - 1000.0).collect();
+        let (mut num, mut den) = (0.0f64, 0.0f64);
+        for y in 0..480 {
+            for x in 0..639 {
+                let (p, q) = (y * 640 + x, y * 640 + x + 1);
+                if a[p] != 0 && a[q] != 0 {
+                    num += f64::from(err[p] * err[q]);
+                    den += f64::from(err[p] * err[p]);
+                }
+            }
+        }
+        assert!(num / den > 0.5, "correlation {}", num / den);
+    }
+
+    #[test]
+    fn depth_edges_get_flying_pixels() {
+        let rig = surface_rig(SurfaceKind::Flat, View::Above);
+        let mut frame = vec![1000u16; 640 * 480];
+        for row in frame.chunks_mut(640) {
+            for d in &mut row[320..] {
+                *d = 1700;
+            }
+        }
+        let e = SensorExtra {
+            correlated_px: 0.0,
+            fixed_px: 0.0,
+            offset_px: 0.0,
+            disparity: None,
+            clusters: 0.0,
+            ..extra()
+        };
+        let mut out = frame.clone();
+        e.apply(&rig, &mut out, 1);
+        let between = out.iter().filter(|&&d| d > 1010 && d < 1690).count();
+        assert!(between > 50, "{between}");
+        assert!(out.iter().zip(&frame).filter(|(a, b)| a != b).count() < 2 * 480 + 10);
+    }
+}
