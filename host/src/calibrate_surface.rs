@@ -21,6 +21,7 @@ use crate::calib_file::PlaneSection;
 use crate::calibrate::{fail, median, workspace_polygon, CalibrateError};
 use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
+use crate::picture::Canvas;
 use crate::surface_region::{find_region, REGION_STEP};
 use crate::targets::{fit_homography, TargetTouch, TouchList};
 
@@ -157,6 +158,9 @@ pub struct SurfaceCalibrated {
     pub plane: PlaneSection,
     /// What was measured.
     pub report: SurfaceReport,
+    /// The empty surface with the region that was fitted, for the user to
+    /// see what was left out.
+    pub region_picture: Canvas,
 }
 
 /// Buffers of a surface map, owned, for [`SurfaceMap`] to borrow.
@@ -492,5 +496,6 @@ pub fn calibrate_surface(
         background,
         plane,
         report,
+        region_picture: region.picture(&k, &per_pixel, min_count),
     })
 }

@@ -6,7 +6,7 @@ use omnisurf_core::blob::{Blob, Verdict};
 use omnisurf_core::zone::{Zone, ZonePoint};
 
 /// An RGB image to draw on.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Canvas {
     width: u32,
     height: u32,

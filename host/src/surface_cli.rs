@@ -62,6 +62,12 @@ pub fn calibrate(
 ) -> Result<(), String> {
     let cal = calibrate_surface(frames, targets, options).map_err(|e| e.to_string())?;
     println!("{}", cal.report);
+    let picture = out.with_extension("region.png");
+    cal.region_picture.save(&picture)?;
+    println!(
+        "wrote {} (green: the surface fitted; red: left out)",
+        picture.display()
+    );
     let background_file = cal.background.as_ref().map(|_| {
         let stem = out
             .file_name()

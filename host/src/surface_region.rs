@@ -11,6 +11,8 @@
 use omnisurf_core::camera::Intrinsics;
 use omnisurf_core::surface::{BackgroundPixel, DepthNoise};
 
+use crate::picture::Canvas;
+
 /// Pixels between the samples of the region's grid.
 pub const REGION_STEP: u16 = 4;
 
@@ -59,6 +61,46 @@ impl SurfaceRegion {
     pub fn contains_pixel(&self, x: u16, y: u16) -> bool {
         let (c, r) = (usize::from(x / REGION_STEP), usize::from(y / REGION_STEP));
         c < self.cols && r < self.rows && self.inside[r * self.cols + c]
+    }
+}
+
+impl SurfaceRegion {
+    /// The empty surface as grey (near bright), the region tinted green and
+    /// what was left out red, at full resolution.
+    pub fn picture(&self, k: &Intrinsics, per_pixel: &[BackgroundPixel], min_count: u16) -> Canvas {
+        let (w, h) = (u32::from(k.width), u32::from(k.height));
+        let read = |b: &BackgroundPixel| b.count >= min_count && b.mean_mm > 0.0;
+        let (lo, hi) = per_pixel
+            .iter()
+            .filter(|b| read(b))
+            .fold((f32::MAX, f32::MIN), |(lo, hi), b| {
+                (lo.min(b.mean_mm), hi.max(b.mean_mm))
+            });
+        let mut c = Canvas::new(w, h, [0, 0, 40]);
+        for (i, b) in per_pixel.iter().enumerate().take((w * h) as usize) {
+            if !read(b) {
+                continue;
+            }
+            let (x, y) = (i as u32 % w, i as u32 / w);
+            let t = ((b.mean_mm - lo) / (hi - lo).max(1.0)).clamp(0.0, 1.0);
+            let g = 220.0 - 160.0 * t;
+            let inside = self.contains_pixel(x as u16, y as u16);
+            let tint = if inside {
+                [0.6, 1.0, 0.6]
+            } else {
+                [1.0, 0.45, 0.45]
+            };
+            c.put(
+                i64::from(x),
+                i64::from(y),
+                [
+                    (g * tint[0]) as u8,
+                    (g * tint[1]) as u8,
+                    (g * tint[2]) as u8,
+                ],
+            );
+        }
+        c
     }
 }
 
