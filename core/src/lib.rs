@@ -14,6 +14,7 @@
 
 #[macro_use]
 mod log; // trace!/debug!/warn! (defmt, log or nothing); first, for textual scope
+mod assign;
 pub mod blob;
 pub mod bspline;
 pub mod calib;
