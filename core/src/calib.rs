@@ -2,11 +2,12 @@
 //! trust it: every field that can be wrong has its own error naming it.
 
 use crate::blob::BlobThresholds;
-use crate::camera::Intrinsics;
+use crate::camera::{Intrinsics, IntrinsicsError};
+use crate::check::positive;
 use crate::config::MAX_POLYGON;
-use crate::geometry::{Homography, Polygon, RigidTransform};
-use crate::tracker::TrackerConfig;
-use crate::zone::{Zone, ZoneSpec};
+use crate::geometry::{GeometryError, Homography, Polygon, RigidTransform};
+use crate::tracker::{TrackerConfig, TrackerConfigError};
+use crate::zone::{Zone, ZoneError, ZoneSpec};
 
 /// Everything one lateral sensor needs at run time.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +36,71 @@ pub struct LateralCalibration<const Q: usize = MAX_POLYGON> {
 pub enum CalibError {
     /// The named field holds a value out of its range or not finite.
     Field(&'static str),
+    /// The named field was refused by its own type's check, for the reason
+    /// it gave.
+    Part(&'static str, PartError),
+}
+
+/// Why a part of a calibration with its own check (intrinsics, zone,
+/// geometry, tracker settings) refused its value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum PartError {
+    /// The camera intrinsics.
+    Intrinsics(IntrinsicsError),
+    /// The lateral zone.
+    Zone(ZoneError),
+    /// A transform, homography or polygon.
+    Geometry(GeometryError),
+    /// The tracker settings.
+    Tracker(TrackerConfigError),
+}
+
+/// `From` each part's error, for [`CalibError::part`].
+macro_rules! part_error_from {
+    ($($variant:ident($error:ty)),* $(,)?) => {
+        $(impl From<$error> for PartError {
+            fn from(e: $error) -> Self {
+                Self::$variant(e)
+            }
+        })*
+    };
+}
+
+part_error_from!(
+    Intrinsics(IntrinsicsError),
+    Zone(ZoneError),
+    Geometry(GeometryError),
+    Tracker(TrackerConfigError),
+);
+
+impl CalibError {
+    /// For `map_err`: field `name` was refused by its own check with `e`.
+    pub(crate) fn part<E: Into<PartError>>(name: &'static str) -> impl FnOnce(E) -> Self {
+        move |e| Self::Part(name, e.into())
+    }
+}
+
+impl core::fmt::Display for PartError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Intrinsics(e) => write!(f, "{e}"),
+            Self::Zone(e) => write!(f, "{e}"),
+            Self::Geometry(e) => write!(f, "{e}"),
+            Self::Tracker(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl core::error::Error for PartError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        Some(match self {
+            Self::Intrinsics(e) => e,
+            Self::Zone(e) => e,
+            Self::Geometry(e) => e,
+            Self::Tracker(e) => e,
+        })
+    }
 }
 
 impl core::fmt::Display for CalibError {
@@ -44,14 +110,32 @@ impl core::fmt::Display for CalibError {
                 f,
                 "calibration field `{name}` is out of range or not finite"
             ),
+            Self::Part(name, e) => write!(f, "calibration field `{name}` is refused: {e}"),
         }
     }
 }
 
-impl core::error::Error for CalibError {}
+impl core::error::Error for CalibError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            Self::Field(_) => None,
+            Self::Part(_, e) => Some(e),
+        }
+    }
+}
 
-fn positive(v: f32) -> bool {
-    v.is_finite() && v > 0.0
+/// Checks the placement every calibration has: the camera-to-surface
+/// transform, the homography and the workspace polygon, in that order.
+pub(crate) fn check_placement<const Q: usize>(
+    to_surface: &RigidTransform,
+    homography: &Homography,
+    workspace: &Polygon<Q>,
+) -> Result<(), CalibError> {
+    RigidTransform::new_checked(to_surface.rotation, to_surface.translation)
+        .map_err(CalibError::part("to_surface"))?;
+    Homography::new_checked(*homography.matrix()).map_err(CalibError::part("homography"))?;
+    Polygon::<Q>::new_checked(workspace.vertices()).map_err(CalibError::part("workspace"))?;
+    Ok(())
 }
 
 impl<const Q: usize> LateralCalibration<Q> {
@@ -61,15 +145,9 @@ impl<const Q: usize> LateralCalibration<Q> {
         let intrinsics = self
             .intrinsics
             .new_checked()
-            .map_err(|_| CalibError::Field("intrinsics"))?;
-        let zone =
-            Zone::new_checked(self.zone, &intrinsics).map_err(|_| CalibError::Field("zone"))?;
-        RigidTransform::new_checked(self.to_surface.rotation, self.to_surface.translation)
-            .map_err(|_| CalibError::Field("to_surface"))?;
-        Homography::new_checked(*self.homography.matrix())
-            .map_err(|_| CalibError::Field("homography"))?;
-        Polygon::<Q>::new_checked(self.workspace.vertices())
-            .map_err(|_| CalibError::Field("workspace"))?;
+            .map_err(CalibError::part("intrinsics"))?;
+        let zone = Zone::new_checked(self.zone, &intrinsics).map_err(CalibError::part("zone"))?;
+        check_placement(&self.to_surface, &self.homography, &self.workspace)?;
         if !positive(self.merge_distance_mm) {
             return Err(CalibError::Field("merge_distance_mm"));
         }
@@ -92,7 +170,7 @@ impl<const Q: usize> LateralCalibration<Q> {
         let tracker = self
             .tracker
             .new_checked()
-            .map_err(|_| CalibError::Field("tracker"))?;
+            .map_err(CalibError::part("tracker"))?;
         Ok((
             Self {
                 intrinsics,
@@ -101,5 +179,40 @@ impl<const Q: usize> LateralCalibration<Q> {
             },
             zone,
         ))
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use core::error::Error;
+    use core::fmt::Write;
+
+    #[test]
+    fn a_part_refused_by_its_own_check_keeps_the_reason_and_names_the_field() {
+        let e = CalibError::part("zone")(ZoneError::NoRows);
+        assert_eq!(
+            e,
+            CalibError::Part("zone", PartError::Zone(ZoneError::NoRows))
+        );
+        let mut text = heapless::String::<128>::new();
+        write!(text, "{e}").unwrap();
+        assert_eq!(
+            text,
+            "calibration field `zone` is refused: zone must have at least one row"
+        );
+        assert!(e.source().is_some_and(|s| s.source().is_some()));
+        let bad = TrackerConfig {
+            gate: f32::NAN,
+            ..TrackerConfig::default()
+        };
+        assert_eq!(
+            bad.new_checked().map_err(CalibError::part("tracker")),
+            Err(CalibError::Part(
+                "tracker",
+                PartError::Tracker(TrackerConfigError::BadGate)
+            ))
+        );
     }
 }

@@ -50,6 +50,7 @@
 
 use heapless::Vec;
 
+use crate::check::positive;
 use crate::config::MAX_TRACKS;
 use crate::event::{Phase, TouchEvent};
 use crate::io::FrameInfo;
@@ -142,10 +143,6 @@ impl core::fmt::Display for GestureConfigError {
 }
 
 impl core::error::Error for GestureConfigError {}
-
-fn positive(v: f32) -> bool {
-    v.is_finite() && v > 0.0
-}
 
 impl GestureConfig {
     /// Checks distances are finite and positive, time windows non-zero, and

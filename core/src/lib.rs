@@ -20,6 +20,7 @@ pub mod bspline;
 pub mod calib;
 pub mod camera;
 pub mod ccl;
+mod check;
 pub mod config;
 pub mod event;
 pub mod frame;

@@ -15,9 +15,10 @@ use heapless::Vec;
 use nalgebra::{Vector2, Vector3};
 
 use crate::bspline::BSplineSurface;
-use crate::calib::CalibError;
+use crate::calib::{check_placement, CalibError};
 use crate::camera::Intrinsics;
 use crate::ccl::{self, Labels};
+use crate::check::positive;
 use crate::config::{MAX_BLOBS, MAX_FINGERTIPS, MAX_POLYGON, MAX_SURFACE_POINTS, MAX_TRACKS};
 use crate::event::TouchEvent;
 use crate::frame::{DepthFrame, FrameError};
@@ -228,23 +229,14 @@ pub struct SurfaceCalibration<const Q: usize = MAX_POLYGON> {
     pub tracker: TrackerConfig,
 }
 
-fn positive(v: f32) -> bool {
-    v.is_finite() && v > 0.0
-}
-
 impl<const Q: usize> SurfaceCalibration<Q> {
     /// Checks every field; the error names the first bad one.
     pub fn new_checked(self) -> Result<Self, CalibError> {
         let intrinsics = self
             .intrinsics
             .new_checked()
-            .map_err(|_| CalibError::Field("intrinsics"))?;
-        RigidTransform::new_checked(self.to_surface.rotation, self.to_surface.translation)
-            .map_err(|_| CalibError::Field("to_surface"))?;
-        Homography::new_checked(*self.homography.matrix())
-            .map_err(|_| CalibError::Field("homography"))?;
-        Polygon::<Q>::new_checked(self.workspace.vertices())
-            .map_err(|_| CalibError::Field("workspace"))?;
+            .map_err(CalibError::part("intrinsics"))?;
+        check_placement(&self.to_surface, &self.homography, &self.workspace)?;
         if !(self.noise.a_mm.is_finite()
             && self.noise.b_per_mm.is_finite()
             && self.noise.a_mm >= 0.0
@@ -289,7 +281,7 @@ impl<const Q: usize> SurfaceCalibration<Q> {
         let tracker = self
             .tracker
             .new_checked()
-            .map_err(|_| CalibError::Field("tracker"))?;
+            .map_err(CalibError::part("tracker"))?;
         Ok(Self {
             intrinsics,
             tracker,

@@ -27,6 +27,7 @@ use heapless::Vec;
 use nalgebra::Vector2;
 
 use crate::assign::assign;
+use crate::check::positive;
 use crate::config::{COAST_FRAMES, DWELL_FRAMES, MAX_TRACKS};
 use crate::event::{Phase, TouchEvent};
 use crate::kalman::{ConstantVelocity, Noise};
@@ -132,10 +133,6 @@ impl core::fmt::Display for TrackerConfigError {
 }
 
 impl core::error::Error for TrackerConfigError {}
-
-fn positive(v: f32) -> bool {
-    v.is_finite() && v > 0.0
-}
 
 impl TrackerConfig {
     /// Checks the gate and noises are finite and positive and the dwell is
