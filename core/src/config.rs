@@ -1,7 +1,9 @@
 //! Default capacities and thresholds, in one place.
 //!
-//! Capacities are const-generic parameters of the stages; these are their
-//! defaults. A board fixes its own by type alias (`type P = Pipeline<512, 16, 5>`).
+//! Most capacities are const-generic parameters of the stages; these are
+//! their defaults. A board fixes its own by type alias
+//! (`type P = Pipeline<512, 16, 5>`). The last few are fixed. The surface
+//! method's tuning constants are in [`crate::tuning`].
 
 /// Zone points kept per frame (pixels that passed the zone tests).
 pub const MAX_POINTS: usize = 2048;
@@ -36,3 +38,9 @@ pub const MAX_SURFACE_KNOTS: usize = 20;
 pub const MAX_SURFACE_POINTS: usize = 8192;
 /// Fingertips examined per frame in surface mode.
 pub const MAX_FINGERTIPS: usize = 16;
+/// Largest number of samples averaged at a fingertip (the upper bound of
+/// `SurfaceThresholds::tip_points`).
+pub const MAX_TIP_POINTS: usize = 16;
+/// Rows the first pass of the surface method's band test keeps (every
+/// other sampled row of a 2048-row image at stride 1).
+pub const MAX_FIRST_PASS_ROWS: usize = 1024;

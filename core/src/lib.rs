@@ -34,6 +34,7 @@ pub mod stats;
 pub mod surface;
 pub mod surface_pipeline;
 pub mod tracker;
+pub mod tuning;
 pub mod wire;
 pub mod zone;
 

@@ -19,7 +19,10 @@ use crate::calib::{check_placement, CalibError};
 use crate::camera::Intrinsics;
 use crate::ccl::{self, Labels};
 use crate::check::positive;
-use crate::config::{MAX_BLOBS, MAX_FINGERTIPS, MAX_POLYGON, MAX_SURFACE_POINTS, MAX_TRACKS};
+use crate::config::{
+    MAX_BLOBS, MAX_FINGERTIPS, MAX_FIRST_PASS_ROWS, MAX_POLYGON, MAX_SURFACE_POINTS,
+    MAX_TIP_POINTS, MAX_TRACKS,
+};
 use crate::event::TouchEvent;
 use crate::frame::{DepthFrame, FrameError};
 use crate::geometry::{Homography, Polygon, Region, RigidTransform};
@@ -30,6 +33,11 @@ use crate::surface::{
     self, BackgroundPixel, Band, BandSpec, DepthNoise, Grid, MapSetup, SurfaceDepth,
 };
 use crate::tracker::{Detection, Tracker, TrackerConfig};
+use crate::tuning::{
+    DROP_SIGMAS, FINGER_MERGE_MM, FRAGMENT_DEPTH_MM, FRAGMENT_REACH, HELD_FRAGMENT_MM,
+    HELD_FRAGMENT_PIXELS, HYSTERESIS_RADIUS_MM, LOW_POINTS, MAX_SLOPE, MIN_FRAGMENT_PIXELS,
+    REFINE_SAMPLES, SAME_FINGER_MM,
+};
 use crate::zone::ZonePoint;
 
 /// Thresholds of the surface method, mm unless named otherwise.
@@ -76,42 +84,12 @@ impl Default for SurfaceThresholds {
     }
 }
 
-/// A contact found within this distance of one touching in the previous
-/// frame uses the release margin.
-const HYSTERESIS_RADIUS_MM: f32 = 25.0;
 /// Marks a label that is no hand (beyond the capacity).
 const NO_HAND: u16 = u16::MAX;
 /// Marks a label too small to be a hand: perhaps a fingertip's sliver.
 const FRAGMENT: u16 = u16::MAX - 1;
-/// A blob too small to be a hand is a fingertip seen in a few pixels when
-/// at least this many image pixels around one of its samples (within
-/// [`FRAGMENT_REACH`]) lie in the band within [`FRAGMENT_DEPTH_MM`] of its
-/// depth: a tip's sliver is a patch of surface, while a flying pixel at a
-/// depth edge or a noise speck stands alone.
-const MIN_FRAGMENT_PIXELS: usize = 4;
-/// A fragment this close to a contact that touched in the previous frame,
-/// mm, needs only [`HELD_FRAGMENT_PIXELS`]: a touching tip that sinks
-/// behind the finger in front of it keeps touching while a sliver shows.
-const HELD_FRAGMENT_MM: f32 = 10.0;
-/// Pixels a held fragment's patch needs (its own sample and one more).
-const HELD_FRAGMENT_PIXELS: usize = 2;
-/// Pixels each side of a fragment's sample that its patch is looked for in.
-const FRAGMENT_REACH: u16 = 2;
-/// Depth difference within which a pixel is of a fragment's patch, mm.
-const FRAGMENT_DEPTH_MM: f32 = 8.0;
-/// τd of the fingers within a hand, mm: smaller than a hand's, because the
-/// tip of a finger seen just past the body of the one in front of it (two
-/// fingers in a row along the line of sight) is 10–15 mm behind that body.
-/// Parts of one finger split by it are joined again as one fingertip
-/// ([`SAME_FINGER_MM`]).
-const FINGER_MERGE_MM: f32 = 10.0;
-/// Largest number of samples averaged at a tip.
-const MAX_TIP_POINTS: usize = 16;
 /// Samples tested at once by the band test.
 const RUN: usize = 16;
-/// Rows the first pass of the band test keeps (every other sampled row of
-/// a 2048-row image at stride 1).
-const MAX_FIRST_PASS_ROWS: usize = 1024;
 
 /// The runs of a sampled row that hold candidates: first and last index.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -167,20 +145,6 @@ struct RowCount {
     kept: u32,
     dropped: u32,
 }
-
-/// Pixels that make the lowest part of a fingertip.
-const LOW_POINTS: usize = 16;
-/// Steepest height slope along a finger that the lowest part follows to
-/// its tip: tan 80°.
-const MAX_SLOPE: f32 = 5.7;
-/// Standard errors taken off that drop: the tip is lowered only as far as
-/// its pixels show it is lower (a one-sided 98 % bound), so a noisy or
-/// curved set does not turn a near hover into a touch.
-const DROP_SIGMAS: f32 = 2.0;
-/// Fingertips closer than this are parts of one finger, mm.
-const SAME_FINGER_MM: f32 = 15.0;
-/// Every pixel within this many grid samples of a tip's end is read.
-const REFINE_SAMPLES: u16 = 4;
 
 /// The lowest part of a fingertip: mean height (above the surface map) and
 /// mean position (surface frame) of its lowest pixels.

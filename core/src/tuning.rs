@@ -1,0 +1,79 @@
+//! Tuning constants of the surface method, in one place: the values the
+//! detector uses that are not fields of [`SurfaceThresholds`] (those a
+//! calibration sets per sensor). Capacities are in [`crate::config`].
+//!
+//! Each says what it does and why it has its value. Changing one changes
+//! what is detected: rerun `omnisurf eval surface` and the qemu-mps2
+//! firmware test after.
+//!
+//! [`SurfaceThresholds`]: crate::surface_pipeline::SurfaceThresholds
+
+/// A contact found within this distance of one touching in the previous
+/// frame uses the release margin (the touch hysteresis), mm. 25 mm covers a
+/// fingertip moving at up to 0.75 m/s at 30 fps, so a moving touch keeps
+/// its hysteresis.
+pub const HYSTERESIS_RADIUS_MM: f32 = 25.0;
+
+/// A blob too small to be a hand is a fingertip seen in a few pixels when
+/// at least this many image pixels around one of its samples (within
+/// [`FRAGMENT_REACH`]) lie in the band within [`FRAGMENT_DEPTH_MM`] of its
+/// depth: a tip's sliver is a patch of surface, while a flying pixel at a
+/// depth edge or a noise speck stands alone. Four: twice what a pair of
+/// flying pixels gives, half of the smallest sliver the tests show
+/// touching (2 × 4 pixels).
+pub const MIN_FRAGMENT_PIXELS: usize = 4;
+
+/// A fragment this close to a contact that touched in the previous frame,
+/// mm, needs only [`HELD_FRAGMENT_PIXELS`]: a touching tip that sinks
+/// behind the finger in front of it keeps touching while a sliver shows.
+/// 10 mm: within a fingertip's width of where it touched, so only the
+/// touching finger's own sliver is held.
+pub const HELD_FRAGMENT_MM: f32 = 10.0;
+
+/// Pixels a held fragment's patch needs: its own sample and one more, the
+/// fewest that are not a lone flying pixel.
+pub const HELD_FRAGMENT_PIXELS: usize = 2;
+
+/// Pixels each side of a fragment's sample that its patch is looked for
+/// in: a 5 × 5 window, the sample's neighbours on the default 2-pixel grid
+/// and the pixels the grid skips between them.
+pub const FRAGMENT_REACH: u16 = 2;
+
+/// Depth difference within which a pixel is of a fragment's patch, mm:
+/// about four standard deviations of the depth noise at 1 m (≈ 2 mm), so
+/// the pixels of one patch of skin agree.
+pub const FRAGMENT_DEPTH_MM: f32 = 8.0;
+
+/// τd of the fingers within a hand, mm: smaller than a hand's, because the
+/// tip of a finger seen just past the body of the one in front of it (two
+/// fingers in a row along the line of sight) is 10–15 mm behind that body.
+/// Parts of one finger split by it are joined again as one fingertip
+/// ([`SAME_FINGER_MM`]).
+pub const FINGER_MERGE_MM: f32 = 10.0;
+
+/// Fingertips closer than this are parts of one finger (a tip cut off
+/// from its body by a depth jump), mm: about a fingertip's width, so two
+/// fingers side by side stay two.
+pub const SAME_FINGER_MM: f32 = 15.0;
+
+/// Pixels that make the lowest part of a fingertip: 16, enough that their
+/// mean height is steadier than one pixel's noise (by about √16 = 4) and
+/// few enough to lie within the tip's end on a steep finger.
+pub const LOW_POINTS: usize = 16;
+
+/// Every pixel within this many grid samples of a tip's end is read for
+/// its lowest part: 4 samples, 8 pixels on the default grid (≈ 13 mm at
+/// 1 m with a 600-pixel focal length), the end of a fingertip and the thin
+/// crescent a steep finger shows of it that the grid skips.
+pub const REFINE_SAMPLES: u16 = 4;
+
+/// Steepest height slope along a finger that the lowest part follows to
+/// its tip: tan 80°, a finger standing nearly upright. A slope fitted to a
+/// few noisy pixels may be steeper; the cap keeps it from lowering a tip
+/// without bound.
+pub const MAX_SLOPE: f32 = 5.7;
+
+/// Standard errors taken off that drop: the tip is lowered only as far as
+/// its pixels show it is lower (a one-sided 98 % bound), so a noisy or
+/// curved set does not turn a near hover into a touch.
+pub const DROP_SIGMAS: f32 = 2.0;
