@@ -258,6 +258,45 @@ pub(crate) fn track_frame<const T: usize, const E: usize>(
     stats
 }
 
+/// A detector and a tracker: frames in, touch events out.
+pub trait TouchPipeline {
+    /// Runs one frame; a frame of the wrong size is refused.
+    fn process<const E: usize>(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> Result<FrameStats, FrameError>;
+
+    /// The source was lost: every touch that is down is cancelled.
+    fn source_lost<const E: usize>(
+        &mut self,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> FrameStats;
+}
+
+impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeline
+    for Pipeline<P, B, T, Q>
+{
+    fn process<const E: usize>(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> Result<FrameStats, FrameError> {
+        Pipeline::process(self, frame, info, events)
+    }
+
+    fn source_lost<const E: usize>(
+        &mut self,
+        info: FrameInfo,
+        events: &mut Vec<TouchEvent, E>,
+    ) -> FrameStats {
+        Pipeline::source_lost(self, info, events)
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::indexing_slicing, clippy::unwrap_used)]
 mod tests {
