@@ -1,7 +1,7 @@
 //! omnisurf-core: touch detection on depth images, in fixed memory.
 //!
 //! The per-frame path is a chain of plain functions over borrowed data
-//! (see `DESIGN.md`): [`frame`] → `zone` → `ccl` → `blob` →
+//! (see `docs/architecture.md`): [`frame`] → `zone` → `ccl` → `blob` →
 //! [`tracker`] → [`event`]. `pipeline::Pipeline` ties them together with
 //! const-generic capacities whose defaults live in [`config`].
 //!

@@ -57,7 +57,7 @@ impl Default for SurfaceThresholds {
 
 /// How the distance of a fingertip to the surface is measured.
 // The B-spline is 3 KB and the background variant holds nothing; made once
-// per calibration, so boxing would buy nothing (and the core has no alloc).
+// per calibration, so boxing would buy nothing (and the core never allocates).
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum SurfaceModel {

@@ -82,7 +82,7 @@ pub struct SurfaceDetector<
 
 impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, B, Q> {
     /// A detector for sensor `sensor` with a checked calibration and its
-    /// filled map ([`fill_map`]).
+    /// filled map ([`fill_map`](super::fill_map)).
     pub fn new(
         calib: SurfaceCalibration<Q>,
         map: SurfaceMap<'a>,
