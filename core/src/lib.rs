@@ -14,11 +14,13 @@
 
 #[macro_use]
 mod log; // trace!/debug!/warn! (defmt, log or nothing); first, for textual scope
+mod assign;
 pub mod blob;
 pub mod bspline;
 pub mod calib;
 pub mod camera;
 pub mod ccl;
+mod check;
 pub mod config;
 pub mod event;
 pub mod frame;
@@ -32,6 +34,7 @@ pub mod stats;
 pub mod surface;
 pub mod surface_pipeline;
 pub mod tracker;
+pub mod tuning;
 pub mod wire;
 pub mod zone;
 
