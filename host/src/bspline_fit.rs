@@ -18,6 +18,11 @@
 use nalgebra::{DMatrix, DVector, Vector3};
 use omnisurf_core::bspline::{BSplineSurface, SurfaceError};
 
+/// Rounds of outlier rejection per grid.
+const OUTLIER_ROUNDS: usize = 4;
+/// A grid is taken early only if it keeps this share of the samples.
+const MIN_KEPT_SHARE: f64 = 0.97;
+
 /// Degree in both directions (bicubic).
 pub const DEGREE: usize = 3;
 
@@ -107,7 +112,7 @@ impl std::fmt::Display for SurfaceFitError {
             } => write!(
                 f,
                 "the fit reaches {rms_mm:.2} mm RMS with {grid}x{grid} control points, \
-                 above E = {target_mm} mm (raise --max-rms or the grid, or average more frames)"
+                 above E = {target_mm:.2} mm (raise --max-rms or the grid, or average more frames)"
             ),
             Self::Core(e) => write!(f, "{e}"),
         }
@@ -305,16 +310,25 @@ pub fn fit_surface(
     };
     let mut last = None;
     for n in grid_sides(options.max_grid.min(16)) {
+        // Fit, drop the samples far from the fit, refit: a few rounds, so
+        // that a box or a mug on the surface, which pulls the first fit
+        // towards it, ends up wholly left out.
         let mut keep = vec![true; finite.len()];
-        let Some(z) = solve(&finite, &keep, &d, n, options.smoothing) else {
-            continue;
-        };
-        let surface = to_core(&d, n, &z)?;
-        let r = residuals(&surface, &d, &finite);
-        let (rms, _, _) = rms_max(&r, &keep);
-        let limit = (options.outlier_rms * rms).max(3.0);
-        for (k, e) in keep.iter_mut().zip(&r) {
-            *k = e.abs() <= limit;
+        for _ in 0..OUTLIER_ROUNDS {
+            let Some(z) = solve(&finite, &keep, &d, n, options.smoothing) else {
+                break;
+            };
+            let surface = to_core(&d, n, &z)?;
+            let r = residuals(&surface, &d, &finite);
+            let (rms, _, _) = rms_max(&r, &keep);
+            let limit = (options.outlier_rms * rms).max(3.0);
+            let before = keep.iter().filter(|&&k| k).count();
+            for (k, e) in keep.iter_mut().zip(&r) {
+                *k = e.abs() <= limit;
+            }
+            if keep.iter().filter(|&&k| k).count() == before {
+                break;
+            }
         }
         let Some(z) = solve(&finite, &keep, &d, n, options.smoothing) else {
             continue;
@@ -330,7 +344,10 @@ pub fn fit_surface(
             samples_used: used,
             samples_given: samples.len(),
         };
-        if rms <= options.max_rms_mm && max <= options.max_error_mm {
+        // A grid too coarse for the surface leaves its bumps out as
+        // outliers: it must keep nearly every sample to be taken.
+        let kept_enough = used as f64 >= MIN_KEPT_SHARE * finite.len() as f64;
+        if rms <= options.max_rms_mm && max <= options.max_error_mm && kept_enough {
             return Ok(fit);
         }
         last = Some(fit);
@@ -415,7 +432,7 @@ mod tests {
             matches!(err, SurfaceFitError::NotReached { grid: 16, .. }),
             "{err}"
         );
-        assert!(err.to_string().contains("above E = 1.5 mm"), "{err}");
+        assert!(err.to_string().contains("above E = 1.50 mm"), "{err}");
         assert!(matches!(
             fit_surface(&samples[..10], &FitOptions::default()),
             Err(SurfaceFitError::TooFewSamples { got: 10, .. })

@@ -230,7 +230,7 @@ pub fn calibrate_lateral(
     let mut touches: Vec<TargetTouch> = targets
         .iter()
         .zip(&per_target)
-        .map(|(t, seen)| TargetTouch::from_frames(*t, seen))
+        .map(|(t, seen)| TargetTouch::from_frames(*t, seen, &[]))
         .collect();
     let (h, rms) = fit_homography(&mut touches)?;
     let kept: Vec<&TargetTouch> = touches

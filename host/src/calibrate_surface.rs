@@ -21,15 +21,18 @@ use crate::calib_file::PlaneSection;
 use crate::calibrate::{fail, median, workspace_polygon, CalibrateError};
 use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
-use crate::picture::Canvas;
 use crate::surface_region::{find_region, REGION_STEP};
 use crate::targets::{fit_homography, TargetTouch, TouchList};
 
 /// The range of τ a fingertip resting on the surface can give, mm: a
 /// little below the surface (noise) up to a thick finger's whole thickness.
 const MIN_TAU_MM: f32 = -5.0;
-/// See [`MIN_TAU_MM`].
-const MAX_TAU_MM: f32 = 25.0;
+/// See [`MIN_TAU_MM`]: a thick finger's whole thickness, seen steeply from
+/// behind, with the surface's slope under it.
+const MAX_TAU_MM: f32 = 40.0;
+/// The fit's RMS error may reach this share of the sensor's depth noise σ
+/// at the surface's typical distance when that is more than E.
+const FIT_NOISE_SHARE: f32 = 0.5;
 
 /// Which surface model the calibration keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -61,6 +64,9 @@ pub struct SurfaceOptions {
     pub workspace_uv: Option<Vec<(f32, f32)>>,
     /// Growth of the hull, mm.
     pub workspace_margin_mm: f32,
+    /// Where to write the picture of the region fitted (written as soon as
+    /// it is found, so that a calibration that fails later shows it too).
+    pub region_picture: Option<std::path::PathBuf>,
 }
 
 impl Default for SurfaceOptions {
@@ -74,6 +80,7 @@ impl Default for SurfaceOptions {
             tracker: TrackerConfig::default(),
             workspace_uv: None,
             workspace_margin_mm: 100.0,
+            region_picture: None,
         }
     }
 }
@@ -158,9 +165,6 @@ pub struct SurfaceCalibrated {
     pub plane: PlaneSection,
     /// What was measured.
     pub report: SurfaceReport,
-    /// The empty surface with the region that was fitted, for the user to
-    /// see what was left out.
-    pub region_picture: Canvas,
 }
 
 /// Buffers of a surface map, owned, for [`SurfaceMap`] to borrow.
@@ -302,6 +306,12 @@ pub fn calibrate_surface(
         camera.depth_unit_mm,
         &hold_views,
     );
+    if let Some(path) = &options.region_picture {
+        region
+            .picture(&k, &per_pixel, min_count)
+            .save(path)
+            .map_err(fail("region picture"))?;
+    }
     // Noise and the points of the surface, over the region.
     let noise = noise_model(&noise_pairs(&|x, y| region.contains_pixel(x, y)));
     let mut points = Vec::new();
@@ -332,8 +342,20 @@ pub fn calibrate_surface(
     let samples: Vec<Vector3<f64>> = points.iter().map(|p| frame64.apply(p)).collect();
 
     // 3. The B-spline.
+    // E, unless the sensor itself is coarser: a fit cannot follow the
+    // surface closer than a fraction of the depth noise at its distance
+    // (disparity steps that 30 frames do not average away).
+    let mut depths: Vec<f32> = points.iter().map(|p| p.z as f32).collect();
+    let typical = median(&mut depths).unwrap_or(0.0);
+    let fit_options = FitOptions {
+        max_rms_mm: options
+            .fit
+            .max_rms_mm
+            .max(f64::from(FIT_NOISE_SHARE * noise.sigma_mm(typical))),
+        ..options.fit
+    };
     let fitted: SurfaceFit =
-        fit_surface(&samples, &options.fit).map_err(|e| fail("surface fit")(e.to_string()))?;
+        fit_surface(&samples, &fit_options).map_err(|e| fail("surface fit")(e.to_string()))?;
     // The band's bottom must clear the fit's own error as well as the noise.
     let noise = DepthNoise {
         a_mm: noise.a_mm + fitted.rms_mm as f32,
@@ -396,6 +418,16 @@ pub fn calibrate_surface(
         MapBuffers::new(&provisional, background.as_deref()).map_err(fail("surface map"))?;
     let mut detector: SurfaceDetector = SurfaceDetector::new(provisional.clone(), buffers.map(), 0)
         .map_err(|e| fail("surface map")(e.to_string()))?;
+    // What looks like a fingertip while nothing touches (an object lying
+    // on the surface, its edge) is no target's touch.
+    let mut fixed = Vec::new();
+    for view in &views {
+        let mut contacts: heapless::Vec<Detection, 16> = heapless::Vec::new();
+        let mut stats = FrameStats::default();
+        if detector.detect(view, &mut contacts, &mut stats).is_ok() {
+            fixed.extend(detector.fingertips().iter().map(|tip| tip.contact));
+        }
+    }
     let mut touches = Vec::with_capacity(targets.len());
     for t in targets {
         // Every frame of the hold but its first and last (the finger
@@ -422,7 +454,7 @@ pub fn calibrate_surface(
                     .collect::<Vec<_>>(),
             );
         }
-        touches.push(TargetTouch::from_frames(*t, &per_frame));
+        touches.push(TargetTouch::from_frames(*t, &per_frame, &fixed));
     }
     let (hm, rms) = fit_homography(&mut touches)?;
     let kept: Vec<&TargetTouch> = touches
@@ -496,6 +528,5 @@ pub fn calibrate_surface(
         background,
         plane,
         report,
-        region_picture: region.picture(&k, &per_pixel, min_count),
     })
 }

@@ -60,14 +60,21 @@ pub fn calibrate(
     options: &SurfaceOptions,
     out: &Path,
 ) -> Result<(), String> {
-    let cal = calibrate_surface(frames, targets, options).map_err(|e| e.to_string())?;
-    println!("{}", cal.report);
     let picture = out.with_extension("region.png");
-    cal.region_picture.save(&picture)?;
-    println!(
-        "wrote {} (green: the surface fitted; red: left out)",
-        picture.display()
-    );
+    let options = SurfaceOptions {
+        region_picture: Some(picture.clone()),
+        ..options.clone()
+    };
+    let _ = std::fs::remove_file(&picture);
+    let result = calibrate_surface(frames, targets, &options);
+    if picture.exists() {
+        println!(
+            "wrote {} (the empty surface: green the region fitted, red left out)",
+            picture.display()
+        );
+    }
+    let cal = result.map_err(|e| e.to_string())?;
+    println!("{}", cal.report);
     let background_file = cal.background.as_ref().map(|_| {
         let stem = out
             .file_name()

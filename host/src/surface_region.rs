@@ -26,6 +26,9 @@ const JUMP_FRACTION: f32 = 0.04;
 const JUMP_SIGMAS: f32 = 4.0;
 /// A hand sample is this much nearer than the empty surface, at least.
 const HAND_MIN_MM: f32 = 30.0;
+/// ... and at most this much: the hand touching, not the arm reaching over
+/// the floor past the table's edge.
+const HAND_MAX_MM: f32 = 200.0;
 /// ... and at least this many σ nearer.
 const HAND_SIGMAS: f32 = 8.0;
 
@@ -106,8 +109,9 @@ impl SurfaceRegion {
 
 /// The grid samples of `per_pixel` (full resolution, `min_count` readings
 /// at least to count as read), split at depth jumps; the piece kept is the
-/// one under most of the hand seen in `hand_frames` (depths, same size),
-/// else the largest.
+/// one under most of the hand seen in `hand_frames` (depths, same size;
+/// samples 30-200 mm nearer than the empty view: the hand, not the arm
+/// over the floor), else the largest.
 pub fn find_region(
     k: &Intrinsics,
     per_pixel: &[BackgroundPixel],
@@ -161,7 +165,7 @@ pub fn find_region(
                 };
                 let zf = f32::from(raw) * depth_unit_mm;
                 let nearer = HAND_MIN_MM.max(HAND_SIGMAS * noise.sigma_mm(z));
-                if raw != 0 && zf < z - nearer {
+                if raw != 0 && zf < z - nearer && zf > z - HAND_MAX_MM {
                     votes[pieces.root(r * cols + c)] += 1;
                     all_votes += 1;
                 }
@@ -273,9 +277,18 @@ mod tests {
         assert!(!region.contains_pixel(40, 4) && !region.contains_pixel(56, 36));
         assert_eq!(region.len(), 10 * 10);
         assert_eq!(region.hand_votes, (9, 9));
+        // An arm reaching over the floor, far above it, does not count.
+        let mut arm = hand.clone();
+        for y in 0..40 {
+            for x in 40..60 {
+                arm[y * usize::from(w) + x] = 950;
+            }
+        }
+        let region = find_region(&k, &per_pixel, 15, &noise, 1.0, &[&arm]);
+        assert!(region.contains_pixel(4, 4) && region.hand_votes == (9, 9));
         // With the hand over the floor instead, the floor is the surface.
         let mut hand = vec![0u16; usize::from(w) * usize::from(h)];
-        hand[8 * usize::from(w) + 48] = 1500;
+        hand[8 * usize::from(w) + 48] = 1600;
         let region = find_region(&k, &per_pixel, 15, &noise, 1.0, &[&hand]);
         assert!(region.contains_pixel(48, 8) && !region.contains_pixel(4, 4));
     }

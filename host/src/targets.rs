@@ -19,7 +19,7 @@ use crate::fit;
 /// Contacts within this distance of each other (mm) are one place.
 const SAME_PLACE_MM: f32 = 15.0;
 /// A place needs contacts in this share of the hold's frames at least.
-const MIN_SUPPORT: f32 = 0.4;
+const MIN_SUPPORT: f32 = 0.5;
 /// Fewest targets H is fitted from: one more than the four that fix it
 /// exactly, so that every fit is checked by a target it did not need.
 const MIN_TARGETS: usize = 5;
@@ -28,6 +28,9 @@ const MIN_TARGETS: usize = 5;
 const MIN_AIM_ERROR_MM: f32 = 12.0;
 /// ... and in spreads of the touch's contact over its hold.
 const AIM_SPREADS: f32 = 4.0;
+/// H's scale at a touch may differ from the overall scale by this factor
+/// (perspective across a surface seen at a slant), not more.
+const MAX_SCALE_RATIO: f64 = 4.0;
 
 /// What was seen of one target's touch.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,28 +56,50 @@ pub struct TargetTouch {
 
 impl TargetTouch {
     /// The place of one target's touch from the contacts of its held
-    /// frames, one list per frame (contact, value).
-    pub fn from_frames(target: Target, per_frame: &[Vec<(Vector2<f32>, f32)>]) -> Self {
+    /// frames, one list per frame (contact, value). Contacts within
+    /// [`SAME_PLACE_MM`] of a place in `fixed` (things seen while nothing
+    /// touched, such as an object lying on the surface) are not touches.
+    pub fn from_frames(
+        target: Target,
+        per_frame: &[Vec<(Vector2<f32>, f32)>],
+        fixed: &[Vector2<f32>],
+    ) -> Self {
+        let moving = |p: &Vector2<f32>| fixed.iter().all(|q| (p - q).norm() > SAME_PLACE_MM);
         let all: Vec<(usize, Vector2<f32>, f32)> = per_frame
             .iter()
             .enumerate()
             .flat_map(|(i, c)| c.iter().map(move |&(p, v)| (i, p, v)))
+            .filter(|(_, p, _)| moving(p))
             .collect();
-        // The contact with most frames holding one within SAME_PLACE_MM;
-        // ties to the lower value (the finger resting on the target).
+        // Frames with a contact within SAME_PLACE_MM, and their median value.
         let support = |p: Vector2<f32>| {
-            let mut frames: Vec<usize> = all
+            let near: Vec<(usize, f32)> = all
                 .iter()
                 .filter(|(_, q, _)| (q - p).norm() <= SAME_PLACE_MM)
-                .map(|(i, _, _)| *i)
+                .map(|&(i, _, v)| (i, v))
                 .collect();
+            let mut frames: Vec<usize> = near.iter().map(|(i, _)| *i).collect();
             frames.dedup();
-            frames.len()
+            let mut values: Vec<f32> = near.iter().map(|(_, v)| *v).collect();
+            (frames.len(), median(&mut values).unwrap_or(f32::MAX))
         };
-        let best = all
+        // Of the places held through most of the hold, the lowest: the
+        // fingertip resting on the target, not a knuckle of the fist above
+        // it; if none is held that long, the best held (to report).
+        let needed = (MIN_SUPPORT * per_frame.len() as f32).ceil() as usize;
+        let places: Vec<(usize, f32, Vector2<f32>)> = all
             .iter()
-            .map(|&(_, p, v)| (support(p), v, p))
-            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+            .map(|&(_, p, _)| {
+                let (n, v) = support(p);
+                (n, v, p)
+            })
+            .collect();
+        let best = places
+            .iter()
+            .filter(|(n, _, _)| *n >= needed.max(1))
+            .min_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+            .or_else(|| places.iter().max_by_key(|(n, _, _)| *n))
+            .copied();
         let mut touch = Self {
             target,
             frames: per_frame.len(),
@@ -174,7 +199,7 @@ impl fmt::Display for TouchList<'_> {
 /// further from its target than the bound is left out while more than
 /// [`MIN_TARGETS`] remain, and if any kept one still is, the calibration is
 /// refused. The bound is per touch, in display units: display units per mm
-/// at the touch times the larger of [`MIN_AIM_ERROR_MM`] and
+/// over the targets times the larger of [`MIN_AIM_ERROR_MM`] and
 /// [`AIM_SPREADS`] spreads. Returns H and its RMS residual; the touches get
 /// their residuals and outlier marks.
 pub fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64), CalibrateError> {
@@ -195,13 +220,14 @@ pub fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64)
         let dst: Vec<Vector2<f64>> = kept.iter().map(|&i| touches[i].uv()).collect();
         let (h, rms) = fit::fit_homography(&src, &dst)
             .map_err(|e| fail("homography")(format!("{e}; the touches:{}", TouchList(touches))))?;
+        let scale = global_scale(&src, &dst);
         let mut worst: Option<(usize, f32)> = None;
         for &i in &seen {
             let t = &mut touches[i];
             let r = residual(&h, t);
             t.residual = r;
             t.outlier = !kept.contains(&i);
-            let over = match (r, bound(&h, t)) {
+            let over = match (r, bound(&h, t, scale)) {
                 (Some(r), Some(b)) => r / b,
                 _ => f32::INFINITY,
             };
@@ -234,16 +260,33 @@ fn residual(h: &Matrix3<f64>, t: &TargetTouch) -> Option<f32> {
     fit::apply_homography(h, &contact64(t)).map(|p| (p - t.uv()).norm() as f32)
 }
 
-/// The largest residual a touch may have, display units.
-fn bound(h: &Matrix3<f64>, t: &TargetTouch) -> Option<f32> {
+/// Display units per mm over the whole: the targets' RMS distance from
+/// their centroid over the touches'.
+fn global_scale(src: &[Vector2<f64>], dst: &[Vector2<f64>]) -> f64 {
+    let spread = |p: &[Vector2<f64>]| {
+        let c = p.iter().sum::<Vector2<f64>>() / p.len().max(1) as f64;
+        (p.iter().map(|q| (q - c).norm_squared()).sum::<f64>() / p.len().max(1) as f64).sqrt()
+    };
+    spread(dst) / spread(src)
+}
+
+/// The largest residual a touch may have, display units: display units per
+/// mm (the overall `scale`) times [`MIN_AIM_ERROR_MM`] or [`AIM_SPREADS`]
+/// spreads. `None` (no touch fits) where H's own scale at the touch is
+/// far from the overall one: H folds or stretches the surface there.
+fn bound(h: &Matrix3<f64>, t: &TargetTouch, scale: f64) -> Option<f32> {
     let c = contact64(t);
     let at = fit::apply_homography(h, &c)?;
-    let units_per_mm = [Vector2::x(), Vector2::y()]
+    let local = [Vector2::x(), Vector2::y()]
         .iter()
         .filter_map(|d| fit::apply_homography(h, &(c + d)).map(|p| (p - at).norm()))
-        .fold(0.0f64, f64::max) as f32;
+        .fold(0.0f64, f64::max);
+    let sane = scale.is_finite()
+        && scale > 0.0
+        && local > scale / MAX_SCALE_RATIO
+        && local < scale * MAX_SCALE_RATIO;
     let mm = MIN_AIM_ERROR_MM.max(AIM_SPREADS * t.spread_mm);
-    (units_per_mm.is_finite() && units_per_mm > 0.0).then_some(units_per_mm * mm)
+    sane.then_some(scale as f32 * mm)
 }
 
 #[cfg(test)]
@@ -272,14 +315,24 @@ mod tests {
                 c
             })
             .collect();
-        let t = TargetTouch::from_frames(target(1.0, 2.0), &frames);
+        let t = TargetTouch::from_frames(target(1.0, 2.0), &frames, &[]);
         assert_eq!((t.seen, t.frames), (7, 8));
         let c = t.contact.unwrap_or_default();
         assert!((c - finger).norm() <= 3.5, "{c:?}");
         assert_eq!(t.value_mm, 9.0);
+        // A knuckle held in every frame, higher up, is not the touch; a
+        // place seen while nothing touched is none either.
+        let mut knuckle = frames.clone();
+        for c in knuckle.iter_mut() {
+            c.push((Vector2::new(140.0, 60.0), 40.0));
+        }
+        let t = TargetTouch::from_frames(target(1.0, 2.0), &knuckle, &[]);
+        assert_eq!(t.value_mm, 9.0);
+        let t = TargetTouch::from_frames(target(1.0, 2.0), &knuckle, &[finger]);
+        assert_eq!((t.value_mm, t.seen), (40.0, 8));
         // Specks alone are no touch.
         let specks: Vec<Vec<_>> = frames.iter().map(|c| vec![c[0]]).collect();
-        let t = TargetTouch::from_frames(target(1.0, 2.0), &specks);
+        let t = TargetTouch::from_frames(target(1.0, 2.0), &specks, &[]);
         assert!(t.contact.is_none() && t.seen == 1);
         assert!(t.to_string().contains("1 of 8 frames"), "{t}");
     }
