@@ -6,9 +6,11 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 use omnisurf_core::bspline::BSplineSurface;
-use omnisurf_core::surface::{BackgroundPixel, BandSpec, DepthNoise};
+use omnisurf_core::surface::{BackgroundPixel, BandSpec, DepthNoise, Grid};
 use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceModel, SurfaceThresholds};
 use serde::{Deserialize, Serialize};
+
+use crate::sample_mask::SampleMask;
 
 use crate::calib_file::{
     CameraSection, HomographySection, Mode, Placement, PlaneSection, SensorCalibration,
@@ -57,6 +59,10 @@ pub struct SurfaceSection {
     /// The background model's file, relative to the calibration file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub background_file: Option<String>,
+    /// Samples where nothing is detected (things lying on the surface when
+    /// it was calibrated): `[row, first column, last column]` of the grid.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub masked: Vec<[u16; 3]>,
 }
 
 /// What a surface calibration measured, kept in the file for reference.
@@ -80,6 +86,7 @@ impl SensorCalibration {
         surface: &BSplineSurface,
         figures: Figures,
         background_file: Option<String>,
+        mask: &SampleMask,
     ) -> Self {
         let t = &calib.thresholds;
         let (du, dv) = surface.degree();
@@ -127,6 +134,7 @@ impl SensorCalibration {
                 touch_margin_mm: t.touch_margin_mm,
                 release_margin_mm: t.release_margin_mm,
                 background_file,
+                masked: mask.runs().to_vec(),
             }),
         }
     }
@@ -160,10 +168,25 @@ impl SensorCalibration {
         })
     }
 
+    /// Where a surface sensor detects nothing, checked against its grid;
+    /// the error names the field.
+    pub fn sample_mask(&self) -> Result<SampleMask, String> {
+        let s = self.surface_section()?;
+        let grid = Grid::new(self.camera.width, self.camera.height, s.stride).ok_or_else(|| {
+            format!(
+                "sensor {}: field `surface.stride`: must be positive",
+                self.id
+            )
+        })?;
+        SampleMask::from_runs(s.masked.clone(), grid)
+            .map_err(|e| format!("sensor {}: field `surface.masked`: {e}", self.id))
+    }
+
     /// The core's surface calibration, checked; the error names the field.
     pub fn to_surface_core(&self) -> Result<SurfaceCalibration, String> {
         let s = self.surface_section()?;
         let surface = self.bspline()?;
+        self.sample_mask()?;
         let intrinsics = self.checked_intrinsics()?;
         let Placement {
             to_surface,
@@ -368,6 +391,7 @@ mod tests {
                     targets: 9,
                 },
                 background_file,
+                &SampleMask::from_runs(vec![[0, 0, 3], [5, 2, 4]], calib.grid().unwrap()).unwrap(),
             )],
         }
     }
@@ -470,6 +494,11 @@ mod tests {
         });
         assert!(
             err.contains("surface field `grid`") && err.contains("capacity"),
+            "{err}"
+        );
+        let err = refused(|t| replace_line(t, "masked", "masked = [[0, 0, 3], [5, 4, 2]]"));
+        assert!(
+            err.contains("field `surface.masked`") && err.contains("run 1 [5, 4, 2]"),
             "{err}"
         );
         let err = refused(|t| replace_line(t, "tip_points", "tip_points = 0"));

@@ -21,6 +21,7 @@ use crate::calib_file::PlaneSection;
 use crate::calibrate::{fail, median, workspace_polygon, CalibrateError};
 use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
+use crate::sample_mask::SampleMask;
 use crate::surface_region::{find_region, REGION_STEP};
 use crate::targets::{fit_homography, TargetTouch, TouchList};
 
@@ -111,6 +112,8 @@ pub struct SurfaceReport {
     /// The region of the surface: grid samples kept / that read the empty
     /// surface, and the pieces the view fell into.
     pub region: (usize, usize, usize),
+    /// Detection grid samples masked (things lying on the surface) / all.
+    pub masked: (usize, usize),
     /// What was seen of each target's touch.
     pub touches: Vec<TargetTouch>,
 }
@@ -125,6 +128,12 @@ impl std::fmt::Display for SurfaceReport {
             100.0 * kept as f64 / valid.max(1) as f64,
             valid - kept,
             pieces.saturating_sub(1)
+        )?;
+        writeln!(
+            f,
+            "masked: {} of {} detection samples, where the empty surface stands in the band \
+             (things lying on it)",
+            self.masked.0, self.masked.1
         )?;
         writeln!(
             f,
@@ -165,6 +174,8 @@ pub struct SurfaceCalibrated {
     pub plane: PlaneSection,
     /// What was measured.
     pub report: SurfaceReport,
+    /// Where nothing is detected.
+    pub mask: SampleMask,
 }
 
 /// Buffers of a surface map, owned, for [`SurfaceMap`] to borrow.
@@ -177,10 +188,11 @@ pub struct MapBuffers {
 }
 
 impl MapBuffers {
-    /// Fills the buffers for `calib`.
+    /// Fills the buffers for `calib`, nothing detected where `mask` says.
     pub fn new(
         calib: &SurfaceCalibration,
         background: Option<&[BackgroundPixel]>,
+        mask: &SampleMask,
     ) -> Result<Self, String> {
         let grid = calib
             .grid()
@@ -190,6 +202,7 @@ impl MapBuffers {
             depths: vec![SurfaceDepth::default(); grid.len()],
         };
         fill_map(calib, background, &mut b.bands, &mut b.depths).map_err(|e| e.to_string())?;
+        mask.apply(&mut b.bands, grid.cols);
         Ok(b)
     }
 
@@ -414,8 +427,18 @@ pub fn calibrate_surface(
     };
 
     // 4. The targets: the lowest fingertip of each held frame.
+    let unmasked = MapBuffers::new(&provisional, background.as_deref(), &SampleMask::default())
+        .map_err(fail("surface map"))?;
+    let mask = SampleMask::of_objects(
+        grid,
+        &unmasked.bands,
+        &per_pixel,
+        w,
+        min_count,
+        camera.depth_unit_mm,
+    );
     let buffers =
-        MapBuffers::new(&provisional, background.as_deref()).map_err(fail("surface map"))?;
+        MapBuffers::new(&provisional, background.as_deref(), &mask).map_err(fail("surface map"))?;
     let mut detector: SurfaceDetector = SurfaceDetector::new(provisional.clone(), buffers.map(), 0)
         .map_err(|e| fail("surface map")(e.to_string()))?;
     // What looks like a fingertip while nothing touches (an object lying
@@ -502,7 +525,7 @@ pub fn calibrate_surface(
     .new_checked()
     .map_err(|e| fail("calibration")(e.to_string()))?;
     // What `run` fills from the file must fill.
-    MapBuffers::new(&calib, background.as_deref()).map_err(fail("check"))?;
+    MapBuffers::new(&calib, background.as_deref(), &mask).map_err(fail("check"))?;
     let report = SurfaceReport {
         valid_pixels: valid,
         fit_rms_mm: fitted.rms_mm,
@@ -515,6 +538,7 @@ pub fn calibrate_surface(
         homography_rms_px: rms as f32,
         workspace_vertices: calib.workspace.vertices().len(),
         region: (region.len(), region.valid, region.pieces),
+        masked: (mask.len(), grid.len()),
         touches,
     };
     let plane = PlaneSection {
@@ -528,5 +552,6 @@ pub fn calibrate_surface(
         background,
         plane,
         report,
+        mask,
     })
 }

@@ -339,7 +339,7 @@ pub(crate) fn score_session(
     pictures: Option<&Path>,
     on_frame: &mut dyn FnMut(u32, &[TouchEvent]),
 ) -> Result<Counts, String> {
-    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref())?;
+    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref(), &cal.mask)?;
     let mut pipeline: SurfacePipeline =
         SurfacePipeline::new(cal.calib.clone(), buffers.map(), 0).map_err(|e| e.to_string())?;
     let mm_per_px = rig.display.mm_per_px;
@@ -608,7 +608,7 @@ fn residual_picture(
     ])
     .map_err(|e| e.to_string())?;
     full.workspace = everywhere;
-    let Ok(maps) = MapBuffers::new(&full, None) else {
+    let Ok(maps) = MapBuffers::new(&full, None, &Default::default()) else {
         return Ok(());
     };
     let mut canvas = Canvas::new(u32::from(w), u32::from(h), [0, 0, 40]);

@@ -23,6 +23,7 @@ pub mod live;
 pub mod picture;
 pub mod record;
 pub mod run;
+pub mod sample_mask;
 pub mod scenarios;
 pub mod sensors;
 pub mod stream;

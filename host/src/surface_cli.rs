@@ -95,6 +95,7 @@ pub fn calibrate(
             targets: cal.report.targets.0 as u32,
         },
         background_file,
+        &cal.mask,
     );
     CalibrationFile {
         version: crate::calib_file::VERSION,
@@ -120,6 +121,7 @@ pub fn load(
     let here = |e: String| format!("{}: {e}", path.display());
     let calib = sensor.to_surface_core().map_err(here)?;
     let background = sensor.load_background(path)?;
-    let maps = MapBuffers::new(&calib, background.as_deref()).map_err(here)?;
+    let mask = sensor.sample_mask().map_err(here)?;
+    let maps = MapBuffers::new(&calib, background.as_deref(), &mask).map_err(here)?;
     Ok((calib, maps))
 }
