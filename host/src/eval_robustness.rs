@@ -49,7 +49,7 @@ use crate::scenarios::from_sim;
 /// (the calibration's default, as a user would record).
 const EMPTY_FRAMES: u32 = 30;
 /// Seconds of the scored session per rig.
-const SESSION_S: f32 = 20.0;
+const SESSION_S: f32 = 15.0;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -66,6 +66,9 @@ pub struct RobustOptions {
     pub surfaces: Vec<SurfaceKind>,
     /// Run the lateral rigs.
     pub lateral: bool,
+    /// Leave out some of what makes the rigs hard (`room`, `objects`,
+    /// `noise`; see `RandomRig::without`).
+    pub without: Vec<String>,
 }
 
 /// One rig's outcome.
@@ -325,9 +328,10 @@ fn surface_rig_outcome(
     seed: u64,
     out: &Path,
     keep: bool,
+    without: &[&str],
 ) -> RigOutcome {
     let t0 = Instant::now();
-    let r = random_surface_rig(kind, seed);
+    let r = random_surface_rig(kind, seed).without(without);
     let mut o = RigOutcome {
         kind: kind.name().into(),
         index,
@@ -404,9 +408,15 @@ fn sensitivity_session(r: &RandomRig, seed: u64) -> SimScenario {
 }
 
 /// Runs one lateral rig.
-fn lateral_rig_outcome(index: usize, seed: u64, out: &Path, keep: bool) -> RigOutcome {
+fn lateral_rig_outcome(
+    index: usize,
+    seed: u64,
+    out: &Path,
+    keep: bool,
+    without: &[&str],
+) -> RigOutcome {
     let t0 = Instant::now();
-    let r = random_lateral_rig(seed);
+    let r = random_lateral_rig(seed).without(without);
     let mut o = RigOutcome {
         kind: "lateral".into(),
         index,
@@ -471,8 +481,8 @@ fn lateral_rig_outcome(index: usize, seed: u64, out: &Path, keep: bool) -> RigOu
         let pipeline = Pipeline::new(calib, 0).map_err(|e| format!("session: {e}"))?;
         let pictures = out.join("pictures").join(format!("lateral-{index}"));
         std::fs::create_dir_all(&pictures).map_err(|e| e.to_string())?;
-        // Localisation: 16 targets held.
-        let loc = omnisurf_sim::random::random_targets(&r, 4, 4, seed ^ 0x10C);
+        // Localisation: 9 targets held (3x3 at 10-90 % of the workspace).
+        let loc = omnisurf_sim::random::random_targets(&r, 3, 3, seed ^ 0x10C);
         let mut loc = from_sim("targets", loc);
         let ev = events_of(&mut loc, &pipeline)?;
         let l = localisation(&mut loc, &ev, &pictures)?;
@@ -693,6 +703,13 @@ fn summarise(kind: &str, outcomes: &[&RigOutcome], figures: &[(&str, bool)]) -> 
 /// Runs the evaluation on all cores (one rig per core at a time).
 pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
     let t0 = Instant::now();
+    if let Some(w) = options
+        .without
+        .iter()
+        .find(|w| !["room", "objects", "noise"].contains(&w.as_str()))
+    {
+        return Err(format!("--without: `{w}` is none of room, objects, noise"));
+    }
     let out = &options.out;
     std::fs::create_dir_all(out.join("pictures")).map_err(|e| format!("{}: {e}", out.display()))?;
     #[derive(Clone, Copy)]
@@ -709,6 +726,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
             jobs.push(Job::Surface(k, i));
         }
     }
+    let without: Vec<&str> = options.without.iter().map(String::as_str).collect();
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, RigOutcome)>> = Mutex::new(Vec::new());
     let threads = std::thread::available_parallelism()
@@ -728,6 +746,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
                         rig_seed(options.seed, "lateral", i),
                         out,
                         options.keep_recordings,
+                        &without,
                     ),
                     Job::Surface(k, i) => surface_rig_outcome(
                         k,
@@ -735,6 +754,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
                         rig_seed(options.seed, k.name(), i),
                         out,
                         options.keep_recordings,
+                        &without,
                     ),
                 };
                 eprintln!(

@@ -395,7 +395,7 @@ pub(crate) fn score_session(
                 .collect();
             let fingers: Vec<_> = truth.contacts.iter().filter(|t| t.in_workspace).collect();
             let tip_pixels: BTreeMap<u32, u32> =
-                tip_pixels(&rig, &session.scene(i), session.noise.projector_offset_mm)
+                tip_pixels(rig, &session.scene(i), session.noise.projector_offset_mm)
                     .into_iter()
                     .collect();
             let pos: Vec<(f32, f32)> = fingers.iter().map(|t| (t.u, t.v)).collect();

@@ -237,6 +237,9 @@ enum Command {
         /// Robustness: write each rig's calibration session to OUT/KIND-I/.
         #[arg(long)]
         keep_recordings: bool,
+        /// Robustness: leave out room, objects and/or noise (comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        without: Vec<String>,
     },
     /// Benchmark the core pipelines against a plain copy of what they read.
     Bench {
@@ -683,6 +686,7 @@ fn execute(command: Command) -> Result<(), String> {
             surfaces,
             rigs,
             keep_recordings,
+            without,
         } => {
             let (json, table, name) = match method {
                 Evaluation::Robustness => {
@@ -699,6 +703,7 @@ fn execute(command: Command) -> Result<(), String> {
                             keep_recordings,
                             lateral: surfaces.is_empty() || surfaces.iter().any(|s| s == "lateral"),
                             surfaces: kinds,
+                            without,
                         },
                     )?;
                     let json = serde_json::to_string_pretty(&report);

@@ -38,14 +38,50 @@ pub struct RandomRig {
     pub rig: Rig,
     /// The renderer's sensor model.
     pub noise: Noise,
-    /// The sensor effects after it.
-    pub extra: SensorExtra,
+    /// The sensor effects after it (`None`: off).
+    pub extra: Option<SensorExtra>,
     /// The surface type (surface method), `None` for a lateral rig.
     pub kind: Option<SurfaceKind>,
     /// The seed it was drawn from.
     pub seed: u64,
     /// What was drawn, one line.
     pub description: String,
+}
+
+impl RandomRig {
+    /// The same rig without some of what makes it hard, for finding out
+    /// what does: `room` (no floor, walls or table sides, the table as large
+    /// as the view), `objects` (nothing on the table), `noise` (the preset
+    /// sensor model, [`Noise::default`], and no extra effects).
+    pub fn without(mut self, what: &[&str]) -> Self {
+        if what.contains(&"room") {
+            self.rig.room.planes.clear();
+            self.rig.room.table_thickness_mm = 0.0;
+            let s = &mut self.rig.surface;
+            let y_min = s.y_min;
+            (s.x_min, s.x_max, s.y_min, s.y_max) = (
+                s.x_min.min(-4000.0),
+                s.x_max.max(4000.0),
+                s.y_min.min(-4000.0),
+                s.y_max.max(6000.0),
+            );
+            if self.kind.is_none() {
+                // The lateral rig: the surface from the camera on.
+                s.y_min = y_min;
+            }
+        }
+        if what.contains(&"objects") {
+            self.rig.room.objects.clear();
+        }
+        if what.contains(&"noise") {
+            self.noise = Noise::default();
+            self.extra = None;
+        }
+        if !what.is_empty() {
+            self.description += &format!(" (without {})", what.join(", "));
+        }
+        self
+    }
 }
 
 /// Which sensor a rig has.
@@ -384,7 +420,7 @@ pub fn random_surface_rig(kind: SurfaceKind, seed: u64) -> RandomRig {
     RandomRig {
         rig,
         noise,
-        extra,
+        extra: Some(extra),
         kind: Some(kind),
         seed,
         description,
@@ -476,7 +512,7 @@ pub fn random_lateral_rig(seed: u64) -> RandomRig {
     RandomRig {
         rig,
         noise,
-        extra,
+        extra: Some(extra),
         kind: None,
         seed,
         description,
@@ -535,7 +571,7 @@ fn secs(x: f64) -> u32 {
 
 /// Applies the rig's sensor to a scenario built on its rig.
 fn finish(r: &RandomRig, scen: Scenario) -> Scenario {
-    scen.with_noise(r.noise).with_extra(Some(r.extra))
+    scen.with_noise(r.noise).with_extra(r.extra)
 }
 
 /// The calibration session a user records with a randomised rig:
@@ -579,15 +615,71 @@ pub fn random_surface_calibration(r: &RandomRig, empty_frames: u32, seed: u64) -
 }
 
 /// The lateral calibration session with a randomised rig: `empty_frames`
-/// empty frames, a trace of the workspace (its boundary inset 3 % and a
-/// serpentine) touching, then 13 targets held 20 frames each (a 3x3 grid
-/// at 10, 50 and 90 % plus four at 30/70 %), lifted 60–80 mm between
-/// them; a closed hand pointing one 14–20 mm finger.
+/// empty frames, then 13 targets held 20 frames each (a 3x3 grid at 10, 50
+/// and 90 % of the workspace's bounding box plus four at 30/70 %, pulled
+/// inside the workspace), lifted 60–80 mm between them, by a closed hand
+/// pointing one 14–20 mm finger 30–70° to the surface.
 pub fn random_lateral_calibration(r: &RandomRig, empty_frames: u32, seed: u64) -> Scenario {
-    let base = crate::scenario::calibration(&r.rig, seed);
-    let mut shifted = base.delayed(empty_frames);
-    shifted.name = format!("calibration-{}", r.rig.name);
-    finish(r, shifted.with_fingertips(TIP_RADIUS_MM, seed))
+    let mut s = Script::new(r.rig.clone(), seed, 0xCA1_0002);
+    s.frame = empty_frames;
+    let mut fr: Vec<(f64, f64)> = Vec::new();
+    for fv in [0.1, 0.5, 0.9] {
+        for fu in [0.1, 0.5, 0.9] {
+            fr.push((fu, fv));
+        }
+    }
+    fr.extend([(0.3, 0.3), (0.7, 0.3), (0.7, 0.7), (0.3, 0.7)]);
+    held_targets(&mut s, &fr, 60.0..80.0, 10);
+    let name = format!("calibration-{}", r.rig.name);
+    finish(r, s.finish(&name, seed, 4))
+}
+
+/// A point at fractions (fu, fv) of the workspace's bounding box, pulled
+/// towards its centre until inside the workspace.
+fn workspace_point(rig: &Rig, fu: f64, fv: f64) -> (f64, f64) {
+    let (x0, x1, y0, y1) = rig.workspace_bounds();
+    let (cx, cy) = rig.workspace_centre();
+    let (mut x, mut y) = (
+        f64::from(x0) + fu * f64::from(x1 - x0),
+        f64::from(y0) + fv * f64::from(y1 - y0),
+    );
+    for _ in 0..30 {
+        if rig.workspace_contains(x as f32, y as f32) {
+            break;
+        }
+        x = 0.85 * x + 0.15 * f64::from(cx);
+        y = 0.85 * y + 0.15 * f64::from(cy);
+    }
+    (x, y)
+}
+
+/// One touch held 20 frames on each point (fractions of the workspace's
+/// bounding box), by one closed hand, lifted `lift` mm between them.
+fn held_targets(s: &mut Script, fr: &[(f64, f64)], lift: core::ops::Range<f64>, descend: u32) {
+    let shape = random_shape(&mut s.rng, HandStyle::Closed);
+    let base_yaw = s.random_yaw(20.0);
+    let base_pitch: f64 = s.rng.gen_range(30.0..70.0);
+    for (k, &(fu, fv)) in fr.iter().enumerate() {
+        let (x, y) = workspace_point(&s.rig, fu, fv);
+        let pose = Pose {
+            x,
+            y,
+            h: 0.0,
+            yaw: base_yaw + s.rng.gen_range(-10.0..10.0),
+            pitch: (base_pitch + s.rng.gen_range(-8.0..8.0)).clamp(30.0, 70.0),
+        };
+        let up = s.rng.gen_range(lift.clone());
+        let mut t = s.track(shape, 0, 1, 0.0);
+        t.key(s.frame + 4, pose.with_h(up), Ease::Smooth);
+        t.then(descend, pose, Ease::Linear);
+        let hs = t.end();
+        t.then(19, pose, Ease::Smooth);
+        let he = t.end();
+        t.then(descend, pose.with_h(up), Ease::Smooth);
+        s.push_target(hs, he, x, y, 0.0, k as u32);
+        s.frame = t.end() + 1;
+        s.tracks.push(t);
+    }
 }
 
 /// Touches held 20 frames on an `nu` x `nv` grid of targets at 10–90 % of
@@ -596,51 +688,16 @@ pub fn random_lateral_calibration(r: &RandomRig, empty_frames: u32, seed: u64) -
 /// 14–20 mm finger, lifted 45–70 mm between them: the localisation test.
 pub fn random_targets(r: &RandomRig, nu: u32, nv: u32, seed: u64) -> Scenario {
     let mut s = Script::new(r.rig.clone(), seed, 0x7A6_0001);
-    let shape = random_shape(&mut s.rng, HandStyle::Closed);
-    let base_yaw = s.random_yaw(20.0);
-    let base_pitch: f64 = s.rng.gen_range(30.0..70.0);
-    let (x0, x1, y0, y1) = r.rig.workspace_bounds();
-    let mut k = 0;
+    let mut fr = Vec::new();
     for j in 0..nv {
         for i in 0..nu {
-            let fu = 0.1 + 0.8 * f64::from(i) / f64::from((nu - 1).max(1));
-            let fv = 0.1 + 0.8 * f64::from(j) / f64::from((nv - 1).max(1));
-            let (mut x, mut y) = (
-                f64::from(x0) + fu * f64::from(x1 - x0),
-                f64::from(y0) + fv * f64::from(y1 - y0),
-            );
-            if !r.rig.workspace_contains(x as f32, y as f32) {
-                // Towards the centre until inside.
-                let (cx, cy) = r.rig.workspace_centre();
-                for _ in 0..20 {
-                    x = 0.8 * x + 0.2 * f64::from(cx);
-                    y = 0.8 * y + 0.2 * f64::from(cy);
-                    if r.rig.workspace_contains(x as f32, y as f32) {
-                        break;
-                    }
-                }
-            }
-            let pose = Pose {
-                x,
-                y,
-                h: 0.0,
-                yaw: base_yaw + s.rng.gen_range(-10.0..10.0),
-                pitch: (base_pitch + s.rng.gen_range(-8.0..8.0)).clamp(30.0, 70.0),
-            };
-            let lift = s.rng.gen_range(45.0..70.0);
-            let mut t = s.track(shape, 0, 1, 0.0);
-            t.key(s.frame + 4, pose.with_h(lift), Ease::Smooth);
-            t.then(8, pose, Ease::Linear);
-            let hs = t.end();
-            t.then(19, pose, Ease::Smooth);
-            let he = t.end();
-            t.then(8, pose.with_h(lift), Ease::Smooth);
-            s.push_target(hs, he, x, y, 0.0, k);
-            k += 1;
-            s.frame = t.end() + 1;
-            s.tracks.push(t);
+            fr.push((
+                0.1 + 0.8 * f64::from(i) / f64::from((nu - 1).max(1)),
+                0.1 + 0.8 * f64::from(j) / f64::from((nv - 1).max(1)),
+            ));
         }
     }
+    held_targets(&mut s, &fr, 45.0..70.0, 8);
     let name = format!("targets-{}", r.rig.name);
     finish(r, s.finish(&name, seed, 4))
 }
@@ -655,26 +712,13 @@ pub fn random_sensitivity(r: &RandomRig, heights_mm: &[f32], seed: u64) -> Scena
     let shape = random_shape(&mut s.rng, HandStyle::Closed);
     let base_yaw = s.random_yaw(20.0);
     let base_pitch: f64 = s.rng.gen_range(30.0..70.0);
-    let (x0, x1, y0, y1) = r.rig.workspace_bounds();
-    let (cx, cy) = r.rig.workspace_centre();
     let mut heights: Vec<f64> = heights_mm.iter().map(|&h| f64::from(h)).collect();
     heights.sort_by(|a, b| b.total_cmp(a));
     let mut k = 0;
     for j in 0..4 {
         for i in 0..4 {
-            let fu = 0.2 + 0.2 * f64::from(i);
-            let fv = 0.2 + 0.2 * f64::from(j);
-            let (mut x, mut y) = (
-                f64::from(x0) + fu * f64::from(x1 - x0),
-                f64::from(y0) + fv * f64::from(y1 - y0),
-            );
-            for _ in 0..20 {
-                if r.rig.workspace_contains(x as f32, y as f32) {
-                    break;
-                }
-                x = 0.8 * x + 0.2 * f64::from(cx);
-                y = 0.8 * y + 0.2 * f64::from(cy);
-            }
+            let (x, y) =
+                workspace_point(&s.rig, 0.2 + 0.2 * f64::from(i), 0.2 + 0.2 * f64::from(j));
             let pose = Pose {
                 x,
                 y,
@@ -750,12 +794,13 @@ pub fn random_session(r: &RandomRig, duration_s: f32, seed: u64) -> (Scenario, V
     while s.frame < total {
         let first_finger = s.next_finger_id();
         let start = s.frame;
-        let kind = match cycle % 6 {
+        let kind = match cycle % 7 {
             0 => touch_part(&mut s),
-            1 => taps_part(&mut s, cycle),
+            1 => taps_part(&mut s, 0),
             2 => hover_part(&mut s),
             3 => double_tap_part(&mut s),
-            4 => fast_drag_part(&mut s),
+            4 => taps_part(&mut s, 1 + (cycle / 7) % 3),
+            5 => fast_drag_part(&mut s),
             _ => two_hands_part(&mut s),
         };
         cycle += 1;
@@ -801,10 +846,15 @@ fn touch_part(s: &mut Script) -> PartKind {
     PartKind::Touch
 }
 
-fn taps_part(s: &mut Script, cycle: u32) -> PartKind {
-    // Alternate the rates and lifts so every session has each.
-    let per_min = if (cycle / 6) % 2 == 0 { 120.0 } else { 80.0 };
-    let lift = if (cycle / 12) % 2 == 0 {
+fn taps_part(s: &mut Script, variant: u32) -> PartKind {
+    // Variant 0: 120 a minute lifting 1–2 cm (the figure the evaluation
+    // reports); then 80 lifting 1–2 cm, 120 lifting 7–8 cm, 80 lifting 7–8 cm.
+    let per_min = if variant.is_multiple_of(2) {
+        120.0
+    } else {
+        80.0
+    };
+    let lift = if (variant / 2).is_multiple_of(2) {
         s.rng.gen_range(10.0..20.0)
     } else {
         s.rng.gen_range(70.0..80.0)
@@ -1013,15 +1063,15 @@ mod tests {
         let r = random_surface_rig(SurfaceKind::Flat, 1);
         let (scen, parts) = random_session(&r, 40.0, 2);
         for want in 0..6 {
-            assert!(parts.iter().any(|p| match (want, p.kind) {
-                (0, PartKind::Touch) => true,
-                (1, PartKind::Taps { .. }) => true,
-                (2, PartKind::Hover) => true,
-                (3, PartKind::DoubleTap) => true,
-                (4, PartKind::FastDrag { .. }) => true,
-                (5, PartKind::TwoHands) => true,
-                _ => false,
-            }));
+            assert!(parts.iter().any(|p| matches!(
+                (want, p.kind),
+                (0, PartKind::Touch)
+                    | (1, PartKind::Taps { .. })
+                    | (2, PartKind::Hover)
+                    | (3, PartKind::DoubleTap)
+                    | (4, PartKind::FastDrag { .. })
+                    | (5, PartKind::TwoHands)
+            )));
         }
         for p in &parts {
             if let PartKind::Taps { count, lift_mm, .. } = p.kind {

@@ -180,8 +180,8 @@ struct FingerSlot {
 /// One hand from its first key to its last.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Track {
-    pub(crate) shape: HandShape,
-    pub(crate) first_slot: u8,
+    shape: HandShape,
+    first_slot: u8,
     pub(crate) curled: bool,
     fingers: Vec<FingerSlot>,
     keys: Vec<Key>,
@@ -406,44 +406,6 @@ impl Scenario {
         if let Some(extra) = &self.extra {
             extra.apply(&self.rig, out, self.frame_seed(i));
         }
-    }
-
-    /// The same script with other fingertips: per hand, a fingertip
-    /// 2 × `tip_radius_mm` wide (drawn uniformly from the range,
-    /// deterministic from `seed` and the hand: tracks of one hand keep one
-    /// size), the knuckle 1–2.5 mm wider or as it was.
-    pub fn with_fingertips(mut self, tip_radius_mm: core::ops::Range<f32>, seed: u64) -> Self {
-        for t in &mut self.tracks {
-            let sh = &t.shape;
-            let id = u64::from(sh.finger_length_mm.to_bits())
-                ^ (u64::from(sh.palm_half_mm[2].to_bits()) << 32)
-                ^ u64::from(sh.forearm_length_mm.to_bits()).rotate_left(17);
-            let mut rng = SmallRng::seed_from_u64(mix64(seed ^ mix64(0x7419 ^ id)));
-            let r = if tip_radius_mm.is_empty() {
-                tip_radius_mm.start
-            } else {
-                rng.gen_range(tip_radius_mm.clone())
-            };
-            t.shape.tip_radius_mm = r;
-            t.shape.base_radius_mm = t.shape.base_radius_mm.max(r + rng.gen_range(1.0..2.5));
-        }
-        self
-    }
-
-    /// The same script `frames` frames later: the first `frames` frames see
-    /// no hands (the empty surface).
-    pub fn delayed(mut self, frames: u32) -> Self {
-        for t in &mut self.tracks {
-            for k in &mut t.keys {
-                k.frame += frames;
-            }
-        }
-        for t in &mut self.targets {
-            t.frame_start += frames;
-            t.frame_end += frames;
-        }
-        self.n_frames += frames;
-        self
     }
 
     /// The same script with more sensor effects (see [`Scenario::extra`]).

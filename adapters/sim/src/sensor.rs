@@ -66,38 +66,68 @@ fn hash(key: u64, i: u64) -> u64 {
     mix64(key ^ mix64(i.wrapping_add(0x5E45_0000)))
 }
 
-/// A Gaussian field on nodes `block` px apart, interpolated.
+/// Gaussian nodes `block` px apart (interpolated bilinearly between them):
+/// the per-frame field plus the fixed one.
 struct Field {
     nodes: Vec<f32>,
     nx: usize,
+    /// Per column: left node and weight of the right one.
+    cols: Vec<(usize, f32)>,
     block: f32,
 }
 
 impl Field {
-    fn new(key: u64, w: usize, h: usize, block: f32, sigma: f32) -> Self {
+    /// Bilinear interpolation of independent nodes has a smaller variance
+    /// in between (down to 1/4 at cell centres); nodes are scaled so the
+    /// average variance is sigma².
+    fn new(keys: [(u64, f32); 2], w: usize, h: usize, block: f32) -> Self {
         let block = block.max(1.0);
         let nx = (w as f32 / block).ceil() as usize + 2;
         let ny = (h as f32 / block).ceil() as usize + 2;
-        // Bilinear interpolation of independent nodes has a smaller variance
-        // in between (down to 1/4 at cell centres); scale the nodes so the
-        // average variance is sigma².
-        let k = sigma / (4.0f32 / 9.0).sqrt();
-        let nodes = (0..nx * ny)
-            .map(|i| k * gauss(hash(key, i as u64)))
+        let scale = 1.0 / (4.0f32 / 9.0).sqrt();
+        let mut nodes = vec![0.0f32; nx * ny];
+        for (key, sigma) in keys {
+            if sigma > 0.0 {
+                for (i, n) in nodes.iter_mut().enumerate() {
+                    *n += scale * sigma * gauss(hash(key, i as u64));
+                }
+            }
+        }
+        let cols = (0..w)
+            .map(|x| {
+                let f = x as f32 / block;
+                let i = f as usize;
+                (i, f - i as f32)
+            })
             .collect();
-        Self { nodes, nx, block }
+        Self {
+            nodes,
+            nx,
+            cols,
+            block,
+        }
     }
 
-    #[inline]
-    fn at(&self, x: usize, y: usize) -> f32 {
-        let fx = x as f32 / self.block;
-        let fy = y as f32 / self.block;
-        let (ix, iy) = (fx as usize, fy as usize);
-        let (tx, ty) = (fx - ix as f32, fy - iy as f32);
-        let g = |i: usize, j: usize| self.nodes.get(j * self.nx + i).copied().unwrap_or(0.0);
-        let top = g(ix, iy) * (1.0 - tx) + g(ix + 1, iy) * tx;
-        let bottom = g(ix, iy + 1) * (1.0 - tx) + g(ix + 1, iy + 1) * tx;
-        top * (1.0 - ty) + bottom * ty
+    /// Fills `row` with the field along image row `y`, using `blend`
+    /// (`nx` long) for the nodes of the row.
+    fn row(&self, y: usize, row: &mut [f32], blend: &mut [f32]) {
+        let f = y as f32 / self.block;
+        let iy = f as usize;
+        let ty = f - iy as f32;
+        let n0 = self.nodes.get(iy * self.nx..(iy + 1) * self.nx);
+        let n1 = self.nodes.get((iy + 1) * self.nx..(iy + 2) * self.nx);
+        let (Some(n0), Some(n1)) = (n0, n1) else {
+            row.fill(0.0);
+            return;
+        };
+        for ((b, &a0), &a1) in blend.iter_mut().zip(n0).zip(n1) {
+            *b = a0 + ty * (a1 - a0);
+        }
+        for (o, &(ix, tx)) in row.iter_mut().zip(&self.cols) {
+            let a = blend.get(ix).copied().unwrap_or(0.0);
+            let b = blend.get(ix + 1).copied().unwrap_or(a);
+            *o = a + tx * (b - a);
+        }
     }
 }
 
@@ -114,92 +144,110 @@ impl SensorExtra {
         }
         let unit_mm = rig.depth_unit_mm.max(1e-6);
         let key = mix64(seed ^ 0x0005_E450_0000_0001);
-        // Flying pixels and edge losses, from the frame as rendered.
+        // Flying pixels and edge losses, from the frame as rendered: per
+        // pixel, the largest neighbour across a jump.
         if self.flying > 0.0 || self.edge_drop > 0.0 {
-            let src = out.to_vec();
-            let thr = self.edge_mm / unit_mm;
+            let thr = (self.edge_mm / unit_mm).max(0.0) as i32;
+            let mut far = vec![0u16; w * h];
+            let jump =
+                |a: u16, b: u16| a != 0 && b != 0 && (i32::from(a) - i32::from(b)).abs() > thr;
             for y in 0..h {
-                for x in 0..w {
-                    let i = y * w + x;
-                    let z = f32::from(src[i]);
-                    if z <= 0.0 {
-                        continue;
+                let row = &out[y * w..(y + 1) * w];
+                for x in 0..w - 1 {
+                    let (a, b) = (row[x], row[x + 1]);
+                    if jump(a, b) {
+                        let i = y * w + x;
+                        far[i] = far[i].max(b);
+                        far[i + 1] = far[i + 1].max(a);
                     }
-                    // The farther neighbour across a jump, if any.
-                    let mut far = 0.0f32;
-                    for (nx, ny) in [
-                        (x.wrapping_sub(1), y),
-                        (x + 1, y),
-                        (x, y.wrapping_sub(1)),
-                        (x, y + 1),
-                    ] {
-                        if nx < w && ny < h {
-                            let n = f32::from(src[ny * w + nx]);
-                            if n > 0.0 && (n - z).abs() > thr && n > far {
-                                far = n;
-                            }
+                }
+                if y + 1 < h {
+                    let next = &out[(y + 1) * w..(y + 2) * w];
+                    for x in 0..w {
+                        let (a, b) = (row[x], next[x]);
+                        if jump(a, b) {
+                            let i = y * w + x;
+                            far[i] = far[i].max(b);
+                            far[i + w] = far[i + w].max(a);
                         }
                     }
-                    if far <= 0.0 {
-                        continue;
-                    }
-                    let r = unit(hash(key ^ 0xF1, i as u64));
-                    if r < self.edge_drop {
-                        out[i] = 0;
-                    } else if r < self.edge_drop + self.flying {
-                        let t = unit(hash(key ^ 0xF2, i as u64));
-                        out[i] = (z + t * (far - z)).round().max(1.0) as u16;
-                    }
+                }
+            }
+            for (i, (o, &f)) in out.iter_mut().zip(&far).enumerate() {
+                if f == 0 {
+                    continue;
+                }
+                let r = unit(hash(key ^ 0xF1, i as u64));
+                if r < self.edge_drop {
+                    *o = 0;
+                } else if r < self.edge_drop + self.flying {
+                    let t = unit(hash(key ^ 0xF2, i as u64));
+                    let (z, f) = (f32::from(*o), f32::from(f));
+                    *o = (z + t * (f - z) + 0.5).max(1.0) as u16;
                 }
             }
         }
         // Correlated disparity noise, offset, quantisation.
         let bf = self.baseline_focal.max(1.0);
-        let frame_field = (self.correlated_px > 0.0)
-            .then(|| Field::new(key ^ 0xC0, w, h, self.block_px, self.correlated_px));
-        let fixed_field = (self.fixed_px > 0.0).then(|| {
+        let field = (self.correlated_px > 0.0 || self.fixed_px > 0.0).then(|| {
             Field::new(
-                mix64(self.seed ^ 0xF1_0ED),
+                [
+                    (key ^ 0xC0, self.correlated_px),
+                    (mix64(self.seed ^ 0xF1_0ED), self.fixed_px),
+                ],
                 w,
                 h,
                 self.block_px,
-                self.fixed_px,
             )
         });
         let offset = self.offset_px * gauss(hash(key, 0x0FF5E7));
-        let quant = self
-            .disparity
-            .map(|d| d.baseline_mm * d.focal_px / d.step_px.max(1e-6));
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                if out[i] == 0 {
-                    continue;
-                }
-                let z = f32::from(out[i]) * unit_mm;
-                let mut dd = offset;
-                if let Some(f) = &frame_field {
-                    dd += f.at(x, y);
-                }
-                if let Some(f) = &fixed_field {
-                    dd += f.at(x, y);
-                }
-                // Disparity bf / z; an error dd moves depth by -z² dd / bf.
-                let d = bf / z + dd;
-                if d <= 0.0 {
-                    out[i] = 0;
-                    continue;
-                }
-                let mut zn = bf / d;
-                if let Some(k) = quant {
-                    let level = (k / zn).round();
-                    if level < 1.0 {
-                        out[i] = 0;
-                        continue;
+        let step = self.disparity.map(|d| d.step_px.max(1e-6));
+        // Disparity of each depth unit, and depth units of each level.
+        let top = out.iter().copied().max().unwrap_or(0);
+        let disparity: Vec<f32> = (0..=top)
+            .map(|d| bf / (f32::from(d) * unit_mm).max(1e-3))
+            .collect();
+        let low = out.iter().copied().filter(|&d| d > 0).min().unwrap_or(1);
+        let max_level = step.map_or(0, |s| {
+            ((disparity.get(usize::from(low)).copied().unwrap_or(0.0) + 2.0) / s + 2.0).min(1e6)
+                as usize
+        });
+        let level_units: Vec<u16> = match step {
+            Some(s) => (0..=max_level)
+                .map(|l| {
+                    if l == 0 {
+                        0
+                    } else {
+                        ((bf / (l as f32 * s)) / unit_mm + 0.5).clamp(1.0, 65535.0) as u16
                     }
-                    zn = k / level;
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        let mut noise_row = vec![0.0f32; w];
+        let mut blend = vec![0.0f32; field.as_ref().map_or(0, |f| f.nx)];
+        let inv_step = step.map(|s| 1.0 / s);
+        for (y, row) in out.chunks_mut(w).enumerate().take(h) {
+            match &field {
+                Some(f) => f.row(y, &mut noise_row, &mut blend),
+                None => noise_row.fill(0.0),
+            }
+            for (o, &n) in row.iter_mut().zip(&noise_row) {
+                if *o == 0 {
+                    continue;
                 }
-                out[i] = (zn / unit_mm).round().clamp(1.0, 65535.0) as u16;
+                let d = disparity.get(usize::from(*o)).copied().unwrap_or(0.0) + offset + n;
+                if d <= 0.0 {
+                    *o = 0;
+                    continue;
+                }
+                *o = match inv_step {
+                    Some(k) => {
+                        let level = (d * k + 0.5) as usize;
+                        level_units.get(level).copied().unwrap_or(0)
+                    }
+                    None => ((bf / d) / unit_mm + 0.5).clamp(1.0, 65535.0) as u16,
+                };
             }
         }
         // Dropout clusters.
