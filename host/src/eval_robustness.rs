@@ -156,13 +156,14 @@ const LATERAL_FIGURES: [(&str, bool); 8] = [
     ("taps 120/min 1-2 cm separate", true),
     ("calibration H RMS px", false),
 ];
-const SURFACE_FIGURES: [(&str, bool); 6] = [
+const SURFACE_FIGURES: [(&str, bool); 7] = [
     ("F1 seen fingertips", true),
     ("hovers >= 10 mm called touch", false),
     ("error mean mm", false),
     ("episode F1", true),
     ("taps 120/min 1-2 cm separate", true),
     ("calibration fit RMS mm", false),
+    ("calibration H RMS px", false),
 ];
 
 fn rig_seed(seed: u64, kind: &str, i: usize) -> u64 {
@@ -373,6 +374,10 @@ fn surface_rig_outcome(
         o.calibration = Some(cal.report.to_string().replace('\n', "; "));
         o.figures
             .insert("calibration fit RMS mm".into(), cal.report.fit_rms_mm);
+        o.figures.insert(
+            "calibration H RMS px".into(),
+            f64::from(cal.report.homography_rms_px),
+        );
         let (session, parts) = random_session(&r, SESSION_S, seed ^ 0x5E5);
         let mut events = Vec::new();
         let pictures = out.join("pictures");

@@ -404,13 +404,14 @@ pub fn random_surface_rig(kind: SurfaceKind, seed: u64) -> RandomRig {
         objects,
     };
     let description = format!(
-        "{} surface, {:?} sensor, camera {:.0} mm away {:.0}° off vertical from azimuth {:.0}°, roll {:.1}°; workspace {:.0} x {:.0} mm; table corners in view {}; floor {:.0} mm below; {} objects",
+        "{} surface, {:?} sensor, camera {:.0} mm away {:.0}° off vertical from azimuth {:.0}°, roll {:.1}°; fingers pointing at yaw {:.0}°; workspace {:.0} x {:.0} mm; table corners in view {}; floor {:.0} mm below; {} objects",
         kind.name(),
         sensor,
         dist,
         tilt,
         azimuth,
         roll,
+        user_yaw,
         2.0 * hw,
         2.0 * hh,
         table_corners_in_view(&rig),
