@@ -850,3 +850,61 @@ impl RobustEval {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rig(index: usize, f1: Option<f64>, failure: Option<&str>) -> RigOutcome {
+        RigOutcome {
+            kind: "flat".into(),
+            index,
+            seed: index as u64,
+            description: String::new(),
+            calibrated: failure.is_none(),
+            failure: failure.map(String::from),
+            calibration: None,
+            figures: f1
+                .map(|v| BTreeMap::from([("F1 seen fingertips".to_string(), v)]))
+                .unwrap_or_default(),
+            seconds: 0.0,
+            calibration_seconds: 0.0,
+        }
+    }
+
+    #[test]
+    fn summaries_take_the_median_and_the_worst_from_the_bad_end() {
+        let rigs = [
+            rig(0, Some(0.9), None),
+            rig(1, Some(0.5), None),
+            rig(2, None, Some("calibration: no")),
+            rig(3, Some(0.7), None),
+        ];
+        let refs: Vec<&RigOutcome> = rigs.iter().collect();
+        let s = summarise("flat", &refs, &SURFACE_FIGURES);
+        assert_eq!((s.rigs, s.calibrated), (4, 3));
+        assert_eq!(s.failures, vec!["rig 2: calibration: no".to_string()]);
+        let f = &s.figures[0];
+        assert_eq!(f.figure, "F1 seen fingertips");
+        assert!((f.median - 0.7).abs() < 1e-12);
+        assert!((f.worst_5pct - 0.5).abs() < 1e-12 && f.worst_rig == 1);
+        // Lower is better: the worst is the largest.
+        let mut r = rig(4, None, None);
+        r.figures.insert("error mean mm".into(), 9.0);
+        let mut q = rig(5, None, None);
+        q.figures.insert("error mean mm".into(), 2.0);
+        let s = summarise("flat", &[&r, &q], &SURFACE_FIGURES);
+        let f = &s.figures[0];
+        assert_eq!(f.figure, "error mean mm");
+        assert!((f.worst_5pct - 9.0).abs() < 1e-12 && (f.median - 5.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rig_seeds_differ_by_kind_and_index() {
+        let a = rig_seed(1, "flat", 0);
+        assert_ne!(a, rig_seed(1, "flat", 1));
+        assert_ne!(a, rig_seed(1, "curved", 0));
+        assert_ne!(a, rig_seed(2, "flat", 0));
+        assert_eq!(a, rig_seed(1, "flat", 0));
+    }
+}
