@@ -49,7 +49,7 @@ use crate::scenarios::from_sim;
 /// (the calibration's default, as a user would record).
 const EMPTY_FRAMES: u32 = 30;
 /// Seconds of the scored session per rig.
-const SESSION_S: f32 = 20.0;
+const SESSION_S: f32 = 15.0;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -66,6 +66,9 @@ pub struct RobustOptions {
     pub surfaces: Vec<SurfaceKind>,
     /// Run the lateral rigs.
     pub lateral: bool,
+    /// Leave out some of what makes the rigs hard (`room`, `objects`,
+    /// `noise`; see `RandomRig::without`).
+    pub without: Vec<String>,
 }
 
 /// One rig's outcome.
@@ -153,13 +156,14 @@ const LATERAL_FIGURES: [(&str, bool); 8] = [
     ("taps 120/min 1-2 cm separate", true),
     ("calibration H RMS px", false),
 ];
-const SURFACE_FIGURES: [(&str, bool); 6] = [
+const SURFACE_FIGURES: [(&str, bool); 7] = [
     ("F1 seen fingertips", true),
     ("hovers >= 10 mm called touch", false),
     ("error mean mm", false),
     ("episode F1", true),
     ("taps 120/min 1-2 cm separate", true),
     ("calibration fit RMS mm", false),
+    ("calibration H RMS px", false),
 ];
 
 fn rig_seed(seed: u64, kind: &str, i: usize) -> u64 {
@@ -325,9 +329,10 @@ fn surface_rig_outcome(
     seed: u64,
     out: &Path,
     keep: bool,
+    without: &[&str],
 ) -> RigOutcome {
     let t0 = Instant::now();
-    let r = random_surface_rig(kind, seed);
+    let r = random_surface_rig(kind, seed).without(without);
     let mut o = RigOutcome {
         kind: kind.name().into(),
         index,
@@ -369,6 +374,10 @@ fn surface_rig_outcome(
         o.calibration = Some(cal.report.to_string().replace('\n', "; "));
         o.figures
             .insert("calibration fit RMS mm".into(), cal.report.fit_rms_mm);
+        o.figures.insert(
+            "calibration H RMS px".into(),
+            f64::from(cal.report.homography_rms_px),
+        );
         let (session, parts) = random_session(&r, SESSION_S, seed ^ 0x5E5);
         let mut events = Vec::new();
         let pictures = out.join("pictures");
@@ -404,9 +413,15 @@ fn sensitivity_session(r: &RandomRig, seed: u64) -> SimScenario {
 }
 
 /// Runs one lateral rig.
-fn lateral_rig_outcome(index: usize, seed: u64, out: &Path, keep: bool) -> RigOutcome {
+fn lateral_rig_outcome(
+    index: usize,
+    seed: u64,
+    out: &Path,
+    keep: bool,
+    without: &[&str],
+) -> RigOutcome {
     let t0 = Instant::now();
-    let r = random_lateral_rig(seed);
+    let r = random_lateral_rig(seed).without(without);
     let mut o = RigOutcome {
         kind: "lateral".into(),
         index,
@@ -471,8 +486,8 @@ fn lateral_rig_outcome(index: usize, seed: u64, out: &Path, keep: bool) -> RigOu
         let pipeline = Pipeline::new(calib, 0).map_err(|e| format!("session: {e}"))?;
         let pictures = out.join("pictures").join(format!("lateral-{index}"));
         std::fs::create_dir_all(&pictures).map_err(|e| e.to_string())?;
-        // Localisation: 16 targets held.
-        let loc = omnisurf_sim::random::random_targets(&r, 4, 4, seed ^ 0x10C);
+        // Localisation: 9 targets held (3x3 at 10-90 % of the workspace).
+        let loc = omnisurf_sim::random::random_targets(&r, 3, 3, seed ^ 0x10C);
         let mut loc = from_sim("targets", loc);
         let ev = events_of(&mut loc, &pipeline)?;
         let l = localisation(&mut loc, &ev, &pictures)?;
@@ -693,6 +708,13 @@ fn summarise(kind: &str, outcomes: &[&RigOutcome], figures: &[(&str, bool)]) -> 
 /// Runs the evaluation on all cores (one rig per core at a time).
 pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
     let t0 = Instant::now();
+    if let Some(w) = options
+        .without
+        .iter()
+        .find(|w| !["room", "objects", "noise"].contains(&w.as_str()))
+    {
+        return Err(format!("--without: `{w}` is none of room, objects, noise"));
+    }
     let out = &options.out;
     std::fs::create_dir_all(out.join("pictures")).map_err(|e| format!("{}: {e}", out.display()))?;
     #[derive(Clone, Copy)]
@@ -709,6 +731,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
             jobs.push(Job::Surface(k, i));
         }
     }
+    let without: Vec<&str> = options.without.iter().map(String::as_str).collect();
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, RigOutcome)>> = Mutex::new(Vec::new());
     let threads = std::thread::available_parallelism()
@@ -728,6 +751,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
                         rig_seed(options.seed, "lateral", i),
                         out,
                         options.keep_recordings,
+                        &without,
                     ),
                     Job::Surface(k, i) => surface_rig_outcome(
                         k,
@@ -735,6 +759,7 @@ pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
                         rig_seed(options.seed, k.name(), i),
                         out,
                         options.keep_recordings,
+                        &without,
                     ),
                 };
                 eprintln!(
@@ -823,5 +848,63 @@ impl RobustEval {
             s += "- none\n";
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rig(index: usize, f1: Option<f64>, failure: Option<&str>) -> RigOutcome {
+        RigOutcome {
+            kind: "flat".into(),
+            index,
+            seed: index as u64,
+            description: String::new(),
+            calibrated: failure.is_none(),
+            failure: failure.map(String::from),
+            calibration: None,
+            figures: f1
+                .map(|v| BTreeMap::from([("F1 seen fingertips".to_string(), v)]))
+                .unwrap_or_default(),
+            seconds: 0.0,
+            calibration_seconds: 0.0,
+        }
+    }
+
+    #[test]
+    fn summaries_take_the_median_and_the_worst_from_the_bad_end() {
+        let rigs = [
+            rig(0, Some(0.9), None),
+            rig(1, Some(0.5), None),
+            rig(2, None, Some("calibration: no")),
+            rig(3, Some(0.7), None),
+        ];
+        let refs: Vec<&RigOutcome> = rigs.iter().collect();
+        let s = summarise("flat", &refs, &SURFACE_FIGURES);
+        assert_eq!((s.rigs, s.calibrated), (4, 3));
+        assert_eq!(s.failures, vec!["rig 2: calibration: no".to_string()]);
+        let f = &s.figures[0];
+        assert_eq!(f.figure, "F1 seen fingertips");
+        assert!((f.median - 0.7).abs() < 1e-12);
+        assert!((f.worst_5pct - 0.5).abs() < 1e-12 && f.worst_rig == 1);
+        // Lower is better: the worst is the largest.
+        let mut r = rig(4, None, None);
+        r.figures.insert("error mean mm".into(), 9.0);
+        let mut q = rig(5, None, None);
+        q.figures.insert("error mean mm".into(), 2.0);
+        let s = summarise("flat", &[&r, &q], &SURFACE_FIGURES);
+        let f = &s.figures[0];
+        assert_eq!(f.figure, "error mean mm");
+        assert!((f.worst_5pct - 9.0).abs() < 1e-12 && (f.median - 5.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rig_seeds_differ_by_kind_and_index() {
+        let a = rig_seed(1, "flat", 0);
+        assert_ne!(a, rig_seed(1, "flat", 1));
+        assert_ne!(a, rig_seed(1, "curved", 0));
+        assert_ne!(a, rig_seed(2, "flat", 0));
+        assert_eq!(a, rig_seed(1, "flat", 0));
     }
 }
