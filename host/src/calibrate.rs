@@ -227,10 +227,11 @@ pub fn calibrate_lateral(
             }
         }
     });
+    let fixed = TargetTouch::fixed_places(&per_target);
     let mut touches: Vec<TargetTouch> = targets
         .iter()
         .zip(&per_target)
-        .map(|(t, seen)| TargetTouch::from_frames(*t, seen, &[]))
+        .map(|(t, seen)| TargetTouch::from_frames(*t, seen, &fixed))
         .collect();
     let (h, rms) = fit_homography(&mut touches)?;
     let kept: Vec<&TargetTouch> = touches

@@ -451,7 +451,7 @@ pub fn calibrate_surface(
             fixed.extend(detector.fingertips().iter().map(|tip| tip.contact));
         }
     }
-    let mut touches = Vec::with_capacity(targets.len());
+    let mut holds = Vec::with_capacity(targets.len());
     for t in targets {
         // Every frame of the hold but its first and last (the finger
         // settling or leaving).
@@ -477,8 +477,14 @@ pub fn calibrate_surface(
                     .collect::<Vec<_>>(),
             );
         }
-        touches.push(TargetTouch::from_frames(*t, &per_frame, &fixed));
+        holds.push(per_frame);
     }
+    fixed.extend(TargetTouch::fixed_places(&holds));
+    let mut touches: Vec<TargetTouch> = targets
+        .iter()
+        .zip(&holds)
+        .map(|(t, hold)| TargetTouch::from_frames(*t, hold, &fixed))
+        .collect();
     let (hm, rms) = fit_homography(&mut touches)?;
     let kept: Vec<&TargetTouch> = touches
         .iter()

@@ -144,6 +144,31 @@ impl TargetTouch {
         touch
     }
 
+    /// Places seen in the holds of many targets: a thing lying on the
+    /// surface, not a finger, which touches one target at a time. A place
+    /// counts when it is seen in at least a third of the holds (and three).
+    pub fn fixed_places(holds: &[Vec<Vec<(Vector2<f32>, f32)>>]) -> Vec<Vector2<f32>> {
+        let needed = (holds.len() / 3).max(3);
+        let seen_in = |p: &Vector2<f32>| {
+            holds
+                .iter()
+                .filter(|frames| {
+                    frames
+                        .iter()
+                        .flatten()
+                        .any(|(q, _)| (q - p).norm() <= SAME_PLACE_MM)
+                })
+                .count()
+        };
+        let mut fixed: Vec<Vector2<f32>> = Vec::new();
+        for (p, _) in holds.iter().flatten().flatten() {
+            if fixed.iter().all(|q| (q - p).norm() > SAME_PLACE_MM / 2.0) && seen_in(p) >= needed {
+                fixed.push(*p);
+            }
+        }
+        fixed
+    }
+
     /// The target as a display point.
     fn uv(&self) -> Vector2<f64> {
         Vector2::new(f64::from(self.target.u), f64::from(self.target.v))
@@ -335,6 +360,30 @@ mod tests {
         let t = TargetTouch::from_frames(target(1.0, 2.0), &specks, &[]);
         assert!(t.contact.is_none() && t.seen == 1);
         assert!(t.to_string().contains("1 of 8 frames"), "{t}");
+    }
+
+    #[test]
+    fn a_place_in_most_holds_is_fixed_and_each_finger_place_is_not() {
+        let object = Vector2::new(-400.0, 1900.0);
+        let holds: Vec<Vec<Vec<(Vector2<f32>, f32)>>> = (0..9)
+            .map(|i| {
+                let finger = Vector2::new(100.0 * i as f32, 500.0);
+                (0..6)
+                    .map(|f| {
+                        let mut c = vec![(finger, 0.0)];
+                        if f % 2 == 0 {
+                            c.push((object + Vector2::new(f as f32, 0.0), 0.0));
+                        }
+                        c
+                    })
+                    .collect()
+            })
+            .collect();
+        let fixed = TargetTouch::fixed_places(&holds);
+        assert_eq!(fixed.len(), 1, "{fixed:?}");
+        assert!((fixed[0] - object).norm() < 5.0);
+        let t = TargetTouch::from_frames(target(0.0, 0.0), &holds[4], &fixed);
+        assert_eq!(t.contact, Some(Vector2::new(400.0, 500.0)));
     }
 
     fn touch(u: f32, v: f32, contact: Vector2<f32>) -> TargetTouch {
