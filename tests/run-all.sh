@@ -65,5 +65,14 @@ cargo run --release -q -p omnisurf -- demo --out "$demo_dir" >/dev/null
 test -s "$demo_dir/demo.png"
 rm -rf "$demo_dir"
 
+step "eval robustness: one randomised rig of each kind, calibrated and scored (the README's figures: --rigs 50)"
+robustness_dir=$(mktemp -d)
+seed=$((RANDOM % 1000))
+echo "seed $seed"
+cargo run --release -q -p omnisurf -- eval robustness --rigs 1 --seed "$seed" \
+    --out "$robustness_dir" --pictures "$robustness_dir" | tail -n 25
+test -s "$robustness_dir/eval-robustness.json"
+rm -rf "$robustness_dir"
+
 echo
 echo "all test steps passed"

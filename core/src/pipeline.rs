@@ -17,6 +17,9 @@ use crate::geometry::Region;
 use crate::io::FrameInfo;
 use crate::stats::FrameStats;
 use crate::tracker::{Detection, Tracker};
+use crate::tuning::{
+    LIFT_FINGER_DEPTH_MM, LIFT_MIN_BEHIND, LIFT_PROBE_HEIGHTS_MM, LIFT_PROBE_RADIUS_PX,
+};
 use crate::zone::{self, SurfaceGeometry, Zone, ZonePoint};
 
 /// One lateral sensor: frames in, contacts out.
@@ -203,17 +206,6 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         }
     }
 }
-
-/// Heights above P at which [`LateralDetector::view_at`] looks for a
-/// finger, mm: within a resting fingertip (14–20 mm thick).
-const LIFT_PROBE_HEIGHTS_MM: [f32; 2] = [4.0, 9.0];
-/// Pixels either side of each probe.
-const LIFT_PROBE_RADIUS_PX: i32 = 2;
-/// Readings within this of the probe's depth are the finger itself (its
-/// front is up to its radius nearer), mm.
-const LIFT_FINGER_DEPTH_MM: f32 = 25.0;
-/// Readings beyond the probe that show the background, at least.
-const LIFT_MIN_BEHIND: u16 = 12;
 
 /// What [`LateralDetector::view_at`] found.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -31,6 +31,7 @@ use crate::check::positive;
 use crate::config::{COAST_FRAMES, DWELL_FRAMES, MAX_TRACKS};
 use crate::event::{Phase, TouchEvent};
 use crate::kalman::{ConstantVelocity, Noise};
+use crate::tuning::LIFTED_SAME_FINGER_MM;
 
 /// Time step assumed for the first frame and when time stands still or goes
 /// backwards: one frame at 30 fps.
@@ -603,11 +604,6 @@ impl<const N: usize> Tracker<N> {
         pairs
     }
 }
-
-/// A lifted detection pairs only with a touch whose last contact lay
-/// within this distance on the surface, mm: less than the distance between
-/// two fingers side by side.
-const LIFTED_SAME_FINGER_MM: f32 = 15.0;
 
 fn same_finger(a: &Detection, b: &Detection) -> bool {
     let (dx, dy) = (a.x_mm - b.x_mm, a.y_mm - b.y_mm);

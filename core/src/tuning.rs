@@ -1,6 +1,7 @@
-//! Tuning constants of the surface method, in one place: the values the
-//! detector uses that are not fields of [`SurfaceThresholds`] (those a
-//! calibration sets per sensor). Capacities are in [`crate::config`].
+//! Tuning constants, in one place: the values the detectors and the
+//! tracker use that are not fields of a calibration (those a calibration
+//! sets per sensor, such as [`SurfaceThresholds`]). Capacities are in
+//! [`crate::config`].
 //!
 //! Each says what it does and why it has its value. Changing one changes
 //! what is detected: rerun `omnisurf eval surface` and the qemu-mps2
@@ -77,3 +78,23 @@ pub const MAX_SLOPE: f32 = 5.7;
 /// its pixels show it is lower (a one-sided 98 % bound), so a noisy or
 /// curved set does not turn a near hover into a touch.
 pub const DROP_SIGMAS: f32 = 2.0;
+
+// The lateral method: telling a lifted finger from a hidden one.
+
+/// Heights above P at which [`crate::pipeline::LateralDetector::view_at`] looks for a
+/// finger, mm: within a resting fingertip (14–20 mm thick).
+pub const LIFT_PROBE_HEIGHTS_MM: [f32; 2] = [4.0, 9.0];
+/// Pixels either side of each probe.
+pub const LIFT_PROBE_RADIUS_PX: i32 = 2;
+/// Readings within this of the probe's depth are the finger itself (its
+/// front is up to its radius nearer), mm.
+pub const LIFT_FINGER_DEPTH_MM: f32 = 25.0;
+/// Readings beyond the probe that show the background, at least.
+pub const LIFT_MIN_BEHIND: u16 = 12;
+
+// The tracker.
+
+/// A lifted detection pairs only with a touch whose last contact lay
+/// within this distance on the surface, mm: less than the distance between
+/// two fingers side by side.
+pub const LIFTED_SAME_FINGER_MM: f32 = 15.0;

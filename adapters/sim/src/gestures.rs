@@ -11,7 +11,7 @@
 //! | class | script |
 //! |---|---|
 //! | tap | down, 5–8 frames of contact, up |
-//! | double tap | two such taps ≤ 8 mm apart, lifted 30–45 mm for 14–18 frames between |
+//! | double tap | two such taps ≤ 8 mm apart, lifted 30–45 mm and down again within 8–12 frames (270–400 ms: a quick double tap, as people make them; the gap a recogniser allows is 300–500 ms) |
 //! | long press | 1.75–2.2 s of contact |
 //! | touch N (1–5) | N fingers 45–60 mm apart (five: two hands, 3 + 2) down together, 0.7–1.1 s, up together |
 //! | drag | 90–250 mm in 1–3 straight legs at 60–200 mm/s |
@@ -319,7 +319,12 @@ impl Builder<'_> {
         let high = self.approach();
         t.key(self.s.frame, p.with_h(high), Ease::Smooth);
         for k in 0..n {
-            let down = self.s.rng.gen_range(6..10);
+            // A second tap comes down as quickly as the first went up.
+            let down = if k == 0 {
+                self.s.rng.gen_range(6..10)
+            } else {
+                self.s.rng.gen_range(4..7)
+            };
             t.then(down, p, Ease::Linear);
             let contact = self.s.rng.gen_range(5..8);
             t.then(contact, p, Ease::Smooth);
@@ -327,7 +332,7 @@ impl Builder<'_> {
                 let up = self.floor + self.s.rng.gen_range(30.0..45.0);
                 let a: f64 = self.s.rng.gen_range(0.0..std::f64::consts::TAU);
                 let r: f64 = self.s.rng.gen_range(0.0..8.0);
-                t.then(self.s.rng.gen_range(7..10), p.with_h(up), Ease::Smooth);
+                t.then(self.s.rng.gen_range(4..7), p.with_h(up), Ease::Smooth);
                 p.x += r * a.cos();
                 p.y += r * a.sin();
             }
