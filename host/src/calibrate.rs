@@ -21,7 +21,7 @@ use omnisurf_replay::Target;
 use crate::calib_file::PlaneSection;
 use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
-use crate::targets::{fit_homography, TargetTouch};
+use crate::targets::{fit_targets, Hold, TargetTouch};
 
 /// What the operator chooses; everything else is measured.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,7 +208,7 @@ pub fn calibrate_lateral(
     let mut detector: Box<LateralDetector> = Box::new(
         LateralDetector::new(measure(to_surface), 0).map_err(|e| fail("zone")(e.to_string()))?,
     );
-    let mut per_target: Vec<Vec<Vec<(Vector2<f32>, f32)>>> = vec![Vec::new(); targets.len()];
+    let mut per_target: Vec<Hold> = vec![Vec::new(); targets.len()];
     let mut contacts: Vec<Vector2<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, frame| {
         let touching = det.blobs().iter().filter(|b| b.verdict == Verdict::Contact);
@@ -227,24 +227,15 @@ pub fn calibrate_lateral(
             }
         }
     });
-    let fixed = TargetTouch::fixed_places(&per_target);
-    let mut touches: Vec<TargetTouch> = targets
-        .iter()
-        .zip(&per_target)
-        .map(|(t, seen)| TargetTouch::from_frames(*t, seen, &fixed))
-        .collect();
-    let (h, rms) = fit_homography(&mut touches)?;
-    let kept: Vec<&TargetTouch> = touches
-        .iter()
-        .filter(|t| t.contact.is_some() && !t.outlier)
-        .collect();
+    let fitted = fit_targets(targets, &per_target, Vec::new())?;
+    let kept: Vec<&TargetTouch> = fitted.kept().collect();
 
     // The touches define height zero: shift P by their median bottom height.
     let mut bottoms: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let height_offset_mm = median(&mut bottoms).unwrap_or(0.0);
     to_surface.translation.z -= height_offset_mm;
-    let homography =
-        Homography::new_checked(h.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
+    let homography = Homography::new_checked(fitted.homography.cast::<f32>())
+        .map_err(|e| fail("homography")(e.to_string()))?;
     let targets_used = kept.len();
 
     let workspace = workspace_polygon(
@@ -283,10 +274,10 @@ pub fn calibrate_lateral(
         height_offset_mm,
         targets_used,
         targets_given: targets.len(),
-        homography_rms_px: rms as f32,
+        homography_rms_px: fitted.rms as f32,
         workspace_contacts: contacts.len(),
         workspace_vertices: calib.workspace.vertices().len(),
-        touches,
+        touches: fitted.touches,
     };
     Ok((calib, plane_section, report))
 }

@@ -23,7 +23,7 @@ use crate::fit::{self, RansacOptions};
 use crate::frames::Frames;
 use crate::sample_mask::SampleMask;
 use crate::surface_region::{find_region, REGION_STEP};
-use crate::targets::{fit_homography, TargetTouch, TouchList};
+use crate::targets::{fit_targets, TargetTouch, TouchList};
 
 /// The range of τ a fingertip resting on the surface can give, mm: a
 /// little below the surface (noise) up to a thick finger's whole thickness.
@@ -479,23 +479,14 @@ pub fn calibrate_surface(
         }
         holds.push(per_frame);
     }
-    fixed.extend(TargetTouch::fixed_places(&holds));
-    let mut touches: Vec<TargetTouch> = targets
-        .iter()
-        .zip(&holds)
-        .map(|(t, hold)| TargetTouch::from_frames(*t, hold, &fixed))
-        .collect();
-    let (hm, rms) = fit_homography(&mut touches)?;
-    let kept: Vec<&TargetTouch> = touches
-        .iter()
-        .filter(|t| t.contact.is_some() && !t.outlier)
-        .collect();
+    let aimed = fit_targets(targets, &holds, fixed)?;
+    let kept: Vec<&TargetTouch> = aimed.kept().collect();
     let src: Vec<Vector2<f64>> = kept
         .iter()
         .filter_map(|t| t.contact.map(|c| c.cast::<f64>()))
         .collect();
-    let homography =
-        Homography::new_checked(hm.cast::<f32>()).map_err(|e| fail("homography")(e.to_string()))?;
+    let homography = Homography::new_checked(aimed.homography.cast::<f32>())
+        .map_err(|e| fail("homography")(e.to_string()))?;
     let mut distances: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let tau =
         median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
@@ -508,7 +499,7 @@ pub fn calibrate_surface(
             "the touching fingertips were seen {tau:.1} mm from the surface, outside the \
              {MIN_TAU_MM}-{MAX_TAU_MM} mm of a fingertip resting on it (is the empty surface at \
              the start of the recording, --empty-frames, the same surface the targets are on?):{}",
-            TouchList(&touches)
+            TouchList(&aimed.touches)
         )));
     }
 
@@ -541,11 +532,11 @@ pub fn calibrate_surface(
         noise,
         finger_thickness_mm: tau,
         targets: (src.len(), targets.len()),
-        homography_rms_px: rms as f32,
+        homography_rms_px: aimed.rms as f32,
         workspace_vertices: calib.workspace.vertices().len(),
         region: (region.len(), region.valid, region.pieces),
         masked: (mask.len(), grid.len()),
-        touches,
+        touches: aimed.touches,
     };
     let plane = PlaneSection {
         normal: plane.normal.cast::<f32>().into(),

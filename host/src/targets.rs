@@ -16,6 +16,12 @@ use omnisurf_replay::Target;
 use crate::calibrate::{fail, median, CalibrateError};
 use crate::fit;
 
+/// The contacts one frame of a hold showed: each one's place (surface
+/// frame, mm) and the method's value (surface: d*, lateral: bottom height).
+pub type FrameContacts = Vec<(Vector2<f32>, f32)>;
+/// A target's hold: the contacts of each of its frames.
+pub type Hold = Vec<FrameContacts>;
+
 /// Contacts within this distance of each other (mm) are one place.
 const SAME_PLACE_MM: f32 = 15.0;
 /// A place needs contacts in this share of the hold's frames at least.
@@ -61,7 +67,7 @@ impl TargetTouch {
     /// touched, such as an object lying on the surface) are not touches.
     pub fn from_frames(
         target: Target,
-        per_frame: &[Vec<(Vector2<f32>, f32)>],
+        per_frame: &[FrameContacts],
         fixed: &[Vector2<f32>],
     ) -> Self {
         let moving = |p: &Vector2<f32>| fixed.iter().all(|q| (p - q).norm() > SAME_PLACE_MM);
@@ -147,7 +153,7 @@ impl TargetTouch {
     /// Places seen in the holds of many targets: a thing lying on the
     /// surface, not a finger, which touches one target at a time. A place
     /// counts when it is seen in at least a third of the holds (and three).
-    pub fn fixed_places(holds: &[Vec<Vec<(Vector2<f32>, f32)>>]) -> Vec<Vector2<f32>> {
+    pub fn fixed_places(holds: &[Hold]) -> Vec<Vector2<f32>> {
         let needed = (holds.len() / 3).max(3);
         let seen_in = |p: &Vector2<f32>| {
             holds
@@ -220,6 +226,48 @@ impl fmt::Display for TouchList<'_> {
     }
 }
 
+/// The targets' touches found in their holds (per target, per frame of its
+/// hold, the contacts seen: place and the method's value), with `fixed`
+/// places and those seen in many holds left out, and H fitted to them.
+pub fn fit_targets(
+    targets: &[Target],
+    holds: &[Hold],
+    mut fixed: Vec<Vector2<f32>>,
+) -> Result<TargetFit, CalibrateError> {
+    fixed.extend(TargetTouch::fixed_places(holds));
+    let mut touches: Vec<TargetTouch> = targets
+        .iter()
+        .zip(holds)
+        .map(|(t, hold)| TargetTouch::from_frames(*t, hold, &fixed))
+        .collect();
+    let (homography, rms) = fit_homography(&mut touches)?;
+    Ok(TargetFit {
+        touches,
+        homography,
+        rms,
+    })
+}
+
+/// The touches and the homography fitted to them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TargetFit {
+    /// Every target's touch, with its residual and whether H left it out.
+    pub touches: Vec<TargetTouch>,
+    /// H, surface mm to display units.
+    pub homography: Matrix3<f64>,
+    /// RMS residual of the touches kept, display units.
+    pub rms: f64,
+}
+
+impl TargetFit {
+    /// The touches H was fitted to.
+    pub fn kept(&self) -> impl Iterator<Item = &TargetTouch> + '_ {
+        self.touches
+            .iter()
+            .filter(|t| t.contact.is_some() && !t.outlier)
+    }
+}
+
 /// H from the touches that were seen to their targets, by DLT; a touch
 /// further from its target than the bound is left out while more than
 /// [`MIN_TARGETS`] remain, and if any kept one still is, the calibration is
@@ -227,7 +275,7 @@ impl fmt::Display for TouchList<'_> {
 /// over the targets times the larger of [`MIN_AIM_ERROR_MM`] and
 /// [`AIM_SPREADS`] spreads. Returns H and its RMS residual; the touches get
 /// their residuals and outlier marks.
-pub fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64), CalibrateError> {
+fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64), CalibrateError> {
     let seen: Vec<usize> = (0..touches.len())
         .filter(|&i| touches[i].contact.is_some())
         .collect();
@@ -365,7 +413,7 @@ mod tests {
     #[test]
     fn a_place_in_most_holds_is_fixed_and_each_finger_place_is_not() {
         let object = Vector2::new(-400.0, 1900.0);
-        let holds: Vec<Vec<Vec<(Vector2<f32>, f32)>>> = (0..9)
+        let holds: Vec<Hold> = (0..9)
             .map(|i| {
                 let finger = Vector2::new(100.0 * i as f32, 500.0);
                 (0..6)
