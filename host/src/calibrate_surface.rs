@@ -215,32 +215,66 @@ impl MapBuffers {
     }
 }
 
-/// Least squares σ = a + b z² over (depth, spread) pairs, a and b ≥ 0.
+/// Width of the depth bins the noise model is fitted over, mm.
+const NOISE_BIN_MM: f64 = 50.0;
+/// Samples a depth bin needs to count in the noise model.
+const NOISE_BIN_SAMPLES: usize = 16;
+
+/// σ(z) = a + b z², a and b ≥ 0, fitted to the median spread of each
+/// [`NOISE_BIN_MM`] depth bin, weighted by its samples. Medians, because a
+/// few samples on a depth edge or a flying pixel spread by hundreds of mm
+/// and would pull a fit over the samples themselves; the bounds are part
+/// of the fit (a negative a is not clamped after it, which would raise σ
+/// everywhere by what it took off).
 fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
-    let n = pairs.len().max(1) as f64;
-    let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
-    for &(z, s) in pairs {
-        let x = z * z;
-        sx += x;
-        sy += s;
-        sxx += x * x;
-        sxy += x * s;
+    let mut bins: std::collections::BTreeMap<i64, Vec<(f64, f64)>> = Default::default();
+    for &(z, s) in pairs.iter().filter(|(z, s)| z.is_finite() && s.is_finite()) {
+        bins.entry((z / NOISE_BIN_MM).floor() as i64)
+            .or_default()
+            .push((z, s));
     }
-    let den = n * sxx - sx * sx;
-    let (a, b) = if den.abs() > 1e-9 {
-        let b = (n * sxy - sx * sy) / den;
-        ((sy - b * sx) / n, b)
-    } else {
-        (sy / n, 0.0)
+    let median_of = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
     };
-    let (a, b) = if b < 0.0 {
-        (sy / n, 0.0)
-    } else {
-        (a.max(0.0), b)
+    let mut points: Vec<(f64, f64, f64)> = bins
+        .values()
+        .filter(|b| b.len() >= NOISE_BIN_SAMPLES)
+        .map(|b| {
+            let mut z: Vec<f64> = b.iter().map(|p| p.0).collect();
+            let mut s: Vec<f64> = b.iter().map(|p| p.1).collect();
+            (median_of(&mut z), median_of(&mut s), b.len() as f64)
+        })
+        .collect();
+    if points.is_empty() && !pairs.is_empty() {
+        let mut z: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+        let mut s: Vec<f64> = pairs.iter().map(|p| p.1).collect();
+        points.push((median_of(&mut z), median_of(&mut s), 1.0));
+    }
+    let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for &(z, s, w) in &points {
+        let x = z * z;
+        sw += w;
+        sx += w * x;
+        sy += w * s;
+        sxx += w * x * x;
+        sxy += w * x * s;
+    }
+    let den = sw * sxx - sx * sx;
+    let free = (den.abs() > 1e-9 * sxx.max(1.0) * sw.max(1.0)).then(|| {
+        let b = (sw * sxy - sx * sy) / den;
+        ((sy - b * sx) / sw, b)
+    });
+    let (a, b) = match free {
+        Some((a, b)) if a >= 0.0 && b >= 0.0 => (a, b),
+        // The bound a = 0: σ grows as z², through the bins.
+        Some((a, _)) if a < 0.0 && sxx > 0.0 => (0.0, sxy / sxx),
+        // One bin or b < 0: one σ for every depth.
+        _ => (if sw > 0.0 { sy / sw } else { 0.0 }, 0.0),
     };
     DepthNoise {
-        a_mm: a as f32,
-        b_per_mm: b as f32,
+        a_mm: a.max(0.0) as f32,
+        b_per_mm: b.max(0.0) as f32,
     }
 }
 
@@ -551,4 +585,42 @@ pub fn calibrate_surface(
         report,
         mask,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (depth, spread) pairs of a sensor with σ = a + b z² over `range`,
+    /// every 50th sample a flying pixel spread by 300 mm.
+    fn pairs(a: f64, b: f64, range: std::ops::Range<f64>) -> Vec<(f64, f64)> {
+        let n = 4000;
+        (0..n)
+            .map(|i| {
+                let z = range.start + (range.end - range.start) * f64::from(i) / f64::from(n);
+                let jitter = 1.0 + 0.2 * (f64::from(i) * 0.7).sin();
+                let s = if i % 50 == 0 { 300.0 } else { (a + b * z * z) * jitter };
+                (z, s)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_noise_model_follows_the_typical_spread_not_the_edges() {
+        for (a, b, range) in [
+            (0.5, 2e-6, 700.0..1600.0),
+            (0.0, 3e-6, 1100.0..1450.0),
+            (1.0, 0.0, 900.0..1000.0),
+        ] {
+            let noise = noise_model(&pairs(a, b, range.clone()));
+            for z in [range.start, range.end] {
+                let want = a + b * z * z;
+                let got = f64::from(noise.sigma_mm(z as f32));
+                assert!(
+                    (got - want).abs() <= 0.1 * want + 0.05,
+                    "sigma({z}) = {got}, want {want} ({noise:?})"
+                );
+            }
+        }
+    }
 }

@@ -59,14 +59,10 @@ impl Detector<'_> {
         }
     }
 
-    /// A lateral sensor's lifted detections for the touches it no longer
-    /// sees (the surface method sees its lifted fingers in its band).
-    fn lifted(
-        &self,
-        tracker: &Tracker,
-        frame: &DepthFrame<'_>,
-        out: &mut heapless::Vec<Detection, MAX_BLOBS>,
-    ) {
+    /// A lateral sensor's lifted detections for the touches no detection
+    /// in `out` is near (the surface method sees its lifted fingers in its
+    /// band).
+    fn lifted(&self, tracker: &Tracker, frame: &DepthFrame<'_>, out: &mut StepDetections) {
         if let Self::Lateral(d) = self {
             lifted_from_view(d, tracker, frame, out);
         }
@@ -215,10 +211,19 @@ impl<'a> Sensors<'a> {
                 stats.refused.push((*k, e));
                 continue;
             }
-            detector.lifted(&self.tracker, frame, &mut mine);
             add(&mut stats.frames, &frame_stats);
             for d in mine {
                 let _ = found.push(d); // MAX_BLOBS per sensor, MAX_SENSORS sensors
+            }
+        }
+        // A touch is lifted only where no sensor still sees it: judged
+        // against every sensor's detections, not the lifting sensor's own.
+        for (k, frame) in frames {
+            if stats.refused.iter().any(|(r, _)| r == k) {
+                continue;
+            }
+            if let Some(detector) = self.detectors.get(*k) {
+                detector.lifted(&self.tracker, frame, &mut found);
             }
         }
         if stats.refused.len() == frames.len() {

@@ -37,6 +37,11 @@ const AIM_SPREADS: f32 = 4.0;
 /// H's scale at a touch may differ from the overall scale by this factor
 /// (perspective across a surface seen at a slant), not more.
 const MAX_SCALE_RATIO: f64 = 4.0;
+/// A touch this much higher (mm) than the lowest quarter of the targets'
+/// touches is the hand above a fingertip the camera cannot see (a fist's
+/// knuckles), not the tip: resting fingertips differ by a few mm across a
+/// surface, a fist stands a finger's length above its tip.
+const ABOVE_TIPS_MM: f32 = 15.0;
 
 /// What was seen of one target's touch.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,6 +63,8 @@ pub struct TargetTouch {
     pub residual: Option<f32>,
     /// Left out of H: the touch disagrees with the others.
     pub outlier: bool,
+    /// Left out of H: seen [`ABOVE_TIPS_MM`] higher than the other touches.
+    pub above_tips: bool,
 }
 
 impl TargetTouch {
@@ -115,6 +122,7 @@ impl TargetTouch {
             value_mm: 0.0,
             residual: None,
             outlier: false,
+            above_tips: false,
         };
         let Some((seen, _, centre)) = best else {
             return touch;
@@ -208,6 +216,13 @@ impl fmt::Display for TargetTouch {
                 if self.outlier {
                     write!(f, " (left out: disagrees with the others)")?;
                 }
+                if self.above_tips {
+                    write!(
+                        f,
+                        " (left out: far above the other touches, the hand with its fingertip \
+                         hidden from the camera)"
+                    )?;
+                }
                 Ok(())
             }
         }
@@ -240,12 +255,30 @@ pub fn fit_targets(
         .zip(holds)
         .map(|(t, hold)| TargetTouch::from_frames(*t, hold, &fixed))
         .collect();
+    mark_above_tips(&mut touches);
     let (homography, rms) = fit_homography(&mut touches)?;
     Ok(TargetFit {
         touches,
         homography,
         rms,
     })
+}
+
+/// Marks the touches seen [`ABOVE_TIPS_MM`] above the lowest quarter of
+/// them.
+fn mark_above_tips(touches: &mut [TargetTouch]) {
+    let mut values: Vec<f32> = touches
+        .iter()
+        .filter(|t| t.contact.is_some())
+        .map(|t| t.value_mm)
+        .collect();
+    values.sort_by(f32::total_cmp);
+    let Some(&low) = values.get(values.len() / 4) else {
+        return;
+    };
+    for t in touches.iter_mut().filter(|t| t.contact.is_some()) {
+        t.above_tips = t.value_mm > low + ABOVE_TIPS_MM;
+    }
 }
 
 /// The touches and the homography fitted to them.
@@ -264,7 +297,7 @@ impl TargetFit {
     pub fn kept(&self) -> impl Iterator<Item = &TargetTouch> + '_ {
         self.touches
             .iter()
-            .filter(|t| t.contact.is_some() && !t.outlier)
+            .filter(|t| t.contact.is_some() && !t.outlier && !t.above_tips)
     }
 }
 
@@ -277,7 +310,7 @@ impl TargetFit {
 /// their residuals and outlier marks.
 fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64), CalibrateError> {
     let seen: Vec<usize> = (0..touches.len())
-        .filter(|&i| touches[i].contact.is_some())
+        .filter(|&i| touches[i].contact.is_some() && !touches[i].above_tips)
         .collect();
     if seen.len() < MIN_TARGETS {
         return Err(fail("targets")(format!(
@@ -444,7 +477,38 @@ mod tests {
             value_mm: 5.0,
             residual: None,
             outlier: false,
+            above_tips: false,
         }
+    }
+
+    /// Nine targets at 2 display units per mm; where the fingertip was
+    /// hidden at three of them, the fist above it was seen 45 mm higher and
+    /// 50 mm back: those are left out and said, H is the tips'.
+    #[test]
+    fn a_fist_above_a_hidden_tip_is_left_out() {
+        let tips: Vec<TargetTouch> = (0..9)
+            .map(|i| {
+                let (x, y) = ((i % 3) as f32 * 200.0, (i / 3) as f32 * 150.0);
+                touch(2.0 * x + 100.0, 2.0 * y + 50.0, Vector2::new(x, y))
+            })
+            .collect();
+        let mut touches = tips.clone();
+        for t in touches.iter_mut().take(3) {
+            t.contact = t.contact.map(|c| c + Vector2::new(0.0, -50.0));
+            t.value_mm = 50.0;
+        }
+        mark_above_tips(&mut touches);
+        assert_eq!(touches.iter().filter(|t| t.above_tips).count(), 3);
+        assert!(touches[0].to_string().contains("fingertip hidden"), "{}", touches[0]);
+        let (_, rms) = fit_homography(&mut touches).unwrap_or((Matrix3::zeros(), f64::MAX));
+        assert!(rms < 1e-3, "{rms}");
+        // Touches a few mm apart in height are all fingertips.
+        let mut even = tips;
+        for (i, t) in even.iter_mut().enumerate() {
+            t.value_mm = 10.0 + i as f32;
+        }
+        mark_above_tips(&mut even);
+        assert!(even.iter().all(|t| !t.above_tips));
     }
 
     /// Targets at 2 display units per mm; one touch 40 mm off.
