@@ -599,7 +599,11 @@ mod tests {
             .map(|i| {
                 let z = range.start + (range.end - range.start) * f64::from(i) / f64::from(n);
                 let jitter = 1.0 + 0.2 * (f64::from(i) * 0.7).sin();
-                let s = if i % 50 == 0 { 300.0 } else { (a + b * z * z) * jitter };
+                let s = if i % 50 == 0 {
+                    300.0
+                } else {
+                    (a + b * z * z) * jitter
+                };
                 (z, s)
             })
             .collect()

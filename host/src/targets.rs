@@ -499,7 +499,11 @@ mod tests {
         }
         mark_above_tips(&mut touches);
         assert_eq!(touches.iter().filter(|t| t.above_tips).count(), 3);
-        assert!(touches[0].to_string().contains("fingertip hidden"), "{}", touches[0]);
+        assert!(
+            touches[0].to_string().contains("fingertip hidden"),
+            "{}",
+            touches[0]
+        );
         let (_, rms) = fit_homography(&mut touches).unwrap_or((Matrix3::zeros(), f64::MAX));
         assert!(rms < 1e-3, "{rms}");
         // Touches a few mm apart in height are all fingertips.
