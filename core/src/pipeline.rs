@@ -219,10 +219,10 @@ pub enum SpotView {
 }
 
 /// Appends lifted detections for the touches that are down but that no
-/// detection of this frame (`contacts`, this sensor's) is near, where this
-/// sensor sees the background: the finger left (a finger hidden or lost to
-/// dropout coasts instead). With several sensors, each adds its own, and a
-/// merged touch is lifted only when every sensor sees it lifted.
+/// detection of this time step (`contacts`: with several sensors, every
+/// sensor's) is near, where this sensor sees the background: the finger
+/// left (a finger hidden or lost to dropout coasts instead). A touch one
+/// sensor still sees is not lifted by another that sees past it.
 pub fn lifted_from_view<
     const T: usize,
     const P: usize,

@@ -378,8 +378,9 @@ const FINGER_ROWS: f32 = 6.0;
 /// fingertip touches everywhere, so the lowest image rows that fingertips
 /// reach, across the image, lie on the line where touches nearest the camera
 /// appear. L is fitted to the lower envelope of each frame's lowest fingertip
-/// pixel (depth in range, with `TIP_RUN` in-range pixels above it), and τh
-/// reaches the highest of those bottoms plus a few rows of finger.
+/// pixel (depth in range, with `TIP_RUN` in-range pixels above it, none of
+/// them in range in most frames), and τh reaches the highest of those
+/// bottoms plus a few rows of finger.
 pub fn propose_horizon(
     frames: &mut dyn Frames,
     depth_range_mm: (f32, f32),
@@ -394,16 +395,37 @@ pub fn propose_horizon(
         let mm = f32::from(d) * unit;
         d != 0 && mm >= depth_range_mm.0 && mm <= depth_range_mm.1
     };
-    let mut bottoms: Vec<(f32, f32)> = Vec::new();
+    // Pixels in range in most frames are things that stay (an object on
+    // the table, its edge, a wall in range), not fingers, which move on.
+    let mut in_range_frames = vec![0u32; w * h];
+    let mut read = 0u32;
     let mut buf = Vec::new();
     for i in 0..frames.len() {
         if frames.read(i, &mut buf).is_err() || buf.len() < w * h {
             continue;
         }
-        // The frame's lowest pixel that has a run of in-range pixels above it.
+        read += 1;
+        for (n, &d) in in_range_frames.iter_mut().zip(&buf) {
+            *n += u32::from(in_range(d));
+        }
+    }
+    let moving: Vec<bool> = in_range_frames.iter().map(|&n| 2 * n <= read).collect();
+    let mut bottoms: Vec<(f32, f32)> = Vec::new();
+    for i in 0..frames.len() {
+        if frames.read(i, &mut buf).is_err() || buf.len() < w * h {
+            continue;
+        }
+        // The frame's lowest pixel that has a run of in-range pixels above
+        // it, of what moves.
+        let tip = |row: usize, col: usize| {
+            (0..TIP_RUN).all(|k| {
+                let i = (row - k) * w + col;
+                moving[i] && in_range(buf[i])
+            })
+        };
         let lowest = (TIP_RUN..h).rev().find_map(|row| {
             (0..w)
-                .find(|&col| (0..TIP_RUN).all(|k| in_range(buf[(row - k) * w + col])))
+                .find(|&col| tip(row, col))
                 .map(|col| (col as f32, row as f32))
         });
         bottoms.extend(lowest);
