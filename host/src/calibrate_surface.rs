@@ -466,6 +466,7 @@ pub fn calibrate_surface(
     let mask = SampleMask::of_objects(
         grid,
         &unmasked.bands,
+        &unmasked.depths,
         &per_pixel,
         w,
         min_count,

@@ -1,10 +1,12 @@
 //! Samples of the surface method's grid where nothing is detected: where the
-//! empty surface already stood inside the band, that is, things lying on the
-//! surface when it was calibrated (a box, a mug, a cable). Without the mask
-//! such a thing is a hand that never leaves, and its lowest edge a touch
-//! that never ends.
+//! empty surface already stood inside the band, or in the lower half of
+//! the gap below it, that is, things lying on the surface when it was
+//! calibrated (a box, a mug, a cable). Without the mask such a thing is a
+//! hand that never leaves, and its lowest edge a touch that never ends; a
+//! thing just below the band (a cable) enters it with the noise of every
+//! few frames.
 
-use omnisurf_core::surface::{BackgroundPixel, Band, Grid};
+use omnisurf_core::surface::{BackgroundPixel, Band, Grid, SurfaceDepth};
 
 /// Samples grown around each masked one, so the thing's edges (mixed and
 /// flying pixels) are masked too.
@@ -32,12 +34,14 @@ impl SampleMask {
     }
 
     /// The samples of `grid` whose empty-surface depth (`per_pixel`, full
-    /// resolution, read at least `min_count` times) falls in their band,
-    /// with at least one such neighbour (one alone is noise), grown by
-    /// [`GROW`].
+    /// resolution, read at least `min_count` times) stands in their band or
+    /// nearer than half-way from the band's bottom to the surface
+    /// (`depths`), with at least one such neighbour (one alone is noise),
+    /// grown by [`GROW`].
     pub fn of_objects(
         grid: Grid,
         bands: &[Band],
+        depths: &[SurfaceDepth],
         per_pixel: &[BackgroundPixel],
         width: u16,
         min_count: u16,
@@ -49,10 +53,18 @@ impl SampleMask {
                 let (x, y) = grid.pixel((i % cols) as u16, (i / cols) as u16);
                 let b = per_pixel[usize::from(y) * usize::from(width) + usize::from(x)];
                 let raw = b.mean_mm / depth_unit_mm;
+                let standing = |band: &Band| {
+                    let bottom = f32::from(band.near) + f32::from(band.span);
+                    let surface = depths
+                        .get(i)
+                        .map_or(0.0, |s| s.depth_mm / depth_unit_mm)
+                        .max(bottom);
+                    raw >= f32::from(band.near) && raw < (bottom + surface) / 2.0
+                };
                 b.count >= min_count
                     && raw >= 1.0
                     && raw < f32::from(u16::MAX)
-                    && bands.get(i).is_some_and(|band| band.contains(raw as u16))
+                    && bands.get(i).is_some_and(|band| !band.is_empty() && standing(band))
             })
             .collect();
         let at = |c: isize, r: isize| {
@@ -142,6 +154,13 @@ mod tests {
             span: 80,
         };
         let bands = vec![band; grid.len()];
+        let depths = vec![
+            SurfaceDepth {
+                depth_mm: 1000.0,
+                height_per_mm: 1.0,
+            };
+            grid.len()
+        ];
         let mut per_pixel = vec![
             BackgroundPixel {
                 mean_mm: 1000.0,
@@ -154,7 +173,20 @@ mod tests {
         for (c, r) in [(10, 4), (11, 4), (10, 5), (11, 5), (2, 2)] {
             per_pixel[r * 20 + c].mean_mm = 950.0;
         }
-        let mask = SampleMask::of_objects(grid, &bands, &per_pixel, 20, 15, 1.0);
+        // A cable 15 mm up, 5 below the band's bottom, along row 8; a
+        // bump 5 mm up along row 0 is the surface.
+        for c in 0..20 {
+            per_pixel[8 * 20 + c].mean_mm = 985.0;
+            per_pixel[c].mean_mm = 995.0;
+        }
+        let cable = SampleMask::of_objects(grid, &bands, &depths, &per_pixel, 20, 15, 1.0);
+        let runs = cable.runs();
+        assert!(runs.contains(&[6, 0, 19]) && runs.contains(&[9, 0, 19]), "{runs:?}");
+        assert!(cable.runs().iter().all(|r| r[0] >= 2));
+        for c in 0..20 {
+            per_pixel[8 * 20 + c].mean_mm = 1000.0;
+        }
+        let mask = SampleMask::of_objects(grid, &bands, &depths, &per_pixel, 20, 15, 1.0);
         assert_eq!(mask.len(), 6 * 6, "{:?}", mask.runs());
         assert_eq!(mask.runs()[0], [2, 8, 13]);
         let mut applied = bands.clone();
