@@ -4,7 +4,7 @@
 use crate::blob::BlobThresholds;
 use crate::camera::{Intrinsics, IntrinsicsError};
 use crate::check::positive;
-use crate::config::MAX_POLYGON;
+use crate::config::{MAX_MASKED_PLACES, MAX_POLYGON};
 use crate::geometry::{GeometryError, Homography, Polygon, RigidTransform};
 use crate::tracker::{TrackerConfig, TrackerConfigError};
 use crate::zone::{Zone, ZoneError, ZoneSpec};
@@ -28,6 +28,29 @@ pub struct LateralCalibration<const Q: usize = MAX_POLYGON> {
     pub blobs: BlobThresholds,
     /// Tracker settings (τt, dwell, coast).
     pub tracker: TrackerConfig,
+    /// Places on P where nothing is a touch: things that lay in the zone
+    /// while the targets were touched (a cable, a mug's foot), which would
+    /// otherwise be touches that never end.
+    pub masked: heapless::Vec<MaskedPlace, MAX_MASKED_PLACES>,
+}
+
+/// A disc on the surface where nothing is detected.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaskedPlace {
+    /// Centre on P, mm.
+    pub x_mm: f32,
+    /// Centre on P, mm.
+    pub y_mm: f32,
+    /// Radius, mm.
+    pub radius_mm: f32,
+}
+
+impl MaskedPlace {
+    /// Whether (x, y) on P lies inside.
+    pub fn contains(&self, x_mm: f32, y_mm: f32) -> bool {
+        let (dx, dy) = (x_mm - self.x_mm, y_mm - self.y_mm);
+        dx * dx + dy * dy <= self.radius_mm * self.radius_mm
+    }
 }
 
 /// Which part of a calibration is unusable.
@@ -166,6 +189,14 @@ impl<const Q: usize> LateralCalibration<Q> {
         }
         if !positive(b.tip_band_mm) {
             return Err(CalibError::Field("tip_band_mm"));
+        }
+        if !self.masked.iter().all(|m| {
+            m.x_mm.is_finite()
+                && m.y_mm.is_finite()
+                && positive(m.radius_mm)
+                && m.radius_mm <= 1000.0
+        }) {
+            return Err(CalibError::Field("masked"));
         }
         let tracker = self
             .tracker

@@ -15,6 +15,9 @@ pub const MAX_TRACKS: usize = 10;
 pub const MAX_EVENTS: usize = 32;
 /// Vertices of the workspace polygon Q.
 pub const MAX_POLYGON: usize = 16;
+/// Places of a lateral calibration where nothing is detected (things
+/// lying on the surface when it was calibrated).
+pub const MAX_MASKED_PLACES: usize = 8;
 /// Sensors fused into one surface.
 pub const MAX_SENSORS: usize = 4;
 

@@ -131,6 +131,15 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         stats.blobs_dropped = stats.blobs_dropped.saturating_add(dropped);
         for b in &self.blobs {
             let counter = match b.verdict {
+                Verdict::Contact | Verdict::Near | Verdict::Hovering
+                    if self
+                        .calib
+                        .masked
+                        .iter()
+                        .any(|m| m.contains(b.contact.x, b.contact.y)) =>
+                {
+                    &mut stats.masked
+                }
                 Verdict::Contact | Verdict::Near | Verdict::Hovering => {
                     let Some(uv) = self.calib.homography.apply(&b.contact) else {
                         continue;
@@ -434,6 +443,7 @@ mod tests {
             merge_distance_mm: 15.0,
             blobs: BlobThresholds::default(),
             tracker: TrackerConfig::default(),
+            masked: Vec::new(),
         }
     }
 
@@ -489,6 +499,38 @@ mod tests {
             ends += events.iter().filter(|e| e.phase == Phase::End).count();
         }
         assert_eq!(ends, 1);
+    }
+
+    /// A thing that lay in the zone at calibration is masked there: it is
+    /// counted, never a touch; a finger beside it still is.
+    #[test]
+    fn a_masked_place_is_no_touch() {
+        let mut calib = calibration();
+        calib
+            .masked
+            .push(crate::calib::MaskedPlace {
+                x_mm: 0.0,
+                y_mm: 1000.0,
+                radius_mm: 20.0,
+            })
+            .unwrap();
+        let mut p: Pipeline = Pipeline::new(calib, 0).unwrap();
+        let (stats, _) = run(&mut p, &frame_with(&[(28..36, 1000)]), 0);
+        assert_eq!((stats.masked, stats.contacts), (1, 0), "{stats:?}");
+        let (stats, _) = run(&mut p, &frame_with(&[(28..36, 1000), (50..58, 1000)]), 1);
+        assert_eq!((stats.masked, stats.contacts), (1, 1), "{stats:?}");
+        let mut bad = calibration();
+        bad.masked
+            .push(crate::calib::MaskedPlace {
+                x_mm: f32::NAN,
+                y_mm: 0.0,
+                radius_mm: 20.0,
+            })
+            .unwrap();
+        assert_eq!(
+            Pipeline::<MAX_POINTS>::new(bad, 0).err(),
+            Some(CalibError::Field("masked"))
+        );
     }
 
     #[test]

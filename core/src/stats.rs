@@ -25,6 +25,9 @@ pub struct FrameStats {
     pub rejected_hovering: u16,
     /// Blobs with too few points to be a fingertip.
     pub rejected_small: u16,
+    /// Fingertips at a place masked by the calibration (a thing lying on
+    /// the surface).
+    pub masked: u16,
     /// Touching fingertips handed to the tracker.
     pub contacts: u16,
     /// Fingertips within the release height handed to the tracker (they keep

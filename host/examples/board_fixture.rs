@@ -281,7 +281,14 @@ fn fixture_source(
         merge_distance_mm,
         blobs: b,
         tracker: k,
+        masked,
     } = calib;
+    if !masked.is_empty() {
+        return Err(format!(
+            "the calibration masks {} places; the board fixture holds none",
+            masked.len()
+        ));
+    }
     let Intrinsics {
         width: _,
         height: _,
@@ -398,6 +405,7 @@ fn fixture_source(
          merge_distance_mm: {},\n\
          blobs: BlobThresholds {{ min_width_mm: {}, max_width_mm: {}, min_points: {}, touch_height_mm: {}, release_height_mm: {}, tip_band_mm: {} }},\n\
          tracker: TrackerConfig {{ gate: {}, dwell_frames: {}, coast_frames: {}, process_noise: {}, measurement_noise: {} }},\n\
+         masked: heapless::Vec::new(),\n\
          }})\n\
          }}",
         lit(*merge_distance_mm)?,

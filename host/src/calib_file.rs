@@ -9,8 +9,9 @@ use std::path::Path;
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use omnisurf_core::blob::BlobThresholds;
-use omnisurf_core::calib::LateralCalibration;
+use omnisurf_core::calib::{LateralCalibration, MaskedPlace};
 use omnisurf_core::camera::{Distortion, Intrinsics};
+use omnisurf_core::config::MAX_MASKED_PLACES;
 use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
 use omnisurf_core::tracker::TrackerConfig;
 use omnisurf_core::zone::ZoneSpec;
@@ -90,7 +91,7 @@ pub struct CameraSection {
 }
 
 /// `[sensor.zone]`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]
 pub struct ZoneSection {
@@ -100,6 +101,10 @@ pub struct ZoneSection {
     pub max_depth_mm: f32,
     pub band_low_mm: f32,
     pub band_high_mm: f32,
+    /// Places on P where nothing is a touch, `[x, y, radius]` mm: things
+    /// lying in the zone at calibration.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub masked: Vec<[f32; 3]>,
 }
 
 /// `[sensor.plane]`.
@@ -346,6 +351,22 @@ impl SensorCalibration {
             homography,
             workspace,
         } = self.placement()?;
+        let mut masked = heapless::Vec::new();
+        for &[x_mm, y_mm, radius_mm] in &z.masked {
+            masked
+                .push(MaskedPlace {
+                    x_mm,
+                    y_mm,
+                    radius_mm,
+                })
+                .map_err(|_| {
+                    format!(
+                        "sensor {}: zone.masked holds {} places, at most {MAX_MASKED_PLACES}",
+                        self.id,
+                        z.masked.len()
+                    )
+                })?;
+        }
         let calib = LateralCalibration {
             intrinsics,
             zone,
@@ -362,6 +383,7 @@ impl SensorCalibration {
                 tip_band_mm: t.tip_band_mm,
             },
             tracker: self.tracker.config(),
+            masked,
         };
         calib
             .clone()
@@ -393,6 +415,11 @@ impl SensorCalibration {
                 max_depth_mm: z.max_depth_mm,
                 band_low_mm: z.band_low_mm,
                 band_high_mm: z.band_high_mm,
+                masked: calib
+                    .masked
+                    .iter()
+                    .map(|m| [m.x_mm, m.y_mm, m.radius_mm])
+                    .collect(),
             }),
             plane,
             to_surface: TransformSection::of(&calib.to_surface),
@@ -499,6 +526,12 @@ mod tests {
             merge_distance_mm: 15.0,
             blobs: BlobThresholds::default(),
             tracker: TrackerConfig::default(),
+            masked: heapless::Vec::from_slice(&[MaskedPlace {
+                x_mm: -300.0,
+                y_mm: 1200.0,
+                radius_mm: 25.0,
+            }])
+            .unwrap(),
         };
         let plane = PlaneSection {
             normal: [0.0, -1.0, 0.0],

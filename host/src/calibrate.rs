@@ -8,7 +8,8 @@
 
 use nalgebra::{Vector2, Vector3};
 use omnisurf_core::blob::{BlobThresholds, Verdict};
-use omnisurf_core::calib::LateralCalibration;
+use omnisurf_core::calib::{LateralCalibration, MaskedPlace};
+use omnisurf_core::config::MAX_MASKED_PLACES;
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
 use omnisurf_core::nalgebra::Matrix3;
@@ -85,6 +86,11 @@ pub struct LateralReport {
     pub touches: Vec<TargetTouch>,
 }
 
+/// Radius of a masked place around a thing lying in the zone, mm: the
+/// places its blob was seen at lie within 15 mm of it; 10 more for its
+/// edge.
+const MASKED_RADIUS_MM: f32 = 25.0;
+
 /// A calibration that could not be made, naming the step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrateError {
@@ -159,6 +165,7 @@ pub fn calibrate_lateral(
         merge_distance_mm: options.merge_distance_mm,
         blobs: any_height,
         tracker: options.tracker,
+        masked: heapless::Vec::new(),
     };
 
     // Pass 1: the lowest point of the fingertip touching the surface, half a
@@ -254,6 +261,16 @@ pub fn calibrate_lateral(
         merge_distance_mm: options.merge_distance_mm,
         blobs: options.blobs,
         tracker: options.tracker,
+        masked: fitted
+            .fixed
+            .iter()
+            .take(MAX_MASKED_PLACES)
+            .map(|p| MaskedPlace {
+                x_mm: p.x,
+                y_mm: p.y,
+                radius_mm: MASKED_RADIUS_MM,
+            })
+            .collect(),
     };
     calib
         .clone()

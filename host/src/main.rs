@@ -499,6 +499,12 @@ fn execute(command: Command) -> Result<(), String> {
                 "workspace: {} vertices around {} contacts",
                 report.workspace_vertices, report.workspace_contacts
             );
+            for m in &calib.masked {
+                println!(
+                    "masked: a thing lying in the zone at ({:.0}, {:.0}) mm, nothing within {:.0} mm of it is a touch",
+                    m.x_mm, m.y_mm, m.radius_mm
+                );
+            }
             let sensor = SensorCalibration::from_core(
                 0,
                 unit,

@@ -64,7 +64,9 @@ impl SampleMask {
                 b.count >= min_count
                     && raw >= 1.0
                     && raw < f32::from(u16::MAX)
-                    && bands.get(i).is_some_and(|band| !band.is_empty() && standing(band))
+                    && bands
+                        .get(i)
+                        .is_some_and(|band| !band.is_empty() && standing(band))
             })
             .collect();
         let at = |c: isize, r: isize| {
@@ -181,7 +183,10 @@ mod tests {
         }
         let cable = SampleMask::of_objects(grid, &bands, &depths, &per_pixel, 20, 15, 1.0);
         let runs = cable.runs();
-        assert!(runs.contains(&[6, 0, 19]) && runs.contains(&[9, 0, 19]), "{runs:?}");
+        assert!(
+            runs.contains(&[6, 0, 19]) && runs.contains(&[9, 0, 19]),
+            "{runs:?}"
+        );
         assert!(cable.runs().iter().all(|r| r[0] >= 2));
         for c in 0..20 {
             per_pixel[8 * 20 + c].mean_mm = 1000.0;

@@ -261,6 +261,7 @@ pub fn fit_targets(
         touches,
         homography,
         rms,
+        fixed,
     })
 }
 
@@ -290,6 +291,9 @@ pub struct TargetFit {
     pub homography: Matrix3<f64>,
     /// RMS residual of the touches kept, display units.
     pub rms: f64,
+    /// The places of things lying on the surface, no touches (given, and
+    /// seen in many holds).
+    pub fixed: Vec<Vector2<f32>>,
 }
 
 impl TargetFit {

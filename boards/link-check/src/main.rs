@@ -40,6 +40,7 @@ fn run_one_frame() -> Option<usize> {
         merge_distance_mm: 15.0,
         blobs: BlobThresholds::default(),
         tracker: TrackerConfig::default(),
+        masked: heapless::Vec::new(),
     };
     let mut pipeline: Pipeline<256, 8, 4, 8> = Pipeline::new(calib, 0).ok()?;
     let pixels = [1000u16; (WIDTH as usize) * (HEIGHT as usize)];

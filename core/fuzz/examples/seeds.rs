@@ -53,6 +53,7 @@ fn small_calibration() -> Result<LateralCalibration> {
         merge_distance_mm: 15.0,
         blobs: Default::default(),
         tracker: Default::default(),
+        masked: Default::default(),
     })
 }
 

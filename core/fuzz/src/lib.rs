@@ -340,6 +340,7 @@ impl Header {
                 process_noise: self.noise[0],
                 measurement_noise: self.noise[1],
             },
+            masked: heapless::Vec::new(),
         })
     }
 }
