@@ -63,6 +63,21 @@ impl Output {
     }
 }
 
+/// What a sink's queue holds: [`Output`] for the binary links; a link that
+/// sends already encoded records (Zenoh's JSON objects) queues its own type.
+pub trait Item: Send + 'static {
+    /// Whether this item takes a sequence number when pushed.
+    fn is_message(&self) -> bool {
+        true
+    }
+}
+
+impl Item for Output {
+    fn is_message(&self) -> bool {
+        Output::is_message(self)
+    }
+}
+
 /// What a link did with one output.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Delivery {
@@ -86,9 +101,9 @@ pub struct Context {
 
 /// The far side of a sink: runs on the sink's own thread, so it may block
 /// (briefly: the queue fills meanwhile).
-pub trait Link: Send + 'static {
+pub trait Link<T = Output>: Send + 'static {
     /// Delivers one output.
-    fn deliver(&mut self, out: &Output, ctx: &Context) -> Delivery;
+    fn deliver(&mut self, out: &T, ctx: &Context) -> Delivery;
     /// Called when no output came for a while (about every 20 ms): reopen a
     /// port, answer an adapter's commands, etc.
     fn idle(&mut self) {}
@@ -124,8 +139,8 @@ impl SinkStats {
     }
 }
 
-struct Shared {
-    queue: Mutex<VecDeque<(u32, Output)>>,
+struct Shared<T> {
+    queue: Mutex<VecDeque<(u32, T)>>,
     ready: Condvar,
     capacity: usize,
     closed: AtomicBool,
@@ -139,8 +154,8 @@ struct Shared {
     worker_alive: AtomicBool,
 }
 
-impl Shared {
-    fn lock(&self) -> MutexGuard<'_, VecDeque<(u32, Output)>> {
+impl<T> Shared<T> {
+    fn lock(&self) -> MutexGuard<'_, VecDeque<(u32, T)>> {
         self.queue.lock().unwrap_or_else(|e| e.into_inner())
     }
     fn dropped(&self) -> u64 {
@@ -149,9 +164,9 @@ impl Shared {
 }
 
 /// One output behind a bounded queue and a worker thread.
-pub struct Sink {
+pub struct Sink<T = Output> {
     name: String,
-    shared: Arc<Shared>,
+    shared: Arc<Shared<T>>,
     worker: Option<JoinHandle<()>>,
 }
 
@@ -161,9 +176,9 @@ pub const DEFAULT_CAPACITY: usize = 256;
 /// How often an idle worker calls [`Link::idle`].
 pub const IDLE_TICK: Duration = Duration::from_millis(20);
 
-impl Sink {
+impl<T: Item> Sink<T> {
     /// Starts a worker for `link` behind a queue of `capacity` outputs.
-    pub fn spawn<L: Link>(name: &str, link: L, capacity: usize) -> io::Result<Self> {
+    pub fn spawn<L: Link<T>>(name: &str, link: L, capacity: usize) -> io::Result<Self> {
         let capacity = capacity.max(1);
         let shared = Arc::new(Shared {
             queue: Mutex::new(VecDeque::with_capacity(capacity)),
@@ -197,7 +212,7 @@ impl Sink {
 
     /// Queues one output; never blocks. When the queue is full the oldest
     /// output is dropped and counted.
-    pub fn push(&self, out: Output) {
+    pub fn push(&self, out: T) {
         let seq = if out.is_message() {
             self.shared.seq.fetch_add(1, Ordering::Relaxed)
         } else {
@@ -252,7 +267,9 @@ impl Sink {
         self.stop();
         self.stats()
     }
+}
 
+impl<T> Sink<T> {
     fn stop(&mut self) {
         self.shared.closed.store(true, Ordering::SeqCst);
         self.shared.ready.notify_all();
@@ -262,21 +279,21 @@ impl Sink {
     }
 }
 
-impl Drop for Sink {
+impl<T> Drop for Sink<T> {
     fn drop(&mut self) {
         self.stop();
     }
 }
 
-struct AliveGuard<'a>(&'a Shared);
-impl Drop for AliveGuard<'_> {
+struct AliveGuard<'a, T>(&'a Shared<T>);
+impl<T> Drop for AliveGuard<'_, T> {
     fn drop(&mut self) {
         self.0.worker_alive.store(false, Ordering::SeqCst);
         self.0.busy.store(false, Ordering::SeqCst);
     }
 }
 
-fn run<L: Link>(mut link: L, s: &Shared) {
+fn run<T, L: Link<T>>(mut link: L, s: &Shared<T>) {
     let _guard = AliveGuard(s);
     let mut last_idle = Instant::now();
     loop {
