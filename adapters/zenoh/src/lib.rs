@@ -1,0 +1,18 @@
+//! Zenoh for omnisurf: a sink that publishes the JSONL stream's objects
+//! (touches, gestures and commands, status) under a key expression, behind
+//! the same drop-oldest queue as every other link.
+//!
+//! The JSON is made by the program (its one JSONL encoder); this crate only
+//! carries it: the session's configuration (loopback only, no multicast
+//! scouting, unless told otherwise), the publishers, the liveliness token,
+//! and reconnection with backoff when the peer or router is not there.
+
+mod error;
+mod link;
+mod session;
+mod spec;
+
+pub use error::Error;
+pub use link::{spawn, LinkState, Record, Topic};
+pub use session::{open, zenoh_config};
+pub use spec::{Mode, ZenohSpec};

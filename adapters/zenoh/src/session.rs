@@ -1,0 +1,73 @@
+//! The Zenoh configuration a spec stands for, and opening a session.
+//!
+//! Defaults differ from Zenoh's own on purpose: multicast scouting is off
+//! (nothing is sent beyond the endpoints named) and a peer that is given no
+//! `listen=` listens on `tcp/127.0.0.1:0`, not on every interface.
+
+use zenoh::{Config, Session, Wait};
+
+use crate::{Error, Mode, ZenohSpec};
+
+/// The configuration of a session for `spec`.
+pub fn zenoh_config(spec: &ZenohSpec) -> Result<Config, Error> {
+    let mut config = Config::default();
+    let listen = match (spec.mode, spec.listen.is_empty()) {
+        (Mode::Peer, true) => vec!["tcp/127.0.0.1:0".to_owned()],
+        _ => spec.listen.clone(),
+    };
+    let json = |v: &[String]| serde_json::to_string(v).map_err(|e| Error::Config(e.to_string()));
+    let settings = [
+        ("mode", format!("\"{}\"", spec.mode.as_str())),
+        ("connect/endpoints", json(&spec.connect)?),
+        ("listen/endpoints", json(&listen)?),
+        ("scouting/multicast/enabled", "false".to_owned()),
+    ];
+    for (key, value) in &settings {
+        config
+            .insert_json5(key, value)
+            .map_err(|e| Error::Config(format!("{key} = {value}: {e}")))?;
+    }
+    Ok(config)
+}
+
+/// Opens a session. A peer whose `connect=` endpoint is not up yet still
+/// opens (Zenoh keeps trying it in the background); a client without its
+/// router fails here, and the caller retries.
+pub fn open(config: Config) -> Result<Session, Error> {
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| Error::Open(e.to_string()))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn by_default_a_peer_listens_on_loopback_only_and_does_not_scout() {
+        let spec = ZenohSpec::parse("omnisurf/wall").unwrap();
+        let config = zenoh_config(&spec).unwrap();
+        let listen: Vec<String> =
+            serde_json::from_str(&config.get_json("listen/endpoints").unwrap()).unwrap();
+        assert_eq!(listen, ["tcp/127.0.0.1:0"]);
+        assert_eq!(
+            config.get_json("scouting/multicast/enabled").unwrap(),
+            "false"
+        );
+        assert_eq!(config.get_json("mode").unwrap(), "\"peer\"");
+    }
+
+    #[test]
+    fn endpoints_given_are_used() {
+        let spec = ZenohSpec::parse("a,connect=tcp/127.0.0.1:7447,mode=client").unwrap();
+        let config = zenoh_config(&spec).unwrap();
+        let connect: Vec<String> =
+            serde_json::from_str(&config.get_json("connect/endpoints").unwrap()).unwrap();
+        assert_eq!(connect, ["tcp/127.0.0.1:7447"]);
+        let listen: Vec<String> =
+            serde_json::from_str(&config.get_json("listen/endpoints").unwrap()).unwrap();
+        assert!(listen.is_empty());
+        assert!(zenoh_config(&ZenohSpec::parse("a,connect=nonsense").unwrap()).is_err());
+    }
+}
