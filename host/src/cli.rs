@@ -50,11 +50,13 @@ pub enum SinkSpec {
     Tuio(String),
     /// A Linux touchscreen through uinput: the device name (empty: default).
     Uinput(String),
+    /// Zenoh publishers (feature `zenoh`): `KEYEXPR[,options]`.
+    Zenoh(String),
 }
 
 /// Accepted sink forms.
 pub const SINK_FORMS: &str = "jsonl:PATH, jsonl:- (stdout), stdout, serial:PATH[@BAUD], \
-can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT] or uinput[:NAME]";
+can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME] or zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]";
 
 impl std::str::FromStr for SinkSpec {
     type Err = String;
@@ -71,6 +73,7 @@ impl std::str::FromStr for SinkSpec {
             }
             Some(("tuio", rest)) => Ok(Self::Tuio(rest.into())),
             Some(("uinput", name)) => Ok(Self::Uinput(name.into())),
+            Some(("zenoh", rest)) if !rest.is_empty() => Ok(Self::Zenoh(rest.into())),
             _ => Err(format!("unknown sink `{s}`: expected {SINK_FORMS}")),
         }
     }

@@ -54,42 +54,14 @@ impl<W: Write> JsonlWriter<W> {
     /// Writes one touch event; `fingers` is the number of touches down.
     pub fn event(&mut self, e: &TouchEvent, fingers: u16) -> std::io::Result<()> {
         self.line.clear();
-        let _ = write!(
-            self.line,
-            r#"{{"seq":{},"t_us":{},"frame":{},"sensor":{},"kind":"touch","id":{},"phase":"{}","u":{},"v":{},"x_mm":{},"y_mm":{},"height_mm":{},"fingers":{}}}"#,
-            self.seq,
-            e.t_us,
-            e.frame,
-            e.sensor,
-            e.id,
-            e.phase.as_str(),
-            Num(e.u),
-            Num(e.v),
-            Num(e.x_mm),
-            Num(e.y_mm),
-            Num(e.height_mm),
-            fingers
-        );
+        touch_object(&mut self.line, self.seq, e, fingers);
         self.finish_line()
     }
 
     /// Writes one status line.
     pub fn status(&mut self, s: &Status) -> std::io::Result<()> {
         self.line.clear();
-        let _ = write!(
-            self.line,
-            r#"{{"seq":{},"t_us":{},"frame":{},"sensor":{},"kind":"status","health":"{}","fps":{},"frames_dropped":{},"points_dropped":{},"events_dropped":{},"touches":{}}}"#,
-            self.seq,
-            s.t_us,
-            s.frame,
-            s.sensor,
-            s.health.as_str(),
-            Num(s.fps),
-            s.frames_dropped,
-            s.points_dropped,
-            s.events_dropped,
-            s.touches
-        );
+        status_object(&mut self.line, self.seq, s, "");
         self.finish_line()
     }
 
@@ -111,6 +83,45 @@ impl<W: Write> JsonlWriter<W> {
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.out.flush()
     }
+}
+
+/// Appends a touch event's JSON object (no newline) to `line`.
+pub fn touch_object(line: &mut String, seq: u64, e: &TouchEvent, fingers: u16) {
+    let _ = write!(
+        line,
+        r#"{{"seq":{},"t_us":{},"frame":{},"sensor":{},"kind":"touch","id":{},"phase":"{}","u":{},"v":{},"x_mm":{},"y_mm":{},"height_mm":{},"fingers":{}}}"#,
+        seq,
+        e.t_us,
+        e.frame,
+        e.sensor,
+        e.id,
+        e.phase.as_str(),
+        Num(e.u),
+        Num(e.v),
+        Num(e.x_mm),
+        Num(e.y_mm),
+        Num(e.height_mm),
+        fingers
+    );
+}
+
+/// Appends a status JSON object (no newline) to `line`; `extra` is more
+/// members (`,"name":value...`) a link adds about itself, or empty.
+pub fn status_object(line: &mut String, seq: u64, s: &Status, extra: &str) {
+    let _ = write!(
+        line,
+        r#"{{"seq":{},"t_us":{},"frame":{},"sensor":{},"kind":"status","health":"{}","fps":{},"frames_dropped":{},"points_dropped":{},"events_dropped":{},"touches":{}{extra}}}"#,
+        seq,
+        s.t_us,
+        s.frame,
+        s.sensor,
+        s.health.as_str(),
+        Num(s.fps),
+        s.frames_dropped,
+        s.points_dropped,
+        s.events_dropped,
+        s.touches
+    );
 }
 
 /// A float as JSON: two decimals, and `null` for what JSON cannot hold.

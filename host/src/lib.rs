@@ -30,3 +30,5 @@ pub mod stream;
 pub mod surface_cli;
 pub mod surface_region;
 pub mod targets;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_out;

@@ -155,7 +155,8 @@ enum Command {
         #[arg(long)]
         board: Option<PathBuf>,
         /// Where events go, as many as wanted: jsonl:PATH, jsonl:-, stdout,
-        /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME].
+        /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME],
+        /// zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS] (feature zenoh).
         #[arg(long)]
         sink: Vec<SinkSpec>,
         /// Stop at the first bad frame instead of skipping it.
@@ -331,6 +332,14 @@ fn outputs(specs: &[SinkSpec], (width, height): (u32, u32)) -> Result<Outputs, S
                 out.sinks.add(
                     omnisurf_uinput::spawn(config).map_err(|e| format!("uinput:{name}: {e}"))?,
                 );
+            }
+            #[cfg(feature = "zenoh")]
+            SinkSpec::Zenoh(rest) => out.zenoh.add(rest)?,
+            #[cfg(not(feature = "zenoh"))]
+            SinkSpec::Zenoh(rest) => {
+                return Err(format!(
+                    "zenoh:{rest}: this build has no Zenoh (build with --features zenoh)"
+                ))
             }
         }
     }
@@ -629,6 +638,10 @@ fn execute(command: Command) -> Result<(), String> {
                 bar.finish_and_clear();
             }
             for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
+                eprintln!("sink {name}: {stats:?}");
+            }
+            #[cfg(feature = "zenoh")]
+            for (name, stats) in outputs.zenoh.close(std::time::Duration::from_secs(2)) {
                 eprintln!("sink {name}: {stats:?}");
             }
             eprintln!(

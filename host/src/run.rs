@@ -80,6 +80,9 @@ pub struct Outputs {
     pub human: Option<Box<dyn Write>>,
     /// Serial, CAN and TUIO sinks.
     pub sinks: Sinks,
+    /// Zenoh sinks: the JSONL stream's objects, published.
+    #[cfg(feature = "zenoh")]
+    pub zenoh: crate::zenoh_out::ZenohOutputs,
     /// Gesture recognition, if asked for: gestures and the commands they are
     /// bound to go to every output as their own events.
     pub gestures: Option<Gestures>,
@@ -129,6 +132,8 @@ impl Outputs {
             )?;
         }
         self.sinks.push(Output::Touch { event: *e, fingers });
+        #[cfg(feature = "zenoh")]
+        self.zenoh.touch(e, fingers);
         Ok(())
     }
 
@@ -155,6 +160,13 @@ impl Outputs {
                 j.line(|seq| gesture_line(seq, e))?;
                 if let Some(c) = &command {
                     j.line(|seq| command_line(seq, c, &g.map))?;
+                }
+            }
+            #[cfg(feature = "zenoh")]
+            {
+                self.zenoh.gesture(|seq| gesture_line(seq, e));
+                if let Some(c) = &command {
+                    self.zenoh.gesture(|seq| command_line(seq, c, &g.map));
                 }
             }
             if let Some(h) = self.human.as_mut() {
@@ -206,6 +218,8 @@ impl Outputs {
             t_us: status.t_us,
             heartbeat,
         });
+        #[cfg(feature = "zenoh")]
+        self.zenoh.status(status);
     }
 
     fn flush(&mut self) -> std::io::Result<()> {

@@ -1,0 +1,91 @@
+//! The `zenoh:` sinks of a run (feature `zenoh`). Each record is the JSON
+//! object the JSONL stream has for it, made by the same encoders
+//! (`jsonl.rs`, `gestures.rs`), numbered with a counter of the Zenoh stream
+//! (it holds a status at every heartbeat, which the JSONL stream does not),
+//! and queued in front of each Zenoh link like any sink's output.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use omnisurf_core::event::TouchEvent;
+use omnisurf_sinks::{Sink, SinkStats};
+use omnisurf_zenoh::{LinkState, Record, Topic, ZenohSpec};
+
+use crate::jsonl::{status_object, touch_object, Status};
+
+/// Every `zenoh:` sink of a run and the sequence counter they share.
+#[derive(Default)]
+pub struct ZenohOutputs {
+    sinks: Vec<(Sink<Record>, Arc<LinkState>)>,
+    seq: u64,
+}
+
+impl ZenohOutputs {
+    /// Starts the sink `zenoh:{text}`.
+    pub fn add(&mut self, text: &str) -> Result<(), String> {
+        let spec = ZenohSpec::parse(text).map_err(|e| e.to_string())?;
+        let sink = omnisurf_zenoh::spawn(&spec, omnisurf_sinks::DEFAULT_CAPACITY)
+            .map_err(|e| format!("zenoh:{text}: {e}"))?;
+        self.sinks.push(sink);
+        Ok(())
+    }
+
+    /// Queues a touch event.
+    pub fn touch(&mut self, e: &TouchEvent, fingers: u16) {
+        let mut json = String::with_capacity(256);
+        touch_object(&mut json, self.seq, e, fingers);
+        self.push(Topic::Touches, json);
+    }
+
+    /// Queues a gesture or command object, made by `make` from its number.
+    pub fn gesture(&mut self, make: impl FnOnce(u64) -> String) {
+        let json = make(self.seq);
+        self.push(Topic::Gestures, json);
+    }
+
+    /// Queues a status (at the heartbeat rate), each link's with its own
+    /// state: `"link_up"`, `"link_failures"` (sessions that failed to open
+    /// and connections lost) and `"sink_dropped"` (records its queue or link
+    /// lost).
+    pub fn status(&mut self, s: &Status) {
+        if self.sinks.is_empty() {
+            return;
+        }
+        for (sink, state) in &self.sinks {
+            let extra = format!(
+                r#","link_up":{},"link_failures":{},"sink_dropped":{}"#,
+                state.up(),
+                state.failures(),
+                sink.stats().dropped()
+            );
+            let mut json = String::with_capacity(320);
+            status_object(&mut json, self.seq, s, &extra);
+            sink.push(Record {
+                topic: Topic::Status,
+                json,
+            });
+        }
+        self.seq += 1;
+    }
+
+    fn push(&mut self, topic: Topic, json: String) {
+        if let Some(((last, _), rest)) = self.sinks.split_last() {
+            for (sink, _) in rest {
+                sink.push(Record {
+                    topic,
+                    json: json.clone(),
+                });
+            }
+            last.push(Record { topic, json });
+            self.seq += 1;
+        }
+    }
+
+    /// Flushes each sink for at most `timeout` and stops it.
+    pub fn close(&mut self, timeout: Duration) -> Vec<(String, SinkStats)> {
+        self.sinks
+            .drain(..)
+            .map(|(sink, _)| (sink.name().to_owned(), sink.close(timeout)))
+            .collect()
+    }
+}
