@@ -24,8 +24,8 @@ fi
 step "format"
 cargo fmt --all -- --check
 
-step "clippy (workspace, all targets, warnings are errors)"
-cargo clippy --workspace --all-targets --release -- -D warnings
+step "clippy (workspace, all targets, the program with Zenoh, warnings are errors)"
+cargo clippy --workspace --all-targets --release --features omnisurf/zenoh -- -D warnings
 
 step "core builds for a microcontroller (no std, no alloc)"
 cargo build -p omnisurf-core --release --target thumbv7em-none-eabihf
@@ -37,7 +37,7 @@ cargo check --release --target aarch64-unknown-linux-gnu -p omnisurf
 step "firmware: the core on Cortex-M4F and M7 under QEMU, events equal to the host's, budgets kept"
 bash boards/qemu-mps2/run-test.sh
 
-step "robot-controller outputs against real clients (python-can, cantools, pyserial, python-osc over socat)"
+step "robot-controller outputs against real clients (python-can, cantools, pyserial, python-osc over socat; eclipse-zenoh on loopback)"
 bash tests/clients/run.sh
 
 step "kernel tests in a QEMU VM with Debian's kernel: SocketCAN on vcan0, the uinput touchscreen read back from evdev"

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Real third-party client tests of the serial, CAN (SLCAN) and TUIO sinks.
-# Sets up on a fresh machine: socat from apt (as root), and a Python venv at
-# tests/clients/.venv with python-can 4, cantools, pyserial and python-osc.
+# Real third-party client tests of the serial, CAN (SLCAN), TUIO and Zenoh
+# sinks. Sets up on a fresh machine: socat from apt (as root), and a Python
+# venv at tests/clients/.venv with python-can 4, cantools, pyserial,
+# python-osc and eclipse-zenoh 1.10 (the release line of the zenoh crate).
 # Then runs the Rust integration tests that drive those clients. A missing
 # client makes the tests fail, never skip.
 set -euo pipefail
@@ -20,13 +21,15 @@ if ! command -v socat >/dev/null; then
 fi
 
 venv="$here/.venv"
-if ! "$venv/bin/python" -c 'import can, cantools, serial, pythonosc' 2>/dev/null; then
+if ! "$venv/bin/python" -c 'import can, cantools, serial, pythonosc, zenoh' 2>/dev/null; then
     python3 -m venv "$venv"
     "$venv/bin/pip" install -q --disable-pip-version-check \
-        'python-can==4.*' cantools pyserial python-osc
+        'python-can==4.*' cantools pyserial python-osc 'eclipse-zenoh==1.10.*'
 fi
 "$venv/bin/python" -c 'import can, cantools, serial, pythonosc; print("clients: python-can", can.__version__, "cantools", cantools.__version__)'
+"$venv/bin/pip" show eclipse-zenoh | sed -n 's/^Version: /clients: eclipse-zenoh /p'
 
 cargo test --release -p omnisurf-can --test slcan_python --test dbc_agrees --test parsers
 cargo test --release -p omnisurf-serial --test serial_python
 cargo test --release -p omnisurf-tuio --test tuio_python
+cargo test --release -p omnisurf --features zenoh --test zenoh_python

@@ -1,0 +1,209 @@
+//! The `zenoh:` sink against the real Python client (`eclipse-zenoh`,
+//! installed by tests/clients/run.sh): a Python peer listens on a free
+//! loopback port, `omnisurf run` replays a simulated recording with
+//! `--sink zenoh:...,connect=...` and `--sink jsonl:FILE`, and every touch
+//! event must arrive in order, equal to the JSONL stream of the same run.
+#![cfg(feature = "zenoh")]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use serde_json::Value;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "omnisurf {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn line_after<'a>(text: &'a str, label: &str) -> &'a str {
+    text.lines()
+        .find_map(|l| l.strip_prefix(label))
+        .map(str::trim)
+        .unwrap_or_else(|| panic!("no `{label}` in {text}"))
+}
+
+/// A simulated wall calibration, calibrated through the command line.
+fn calibrate(dir: &Path) -> PathBuf {
+    let rec = dir.join("calibration");
+    let rec_s = rec.to_str().unwrap();
+    let sim = ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "calibration-wall",
+        "--seed",
+        "3",
+        "--out",
+        rec_s,
+    ]);
+    let calib = dir.join("calib.toml");
+    ok(&[
+        "calibrate",
+        "--mode",
+        "lateral",
+        "--source",
+        &format!("replay:{rec_s}"),
+        "--horizon",
+        line_after(&sim, "horizon:"),
+        "--zone-rows",
+        line_after(&sim, "zone rows:"),
+        "--depth-range",
+        line_after(&sim, "depth range:"),
+        "--targets",
+        rec.join("targets.csv").to_str().unwrap(),
+        "--out",
+        calib.to_str().unwrap(),
+    ]);
+    calib
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// An object without its `seq` (the Zenoh stream numbers its own records).
+fn without_seq(v: &Value) -> Value {
+    let mut v = v.clone();
+    v.as_object_mut().unwrap().remove("seq");
+    v
+}
+
+#[test]
+fn python_zenoh_receives_every_touch_in_order_equal_to_the_jsonl_stream() {
+    let python = root().join("tests/clients/.venv/bin/python");
+    assert!(
+        python.exists(),
+        "{} is missing: run tests/clients/run.sh (it installs eclipse-zenoh)",
+        python.display()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let rec = dir.path().join("multi2");
+    ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "multi2",
+        "--seed",
+        "11",
+        "--out",
+        rec.to_str().unwrap(),
+    ]);
+
+    let key = format!("omnisurf/test{}", std::process::id());
+    let port = free_port();
+    let mut client = Command::new(&python)
+        .arg(root().join("tests/clients/zenoh_sub.py"))
+        .args([&key, &port.to_string(), "120"])
+        .current_dir(root().join("tests/clients"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(client.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    assert!(line.starts_with("READY"), "zenoh_sub.py said {line:?}");
+
+    let jsonl = dir.path().join("events.jsonl");
+    ok(&[
+        "run",
+        "--source",
+        &format!("replay:{}", rec.display()),
+        "--calib",
+        calib.to_str().unwrap(),
+        "--sink",
+        &format!("zenoh:{key},connect=tcp/127.0.0.1:{port},wait=10000"),
+        "--sink",
+        &format!("jsonl:{}", jsonl.display()),
+    ]);
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    assert!(client.wait().unwrap().success());
+    let got: Value = serde_json::from_str(rest.trim()).unwrap();
+    assert_eq!(got["timed_out"], false, "the liveliness token never went");
+
+    let lines: Vec<Value> = std::fs::read_to_string(&jsonl)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let expected: Vec<Value> = lines
+        .iter()
+        .filter(|l| l["kind"] == "touch")
+        .map(without_seq)
+        .collect();
+    assert!(expected.len() > 50, "the recording has touches");
+
+    let samples = got["samples"].as_array().unwrap();
+    let touches: Vec<Value> = samples
+        .iter()
+        .filter(|s| s["key"] == format!("{key}/touches"))
+        .map(|s| without_seq(&s["payload"]))
+        .collect();
+    assert_eq!(touches.len(), expected.len(), "touch events received");
+    for (i, (g, e)) in touches.iter().zip(&expected).enumerate() {
+        assert_eq!(g, e, "touch event {i}");
+    }
+    // One counter over the Zenoh stream: no gaps, in order.
+    let seqs: Vec<u64> = samples
+        .iter()
+        .map(|s| s["payload"]["seq"].as_u64().unwrap())
+        .collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "sequence numbers count records in order: {seqs:?}"
+    );
+    for s in samples {
+        assert_eq!(s["encoding"], "application/json");
+    }
+    // Status at 10 Hz of frame time (a 30 fps recording: every third frame).
+    let status: Vec<&Value> = samples
+        .iter()
+        .filter(|s| s["key"] == format!("{key}/status"))
+        .map(|s| &s["payload"])
+        .collect();
+    let frames = lines.last().unwrap()["frame"].as_u64().unwrap();
+    let expected_status = frames / 3;
+    assert!(
+        (status.len() as u64).abs_diff(expected_status) <= 2,
+        "{} status records over {frames} frames",
+        status.len()
+    );
+    // A status is made when it is queued: those queued while the session
+    // was still opening say the link is not up yet; once up, it stays up.
+    let up: Vec<bool> = status.iter().map(|s| s["link_up"] == true).collect();
+    let first_up = up.iter().position(|&u| u).expect("the link came up");
+    assert!(up[first_up..].iter().all(|&u| u), "link_up: {up:?}");
+    for s in &status {
+        assert_eq!(s["kind"], "status");
+        assert_eq!(s["link_failures"], 0);
+        assert_eq!(s["sink_dropped"], 0);
+    }
+    // The token came, then went with the node.
+    let kinds: Vec<&str> = got["alive"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["SampleKind.PUT", "SampleKind.DELETE"]);
+}
