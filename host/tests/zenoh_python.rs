@@ -207,3 +207,59 @@ fn python_zenoh_receives_every_touch_in_order_equal_to_the_jsonl_stream() {
         .collect();
     assert_eq!(kinds, ["SampleKind.PUT", "SampleKind.DELETE"]);
 }
+
+#[test]
+fn a_router_that_is_not_there_is_not_fatal() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let rec = dir.path().join("multi2");
+    ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "multi2",
+        "--seed",
+        "11",
+        "--out",
+        rec.to_str().unwrap(),
+    ]);
+    let jsonl = dir.path().join("events.jsonl");
+    // A client whose router is not there cannot open its session; it tries
+    // again with backoff while the run goes on.
+    let key = format!("omnisurf/absent{}", std::process::id());
+    let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args([
+            "run",
+            "--source",
+            &format!("replay:{}", rec.display()),
+            "--calib",
+            calib.to_str().unwrap(),
+            "--sink",
+            &format!(
+                "zenoh:{key},connect=tcp/127.0.0.1:{},mode=client",
+                free_port()
+            ),
+            "--sink",
+            &format!("jsonl:{}", jsonl.display()),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let touches = std::fs::read_to_string(&jsonl)
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains(r#""kind":"touch""#))
+        .count();
+    assert!(touches > 50, "the JSONL sink went on: {touches} touches");
+    let stats = err
+        .lines()
+        .find(|l| l.starts_with(&format!("sink zenoh:{key}:")))
+        .unwrap_or_else(|| panic!("no stats of the zenoh sink in {err}"));
+    assert!(stats.contains("sent: 0,"), "{stats}");
+    assert!(stats.contains("link_up: false"), "{stats}");
+    assert!(
+        !stats.contains("dropped_link: 0,"),
+        "losses are counted: {stats}"
+    );
+}
