@@ -153,6 +153,13 @@ mod tests {
             "uinput:table".parse::<SinkSpec>(),
             Ok(SinkSpec::Uinput("table".into()))
         );
+        assert_eq!(
+            "zenoh:omnisurf/wall,connect=tcp/127.0.0.1:7447".parse::<SinkSpec>(),
+            Ok(SinkSpec::Zenoh(
+                "omnisurf/wall,connect=tcp/127.0.0.1:7447".into()
+            ))
+        );
+        assert!("zenoh:".parse::<SinkSpec>().is_err());
         assert_eq!(size("1024x768"), Ok((1024, 768)));
         assert!(size("1024").is_err());
         assert!("tcp:1"

@@ -35,6 +35,30 @@ fn v4l2_without_the_feature_names_it() {
     assert!(err.contains("--features v4l2"), "{err}");
 }
 
+#[cfg(not(feature = "zenoh"))]
+#[test]
+fn zenoh_without_the_feature_names_it() {
+    let calib = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../core/fuzz/seeds/calib_file/wall.toml"
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args([
+            "run",
+            "--source",
+            "sim:demo",
+            "--calib",
+            calib,
+            "--sink",
+            "zenoh:omnisurf/wall",
+        ])
+        .output()
+        .expect("the omnisurf binary runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--features zenoh"), "{err}");
+}
+
 #[test]
 fn calibrate_refuses_live_sources() {
     let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
