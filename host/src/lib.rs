@@ -9,6 +9,7 @@ pub mod calib_surface;
 pub mod calibrate;
 pub mod calibrate_surface;
 pub mod cli;
+pub mod console;
 pub mod demo;
 pub mod eval;
 pub mod eval_fusion;

@@ -250,6 +250,27 @@ enum Command {
         #[arg(long, value_enum)]
         method: Option<Method>,
     },
+    /// A web console: the live view of one sensor (depth, zone, blobs,
+    /// touches with ids and trails, frame rate, drops), pausing and stepping
+    /// a recording (docs/console.md).
+    Console {
+        /// replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE or openni2:URI.
+        #[arg(long)]
+        source: SourceSpec,
+        /// Calibration file of that sensor (without it only the depth image is shown).
+        #[arg(long)]
+        calib: Option<PathBuf>,
+        /// Address and port to listen on; any address but 127.0.0.1 or ::1
+        /// needs the token printed with the URL.
+        #[arg(long, default_value = omnisurf::console::DEFAULT_LISTEN)]
+        listen: std::net::SocketAddr,
+        /// Display size WxH, pixels (the extent of the touch view).
+        #[arg(long, default_value = "1024x768")]
+        display: String,
+        /// Seed of a sim: source.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// List the live depth sources this build can open (V4L2 nodes, OpenNI2
     /// devices, known USB depth cameras) and the --source for each.
     Devices,
@@ -802,6 +823,19 @@ fn execute(command: Command) -> Result<(), String> {
             }
             Ok(())
         }
+        Command::Console {
+            source,
+            calib,
+            listen,
+            display,
+            seed,
+        } => omnisurf::console::serve(&omnisurf::console::ConsoleOptions {
+            source,
+            calib,
+            listen,
+            display: cli::size(&display)?,
+            seed,
+        }),
         Command::Devices => {
             print!("{}", omnisurf::live::devices_report());
             Ok(())

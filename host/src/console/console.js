@@ -1,0 +1,142 @@
+// The omnisurf console's page: polls the state and the latest picture,
+// draws the touches on the display, and sends pause/play/step.
+"use strict";
+
+const token = new URLSearchParams(location.search).get("token");
+const headers = token ? { "X-Omnisurf-Token": token } : {};
+const palette = ["#e6194b", "#3cb44b", "#ffe119", "#0082c8", "#f58230", "#911eb4", "#46f0f0", "#f032e6"];
+const $ = (id) => document.getElementById(id);
+
+// What the page has done, for people and for the browser test.
+window.omnisurf = { picturesShown: 0, lastPicture: null, touchIds: [], state: null };
+
+async function api(path, options) {
+  const response = await fetch(path, { ...options, headers: { ...headers, ...(options && options.headers) } });
+  if (!response.ok && response.status !== 204) {
+    throw new Error(`${path}: ${response.status} ${await response.text()}`);
+  }
+  return response;
+}
+
+async function control(cmd) {
+  try {
+    await api("/api/control", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ cmd }),
+    });
+    problem(null);
+  } catch (e) {
+    problem(e.message);
+  }
+}
+
+function problem(text) {
+  $("problem").hidden = !text;
+  $("problem").textContent = text || "";
+}
+
+function showStats(s) {
+  const kind = s.method ? `${s.source}, ${s.method} calibration` : `${s.source}, no calibration (touches need --calib)`;
+  $("source").textContent = kind;
+  const state = $("playback");
+  state.textContent = s.error ? "stopped" : s.ended ? "ended" : s.paused ? "paused" : "live";
+  state.className = "state" + (s.ended || s.error ? " ended" : s.paused ? " paused" : "");
+  $("pause").hidden = !s.pausable || s.paused || s.ended;
+  $("play").hidden = !s.pausable || !s.paused || s.ended;
+  $("step").hidden = !s.pausable || s.ended;
+  $("frame").textContent = s.frame;
+  $("fps").textContent = s.paused ? "paused" : s.fps.toFixed(1);
+  $("frames").textContent = s.frames;
+  $("unreadable").textContent = s.unreadable;
+  $("lost").textContent = s.lost;
+  $("down").textContent = s.touches.length;
+  $("started").textContent = s.touches_started;
+  $("legend-zone").hidden = s.method !== "lateral";
+  const list = $("touch-list");
+  list.replaceChildren(...s.touches.map((t) => {
+    const li = document.createElement("li");
+    const [u, v] = t.trail[t.trail.length - 1];
+    li.textContent = `touch ${t.id}: u ${u.toFixed(0)} v ${v.toFixed(0)}, ${t.height_mm.toFixed(1)} mm, sensor ${t.sensor}`;
+    li.style.borderLeft = `0.4em solid ${palette[t.id % palette.length]}`;
+    return li;
+  }));
+  if (s.error) problem(`the frame loop stopped: ${s.error}`);
+}
+
+function drawDisplay(s) {
+  const canvas = $("display");
+  const [w, h] = s.display;
+  if (canvas.width !== w || canvas.height !== h) {
+    canvas.width = w;
+    canvas.height = h;
+  }
+  const g = canvas.getContext("2d");
+  g.fillStyle = "#0b0d10";
+  g.fillRect(0, 0, w, h);
+  g.strokeStyle = "#2a3340";
+  g.lineWidth = 1;
+  for (let x = 0; x <= w; x += w / 8) { g.beginPath(); g.moveTo(x, 0); g.lineTo(x, h); g.stroke(); }
+  for (let y = 0; y <= h; y += h / 6) { g.beginPath(); g.moveTo(0, y); g.lineTo(w, y); g.stroke(); }
+  const scale = Math.max(w, h) / 640;
+  for (const t of s.touches) {
+    const colour = palette[t.id % palette.length];
+    g.strokeStyle = colour;
+    g.lineWidth = 3 * scale;
+    g.beginPath();
+    t.trail.forEach(([u, v], i) => (i ? g.lineTo(u, v) : g.moveTo(u, v)));
+    g.stroke();
+    const [u, v] = t.trail[t.trail.length - 1];
+    g.beginPath();
+    g.arc(u, v, 14 * scale, 0, 2 * Math.PI);
+    g.stroke();
+    g.fillStyle = colour;
+    g.font = `${Math.round(18 * scale)}px system-ui, sans-serif`;
+    g.fillText(String(t.id), u + 18 * scale, v - 12 * scale);
+  }
+  if (!s.method) {
+    g.fillStyle = "#889";
+    g.font = `${Math.round(20 * scale)}px system-ui, sans-serif`;
+    g.fillText("no calibration: start with --calib FILE to see touches", 20 * scale, 40 * scale);
+  }
+}
+
+async function drawPicture(index) {
+  const response = await api("/api/frame.png");
+  if (response.status === 204) return;
+  const bitmap = await createImageBitmap(await response.blob());
+  const canvas = $("depth");
+  if (canvas.width !== bitmap.width || canvas.height !== bitmap.height) {
+    canvas.width = bitmap.width;
+    canvas.height = bitmap.height;
+  }
+  canvas.getContext("2d").drawImage(bitmap, 0, 0);
+  window.omnisurf.picturesShown += 1;
+  window.omnisurf.lastPicture = index;
+  $("shown").textContent = window.omnisurf.picturesShown;
+}
+
+async function tick() {
+  try {
+    const s = await (await api("/api/state")).json();
+    window.omnisurf.state = s;
+    for (const t of s.touches) {
+      if (!window.omnisurf.touchIds.includes(t.id)) window.omnisurf.touchIds.push(t.id);
+    }
+    showStats(s);
+    drawDisplay(s);
+    if (s.picture !== null && s.picture !== window.omnisurf.lastPicture) {
+      await drawPicture(s.picture);
+    }
+    if (!s.error) problem(null);
+  } catch (e) {
+    problem(`no answer from the console: ${e.message}`);
+  }
+  setTimeout(tick, 30);
+}
+
+$("pause").addEventListener("click", () => control("pause"));
+$("play").addEventListener("click", () => control("play"));
+$("step").addEventListener("click", () => control("step"));
+$("feedback").addEventListener("click", () => $("display").requestFullscreen());
+tick();

@@ -1,0 +1,267 @@
+//! What the live view shows, shared between the thread that reads frames
+//! and the server: the last picture (depth, zone, blobs), the touches with
+//! their trails, and the source's counters. Pictures are drawn only while
+//! a page is asking for them, so an unwatched console costs what `run` does.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::time::{Duration, Instant};
+
+use omnisurf_core::event::{Phase, TouchEvent};
+use serde::Serialize;
+
+use crate::picture::{depth_image, draw_blobs, Canvas};
+use crate::sensors::Sensors;
+
+/// Trail points kept per touch (two seconds at 30 fps).
+const TRAIL: usize = 60;
+/// Frames kept for the detector to find the one it just processed (the
+/// reader runs up to a few frames ahead).
+const RECENT_FRAMES: usize = 4;
+/// Pictures are drawn while a page asked for one this recently.
+const WATCHED: Duration = Duration::from_secs(2);
+/// The depth range the grey scale spans, mm.
+const DEPTH_RANGE_MM: (f32, f32) = (400.0, 2500.0);
+
+/// One touch as the page draws it.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TouchView {
+    /// Touch id.
+    pub id: u16,
+    /// Sensor that saw it best.
+    pub sensor: u8,
+    /// Fingertip height above the surface, mm.
+    pub height_mm: f32,
+    /// Display positions, oldest first; the last is where it is now.
+    pub trail: VecDeque<[f32; 2]>,
+}
+
+/// The source's counters and state, as `/api/state` sends them.
+#[derive(Debug, Clone, Serialize, PartialEq, Default)]
+pub struct Status {
+    /// Index of the last frame read.
+    pub frame: u32,
+    /// Frames read.
+    pub frames: u64,
+    /// Frames per second, by the clock.
+    pub fps: f32,
+    /// Frames the source could not read (dropped).
+    pub unreadable: u64,
+    /// Times the source was lost.
+    pub lost: u64,
+    /// Touches started.
+    pub touches_started: u64,
+    /// The source has ended.
+    pub ended: bool,
+    /// Why the frame loop stopped, if it failed.
+    pub error: Option<String>,
+    /// The picture the page can fetch (its frame index), if any.
+    pub picture: Option<u32>,
+}
+
+/// The shared view.
+pub struct View {
+    camera: (u32, u32),
+    unit_mm: f32,
+    /// The last few frames read, by index.
+    recent: VecDeque<(u32, Vec<u16>)>,
+    /// Zone pixels (lateral method), tinted in every picture.
+    zone: Option<Vec<(u16, u16)>>,
+    picture: Option<(u32, Canvas)>,
+    png: Option<(u32, Vec<u8>)>,
+    watched: Option<Instant>,
+    last_frame: Option<Instant>,
+    /// Counters and state.
+    pub status: Status,
+    /// Touches down.
+    pub touches: BTreeMap<u16, TouchView>,
+}
+
+impl View {
+    /// An empty view of a camera of `camera` pixels whose depths are in
+    /// units of `unit_mm`.
+    pub fn new(camera: (u32, u32), unit_mm: f32) -> Self {
+        Self {
+            camera,
+            unit_mm,
+            recent: VecDeque::new(),
+            zone: None,
+            picture: None,
+            png: None,
+            watched: None,
+            last_frame: None,
+            status: Status::default(),
+            touches: BTreeMap::new(),
+        }
+    }
+
+    /// Whether a page looked recently (then pictures are worth drawing).
+    fn watched(&self) -> bool {
+        self.watched.is_some_and(|t| t.elapsed() < WATCHED)
+    }
+
+    /// A frame was read: counted, timed and kept for the picture.
+    pub fn frame_read(&mut self, index: u32, pixels: &[u16]) {
+        let now = Instant::now();
+        if let Some(last) = self.last_frame {
+            let dt = now.duration_since(last).as_secs_f32();
+            if dt > 0.0 {
+                // Smoothed over about ten frames.
+                let fps = 1.0 / dt;
+                self.status.fps +=
+                    (fps - self.status.fps) * if self.status.fps == 0.0 { 1.0 } else { 0.1 };
+            }
+        }
+        self.last_frame = Some(now);
+        self.status.frame = index;
+        self.status.frames += 1;
+        if self.watched() {
+            let mut buf = if self.recent.len() >= RECENT_FRAMES {
+                self.recent.pop_front().map(|(_, b)| b).unwrap_or_default()
+            } else {
+                Vec::new()
+            };
+            buf.clear();
+            buf.extend_from_slice(pixels);
+            self.recent.push_back((index, buf));
+        }
+    }
+
+    /// Draws frame `index` (if still kept) as the picture, with what the
+    /// detector saw in it when there is a calibration.
+    pub fn draw(&mut self, index: u32, sensors: Option<&Sensors<'_>>) {
+        if !self.watched() {
+            return;
+        }
+        let Some((_, pixels)) = self.recent.iter().find(|(i, _)| *i == index) else {
+            return;
+        };
+        let (w, h) = self.camera;
+        let mut canvas = depth_image(pixels, w, h, self.unit_mm, DEPTH_RANGE_MM);
+        let lateral = sensors
+            .and_then(|s| s.detector(0))
+            .and_then(|d| d.lateral());
+        if let Some(detector) = lateral {
+            let zone = self.zone.get_or_insert_with(|| {
+                let z = detector.zone();
+                let mut cells = Vec::new();
+                for level in 0..z.spec().rows {
+                    for col in 0..z.width() {
+                        if let Some(row) = z.row_of(col, level, h as u16) {
+                            cells.push((col, row));
+                        }
+                    }
+                }
+                cells
+            });
+            for &(col, row) in zone.iter() {
+                canvas.blend(i64::from(col), i64::from(row), [0, 200, 0], 0.3);
+            }
+            draw_blobs(
+                &mut canvas,
+                detector.points(),
+                detector.labels(),
+                detector.blobs(),
+            );
+        }
+        self.picture = Some((index, canvas));
+        self.status.picture = Some(index);
+    }
+
+    /// A step's touch events: trails grow, ended touches go.
+    pub fn events(&mut self, events: &[TouchEvent]) {
+        for e in events {
+            match e.phase {
+                Phase::Start | Phase::Move => {
+                    if e.phase == Phase::Start {
+                        self.status.touches_started += 1;
+                    }
+                    let touch = self.touches.entry(e.id).or_insert_with(|| TouchView {
+                        id: e.id,
+                        sensor: e.sensor,
+                        height_mm: e.height_mm,
+                        trail: VecDeque::new(),
+                    });
+                    touch.sensor = e.sensor;
+                    touch.height_mm = e.height_mm;
+                    if touch.trail.len() >= TRAIL {
+                        touch.trail.pop_front();
+                    }
+                    touch.trail.push_back([e.u, e.v]);
+                }
+                Phase::End | Phase::Cancel => {
+                    self.touches.remove(&e.id);
+                }
+            }
+        }
+    }
+
+    /// The picture as PNG, encoded once per frame however many pages ask;
+    /// asking marks the view watched.
+    pub fn png(&mut self) -> Result<Option<Vec<u8>>, String> {
+        self.watched = Some(Instant::now());
+        let Some((index, canvas)) = &self.picture else {
+            return Ok(None);
+        };
+        if self.png.as_ref().is_none_or(|(i, _)| i != index) {
+            self.png = Some((*index, canvas.png()?));
+        }
+        Ok(self.png.as_ref().map(|(_, bytes)| bytes.clone()))
+    }
+
+    /// Marks the view watched (the page polls the state even when it has
+    /// the latest picture).
+    pub fn touch_watch(&mut self) {
+        self.watched = Some(Instant::now());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn event(id: u16, phase: Phase, u: f32) -> TouchEvent {
+        TouchEvent {
+            frame: 0,
+            t_us: 0,
+            sensor: 0,
+            id,
+            phase,
+            u,
+            v: 10.0,
+            x_mm: 0.0,
+            y_mm: 0.0,
+            height_mm: 1.0,
+        }
+    }
+
+    #[test]
+    fn trails_grow_while_down_and_go_at_the_end() {
+        let mut view = View::new((4, 2), 1.0);
+        view.events(&[event(3, Phase::Start, 1.0), event(4, Phase::Start, 5.0)]);
+        for k in 0..(TRAIL + 5) {
+            view.events(&[event(3, Phase::Move, k as f32)]);
+        }
+        assert_eq!(view.status.touches_started, 2);
+        assert_eq!(view.touches[&3].trail.len(), TRAIL);
+        assert_eq!(
+            view.touches[&3].trail.back(),
+            Some(&[(TRAIL + 4) as f32, 10.0])
+        );
+        view.events(&[event(3, Phase::End, 0.0), event(4, Phase::Cancel, 0.0)]);
+        assert!(view.touches.is_empty());
+    }
+
+    #[test]
+    fn pictures_are_drawn_only_while_watched() {
+        let mut view = View::new((4, 2), 1.0);
+        view.frame_read(0, &[800; 8]);
+        view.draw(0, None);
+        assert_eq!(view.png(), Ok(None), "nobody asked: nothing drawn");
+        view.frame_read(1, &[800; 8]);
+        view.draw(1, None);
+        assert_eq!(view.status.picture, Some(1));
+        let png = view.png().unwrap().unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert_eq!(view.status.frames, 2);
+    }
+}
