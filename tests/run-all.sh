@@ -21,6 +21,15 @@ if [ ${#live_need[@]} -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${live_need[@]}" >/dev/null
 fi
 
+step "system packages of the console's browser test: chromium and chromium-driver (headless Chromium over WebDriver)"
+browser_need=()
+for p in chromium chromium-driver; do dpkg -s "$p" >/dev/null 2>&1 || browser_need+=("$p"); done
+if [ ${#browser_need[@]} -gt 0 ]; then
+    [ "$(id -u)" = 0 ] || { echo "missing ${browser_need[*]}: apt-get install ${browser_need[*]}" >&2; exit 1; }
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${browser_need[@]}" >/dev/null
+fi
+
 step "format"
 cargo fmt --all -- --check
 

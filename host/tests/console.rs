@@ -1,0 +1,534 @@
+//! `omnisurf console` from outside: its refusals (Host, Origin, token,
+//! messages, paths) over real HTTP, and its live view in a real browser:
+//! headless Chromium driven over WebDriver (Debian's `chromium` and
+//! `chromium-driver`, installed by tests/run-all.sh), which must show
+//! frames and touches and pause and step a recording. The screenshots go
+//! to `$OMNISURF_SCREENSHOTS` (docs/images/console to refresh the docs'),
+//! else to cargo's temporary directory.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use base64::Engine;
+use serde_json::{json, Value};
+
+/// A child process killed when the test ends, however it ends.
+struct Running(Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A console started on `listen`, with the URL it printed.
+struct Console {
+    _child: Running,
+    _stdout: BufReader<ChildStdout>,
+    url: String,
+    addr: SocketAddr,
+}
+
+fn console(args: &[&str]) -> Console {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .arg("console")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("the omnisurf binary runs");
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let child = Running(child);
+    let mut line = String::new();
+    stdout.read_line(&mut line).unwrap();
+    let url = line
+        .strip_prefix("console: ")
+        .unwrap_or_else(|| panic!("no URL printed: {line:?}"))
+        .trim()
+        .to_owned();
+    let addr = url
+        .strip_prefix("http://")
+        .and_then(|r| r.split('/').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    Console {
+        _child: child,
+        _stdout: stdout,
+        url,
+        addr,
+    }
+}
+
+/// One HTTP/1.1 request (closed after the answer): status and body.
+fn http(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> (u16, Vec<u8>) {
+    let mut stream = TcpStream::connect(addr).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(60)))
+        .unwrap();
+    let mut request = format!("{method} {path} HTTP/1.1\r\nConnection: close\r\n");
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
+        request.push_str(&format!("Host: {addr}\r\n"));
+    }
+    for (k, v) in headers {
+        request.push_str(&format!("{k}: {v}\r\n"));
+    }
+    request.push_str(&format!("Content-Length: {}\r\n\r\n", body.len()));
+    stream.write_all(request.as_bytes()).unwrap();
+    stream.write_all(body).unwrap();
+    // Read the head, then as many bytes as it says (chromedriver keeps the
+    // connection open whatever the request asks).
+    let mut reader = BufReader::new(stream);
+    let mut head = String::new();
+    loop {
+        let mut line = String::new();
+        reader.read_line(&mut line).unwrap();
+        if line == "\r\n" || line.is_empty() {
+            break;
+        }
+        head.push_str(&line.to_ascii_lowercase());
+    }
+    let status = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap();
+    let length = head.lines().find_map(|l| {
+        l.strip_prefix("content-length:")
+            .and_then(|n| n.trim().parse::<usize>().ok())
+    });
+    let mut body = Vec::new();
+    match length {
+        Some(n) => {
+            body.resize(n, 0);
+            reader.read_exact(&mut body).unwrap();
+        }
+        None => {
+            reader.read_to_end(&mut body).unwrap();
+            if head.contains("transfer-encoding: chunked") {
+                body = unchunk(&body);
+            }
+        }
+    }
+    (status, body)
+}
+
+fn unchunk(mut data: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    while let Some(end) = data.windows(2).position(|w| w == b"\r\n") {
+        let size = usize::from_str_radix(String::from_utf8_lossy(&data[..end]).trim(), 16).unwrap();
+        if size == 0 {
+            break;
+        }
+        out.extend_from_slice(&data[end + 2..end + 2 + size]);
+        data = &data[end + 4 + size..];
+    }
+    out
+}
+
+fn status_of(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &str,
+) -> u16 {
+    http(addr, method, path, headers, body.as_bytes()).0
+}
+
+const JSON: (&str, &str) = ("Content-Type", "application/json");
+
+#[test]
+fn the_console_refuses_other_hosts_origins_messages_and_paths() {
+    let c = console(&["--source", "sim:demo", "--listen", "127.0.0.1:0"]);
+    assert!(
+        !c.url.contains("token"),
+        "127.0.0.1 needs no token: {}",
+        c.url
+    );
+    let a = c.addr;
+    let origin = format!("http://{a}");
+    assert_eq!(status_of(a, "GET", "/", &[], ""), 200);
+    assert_eq!(
+        status_of(a, "GET", "/api/state", &[("Origin", &origin)], ""),
+        200
+    );
+    // DNS rebinding: a name that resolves to 127.0.0.1 but is not ours.
+    let rebound = format!("attacker.example:{}", a.port());
+    assert_eq!(
+        status_of(a, "GET", "/api/state", &[("Host", &rebound)], ""),
+        403
+    );
+    assert_eq!(status_of(a, "GET", "/", &[("Host", &rebound)], ""), 403);
+    // Cross-site: another page's script posting to the console.
+    let pause = r#"{"cmd":"pause"}"#;
+    for evil in ["http://attacker.example", "null"] {
+        assert_eq!(
+            status_of(a, "POST", "/api/control", &[JSON, ("Origin", evil)], pause),
+            403
+        );
+    }
+    assert_eq!(
+        status_of(
+            a,
+            "GET",
+            "/api/state",
+            &[("Sec-Fetch-Site", "cross-site")],
+            ""
+        ),
+        403
+    );
+    // A form post (no preflight) is not a control message.
+    assert_eq!(
+        status_of(
+            a,
+            "POST",
+            "/api/control",
+            &[("Content-Type", "text/plain")],
+            pause
+        ),
+        415
+    );
+    assert_eq!(
+        status_of(
+            a,
+            "POST",
+            "/api/control",
+            &[JSON, ("Origin", &origin)],
+            pause
+        ),
+        200
+    );
+    // Nothing the page sends names a file: no such message, no such route.
+    for refused in [
+        r#"{"cmd":"open","path":"/etc/passwd"}"#,
+        r#"{"cmd":"pause","file":"/etc/passwd"}"#,
+        r#"{"cmd":"calibrate","out":"/tmp/x.toml"}"#,
+    ] {
+        assert_eq!(
+            status_of(a, "POST", "/api/control", &[JSON], refused),
+            400,
+            "{refused}"
+        );
+    }
+    for path in [
+        "/../../etc/passwd",
+        "/etc/passwd",
+        "/api/../Cargo.toml",
+        "/console.js/../../x",
+    ] {
+        assert_eq!(status_of(a, "GET", path, &[], ""), 404, "{path}");
+    }
+    let (status, state) = http(a, "GET", "/api/state?path=/etc/passwd", &[], b"");
+    assert_eq!(status, 200);
+    let state: Value = serde_json::from_slice(&state).unwrap();
+    assert_eq!(state["paused"], true);
+    assert_eq!(state["source"], "simulation", "the kind, never a path");
+}
+
+#[test]
+fn other_addresses_need_the_printed_token() {
+    // 127.0.0.2 is on the loopback device but is not 127.0.0.1: the console
+    // treats it as any other address.
+    let c = console(&["--source", "sim:demo", "--listen", "127.0.0.2:0"]);
+    let token = c
+        .url
+        .split_once("?token=")
+        .map(|(_, t)| t.to_owned())
+        .unwrap_or_else(|| panic!("no token in {}", c.url));
+    assert_eq!(token.len(), 32);
+    let a = c.addr;
+    assert_eq!(status_of(a, "GET", "/api/state", &[], ""), 401);
+    let mut wrong = token.clone().into_bytes();
+    wrong[31] = if wrong[31] == b'0' { b'1' } else { b'0' };
+    let wrong = String::from_utf8(wrong).unwrap();
+    assert_eq!(
+        status_of(a, "GET", &format!("/api/state?token={wrong}"), &[], ""),
+        401
+    );
+    assert_eq!(
+        status_of(a, "GET", "/api/state", &[("X-Omnisurf-Token", &wrong)], ""),
+        401
+    );
+    assert_eq!(
+        status_of(a, "POST", "/api/control", &[JSON], r#"{"cmd":"pause"}"#),
+        401
+    );
+    assert_eq!(
+        status_of(a, "GET", &format!("/api/state?token={token}"), &[], ""),
+        200
+    );
+    // A picture exists only once a page asked for one: 200 or 204, but let through.
+    let picture = status_of(
+        a,
+        "GET",
+        "/api/frame.png",
+        &[("X-Omnisurf-Token", &token)],
+        "",
+    );
+    assert!(picture == 200 || picture == 204, "{picture}");
+    // The page itself holds no data and is served without the token.
+    assert_eq!(status_of(a, "GET", "/", &[], ""), 200);
+}
+
+/// chromedriver, started on a free port, and one browser session.
+struct Browser {
+    driver: SocketAddr,
+    session: String,
+    _child: Running,
+}
+
+fn webdriver(addr: SocketAddr, method: &str, path: &str, body: Option<Value>) -> Value {
+    let body = body.map(|b| b.to_string()).unwrap_or_default();
+    let headers = [("Content-Type", "application/json; charset=utf-8")];
+    let (status, answer) = http(addr, method, path, &headers, body.as_bytes());
+    let answer: Value = serde_json::from_slice(&answer)
+        .unwrap_or_else(|e| panic!("{method} {path}: {status}: not JSON: {e}"));
+    assert_eq!(status, 200, "{method} {path}: {answer}");
+    answer["value"].clone()
+}
+
+impl Browser {
+    fn start() -> Self {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let child = Command::new("chromedriver")
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| {
+                panic!(
+                    "chromedriver does not run ({e}): install Debian's chromium and \
+                     chromium-driver (apt-get install chromium chromium-driver; \
+                     tests/run-all.sh does it as root)"
+                )
+            });
+        let child = Running(child);
+        let driver: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while TcpStream::connect(driver).is_err() {
+            assert!(
+                Instant::now() < deadline,
+                "chromedriver did not start listening"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let caps = json!({"capabilities": {"alwaysMatch": {
+            "browserName": "chrome",
+            "goog:chromeOptions": {"args": [
+                "--headless=new", "--no-sandbox", "--disable-gpu",
+                "--disable-dev-shm-usage", "--window-size=1400,1000",
+                "--hide-scrollbars", "--force-device-scale-factor=1"
+            ]}
+        }}});
+        let session = webdriver(driver, "POST", "/session", Some(caps));
+        let session = session["sessionId"].as_str().unwrap().to_owned();
+        Self {
+            driver,
+            session,
+            _child: child,
+        }
+    }
+
+    fn call(&self, method: &str, path: &str, body: Option<Value>) -> Value {
+        let path = format!("/session/{}{path}", self.session);
+        webdriver(self.driver, method, &path, body)
+    }
+
+    fn script(&self, script: &str) -> Value {
+        self.call(
+            "POST",
+            "/execute/sync",
+            Some(json!({"script": script, "args": []})),
+        )
+    }
+
+    fn click(&self, css: &str) {
+        let found = self.call(
+            "POST",
+            "/element",
+            Some(json!({"using": "css selector", "value": css})),
+        );
+        let id = found
+            .as_object()
+            .and_then(|o| o.values().next())
+            .and_then(Value::as_str)
+            .unwrap()
+            .to_owned();
+        self.call("POST", &format!("/element/{id}/click"), Some(json!({})));
+    }
+
+    /// Waits until `script` returns true.
+    fn until(&self, script: &str, what: &str) {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while self.script(script) != Value::Bool(true) {
+            assert!(
+                Instant::now() < deadline,
+                "{what}: the page shows {}",
+                self.script("return window.omnisurf")
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// A screenshot, checked to be a picture with something on it, saved.
+    fn screenshot(&self, path: &Path) {
+        let b64 = self.call("GET", "/screenshot", None);
+        let png = base64::engine::general_purpose::STANDARD
+            .decode(b64.as_str().unwrap())
+            .unwrap();
+        let decoder = png::Decoder::new(std::io::Cursor::new(&png));
+        let mut reader = decoder.read_info().unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut pixels).unwrap();
+        assert!(info.width >= 1000 && info.height >= 700, "{info:?}");
+        let mut colours: Vec<&[u8]> = pixels
+            .chunks(info.line_size / info.width as usize)
+            .collect();
+        colours.sort_unstable();
+        colours.dedup();
+        assert!(
+            colours.len() > 50,
+            "a nearly blank screenshot: {} colours",
+            colours.len()
+        );
+        std::fs::write(path, &png).unwrap();
+    }
+}
+
+impl Drop for Browser {
+    fn drop(&mut self) {
+        let path = format!("/session/{}", self.session);
+        let _ = http(self.driver, "DELETE", &path, &[], b"");
+    }
+}
+
+fn screenshot_dir() -> PathBuf {
+    let dir = match std::env::var_os("OMNISURF_SCREENSHOTS") {
+        Some(d) => PathBuf::from(d),
+        None => Path::new(env!("CARGO_TARGET_TMPDIR")).join("console"),
+    };
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn a_browser_shows_the_live_view_and_steps_a_recording() {
+    // A recording with touches and its calibration, as the demo makes them.
+    let work = tempfile::tempdir().unwrap();
+    let demo = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["demo", "--out"])
+        .arg(work.path())
+        .output()
+        .unwrap();
+    assert!(
+        demo.status.success(),
+        "{}",
+        String::from_utf8_lossy(&demo.stderr)
+    );
+    let source = format!("replay:{}", work.path().join("demo").display());
+    let calib = work.path().join("calib.toml");
+    let c = console(&[
+        "--source",
+        &source,
+        "--calib",
+        calib.to_str().unwrap(),
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    // Held at once, so the browser sees the recording from its start.
+    assert_eq!(
+        status_of(
+            c.addr,
+            "POST",
+            "/api/control",
+            &[JSON],
+            r#"{"cmd":"pause"}"#
+        ),
+        200
+    );
+
+    let browser = Browser::start();
+    browser.call("POST", "/url", Some(json!({"url": c.url})));
+    browser.until(
+        "return window.omnisurf.state !== null && window.omnisurf.state.paused",
+        "the page shows the recording paused",
+    );
+    // Step by step to a touch with a trail: each step is exactly one frame
+    // on, drawn, and still paused.
+    let mut frame = browser
+        .script("return window.omnisurf.state.frame")
+        .as_u64()
+        .unwrap();
+    let with_trail = "return window.omnisurf.state.touches.some(t => t.trail.length >= 25)";
+    let mut steps = 0;
+    while browser.script(with_trail) != Value::Bool(true) {
+        steps += 1;
+        assert!(steps < 140, "no touch with a trail within {steps} steps");
+        browser.click("#step");
+        browser.until(
+            &format!(
+                "const o = window.omnisurf; return o.state.frame === {} && o.lastPicture === {0} && o.state.paused",
+                frame + 1
+            ),
+            "one frame on, drawn, paused",
+        );
+        frame += 1;
+    }
+    // The depth canvas holds a picture, not a blank.
+    let distinct = browser.script(
+        "const c = document.getElementById('depth');\
+         const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;\
+         const seen = new Set();\
+         for (let i = 0; i < d.length; i += 4 * 97) seen.add(d[i] * 65536 + d[i+1] * 256 + d[i+2]);\
+         return seen.size;",
+    );
+    assert!(
+        distinct.as_u64().unwrap() > 20,
+        "depth canvas: {distinct} colours"
+    );
+    let text = browser.script("return document.body.innerText");
+    let text = text.as_str().unwrap();
+    assert!(text.contains("recording, lateral calibration"), "{text}");
+    assert!(
+        text.contains("touch "),
+        "the touch list names the touch: {text}"
+    );
+    let dir = screenshot_dir();
+    browser.screenshot(&dir.join("live-view.png"));
+
+    // Played to its end, the page says so.
+    let shown = browser
+        .script("return window.omnisurf.picturesShown")
+        .as_u64()
+        .unwrap();
+    browser.click("#play");
+    browser.until("return window.omnisurf.state.ended", "the recording ends");
+    let played = browser
+        .script("return window.omnisurf.picturesShown")
+        .as_u64()
+        .unwrap()
+        - shown;
+    assert!(played > 10, "only {played} pictures shown while playing");
+    let ids = browser
+        .script("return window.omnisurf.touchIds.length")
+        .as_u64()
+        .unwrap();
+    assert!(ids >= 2, "the demo's touches were shown: {ids}");
+}
