@@ -16,6 +16,8 @@ use crate::stream::{FrameStream, Next};
 
 /// A recording's frames further apart than this are shown this far apart.
 const MAX_GAP: Duration = Duration::from_secs(1);
+/// A paced recording this far behind its schedule starts a new one.
+const MAX_LATE: Duration = Duration::from_millis(100);
 
 /// Playback as the page sets it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -110,12 +112,13 @@ impl Shared {
 }
 
 /// A source read under the page's playback control. A recording is paced
-/// by its time stamps from the frame before (not from its start, so a
-/// pause does not make it rush afterwards).
+/// by its time stamps, each frame due one frame interval after the one
+/// before; after a pause the schedule starts again, so it does not rush.
 pub struct Controlled<S> {
     inner: S,
     shared: Arc<Shared>,
     pace: bool,
+    /// When the last frame was due, and its time stamp.
     last: Option<(Instant, u64)>,
 }
 
@@ -141,13 +144,24 @@ impl<S: FrameStream> FrameStream for Controlled<S> {
         let step = self.shared.wait_turn();
         let next = self.inner.next(buf);
         if let Next::Frame(info) = &next {
-            if let (true, false, Some((wall, t))) = (self.pace, step, self.last) {
-                let gap = Duration::from_micros(info.t_us.saturating_sub(t)).min(MAX_GAP);
-                if let Some(wait) = (wall + gap).checked_duration_since(Instant::now()) {
-                    std::thread::sleep(wait);
+            let now = Instant::now();
+            let due = match (self.pace, step, self.last) {
+                (true, false, Some((previous, t))) => {
+                    let due =
+                        previous + Duration::from_micros(info.t_us.saturating_sub(t)).min(MAX_GAP);
+                    // Far behind (after a pause or a step): a new schedule from now.
+                    if due + MAX_LATE < now {
+                        now
+                    } else {
+                        due
+                    }
                 }
+                _ => now,
+            };
+            if let Some(wait) = due.checked_duration_since(now) {
+                std::thread::sleep(wait);
             }
-            self.last = Some((Instant::now(), info.t_us));
+            self.last = Some((due, info.t_us));
         }
         let mut view = self.shared.view();
         match &next {

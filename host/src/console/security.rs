@@ -256,7 +256,9 @@ mod tests {
             access.check(&facts(host, None, None)).unwrap_err().status,
             401
         );
-        let wrong = format!("{}0", &token[..31]);
+        // The last character changed: a token right but for one place.
+        let last = if token.ends_with('0') { '1' } else { '0' };
+        let wrong = format!("{}{last}", &token[..31]);
         assert_eq!(
             access
                 .check(&facts(host, None, Some(&wrong)))

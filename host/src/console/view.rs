@@ -1,7 +1,9 @@
 //! What the live view shows, shared between the thread that reads frames
 //! and the server: the last picture (depth, zone, blobs), the touches with
-//! their trails, and the source's counters. Pictures are drawn only while
-//! a page is asking for them, so an unwatched console costs what `run` does.
+//! their trails, and the source's counters. While a page watches, each
+//! frame and what the detector found in it are kept; the picture is drawn
+//! and encoded only when a page fetches it, so the cost follows the pages'
+//! rate, and an unwatched console costs what `run` does.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::time::{Duration, Instant};
@@ -9,7 +11,10 @@ use std::time::{Duration, Instant};
 use omnisurf_core::event::{Phase, TouchEvent};
 use serde::Serialize;
 
-use crate::picture::{depth_image, draw_blobs, Canvas};
+use omnisurf_core::blob::Blob;
+use omnisurf_core::zone::ZonePoint;
+
+use crate::picture::{depth_image, draw_blobs};
 use crate::sensors::Sensors;
 
 /// Trail points kept per touch (two seconds at 30 fps).
@@ -58,18 +63,30 @@ pub struct Status {
     pub picture: Option<u32>,
 }
 
+/// A frame to draw and what the detector found in it.
+struct Picture {
+    index: u32,
+    pixels: Vec<u16>,
+    points: Vec<ZonePoint>,
+    labels: Vec<u16>,
+    blobs: Vec<Blob>,
+}
+
 /// The shared view.
 pub struct View {
     camera: (u32, u32),
     unit_mm: f32,
     /// The last few frames read, by index.
     recent: VecDeque<(u32, Vec<u16>)>,
+    /// A buffer to read the next frame into.
+    spare: Option<Vec<u16>>,
     /// Zone pixels (lateral method), tinted in every picture.
     zone: Option<Vec<(u16, u16)>>,
-    picture: Option<(u32, Canvas)>,
+    picture: Option<Picture>,
     png: Option<(u32, Vec<u8>)>,
     watched: Option<Instant>,
-    last_frame: Option<Instant>,
+    /// Where the frame rate's count started: when, and the frames then.
+    fps_window: Option<(Instant, u64)>,
     /// Counters and state.
     pub status: Status,
     /// Touches down.
@@ -84,11 +101,12 @@ impl View {
             camera,
             unit_mm,
             recent: VecDeque::new(),
+            spare: None,
             zone: None,
             picture: None,
             png: None,
             watched: None,
-            last_frame: None,
+            fps_window: None,
             status: Status::default(),
             touches: BTreeMap::new(),
         }
@@ -101,69 +119,71 @@ impl View {
 
     /// A frame was read: counted, timed and kept for the picture.
     pub fn frame_read(&mut self, index: u32, pixels: &[u16]) {
+        // Frames counted over about a second of the clock.
         let now = Instant::now();
-        if let Some(last) = self.last_frame {
-            let dt = now.duration_since(last).as_secs_f32();
-            if dt > 0.0 {
-                // Smoothed over about ten frames.
-                let fps = 1.0 / dt;
-                self.status.fps +=
-                    (fps - self.status.fps) * if self.status.fps == 0.0 { 1.0 } else { 0.1 };
-            }
+        let (since, counted) = *self.fps_window.get_or_insert((now, self.status.frames));
+        let elapsed = now.duration_since(since).as_secs_f32();
+        if elapsed >= 1.0 {
+            self.status.fps = (self.status.frames - counted) as f32 / elapsed;
+            self.fps_window = Some((now, self.status.frames));
         }
-        self.last_frame = Some(now);
         self.status.frame = index;
         self.status.frames += 1;
         if self.watched() {
             let mut buf = if self.recent.len() >= RECENT_FRAMES {
-                self.recent.pop_front().map(|(_, b)| b).unwrap_or_default()
+                self.recent.pop_front().map(|(_, b)| b)
             } else {
-                Vec::new()
-            };
+                self.spare.take()
+            }
+            .unwrap_or_default();
             buf.clear();
             buf.extend_from_slice(pixels);
             self.recent.push_back((index, buf));
         }
     }
 
-    /// Draws frame `index` (if still kept) as the picture, with what the
+    /// Makes frame `index` (if still kept) the picture, with what the
     /// detector saw in it when there is a calibration.
     pub fn draw(&mut self, index: u32, sensors: Option<&Sensors<'_>>) {
         if !self.watched() {
             return;
         }
-        let Some((_, pixels)) = self.recent.iter().find(|(i, _)| *i == index) else {
+        let Some(at) = self.recent.iter().position(|(i, _)| *i == index) else {
             return;
         };
-        let (w, h) = self.camera;
-        let mut canvas = depth_image(pixels, w, h, self.unit_mm, DEPTH_RANGE_MM);
+        let Some((_, pixels)) = self.recent.remove(at) else {
+            return;
+        };
         let lateral = sensors
             .and_then(|s| s.detector(0))
             .and_then(|d| d.lateral());
+        let mut picture = Picture {
+            index,
+            pixels,
+            points: Vec::new(),
+            labels: Vec::new(),
+            blobs: Vec::new(),
+        };
         if let Some(detector) = lateral {
-            let zone = self.zone.get_or_insert_with(|| {
+            let height = self.camera.1 as u16;
+            self.zone.get_or_insert_with(|| {
                 let z = detector.zone();
                 let mut cells = Vec::new();
                 for level in 0..z.spec().rows {
                     for col in 0..z.width() {
-                        if let Some(row) = z.row_of(col, level, h as u16) {
+                        if let Some(row) = z.row_of(col, level, height) {
                             cells.push((col, row));
                         }
                     }
                 }
                 cells
             });
-            for &(col, row) in zone.iter() {
-                canvas.blend(i64::from(col), i64::from(row), [0, 200, 0], 0.3);
-            }
-            draw_blobs(
-                &mut canvas,
-                detector.points(),
-                detector.labels(),
-                detector.blobs(),
-            );
+            picture.points.extend_from_slice(detector.points());
+            picture.labels.extend_from_slice(detector.labels());
+            picture.blobs.extend_from_slice(detector.blobs());
         }
-        self.picture = Some((index, canvas));
+        // The picture it replaces lends its buffer to the next frame read.
+        self.spare = self.picture.replace(picture).map(|old| old.pixels);
         self.status.picture = Some(index);
     }
 
@@ -195,15 +215,21 @@ impl View {
         }
     }
 
-    /// The picture as PNG, encoded once per frame however many pages ask;
-    /// asking marks the view watched.
+    /// The picture as PNG, drawn and encoded once per frame however many
+    /// pages ask; asking marks the view watched.
     pub fn png(&mut self) -> Result<Option<Vec<u8>>, String> {
         self.watched = Some(Instant::now());
-        let Some((index, canvas)) = &self.picture else {
+        let Some(p) = &self.picture else {
             return Ok(None);
         };
-        if self.png.as_ref().is_none_or(|(i, _)| i != index) {
-            self.png = Some((*index, canvas.png()?));
+        if self.png.as_ref().is_none_or(|(i, _)| *i != p.index) {
+            let (w, h) = self.camera;
+            let mut canvas = depth_image(&p.pixels, w, h, self.unit_mm, DEPTH_RANGE_MM);
+            for &(col, row) in self.zone.iter().flatten() {
+                canvas.blend(i64::from(col), i64::from(row), [0, 200, 0], 0.3);
+            }
+            draw_blobs(&mut canvas, &p.points, &p.labels, &p.blobs);
+            self.png = Some((p.index, canvas.png()?));
         }
         Ok(self.png.as_ref().map(|(_, bytes)| bytes.clone()))
     }
