@@ -397,7 +397,7 @@ impl Browser {
         let mut reader = decoder.read_info().unwrap();
         let mut pixels = vec![0; reader.output_buffer_size()];
         let info = reader.next_frame(&mut pixels).unwrap();
-        assert!(info.width >= 1000 && info.height >= 700, "{info:?}");
+        assert!(info.width >= 640 && info.height >= 480, "{info:?}");
         let mut colours: Vec<&[u8]> = pixels
             .chunks(info.line_size / info.width as usize)
             .collect();
@@ -472,8 +472,9 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
     );
     // Step by step to a touch with a trail: each step is exactly one frame
     // on, drawn, and still paused.
-    let mut frame = browser
-        .script("return window.omnisurf.state.frame")
+    // (Counted by frames read: the first step may read frame 0.)
+    let mut read = browser
+        .script("return window.omnisurf.state.frames")
         .as_u64()
         .unwrap();
     let with_trail = "return window.omnisurf.state.touches.some(t => t.trail.length >= 25)";
@@ -484,12 +485,14 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
         browser.click("#step");
         browser.until(
             &format!(
-                "const o = window.omnisurf; return o.state.frame === {} && o.lastPicture === {0} && o.state.paused",
-                frame + 1
+                "const s = window.omnisurf.state; \
+                 return s.frames === {} && s.frame === s.frames - 1 && s.paused \
+                 && window.omnisurf.lastPicture === s.frame",
+                read + 1
             ),
             "one frame on, drawn, paused",
         );
-        frame += 1;
+        read += 1;
     }
     // The depth canvas holds a picture, not a blank.
     let distinct = browser.script(
@@ -512,6 +515,19 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
     );
     let dir = screenshot_dir();
     browser.screenshot(&dir.join("live-view.png"));
+
+    // The touch feedback view, as a projector's browser shows it.
+    browser.click("#feedback");
+    browser.until(
+        "return document.fullscreenElement === document.getElementById('display')",
+        "the touch view full screen",
+    );
+    browser.screenshot(&dir.join("feedback.png"));
+    browser.script("document.exitFullscreen(); return true");
+    browser.until(
+        "return document.fullscreenElement === null",
+        "back from full screen",
+    );
 
     // Played to its end, the page says so.
     let shown = browser

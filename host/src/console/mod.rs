@@ -12,7 +12,7 @@ pub mod player;
 pub mod security;
 pub mod view;
 
-use std::io::Read;
+use std::io::{Read, Write};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -108,6 +108,7 @@ impl Opened {
             SourceSpec::Fakenect(dir) => {
                 Box::new(omnisurf_replay::Fakenect::open(dir).map_err(|e| e.to_string())?)
             }
+            // 20 s for the open-ended scenarios, as `run` renders them.
             SourceSpec::Sim(name) => crate::scenarios::lateral(name, seed, 20.0)?.frames,
             SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
                 return Ok(Self::Live(crate::live::open(spec)?))
@@ -210,7 +211,6 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
             addr.ip()
         );
     }
-    use std::io::Write;
     let _ = std::io::stdout().flush();
     std::thread::scope(|scope| {
         let player = Arc::clone(&shared);
