@@ -542,6 +542,12 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
         .unwrap()
         - shown;
     assert!(played > 10, "only {played} pictures shown while playing");
+    let state = browser.script("return window.omnisurf.state");
+    assert_eq!(
+        state["detected"], state["frames"],
+        "every frame read went through the detector: {state}"
+    );
+    assert_eq!(state["unreadable"], 0, "{state}");
     let ids = browser
         .script("return window.omnisurf.touchIds.length")
         .as_u64()

@@ -49,6 +49,7 @@ function showStats(s) {
   $("fps").textContent = s.paused ? "paused" : s.fps.toFixed(1);
   $("frames").textContent = s.frames;
   $("unreadable").textContent = s.unreadable;
+  $("detected").textContent = s.method ? s.detected : "no calibration";
   $("lost").textContent = s.lost;
   $("down").textContent = s.touches.length;
   $("started").textContent = s.touches_started;

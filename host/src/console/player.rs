@@ -193,6 +193,7 @@ pub fn play<S: FrameStream>(stream: S, sensors: Option<&mut Sensors<'_>>, shared
                 RunOptions::default(),
                 |sensors, info, events| {
                     let mut view = shared.view();
+                    view.stepped(info.index);
                     view.events(events);
                     view.draw(info.index, Some(sensors));
                 },

@@ -51,6 +51,9 @@ pub struct Status {
     pub fps: f32,
     /// Frames the source could not read (dropped).
     pub unreadable: u64,
+    /// Frames through the detector and tracker (with a calibration; fewer
+    /// than those read when the detector refuses frames or falls behind).
+    pub detected: u64,
     /// Times the source was lost.
     pub lost: u64,
     /// Touches started.
@@ -85,6 +88,8 @@ pub struct View {
     picture: Option<Picture>,
     png: Option<(u32, Vec<u8>)>,
     watched: Option<Instant>,
+    /// The last frame through the detector.
+    last_stepped: Option<u32>,
     /// Where the frame rate's count started: when, and the frames then.
     fps_window: Option<(Instant, u64)>,
     /// Counters and state.
@@ -107,6 +112,7 @@ impl View {
             png: None,
             watched: None,
             fps_window: None,
+            last_stepped: None,
             status: Status::default(),
             touches: BTreeMap::new(),
         }
@@ -185,6 +191,15 @@ impl View {
         // The picture it replaces lends its buffer to the next frame read.
         self.spare = self.picture.replace(picture).map(|old| old.pixels);
         self.status.picture = Some(index);
+    }
+
+    /// The detector and tracker processed frame `index` (counted once: the
+    /// run loop's last call, cancelling what is still down, repeats it).
+    pub fn stepped(&mut self, index: u32) {
+        if self.last_stepped != Some(index) {
+            self.status.detected += 1;
+            self.last_stepped = Some(index);
+        }
     }
 
     /// A step's touch events: trails grow, ended touches go.
@@ -275,6 +290,13 @@ mod tests {
         );
         view.events(&[event(3, Phase::End, 0.0), event(4, Phase::Cancel, 0.0)]);
         assert!(view.touches.is_empty());
+        for index in [0, 1, 2, 2] {
+            view.stepped(index);
+        }
+        assert_eq!(
+            view.status.detected, 3,
+            "the run loop's closing call is not a frame"
+        );
     }
 
     #[test]
