@@ -355,6 +355,13 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_default_address_is_loopback_and_open_without_token() {
+        let addr: SocketAddr = DEFAULT_LISTEN.parse().unwrap();
+        assert_eq!(addr.ip(), std::net::IpAddr::from([127, 0, 0, 1]));
+        assert!(security::open_without_token(addr.ip()));
+    }
+
+    #[test]
     fn tokens_are_found_in_the_query() {
         assert_eq!(query_param("a=1&token=abc", "token"), Some("abc"));
         assert_eq!(query_param("tokens=abc", "token"), None);
