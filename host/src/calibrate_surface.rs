@@ -35,6 +35,12 @@ const MAX_TAU_MM: f32 = 40.0;
 /// at the surface's typical distance when that is more than E.
 const FIT_NOISE_SHARE: f32 = 0.5;
 
+/// Highest the band's bottom may start above the surface at its typical
+/// distance, mm: a thin fingertip's thickness. Above it, a touching
+/// fingertip's lowest part lies under the band, and what the band shows of
+/// a hand is its top.
+const MAX_BAND_BOTTOM_MM: f32 = 15.0;
+
 /// Which surface model the calibration keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ModelChoice {
@@ -408,6 +414,19 @@ pub fn calibrate_surface(
         a_mm: noise.a_mm + fitted.rms_mm as f32,
         ..noise
     };
+    let band = options.thresholds.band;
+    let bottom = band.low_mm.max(band.noise_sigmas * noise.sigma_mm(typical));
+    if bottom > MAX_BAND_BOTTOM_MM {
+        return Err(fail("depth noise")(format!(
+            "the depth noise at the surface ({:.1} mm, {:.2} m away, with the fit's {:.2} mm) \
+             puts the band's bottom {bottom:.0} mm above it, more than the {MAX_BAND_BOTTOM_MM:.0} mm \
+             of a thin fingertip: a touching fingertip would not be seen in it. Move the camera \
+             nearer the surface, or use a sensor with less noise at this distance",
+            noise.sigma_mm(typical),
+            typical / 1000.0,
+            fitted.rms_mm
+        )));
+    }
     let (mut lo, mut hi) = (
         Vector2::new(f64::MAX, f64::MAX),
         Vector2::new(f64::MIN, f64::MIN),
