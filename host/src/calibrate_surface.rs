@@ -36,10 +36,11 @@ const MAX_TAU_MM: f32 = 40.0;
 const FIT_NOISE_SHARE: f32 = 0.5;
 
 /// Highest the band's bottom may start above the surface at its typical
-/// distance, mm: a thin fingertip's thickness. Above it, a touching
+/// distance, mm: a thick fingertip's thickness. Above it, every touching
 /// fingertip's lowest part lies under the band, and what the band shows of
-/// a hand is its top.
-const MAX_BAND_BOTTOM_MM: f32 = 15.0;
+/// a hand is its top. (From 15 mm on, thin fingers are already missed:
+/// `eval robustness` rigs with the band at 15–20 mm score F1 0.1–0.9.)
+const MAX_BAND_BOTTOM_MM: f32 = 20.0;
 
 /// Which surface model the calibration keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -420,7 +421,7 @@ pub fn calibrate_surface(
         return Err(fail("depth noise")(format!(
             "the depth noise at the surface ({:.1} mm, {:.2} m away, with the fit's {:.2} mm) \
              puts the band's bottom {bottom:.0} mm above it, more than the {MAX_BAND_BOTTOM_MM:.0} mm \
-             of a thin fingertip: a touching fingertip would not be seen in it. Move the camera \
+             of a thick fingertip: no touching fingertip would be seen in it. Move the camera \
              nearer the surface, or use a sensor with less noise at this distance",
             noise.sigma_mm(typical),
             typical / 1000.0,
