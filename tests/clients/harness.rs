@@ -64,18 +64,19 @@ impl PtyPair {
         Self { a, b, child }
     }
 
-    /// Kills socat: both ptys disappear.
+    /// Kills socat: both ptys disappear, and so do their links. A killed
+    /// socat leaves its links dangling, and a dangling link comes alive
+    /// again when another test's new pty gets the same /dev/pts number:
+    /// the "dead" port would then open onto someone else's pty.
     pub fn kill(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
-        let t0 = Instant::now();
-        while self.a.exists() || self.b.exists() {
-            if t0.elapsed() > Duration::from_secs(2) {
-                let _ = std::fs::remove_file(&self.a);
-                let _ = std::fs::remove_file(&self.b);
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        let _ = std::fs::remove_file(&self.a);
+        let _ = std::fs::remove_file(&self.b);
+        assert!(
+            self.a.symlink_metadata().is_err() && self.b.symlink_metadata().is_err(),
+            "socat's links outlived it"
+        );
     }
 }
 
