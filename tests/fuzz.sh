@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# Short fuzz runs of every target in core/fuzz (issue 8): installs what it
+# Short fuzz runs of every target in tests/fuzz (issue 8): installs what it
 # needs on a fresh machine (nightly, cargo-fuzz), builds the targets once,
 # runs each for FUZZ_SECONDS (default 20) from its checked-in seeds, and
-# fails on any crash. Crashing inputs are left in core/fuzz/artifacts/<target>/.
+# fails on any crash. Crashing inputs are left in tests/fuzz/artifacts/<target>/.
 #
 # Usage: bash tests/fuzz.sh [target...]        (default: every target)
 #        FUZZ_SECONDS=600 bash tests/fuzz.sh pipeline   (a longer campaign)
 set -euo pipefail
-cd "$(dirname "$0")/../core/fuzz"
+cd "$(dirname "$0")/fuzz"
 
 seconds=${FUZZ_SECONDS:-20}
 step() { printf '\n==> %s\n' "$*"; }
@@ -31,7 +31,7 @@ for t in "${targets[@]}"; do
         -max_total_time="$seconds" -rss_limit_mb=2048 -print_final_stats=1 \
         2>"corpus/$t.log"; then
         tail -n 40 "corpus/$t.log"
-        echo "fuzz target $t failed: crashing input in core/fuzz/artifacts/$t/" >&2
+        echo "fuzz target $t failed: crashing input in tests/fuzz/artifacts/$t/" >&2
         exit 1
     fi
     grep -E '^(stat::number_of_executed_units|Done)' "corpus/$t.log" || true

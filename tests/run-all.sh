@@ -66,7 +66,7 @@ bash tests/vm/run.sh --module vivid --module xhci_pci \
 
 step "fuzzing: every fuzz target for a short fixed time, and the seeds and regressions replayed"
 bash tests/fuzz.sh
-cargo test --release --manifest-path core/fuzz/Cargo.toml
+cargo test --release --manifest-path tests/fuzz/Cargo.toml
 
 step "demo runs"
 demo_dir=$(mktemp -d)

@@ -5,7 +5,7 @@
 //! cargo run --release -p omnisurf --example board_fixture [-- BOARD_DIR]
 //! ```
 //!
-//! It calibrates the simulated wall rig (`omnisurf::eval::calibrated`),
+//! It calibrates the simulated wall rig (`omnisurf_eval::eval::calibrated`),
 //! renders the `demo` scenario, and writes into `BOARD_DIR`
 //! (default `boards/qemu-mps2`):
 //!
@@ -39,7 +39,6 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use omnisurf::scenarios;
 use omnisurf_core::blob::BlobThresholds;
 use omnisurf_core::calib::LateralCalibration;
 use omnisurf_core::camera::Intrinsics;
@@ -56,6 +55,7 @@ use omnisurf_core::wire::{
     self, encode_frame, Health, Heartbeat, Message, Repr, Touch, MAX_FRAME_LEN,
 };
 use omnisurf_core::zone::ZoneSpec;
+use omnisurf_runtime::scenarios;
 
 const RIG: &str = "wall";
 const SCENARIO: &str = "demo";
@@ -77,7 +77,7 @@ fn main() {
 }
 
 fn write_all(board: &Path) -> Result<(), String> {
-    let (pipeline, _) = omnisurf::eval::calibrated(RIG, SEED)?;
+    let (pipeline, _) = omnisurf_eval::eval::calibrated(RIG, SEED)?;
     let calib = pipeline.detector().calibration().clone();
     let zone = pipeline.detector().zone().clone();
     let (width, height) = (calib.intrinsics.width, calib.intrinsics.height);

@@ -8,7 +8,7 @@ use std::process::Command;
 fn openni2_without_the_feature_names_it() {
     let calib = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../core/fuzz/seeds/calib_file/wall.toml"
+        "/tests/data/wall.toml"
     );
     let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["run", "--source", "openni2:Dummy", "--calib", calib])
@@ -24,7 +24,7 @@ fn openni2_without_the_feature_names_it() {
 fn v4l2_without_the_feature_names_it() {
     let calib = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../core/fuzz/seeds/calib_file/wall.toml"
+        "/tests/data/wall.toml"
     );
     let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["run", "--source", "v4l2:/dev/video0", "--calib", calib])
@@ -40,7 +40,7 @@ fn v4l2_without_the_feature_names_it() {
 fn zenoh_without_the_feature_names_it() {
     let calib = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../core/fuzz/seeds/calib_file/wall.toml"
+        "/tests/data/wall.toml"
     );
     let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args([

@@ -15,7 +15,7 @@ use omnisurf_openni2::{OpenNi2Source, OpenOptions};
 fn calibration(dir: &std::path::Path) -> std::path::PathBuf {
     let seed = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../core/fuzz/seeds/calib_file/wall.toml"
+        "/tests/data/wall.toml"
     );
     let text = std::fs::read_to_string(seed).unwrap();
     let text = text

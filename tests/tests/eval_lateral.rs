@@ -14,7 +14,7 @@ fn lateral_eval_meets_its_targets() {
         });
     println!("seed {seed}");
     let pictures = tempfile::tempdir().unwrap();
-    let report = omnisurf::eval::lateral(seed, 0.5, pictures.path()).unwrap();
+    let report = omnisurf_eval::eval::lateral(seed, 0.5, pictures.path()).unwrap();
     println!("{}", report.table());
     let l = &report.localisation;
     assert_eq!(l.targets, 160);

@@ -5,8 +5,8 @@
 
 use std::collections::BTreeMap;
 
-use omnisurf::eval_fusion::{calibrated, fused_events};
 use omnisurf_core::event::Phase;
+use omnisurf_eval::eval_fusion::{calibrated, fused_events};
 use omnisurf_sim::scenario::crossings;
 use omnisurf_sim::SensorArray;
 

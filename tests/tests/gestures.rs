@@ -1,5 +1,5 @@
 //! The gesture targets, asserted on `omnisurf eval gestures`
-//! (`omnisurf::eval_gestures::gestures`) with a seed that changes from run to
+//! (`omnisurf_eval::eval_gestures::gestures`) with a seed that changes from run to
 //! run (printed, so a failure can be reproduced with
 //! `omnisurf eval gestures --seed N`): precision and recall at least 0.97 for
 //! every gesture class at default noise, and no gesture from hovering fingers.
@@ -26,7 +26,7 @@ fn gesture_eval_meets_its_targets() {
     let pictures = tempfile::tempdir().unwrap();
     let started = std::time::Instant::now();
     let report =
-        omnisurf::eval_gestures::gestures_with(seed, per_class, 2, pictures.path()).unwrap();
+        omnisurf_eval::eval_gestures::gestures_with(seed, per_class, 2, pictures.path()).unwrap();
     println!("{}", report.table());
     println!("{:.1} s", started.elapsed().as_secs_f64());
     for c in &report.classes {

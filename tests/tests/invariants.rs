@@ -13,18 +13,18 @@
 use std::collections::BTreeSet;
 use std::sync::OnceLock;
 
-use omnisurf::frames::Frames;
-use omnisurf::jsonl::JsonlWriter;
-use omnisurf::run::{run, Outputs, RunOptions};
-use omnisurf::sensors::Sensors;
-use omnisurf::stream::Sequential;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::nalgebra::Vector2;
 use omnisurf_core::pipeline::Pipeline;
+use omnisurf_frames::Frames;
+use omnisurf_frames::Sequential;
 use omnisurf_replay::CameraInfo;
+use omnisurf_runtime::jsonl::JsonlWriter;
+use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::sensors::Sensors;
 use proptest::prelude::*;
 
 /// Scenarios with touches, several fingers, hovering and noise.
@@ -35,7 +35,7 @@ const FRAMES: usize = 150;
 fn calibrated() -> &'static Pipeline {
     static PIPELINE: OnceLock<Pipeline> = OnceLock::new();
     PIPELINE.get_or_init(|| {
-        omnisurf::eval::calibrated("wall", 1)
+        omnisurf_eval::eval::calibrated("wall", 1)
             .expect("the simulated wall rig calibrates")
             .0
     })
@@ -178,7 +178,7 @@ fn fault() -> impl Strategy<Value = Fault> {
 /// Runs `frames` frames of a scenario through a fresh copy of the
 /// calibrated pipeline with `faults`, checking every event and the JSONL.
 fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), String> {
-    let mut scenario = omnisurf::scenarios::lateral(name, seed, 6.0)?;
+    let mut scenario = omnisurf_runtime::scenarios::lateral(name, seed, 6.0)?;
     let mut pipeline = Box::new(calibrated().clone());
     let mut check = Invariants::new(&pipeline);
     let camera = scenario.frames.camera().clone();
@@ -322,7 +322,7 @@ impl Frames for Faulty {
 fn run_drops_and_counts_bad_frames_and_its_jsonl_keeps_the_invariants() {
     let pipeline = calibrated();
     for (name, seed) in [("multi3", 7), ("episodes", 11)] {
-        let scenario = omnisurf::scenarios::lateral(name, seed, 6.0).unwrap();
+        let scenario = omnisurf_runtime::scenarios::lateral(name, seed, 6.0).unwrap();
         let mut frames = Faulty {
             inner: scenario.frames,
             bad: [3, 40, 41, 90].into(),

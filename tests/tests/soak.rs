@@ -2,7 +2,7 @@
 //! sensor noise through the calibrated pipeline and the JSONL writer, with
 //!
 //! - every event counted on both sides: from the pipeline, and as lines
-//!   written by `omnisurf::jsonl::JsonlWriter` into a counting writer;
+//!   written by `omnisurf_runtime::jsonl::JsonlWriter` into a counting writer;
 //! - the event invariants (see `invariants.rs`) checked on every event, and
 //!   each line's `seq` checked as it is written;
 //! - the resident set (`/proc/self/statm`) after warm-up and at the end
@@ -24,12 +24,12 @@ use std::io::Write;
 use std::rc::Rc;
 use std::time::Instant;
 
-use omnisurf::jsonl::JsonlWriter;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::nalgebra::Vector2;
+use omnisurf_runtime::jsonl::JsonlWriter;
 
 const SCENARIOS: [(&str, f64); 4] = [
     ("multi2", 0.0),
@@ -130,7 +130,7 @@ struct Figures {
 
 fn soak(total: u64) -> Figures {
     let t0 = Instant::now();
-    let (pipeline, _) = omnisurf::eval::calibrated("wall", 3).expect("calibrates");
+    let (pipeline, _) = omnisurf_eval::eval::calibrated("wall", 3).expect("calibrates");
     let mut pipeline = Box::new(pipeline);
     let calib = pipeline.detector().calibration().clone();
     let workspace = calib.workspace.vertices().to_vec();
@@ -148,7 +148,8 @@ fn soak(total: u64) -> Figures {
     let mut buf = Vec::new();
     let mut unit = 1.0;
     for (k, (name, duration)) in SCENARIOS.iter().enumerate() {
-        let mut s = omnisurf::scenarios::lateral(name, 100 + k as u64, *duration).expect(name);
+        let mut s =
+            omnisurf_runtime::scenarios::lateral(name, 100 + k as u64, *duration).expect(name);
         unit = s.frames.camera().depth_unit_mm;
         for i in 0..s.frames.len().min(PER_SCENARIO) {
             s.frames.read(i, &mut buf).expect("render");

@@ -34,3 +34,16 @@ pub use source::{IntrinsicsFrom, OpenNi2Source, OpenOptions};
 pub fn devices() -> Result<Vec<DeviceInfo>, OpenNi2Error> {
     ffi::Runtime::get()?.devices()
 }
+
+/// Read in order by the run loop, and reopened when an OpenNI2 device or `.oni` recording goes away.
+impl omnisurf_frames::LiveSource for OpenNi2Source {
+    fn camera(&self) -> &omnisurf_replay::CameraInfo {
+        OpenNi2Source::camera(self)
+    }
+    fn length(&self) -> Option<usize> {
+        self.len().map(|n| n as usize)
+    }
+    fn reopen(&mut self) -> Result<(), String> {
+        OpenNi2Source::reopen(self).map_err(|e| e.to_string())
+    }
+}

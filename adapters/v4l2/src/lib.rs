@@ -18,3 +18,16 @@ pub use source::{
     fourcc_text, unpack_rows, IntrinsicsFrom, Negotiated, V4l2Error, V4l2Source, NOMINAL_FOV_DEG,
 };
 pub use spec::{DepthFormat, V4l2Options, MAX_BUFFERS};
+
+/// Read in order by the run loop, and reopened when a V4L2 camera goes away.
+impl omnisurf_frames::LiveSource for V4l2Source {
+    fn camera(&self) -> &omnisurf_replay::CameraInfo {
+        V4l2Source::camera(self)
+    }
+    fn length(&self) -> Option<usize> {
+        None
+    }
+    fn reopen(&mut self) -> Result<(), String> {
+        V4l2Source::reopen(self).map_err(|e| e.to_string())
+    }
+}

@@ -14,14 +14,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use omnisurf::calib_file::CalibrationFile;
-use omnisurf::run::{run, Outputs, RunOptions};
-use omnisurf::sensors::Sensors;
-use omnisurf::stream::Sequential;
+use omnisurf_calib::calib_file::CalibrationFile;
 use omnisurf_can::frames_of;
 use omnisurf_core::event::Phase;
 use omnisurf_core::wire::can::{CanConfig, CanId, Encoder};
+use omnisurf_frames::Sequential;
 use omnisurf_replay::Recording;
+use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::sensors::Sensors;
 use omnisurf_sinks::{Context, Delivery, Link, Output, Sink};
 use socketcan::{CanSocket, EmbeddedFrame, Id, Socket};
 

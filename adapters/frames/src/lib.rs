@@ -1,0 +1,120 @@
+//! Random access to the frames of a recording, whatever stores them: a
+//! recording directory, a fakenect dump, or a simulation in memory.
+//! Calibration reads a recording twice; `run` reads it once, in order, as
+//! a [`FrameStream`]; a live camera is a [`LiveSource`], reopened by its
+//! [`LiveStream`] when it goes away.
+
+mod live;
+mod stream;
+
+pub use live::{LiveSource, LiveStream};
+pub use stream::{Fault, Faulty, FrameStream, Next, Paced, Sequential};
+
+use omnisurf_core::io::FrameInfo;
+use omnisurf_replay::{CameraInfo, Fakenect, Recording};
+
+/// Frames that can be read by index.
+pub trait Frames {
+    /// The camera that took them.
+    fn camera(&self) -> &CameraInfo;
+    /// How many there are.
+    fn len(&self) -> usize;
+    /// Whether there are none.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Reads frame `index` into `buf`; the error names the file and what is wrong.
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String>;
+}
+
+impl<F: Frames + ?Sized> Frames for &mut F {
+    fn camera(&self) -> &CameraInfo {
+        (**self).camera()
+    }
+    fn len(&self) -> usize {
+        (**self).len()
+    }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+        (**self).read(index, buf)
+    }
+}
+
+impl<F: Frames + ?Sized> Frames for Box<F> {
+    fn camera(&self) -> &CameraInfo {
+        (**self).camera()
+    }
+    fn len(&self) -> usize {
+        (**self).len()
+    }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+        (**self).read(index, buf)
+    }
+}
+
+impl Frames for Recording {
+    fn camera(&self) -> &CameraInfo {
+        Recording::camera(self)
+    }
+    fn len(&self) -> usize {
+        Recording::len(self)
+    }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+        self.read_frame(index, buf).map_err(|e| e.to_string())?;
+        Ok(FrameInfo {
+            index: index as u32,
+            t_us: self.t_us(index),
+        })
+    }
+}
+
+impl Frames for Fakenect {
+    fn camera(&self) -> &CameraInfo {
+        Fakenect::camera(self)
+    }
+    fn len(&self) -> usize {
+        Fakenect::len(self)
+    }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+        self.read_frame(index, buf).map_err(|e| e.to_string())?;
+        Ok(FrameInfo {
+            index: index as u32,
+            t_us: self.t_us(index),
+        })
+    }
+}
+
+/// Frames held in memory (a simulation, or a test's).
+#[derive(Debug, Clone)]
+pub struct MemoryFrames {
+    /// The camera.
+    pub camera: CameraInfo,
+    /// Pixels of each frame, row-major without padding.
+    pub frames: Vec<Vec<u16>>,
+    /// Time of each frame.
+    pub t_us: Vec<u64>,
+}
+
+impl Frames for MemoryFrames {
+    fn camera(&self) -> &CameraInfo {
+        &self.camera
+    }
+    fn len(&self) -> usize {
+        self.frames.len()
+    }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+        let frame = self
+            .frames
+            .get(index)
+            .ok_or_else(|| format!("frame {index} does not exist"))?;
+        buf.clear();
+        buf.extend_from_slice(frame);
+        Ok(FrameInfo {
+            index: index as u32,
+            t_us: self
+                .t_us
+                .get(index)
+                .copied()
+                .unwrap_or(index as u64 * 33_333),
+        })
+    }
+}

@@ -1,0 +1,441 @@
+//! Lateral calibration (TR-459 §3.1): plane P by RANSAC over the lowest
+//! points of the fingertips traced over the surface, {R, t} from P, H by
+//! normalised DLT from the target touches, Q as the hull of every contact.
+//!
+//! Two passes over the recording: the first, with a rough "camera is level"
+//! frame, finds the fingertips and the plane; the second, in the fitted
+//! surface frame, measures the targets and the workspace.
+
+use nalgebra::{Vector2, Vector3};
+use omnisurf_core::blob::{BlobThresholds, Verdict};
+use omnisurf_core::calib::{LateralCalibration, MaskedPlace};
+use omnisurf_core::config::MAX_MASKED_PLACES;
+use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
+use omnisurf_core::nalgebra::Matrix3;
+use omnisurf_core::pipeline::LateralDetector;
+use omnisurf_core::stats::FrameStats;
+use omnisurf_core::tracker::{Detection, TrackerConfig};
+use omnisurf_core::zone::ZoneSpec;
+use omnisurf_replay::Target;
+
+use crate::error::{fail, CalibrateError};
+use crate::fit::median;
+
+use crate::calib_file::PlaneSection;
+use crate::fit::{self, RansacOptions};
+use crate::targets::{fit_targets, workspace_polygon, Hold, TargetTouch};
+use omnisurf_frames::Frames;
+
+/// What the operator chooses; everything else is measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LateralOptions {
+    /// Two image points on L.
+    pub horizon: [(f32, f32); 2],
+    /// τh.
+    pub zone_rows: u16,
+    /// τa, τc, mm.
+    pub depth_range_mm: (f32, f32),
+    /// Height band of zone points above P, mm.
+    pub band_mm: (f32, f32),
+    /// τd, mm.
+    pub merge_distance_mm: f32,
+    /// Blob thresholds.
+    pub blobs: BlobThresholds,
+    /// Tracker settings.
+    pub tracker: TrackerConfig,
+    /// Q given by the operator, in display coordinates; else the hull of the contacts.
+    pub workspace_uv: Option<Vec<(f32, f32)>>,
+    /// How far the hull is grown beyond the contacts, mm.
+    pub workspace_margin_mm: f32,
+}
+
+impl Default for LateralOptions {
+    fn default() -> Self {
+        Self {
+            horizon: [(0.0, 0.0), (1.0, 0.0)],
+            zone_rows: 24,
+            depth_range_mm: (500.0, 2000.0),
+            band_mm: (-10.0, 25.0),
+            merge_distance_mm: 15.0,
+            blobs: BlobThresholds::default(),
+            tracker: TrackerConfig::default(),
+            workspace_uv: None,
+            workspace_margin_mm: 30.0,
+        }
+    }
+}
+
+/// What the calibration measured, for the operator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LateralReport {
+    /// Fingertip bottoms gathered for the plane.
+    pub plane_samples: usize,
+    /// Of which RANSAC inliers.
+    pub plane_inliers: usize,
+    /// Shift of P along its normal that put the touches at height 0, mm.
+    pub height_offset_mm: f32,
+    /// Targets seen and used for H.
+    pub targets_used: usize,
+    /// Targets in the file.
+    pub targets_given: usize,
+    /// RMS error of H over the targets, display pixels.
+    pub homography_rms_px: f32,
+    /// Contacts behind the workspace hull.
+    pub workspace_contacts: usize,
+    /// Vertices of Q.
+    pub workspace_vertices: usize,
+    /// What was seen of each target's touch.
+    pub touches: Vec<TargetTouch>,
+}
+
+/// Radius of a masked place around a thing lying in the zone, mm: the
+/// places its blob was seen at lie within 15 mm of it; 10 more for its
+/// edge.
+const MASKED_RADIUS_MM: f32 = 25.0;
+
+/// Index of the frame's target, if it lies in one's frame range.
+fn target_of(targets: &[Target], frame: u32) -> Option<usize> {
+    targets
+        .iter()
+        .position(|t| frame >= t.frame_start && frame <= t.frame_end)
+}
+
+/// Finds P, {R, t}, H and Q from a calibration recording.
+pub fn calibrate_lateral(
+    frames: &mut dyn Frames,
+    targets: &[Target],
+    options: &LateralOptions,
+) -> Result<(LateralCalibration, PlaneSection, LateralReport), CalibrateError> {
+    let camera = frames.camera().clone();
+    let intrinsics = camera.intrinsics;
+    let unbounded = 1.0e7;
+    let everywhere = [
+        Vector2::new(-unbounded, -unbounded),
+        Vector2::new(unbounded, -unbounded),
+        Vector2::new(unbounded, unbounded),
+        Vector2::new(-unbounded, unbounded),
+    ];
+    let any_height = BlobThresholds {
+        touch_height_mm: f32::MAX,
+        release_height_mm: f32::MAX,
+        ..options.blobs
+    };
+    let unit =
+        Homography::new_checked(Matrix3::identity()).map_err(|e| fail("setup")(e.to_string()))?;
+    let workspace = Polygon::new_checked(&everywhere).map_err(|e| fail("setup")(e.to_string()))?;
+    let zone = |band: (f32, f32)| ZoneSpec {
+        line: options.horizon,
+        rows: options.zone_rows,
+        min_depth_mm: options.depth_range_mm.0,
+        max_depth_mm: options.depth_range_mm.1,
+        band_low_mm: band.0,
+        band_high_mm: band.1,
+    };
+    // A lateral camera is roughly level: camera x, z span the surface and -y points up.
+    let level = RigidTransform::new_checked(
+        Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0),
+        Vector3::zeros(),
+    )
+    .map_err(|e| fail("setup")(e.to_string()))?;
+    let rough = LateralCalibration {
+        intrinsics,
+        zone: zone((-unbounded, unbounded)),
+        to_surface: level,
+        homography: unit,
+        workspace: workspace.clone(),
+        merge_distance_mm: options.merge_distance_mm,
+        blobs: any_height,
+        tracker: options.tracker,
+        masked: heapless::Vec::new(),
+    };
+
+    // Pass 1: the lowest point of the fingertip touching the surface, half a
+    // row lower, is a sample of P. Of the blobs in a frame only the lowest one
+    // (in the rough frame) counts: the hand's other fingers and the thumb are
+    // finger-sized blobs too, but they are higher up. Blobs wider than a
+    // fingertip count too: a thick zone joins the fingertip to its hand.
+    let mut detector: Box<LateralDetector> =
+        Box::new(LateralDetector::new(rough.clone(), 0).map_err(|e| fail("zone")(e.to_string()))?);
+    let mut samples: Vec<Vector3<f64>> = Vec::new();
+    for_each_frame(frames, &mut detector, |det, _frame| {
+        let fingertip = |label: u16| {
+            det.points()
+                .iter()
+                .zip(det.labels())
+                .filter(move |(_, &l)| l == label)
+                .map(|(p, _)| p)
+        };
+        let lowest = det
+            .blobs()
+            .iter()
+            .filter(|b| matches!(b.verdict, Verdict::Contact | Verdict::Wide))
+            .filter_map(|b| fingertip(b.label).min_by(|p, q| p.surface.z.total_cmp(&q.surface.z)))
+            .min_by(|p, q| p.surface.z.total_cmp(&q.surface.z));
+        if let Some(p) = lowest {
+            let q = intrinsics.deproject(f32::from(p.col), f32::from(p.row) + 0.5, p.depth_mm);
+            samples.push(q.cast::<f64>());
+        }
+    });
+    let ransac = RansacOptions {
+        threshold_mm: 4.0,
+        iterations: 500,
+        min_inlier_fraction: 0.3,
+        seed: 0x0C0FFEE,
+    };
+    let (plane, inliers) =
+        fit::fit_plane_ransac(&samples, &ransac).map_err(|e| fail("plane fit")(e.to_string()))?;
+    let mut to_surface =
+        fit::surface_frame(&plane).map_err(|e| fail("surface frame")(e.to_string()))?;
+
+    // Pass 2: in the surface frame, the targets' contact points and every contact.
+    let measure = |to_surface: RigidTransform| LateralCalibration {
+        to_surface,
+        zone: zone(options.band_mm),
+        ..rough.clone()
+    };
+    let mut detector: Box<LateralDetector> = Box::new(
+        LateralDetector::new(measure(to_surface), 0).map_err(|e| fail("zone")(e.to_string()))?,
+    );
+    let mut per_target: Vec<Hold> = vec![Vec::new(); targets.len()];
+    let mut contacts: Vec<Vector2<f64>> = Vec::new();
+    for_each_frame(frames, &mut detector, |det, frame| {
+        let touching = det.blobs().iter().filter(|b| b.verdict == Verdict::Contact);
+        // The fingertip touching the target is the lowest one in view.
+        if let Some(b) = touching
+            .clone()
+            .min_by(|a, b| a.bottom_mm.total_cmp(&b.bottom_mm))
+        {
+            contacts.push(b.contact.cast::<f64>());
+        }
+        // Every frame of a hold but its first and last (the finger settling
+        // or leaving); which contact is the touch, its place tells.
+        if let Some(t) = target_of(targets, frame) {
+            if frame > targets[t].frame_start && frame < targets[t].frame_end {
+                per_target[t].push(touching.map(|b| (b.contact, b.bottom_mm)).collect());
+            }
+        }
+    });
+    let fitted = fit_targets(targets, &per_target, Vec::new())?;
+    let kept: Vec<&TargetTouch> = fitted.kept().collect();
+
+    // The touches define height zero: shift P by their median bottom height.
+    let mut bottoms: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
+    let height_offset_mm = median(&mut bottoms).unwrap_or(0.0);
+    to_surface.translation.z -= height_offset_mm;
+    let homography = Homography::new_checked(fitted.homography.cast::<f32>())
+        .map_err(|e| fail("homography")(e.to_string()))?;
+    let targets_used = kept.len();
+
+    let workspace = workspace_polygon(
+        &homography,
+        options.workspace_uv.as_deref(),
+        &contacts,
+        options.workspace_margin_mm,
+    )?;
+
+    let calib = LateralCalibration {
+        intrinsics,
+        zone: zone(options.band_mm),
+        to_surface,
+        homography,
+        workspace,
+        merge_distance_mm: options.merge_distance_mm,
+        blobs: options.blobs,
+        tracker: options.tracker,
+        masked: fitted
+            .fixed
+            .iter()
+            .take(MAX_MASKED_PLACES)
+            .map(|p| MaskedPlace {
+                x_mm: p.x,
+                y_mm: p.y,
+                radius_mm: MASKED_RADIUS_MM,
+            })
+            .collect(),
+    };
+    calib
+        .clone()
+        .new_checked()
+        .map_err(|e| fail("check")(e.to_string()))?;
+    let plane_section = PlaneSection {
+        normal: [
+            plane.normal.x as f32,
+            plane.normal.y as f32,
+            plane.normal.z as f32,
+        ],
+        offset_mm: plane.offset as f32,
+        inliers: inliers as u32,
+    };
+    let report = LateralReport {
+        plane_samples: samples.len(),
+        plane_inliers: inliers,
+        height_offset_mm,
+        targets_used,
+        targets_given: targets.len(),
+        homography_rms_px: fitted.rms as f32,
+        workspace_contacts: contacts.len(),
+        workspace_vertices: calib.workspace.vertices().len(),
+        touches: fitted.touches,
+    };
+    Ok((calib, plane_section, report))
+}
+
+/// Runs the detector over every frame and hands it to `visit` after each.
+fn for_each_frame(
+    frames: &mut dyn Frames,
+    detector: &mut LateralDetector,
+    mut visit: impl FnMut(&LateralDetector, u32),
+) {
+    let camera = frames.camera().clone();
+    let mut buf = Vec::new();
+    for i in 0..frames.len() {
+        // A frame that cannot be read is left out; the calibration is made from the rest.
+        let Ok(info) = frames.read(i, &mut buf) else {
+            continue;
+        };
+        let Ok(frame) = DepthFrame::new_checked(
+            &buf,
+            camera.intrinsics.width,
+            camera.intrinsics.height,
+            usize::from(camera.intrinsics.width),
+            camera.depth_unit_mm,
+        ) else {
+            continue;
+        };
+        let mut contacts: heapless::Vec<Detection, 32> = heapless::Vec::new();
+        let mut stats = FrameStats::default();
+        if detector.detect(&frame, &mut contacts, &mut stats).is_ok() {
+            visit(detector, info.index);
+        }
+    }
+}
+
+/// A proposed zone: L and τh, read off a calibration recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HorizonProposal {
+    /// Two image points on L.
+    pub line: [(f32, f32); 2],
+    /// τh: rows above L that reach the farthest fingertip bottoms.
+    pub rows: u16,
+    /// Fingertip bottoms the proposal rests on.
+    pub samples: usize,
+}
+
+/// Vertical run of in-range pixels that marks a fingertip, not a stray reading.
+const TIP_RUN: usize = 4;
+/// Column bins across the image for the lower envelope.
+const ENVELOPE_BINS: usize = 16;
+/// Rows of finger kept above the farthest fingertip bottom.
+const FINGER_ROWS: f32 = 6.0;
+
+/// Proposes L when the operator gives none: in a calibration recording the
+/// fingertip touches everywhere, so the lowest image rows that fingertips
+/// reach, across the image, lie on the line where touches nearest the camera
+/// appear. L is fitted to the lower envelope of each frame's lowest fingertip
+/// pixel (depth in range, with `TIP_RUN` in-range pixels above it, none of
+/// them in range in most frames), and τh reaches the highest of those
+/// bottoms plus a few rows of finger.
+pub fn propose_horizon(
+    frames: &mut dyn Frames,
+    depth_range_mm: (f32, f32),
+) -> Result<HorizonProposal, CalibrateError> {
+    let camera = frames.camera().clone();
+    let (w, h) = (
+        usize::from(camera.intrinsics.width),
+        usize::from(camera.intrinsics.height),
+    );
+    let unit = camera.depth_unit_mm;
+    let in_range = |d: u16| {
+        let mm = f32::from(d) * unit;
+        d != 0 && mm >= depth_range_mm.0 && mm <= depth_range_mm.1
+    };
+    // Pixels in range in most frames are things that stay (an object on
+    // the table, its edge, a wall in range), not fingers, which move on.
+    let mut in_range_frames = vec![0u32; w * h];
+    let mut read = 0u32;
+    let mut buf = Vec::new();
+    for i in 0..frames.len() {
+        if frames.read(i, &mut buf).is_err() || buf.len() < w * h {
+            continue;
+        }
+        read += 1;
+        for (n, &d) in in_range_frames.iter_mut().zip(&buf) {
+            *n += u32::from(in_range(d));
+        }
+    }
+    let moving: Vec<bool> = in_range_frames.iter().map(|&n| 2 * n <= read).collect();
+    let mut bottoms: Vec<(f32, f32)> = Vec::new();
+    for i in 0..frames.len() {
+        if frames.read(i, &mut buf).is_err() || buf.len() < w * h {
+            continue;
+        }
+        // The frame's lowest pixel that has a run of in-range pixels above
+        // it, of what moves.
+        let tip = |row: usize, col: usize| {
+            (0..TIP_RUN).all(|k| {
+                let i = (row - k) * w + col;
+                moving[i] && in_range(buf[i])
+            })
+        };
+        let lowest = (TIP_RUN..h).rev().find_map(|row| {
+            (0..w)
+                .find(|&col| tip(row, col))
+                .map(|col| (col as f32, row as f32))
+        });
+        bottoms.extend(lowest);
+    }
+    let fail = fail("horizon proposal");
+    if bottoms.len() < 2 * ENVELOPE_BINS {
+        return Err(fail(format!(
+            "only {} fingertip bottoms found in the depth range; give --horizon",
+            bottoms.len()
+        )));
+    }
+    // Lower envelope: the lowest bottom in each column bin.
+    let bin_width = w as f32 / ENVELOPE_BINS as f32;
+    let mut envelope: Vec<Option<(f32, f32)>> = vec![None; ENVELOPE_BINS];
+    for &(col, row) in &bottoms {
+        let bin = ((col / bin_width) as usize).min(ENVELOPE_BINS - 1);
+        if envelope[bin].is_none_or(|(_, r)| row > r) {
+            envelope[bin] = Some((col, row));
+        }
+    }
+    let points: Vec<(f32, f32)> = envelope.into_iter().flatten().collect();
+    if points.len() < 2 {
+        return Err(fail(
+            "fingertips were seen in fewer than two parts of the image; give --horizon".into(),
+        ));
+    }
+    // Slope by least squares on the envelope, then lowered so every bottom lies on or above L.
+    let n = points.len() as f32;
+    let (mx, my) = (
+        points.iter().map(|p| p.0).sum::<f32>() / n,
+        points.iter().map(|p| p.1).sum::<f32>() / n,
+    );
+    let sxx: f32 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let slope = if sxx > 0.0 {
+        points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum::<f32>() / sxx
+    } else {
+        0.0
+    };
+    let line_at = |col: f32, offset: f32| my + slope * (col - mx) + offset;
+    let offset = bottoms
+        .iter()
+        .map(|&(c, r)| r - line_at(c, 0.0))
+        .fold(f32::MIN, f32::max);
+    // Most bottoms are touches; the highest few are fingers on their way down
+    // or up, so the zone reaches the 95th percentile of their heights above L.
+    let mut above: Vec<f32> = bottoms
+        .iter()
+        .map(|&(c, r)| line_at(c, offset) - r)
+        .collect();
+    above.sort_by(f32::total_cmp);
+    let reach = above.get(above.len() * 95 / 100).copied().unwrap_or(0.0);
+    let last = (w - 1) as f32;
+    Ok(HorizonProposal {
+        line: [(0.0, line_at(0.0, offset)), (last, line_at(last, offset))],
+        rows: (reach + FINGER_ROWS).ceil().clamp(1.0, h as f32) as u16,
+        samples: bottoms.len(),
+    })
+}

@@ -1,0 +1,674 @@
+//! Surface calibration: the empty surface averaged per pixel over the first
+//! N frames, a plane through it for the surface frame, the B-spline fitted to
+//! it (or the per-pixel background kept as the model), the depth noise σ(z)
+//! measured from the per-pixel spread, then the target touches: the
+//! fingertip distance τ when touching, H from the touches to the targets,
+//! and Q around them.
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector2, Vector3};
+use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::geometry::{Homography, Polygon};
+use omnisurf_core::stats::FrameStats;
+use omnisurf_core::surface::{self, BackgroundPixel, Band, DepthNoise, Grid, SurfaceDepth};
+use omnisurf_core::surface_pipeline::{
+    fill_map, SurfaceCalibration, SurfaceDetector, SurfaceMap, SurfaceModel, SurfaceThresholds,
+};
+use omnisurf_core::tracker::{Detection, TrackerConfig};
+use omnisurf_replay::Target;
+
+use crate::bspline_fit::{fit_surface, FitOptions, SurfaceFit};
+use crate::calib_file::{PlaneSection, SensorCalibration};
+use crate::error::{fail, CalibrateError};
+use crate::fit::median;
+use crate::fit::{self, RansacOptions};
+use crate::sample_mask::SampleMask;
+use crate::surface_region::{find_region, REGION_STEP};
+use crate::targets::workspace_polygon;
+use crate::targets::{fit_targets, TargetTouch, TouchList};
+use omnisurf_frames::Frames;
+
+/// The range of τ a fingertip resting on the surface can give, mm: a
+/// little below the surface (noise) up to a thick finger's whole thickness.
+const MIN_TAU_MM: f32 = -5.0;
+/// See [`MIN_TAU_MM`]: a thick finger's whole thickness, seen steeply from
+/// behind, with the surface's slope under it.
+const MAX_TAU_MM: f32 = 40.0;
+/// The fit's RMS error may reach this share of the sensor's depth noise σ
+/// at the surface's typical distance when that is more than E.
+const FIT_NOISE_SHARE: f32 = 0.5;
+
+/// Highest the band's bottom may start above the surface at its typical
+/// distance, mm: a thick fingertip's thickness. Above it, every touching
+/// fingertip's lowest part lies under the band, and what the band shows of
+/// a hand is its top. (From 15 mm on, thin fingers are already missed:
+/// `eval robustness` rigs with the band at 15–20 mm score F1 0.1–0.9.)
+const MAX_BAND_BOTTOM_MM: f32 = 20.0;
+
+/// Which surface model the calibration keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ModelChoice {
+    /// The fitted B-spline (the paper's method).
+    #[default]
+    BSpline,
+    /// The per-pixel background (mean and spread), the baseline.
+    Background,
+}
+
+/// What the operator chooses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceOptions {
+    /// Frames of the empty surface at the start of the recording.
+    pub empty_frames: usize,
+    /// The B-spline fit (E, largest grid).
+    pub fit: FitOptions,
+    /// The model kept.
+    pub model: ModelChoice,
+    /// Image pixels between samples.
+    pub stride: u16,
+    /// Thresholds (τ is measured and replaces `finger_thickness_mm`).
+    pub thresholds: SurfaceThresholds,
+    /// Tracker settings.
+    pub tracker: TrackerConfig,
+    /// Q in display coordinates; else the hull of the target touches grown
+    /// by `workspace_margin_mm`.
+    pub workspace_uv: Option<Vec<(f32, f32)>>,
+    /// Growth of the hull, mm.
+    pub workspace_margin_mm: f32,
+    /// Where to write the picture of the region fitted (written as soon as
+    /// it is found, so that a calibration that fails later shows it too).
+    pub region_picture: Option<std::path::PathBuf>,
+}
+
+impl Default for SurfaceOptions {
+    fn default() -> Self {
+        Self {
+            empty_frames: 30,
+            fit: FitOptions::default(),
+            model: ModelChoice::BSpline,
+            stride: 2,
+            thresholds: SurfaceThresholds::default(),
+            tracker: TrackerConfig::default(),
+            workspace_uv: None,
+            workspace_margin_mm: 100.0,
+            region_picture: None,
+        }
+    }
+}
+
+/// What the calibration measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceReport {
+    /// Pixels read in at least half of the empty frames.
+    pub valid_pixels: usize,
+    /// The B-spline fit (always made: it also checks the surface is smooth).
+    pub fit_rms_mm: f64,
+    /// Largest fit error, mm.
+    pub fit_max_mm: f64,
+    /// Control grid side.
+    pub fit_grid: usize,
+    /// Samples the fit used / was given.
+    pub fit_samples: (usize, usize),
+    /// σ(z) = a + b z².
+    pub noise: DepthNoise,
+    /// τ measured over the targets, mm.
+    pub finger_thickness_mm: f32,
+    /// Targets seen / given.
+    pub targets: (usize, usize),
+    /// RMS error of H, display pixels.
+    pub homography_rms_px: f32,
+    /// Vertices of Q.
+    pub workspace_vertices: usize,
+    /// The region of the surface: grid samples kept / that read the empty
+    /// surface, and the pieces the view fell into.
+    pub region: (usize, usize, usize),
+    /// Detection grid samples masked (things lying on the surface) / all.
+    pub masked: (usize, usize),
+    /// What was seen of each target's touch.
+    pub touches: Vec<TargetTouch>,
+}
+
+impl std::fmt::Display for SurfaceReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (kept, valid, pieces) = self.region;
+        writeln!(
+            f,
+            "surface region: {kept} of {valid} samples that read the empty surface ({:.1} %); \
+             {} left out, in {} pieces off the surface",
+            100.0 * kept as f64 / valid.max(1) as f64,
+            valid - kept,
+            pieces.saturating_sub(1)
+        )?;
+        writeln!(
+            f,
+            "masked: {} of {} detection samples, where the empty surface stands in the band \
+             (things lying on it)",
+            self.masked.0, self.masked.1
+        )?;
+        writeln!(
+            f,
+            "surface fit: RMS {:.2} mm, max {:.2} mm, {g}x{g} control points, {} of {} samples ({} valid pixels)",
+            self.fit_rms_mm, self.fit_max_mm, self.fit_samples.0, self.fit_samples.1, self.valid_pixels,
+            g = self.fit_grid
+        )?;
+        writeln!(
+            f,
+            "depth noise with the fit RMS: sigma(z) = {:.3} mm + {:.3e} /mm * z^2 ({:.2} mm at 1 m)",
+            self.noise.a_mm,
+            self.noise.b_per_mm,
+            self.noise.sigma_mm(1000.0)
+        )?;
+        write!(
+            f,
+            "finger thickness tau {:.1} mm; H from {} of {} targets, RMS {:.2} px; Q {} vertices",
+            self.finger_thickness_mm,
+            self.targets.0,
+            self.targets.1,
+            self.homography_rms_px,
+            self.workspace_vertices
+        )?;
+        write!(f, "{}", TouchList(&self.touches))
+    }
+}
+
+/// A calibrated surface sensor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceCalibrated {
+    /// The core's calibration.
+    pub calib: SurfaceCalibration,
+    /// The background per grid sample, when that is the model.
+    pub background: Option<Vec<BackgroundPixel>>,
+    /// The fitted B-spline (kept in the file whichever the model).
+    pub surface: omnisurf_core::bspline::BSplineSurface,
+    /// The plane of the surface frame.
+    pub plane: PlaneSection,
+    /// What was measured.
+    pub report: SurfaceReport,
+    /// Where nothing is detected.
+    pub mask: SampleMask,
+}
+
+/// Buffers of a surface map, owned, for [`SurfaceMap`] to borrow.
+#[derive(Debug, Clone, Default)]
+pub struct MapBuffers {
+    /// Bands per sample.
+    pub bands: Vec<Band>,
+    /// Surface depths per sample.
+    pub depths: Vec<SurfaceDepth>,
+}
+
+impl MapBuffers {
+    /// Fills the buffers for `calib`, nothing detected where `mask` says.
+    pub fn new(
+        calib: &SurfaceCalibration,
+        background: Option<&[BackgroundPixel]>,
+        mask: &SampleMask,
+    ) -> Result<Self, String> {
+        let grid = calib
+            .grid()
+            .ok_or_else(|| "surface: stride must be positive".to_string())?;
+        let mut b = Self {
+            bands: vec![Band::EMPTY; grid.len()],
+            depths: vec![SurfaceDepth::default(); grid.len()],
+        };
+        fill_map(calib, background, &mut b.bands, &mut b.depths).map_err(|e| e.to_string())?;
+        mask.apply(&mut b.bands, grid.cols);
+        Ok(b)
+    }
+
+    /// The map the detector reads.
+    pub fn map(&self) -> SurfaceMap<'_> {
+        SurfaceMap {
+            bands: &self.bands,
+            depths: &self.depths,
+        }
+    }
+}
+
+/// Width of the depth bins the noise model is fitted over, mm.
+const NOISE_BIN_MM: f64 = 50.0;
+/// Samples a depth bin needs to count in the noise model.
+const NOISE_BIN_SAMPLES: usize = 16;
+
+/// σ(z) = a + b z², a and b ≥ 0, fitted to the median spread of each
+/// [`NOISE_BIN_MM`] depth bin, weighted by its samples. Medians, because a
+/// few samples on a depth edge or a flying pixel spread by hundreds of mm
+/// and would pull a fit over the samples themselves; the bounds are part
+/// of the fit (a negative a is not clamped after it, which would raise σ
+/// everywhere by what it took off).
+fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
+    let mut bins: std::collections::BTreeMap<i64, Vec<(f64, f64)>> = Default::default();
+    for &(z, s) in pairs.iter().filter(|(z, s)| z.is_finite() && s.is_finite()) {
+        bins.entry((z / NOISE_BIN_MM).floor() as i64)
+            .or_default()
+            .push((z, s));
+    }
+    let median_of = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    };
+    let mut points: Vec<(f64, f64, f64)> = bins
+        .values()
+        .filter(|b| b.len() >= NOISE_BIN_SAMPLES)
+        .map(|b| {
+            let mut z: Vec<f64> = b.iter().map(|p| p.0).collect();
+            let mut s: Vec<f64> = b.iter().map(|p| p.1).collect();
+            (median_of(&mut z), median_of(&mut s), b.len() as f64)
+        })
+        .collect();
+    if points.is_empty() && !pairs.is_empty() {
+        let mut z: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+        let mut s: Vec<f64> = pairs.iter().map(|p| p.1).collect();
+        points.push((median_of(&mut z), median_of(&mut s), 1.0));
+    }
+    let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for &(z, s, w) in &points {
+        let x = z * z;
+        sw += w;
+        sx += w * x;
+        sy += w * s;
+        sxx += w * x * x;
+        sxy += w * x * s;
+    }
+    let den = sw * sxx - sx * sx;
+    let free = (den.abs() > 1e-9 * sxx.max(1.0) * sw.max(1.0)).then(|| {
+        let b = (sw * sxy - sx * sy) / den;
+        ((sy - b * sx) / sw, b)
+    });
+    let (a, b) = match free {
+        Some((a, b)) if a >= 0.0 && b >= 0.0 => (a, b),
+        // The bound a = 0: σ grows as z², through the bins.
+        Some((a, _)) if a < 0.0 && sxx > 0.0 => (0.0, sxy / sxx),
+        // One bin or b < 0: one σ for every depth.
+        _ => (if sw > 0.0 { sy / sw } else { 0.0 }, 0.0),
+    };
+    DepthNoise {
+        a_mm: a.max(0.0) as f32,
+        b_per_mm: b.max(0.0) as f32,
+    }
+}
+
+/// Calibrates a surface sensor from a recording whose first
+/// `options.empty_frames` frames show the empty surface and whose targets
+/// are touched later.
+pub fn calibrate_surface(
+    frames: &mut dyn Frames,
+    targets: &[Target],
+    options: &SurfaceOptions,
+) -> Result<SurfaceCalibrated, CalibrateError> {
+    let camera = frames.camera().clone();
+    let k = camera.intrinsics;
+    let (w, h) = (k.width, k.height);
+    let n = options.empty_frames;
+    if n == 0 || frames.len() < n {
+        return Err(fail("empty frames")(format!(
+            "the recording has {} frames, {n} empty ones were asked for",
+            frames.len()
+        )));
+    }
+    // 1. The empty surface, per pixel.
+    let mut empty = Vec::with_capacity(n);
+    let mut buf = Vec::new();
+    for i in 0..n {
+        frames.read(i, &mut buf).map_err(fail("empty frames"))?;
+        empty.push(buf.clone());
+    }
+    let views: Vec<DepthFrame<'_>> = empty
+        .iter()
+        .filter_map(|px| camera.frame(px).ok())
+        .collect();
+    if views.len() != n {
+        return Err(fail("empty frames")("a frame has the wrong size".into()));
+    }
+    let full = Grid::new(w, h, 1).ok_or_else(|| fail("empty frames")("empty image".into()))?;
+    let mut per_pixel = vec![BackgroundPixel::default(); full.len()];
+    surface::fit_background(&views, full, &mut per_pixel);
+    let min_count = (n as u16).div_ceil(2);
+    let valid = per_pixel.iter().filter(|b| b.count >= min_count).count();
+    let needed = 2000;
+    if valid < needed {
+        return Err(fail("empty frames")(format!(
+            "only {valid} pixels read the empty surface in at least half of the {n} frames; {needed} are needed"
+        )));
+    }
+
+    // 2. The region of the surface: the piece of the view the hand was
+    // over while touching the targets (the middle frame of each hold).
+    let noise_pairs = |keep: &dyn Fn(u16, u16) -> bool| {
+        let mut pairs = Vec::new();
+        for y in (0..h).step_by(usize::from(REGION_STEP)) {
+            for x in (0..w).step_by(usize::from(REGION_STEP)) {
+                let b = per_pixel[usize::from(y) * usize::from(w) + usize::from(x)];
+                if b.count >= min_count && keep(x, y) {
+                    pairs.push((f64::from(b.mean_mm), f64::from(b.spread_mm)));
+                }
+            }
+        }
+        pairs
+    };
+    let view_noise = noise_model(&noise_pairs(&|_, _| true));
+    let mut holds = Vec::new();
+    for t in targets {
+        let i = (t.frame_start as usize + t.frame_end as usize) / 2;
+        if i < frames.len() && frames.read(i, &mut buf).is_ok() && buf.len() == full.len() {
+            holds.push(buf.clone());
+        }
+    }
+    let hold_views: Vec<&[u16]> = holds.iter().map(Vec::as_slice).collect();
+    let region = find_region(
+        &k,
+        &per_pixel,
+        min_count,
+        &view_noise,
+        camera.depth_unit_mm,
+        &hold_views,
+    );
+    if let Some(path) = &options.region_picture {
+        region
+            .picture(&k, &per_pixel, min_count)
+            .save(path)
+            .map_err(fail("region picture"))?;
+    }
+    // Noise and the points of the surface, over the region.
+    let noise = noise_model(&noise_pairs(&|x, y| region.contains_pixel(x, y)));
+    let mut points = Vec::new();
+    for y in (0..h).step_by(usize::from(REGION_STEP)) {
+        for x in (0..w).step_by(usize::from(REGION_STEP)) {
+            let b = per_pixel[usize::from(y) * usize::from(w) + usize::from(x)];
+            if b.count >= min_count && region.contains_pixel(x, y) {
+                points.push(
+                    k.deproject(f32::from(x), f32::from(y), b.mean_mm)
+                        .cast::<f64>(),
+                );
+            }
+        }
+    }
+    let ransac = RansacOptions {
+        threshold_mm: 30.0,
+        iterations: 300,
+        min_inlier_fraction: 0.2,
+        seed: 1,
+    };
+    let (plane, inliers) = fit::fit_plane_ransac(&points, &ransac)
+        .map_err(|e| fail("surface plane")(e.to_string()))?;
+    let frame64 =
+        fit::surface_frame_f64(&plane).map_err(|e| fail("surface plane")(e.to_string()))?;
+    let to_surface = frame64
+        .to_core()
+        .map_err(|e| fail("surface plane")(e.to_string()))?;
+    let samples: Vec<Vector3<f64>> = points.iter().map(|p| frame64.apply(p)).collect();
+
+    // 3. The B-spline.
+    // E, unless the sensor itself is coarser: a fit cannot follow the
+    // surface closer than a fraction of the depth noise at its distance
+    // (disparity steps that 30 frames do not average away).
+    let mut depths: Vec<f32> = points.iter().map(|p| p.z as f32).collect();
+    let typical = median(&mut depths).unwrap_or(0.0);
+    let fit_options = FitOptions {
+        max_rms_mm: options
+            .fit
+            .max_rms_mm
+            .max(f64::from(FIT_NOISE_SHARE * noise.sigma_mm(typical))),
+        ..options.fit
+    };
+    let fitted: SurfaceFit =
+        fit_surface(&samples, &fit_options).map_err(|e| fail("surface fit")(e.to_string()))?;
+    // The band's bottom must clear the fit's own error as well as the noise.
+    let noise = DepthNoise {
+        a_mm: noise.a_mm + fitted.rms_mm as f32,
+        ..noise
+    };
+    let band = options.thresholds.band;
+    let bottom = band.low_mm.max(band.noise_sigmas * noise.sigma_mm(typical));
+    if bottom > MAX_BAND_BOTTOM_MM {
+        return Err(fail("depth noise")(format!(
+            "the depth noise at the surface ({:.1} mm, {:.2} m away, with the fit's {:.2} mm) \
+             puts the band's bottom {bottom:.0} mm above it, more than the {MAX_BAND_BOTTOM_MM:.0} mm \
+             of a thick fingertip: no touching fingertip would be seen in it. Move the camera \
+             nearer the surface, or use a sensor with less noise at this distance",
+            noise.sigma_mm(typical),
+            typical / 1000.0,
+            fitted.rms_mm
+        )));
+    }
+    let (mut lo, mut hi) = (
+        Vector2::new(f64::MAX, f64::MAX),
+        Vector2::new(f64::MIN, f64::MIN),
+    );
+    for p in &samples {
+        lo = lo.inf(&p.xy());
+        hi = hi.sup(&p.xy());
+    }
+    let domain: Vec<Vector2<f32>> = [
+        Vector2::new(lo.x, lo.y),
+        Vector2::new(hi.x, lo.y),
+        Vector2::new(hi.x, hi.y),
+        Vector2::new(lo.x, hi.y),
+    ]
+    .iter()
+    .map(|p| p.cast::<f32>())
+    .collect();
+    let everywhere =
+        Polygon::new_checked(&domain).map_err(|e| fail("surface fit")(e.to_string()))?;
+
+    let grid = Grid::new(w, h, options.stride)
+        .ok_or_else(|| fail("options")("stride must be positive".into()))?;
+    let background = match options.model {
+        ModelChoice::BSpline => None,
+        ModelChoice::Background => Some(
+            (0..grid.rows)
+                .flat_map(|r| (0..grid.cols).map(move |c| (c, r)))
+                .map(|(c, r)| {
+                    let (x, y) = grid.pixel(c, r);
+                    per_pixel[usize::from(y) * usize::from(w) + usize::from(x)]
+                })
+                .collect::<Vec<_>>(),
+        ),
+    };
+    let model = match options.model {
+        ModelChoice::BSpline => SurfaceModel::BSpline(fitted.surface.clone()),
+        ModelChoice::Background => SurfaceModel::Background,
+    };
+    let provisional = SurfaceCalibration {
+        intrinsics: k,
+        to_surface,
+        homography: Homography::new_checked(Matrix3::identity())
+            .map_err(|e| fail("targets")(e.to_string()))?,
+        workspace: everywhere,
+        model,
+        noise,
+        stride: options.stride,
+        depth_unit_mm: camera.depth_unit_mm,
+        thresholds: options.thresholds,
+        tracker: options.tracker,
+    };
+
+    // 4. The targets: the lowest fingertip of each held frame.
+    let unmasked = MapBuffers::new(&provisional, background.as_deref(), &SampleMask::default())
+        .map_err(fail("surface map"))?;
+    let mask = SampleMask::of_objects(
+        grid,
+        &unmasked.bands,
+        &unmasked.depths,
+        &per_pixel,
+        w,
+        min_count,
+        camera.depth_unit_mm,
+    );
+    let buffers =
+        MapBuffers::new(&provisional, background.as_deref(), &mask).map_err(fail("surface map"))?;
+    let mut detector: SurfaceDetector = SurfaceDetector::new(provisional.clone(), buffers.map(), 0)
+        .map_err(|e| fail("surface map")(e.to_string()))?;
+    // What looks like a fingertip while nothing touches (an object lying
+    // on the surface, its edge) is no target's touch.
+    let mut fixed = Vec::new();
+    for view in &views {
+        let mut contacts: heapless::Vec<Detection, 16> = heapless::Vec::new();
+        let mut stats = FrameStats::default();
+        if detector.detect(view, &mut contacts, &mut stats).is_ok() {
+            fixed.extend(detector.fingertips().iter().map(|tip| tip.contact));
+        }
+    }
+    let mut holds = Vec::with_capacity(targets.len());
+    for t in targets {
+        // Every frame of the hold but its first and last (the finger
+        // settling or leaving).
+        let mut per_frame = Vec::new();
+        for i in t.frame_start.saturating_add(1)..t.frame_end {
+            let i = i as usize;
+            if i >= frames.len() || frames.read(i, &mut buf).is_err() {
+                continue;
+            }
+            let Ok(frame) = camera.frame(&buf) else {
+                continue;
+            };
+            let mut contacts: heapless::Vec<Detection, 16> = heapless::Vec::new();
+            let mut stats = FrameStats::default();
+            if detector.detect(&frame, &mut contacts, &mut stats).is_err() {
+                continue;
+            }
+            per_frame.push(
+                detector
+                    .fingertips()
+                    .iter()
+                    .map(|tip| (tip.contact, tip.distance_mm))
+                    .collect::<Vec<_>>(),
+            );
+        }
+        holds.push(per_frame);
+    }
+    let aimed = fit_targets(targets, &holds, fixed)?;
+    let kept: Vec<&TargetTouch> = aimed.kept().collect();
+    let src: Vec<Vector2<f64>> = kept
+        .iter()
+        .filter_map(|t| t.contact.map(|c| c.cast::<f64>()))
+        .collect();
+    let homography = Homography::new_checked(aimed.homography.cast::<f32>())
+        .map_err(|e| fail("homography")(e.to_string()))?;
+    let mut distances: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
+    let tau =
+        median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
+
+    // A touching tip's lowest part is seen at most about a finger's
+    // thickness from the surface (from straight above, at its side); more
+    // means the touches seen were not fingers on the surface.
+    if !(MIN_TAU_MM..=MAX_TAU_MM).contains(&tau) {
+        return Err(fail("finger thickness")(format!(
+            "the touching fingertips were seen {tau:.1} mm from the surface, outside the \
+             {MIN_TAU_MM}-{MAX_TAU_MM} mm of a fingertip resting on it (is the empty surface at \
+             the start of the recording, --empty-frames, the same surface the targets are on?):{}",
+            TouchList(&aimed.touches)
+        )));
+    }
+
+    // 5. Q.
+    let workspace = workspace_polygon(
+        &homography,
+        options.workspace_uv.as_deref(),
+        &src,
+        options.workspace_margin_mm,
+    )?;
+    let calib = SurfaceCalibration {
+        homography,
+        workspace,
+        thresholds: SurfaceThresholds {
+            finger_thickness_mm: tau.max(0.0),
+            ..options.thresholds
+        },
+        ..provisional
+    }
+    .new_checked()
+    .map_err(|e| fail("calibration")(e.to_string()))?;
+    // What `run` fills from the file must fill.
+    MapBuffers::new(&calib, background.as_deref(), &mask).map_err(fail("check"))?;
+    let report = SurfaceReport {
+        valid_pixels: valid,
+        fit_rms_mm: fitted.rms_mm,
+        fit_max_mm: fitted.max_mm,
+        fit_grid: fitted.grid,
+        fit_samples: (fitted.samples_used, fitted.samples_given),
+        noise,
+        finger_thickness_mm: tau,
+        targets: (src.len(), targets.len()),
+        homography_rms_px: aimed.rms as f32,
+        workspace_vertices: calib.workspace.vertices().len(),
+        region: (region.len(), region.valid, region.pieces),
+        masked: (mask.len(), grid.len()),
+        touches: aimed.touches,
+    };
+    let plane = PlaneSection {
+        normal: plane.normal.cast::<f32>().into(),
+        offset_mm: plane.offset as f32,
+        inliers: inliers as u32,
+    };
+    Ok(SurfaceCalibrated {
+        calib,
+        surface: fitted.surface,
+        background,
+        plane,
+        report,
+        mask,
+    })
+}
+
+/// A surface sensor's calibration and its filled map, from a loaded file.
+pub fn load(
+    sensor: &SensorCalibration,
+    path: &Path,
+) -> Result<
+    (
+        omnisurf_core::surface_pipeline::SurfaceCalibration,
+        MapBuffers,
+    ),
+    String,
+> {
+    let here = |e: String| format!("{}: {e}", path.display());
+    let calib = sensor.to_surface_core().map_err(here)?;
+    let background = sensor.load_background(path)?;
+    let mask = sensor.sample_mask().map_err(here)?;
+    let maps = MapBuffers::new(&calib, background.as_deref(), &mask).map_err(here)?;
+    Ok((calib, maps))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (depth, spread) pairs of a sensor with σ = a + b z² over `range`,
+    /// every 50th sample a flying pixel spread by 300 mm.
+    fn pairs(a: f64, b: f64, range: std::ops::Range<f64>) -> Vec<(f64, f64)> {
+        let n = 4000;
+        (0..n)
+            .map(|i| {
+                let z = range.start + (range.end - range.start) * f64::from(i) / f64::from(n);
+                let jitter = 1.0 + 0.2 * (f64::from(i) * 0.7).sin();
+                let s = if i % 50 == 0 {
+                    300.0
+                } else {
+                    (a + b * z * z) * jitter
+                };
+                (z, s)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_noise_model_follows_the_typical_spread_not_the_edges() {
+        for (a, b, range) in [
+            (0.5, 2e-6, 700.0..1600.0),
+            (0.0, 3e-6, 1100.0..1450.0),
+            (1.0, 0.0, 900.0..1000.0),
+        ] {
+            let noise = noise_model(&pairs(a, b, range.clone()));
+            for z in [range.start, range.end] {
+                let want = a + b * z * z;
+                let got = f64::from(noise.sigma_mm(z as f32));
+                assert!(
+                    (got - want).abs() <= 0.1 * want + 0.05,
+                    "sigma({z}) = {got}, want {want} ({noise:?})"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,370 @@
+//! `omnisurf console`: a web page served by the program itself, showing
+//! what one sensor sees (the depth image with the zone and blobs, the
+//! touches with their ids and trails on the display, the frame rate and
+//! drops) and holding or stepping a replayed recording. The page, its
+//! script and its style are compiled into the binary; the page polls the
+//! state and the latest picture over plain HTTP.
+//!
+//! The security model is in [`security`] and docs/console.md.
+
+pub mod message;
+pub mod player;
+pub mod security;
+pub mod view;
+
+use std::io::{Read, Write};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use message::{Control, MAX_MESSAGE};
+use omnisurf_calib::calib_file::{CalibrationFile, Mode};
+use omnisurf_calib::calibrate_surface::MapBuffers;
+use omnisurf_frames::Frames;
+use omnisurf_frames::{FrameStream, Sequential};
+use omnisurf_runtime::sensors::{Calibration, Sensors};
+use omnisurf_runtime::spec::SourceSpec;
+use player::{play, Shared};
+use security::{Access, RequestFacts};
+use view::{Status, TouchView};
+
+/// Where the console listens unless told otherwise.
+pub const DEFAULT_LISTEN: &str = "127.0.0.1:8018";
+
+const PAGE: &str = include_str!("page.html");
+const SCRIPT: &str = include_str!("console.js");
+const STYLE: &str = include_str!("console.css");
+/// The page loads only its own script, style and data.
+const CSP: &str = "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self'; \
+                   connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'";
+
+/// What `omnisurf console` was given.
+#[derive(Debug, Clone)]
+pub struct ConsoleOptions {
+    /// The one sensor's source.
+    pub source: SourceSpec,
+    /// Its calibration file (without one, only the depth image is shown).
+    pub calib: Option<PathBuf>,
+    /// Address and port to listen on.
+    pub listen: SocketAddr,
+    /// The display's size, pixels (the feedback view's extent).
+    pub display: (u32, u32),
+    /// Seed of a `sim:` source.
+    pub seed: u64,
+}
+
+/// A loaded calibration, owning what its detector borrows.
+#[allow(clippy::large_enum_variant)] // one, made once
+enum Loaded {
+    Lateral(u8, omnisurf_core::calib::LateralCalibration),
+    Surface(
+        u8,
+        omnisurf_core::surface_pipeline::SurfaceCalibration,
+        MapBuffers,
+    ),
+}
+
+impl Loaded {
+    fn method(&self) -> &'static str {
+        match self {
+            Self::Lateral(..) => "lateral",
+            Self::Surface(..) => "surface",
+        }
+    }
+}
+
+fn load(path: &Path) -> Result<Loaded, String> {
+    let here = |e: String| format!("{}: {e}", path.display());
+    let file = CalibrationFile::load(path).map_err(|e| here(e.to_string()))?;
+    let [sensor] = file.sensor.as_slice() else {
+        return Err(here(format!(
+            "{} sensors calibrated; the console shows one sensor",
+            file.sensor.len()
+        )));
+    };
+    Ok(match sensor.mode {
+        Mode::Lateral => Loaded::Lateral(sensor.id, sensor.to_core().map_err(here)?),
+        Mode::Surface => {
+            let (core, maps) = omnisurf_calib::calibrate_surface::load(sensor, path)?;
+            Loaded::Surface(sensor.id, core, maps)
+        }
+    })
+}
+
+/// An opened source: a recording (pausable) or a camera.
+enum Opened {
+    Recorded(Sequential<Box<dyn Frames + Send>>),
+    Live(omnisurf_frames::LiveStream),
+}
+
+impl Opened {
+    fn open(spec: &SourceSpec, seed: u64) -> Result<Self, String> {
+        let frames: Box<dyn Frames + Send> = match spec {
+            SourceSpec::Replay(dir) => {
+                Box::new(omnisurf_replay::Recording::open(dir).map_err(|e| e.to_string())?)
+            }
+            SourceSpec::Fakenect(dir) => {
+                Box::new(omnisurf_replay::Fakenect::open(dir).map_err(|e| e.to_string())?)
+            }
+            // 20 s for the open-ended scenarios, as `run` renders them.
+            SourceSpec::Sim(name) => omnisurf_runtime::scenarios::lateral(name, seed, 20.0)?.frames,
+            SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
+                return Ok(Self::Live(omnisurf_runtime::live::open(spec)?))
+            }
+        };
+        Ok(Self::Recorded(Sequential::new(frames)))
+    }
+
+    fn camera(&self) -> &omnisurf_replay::CameraInfo {
+        match self {
+            Self::Recorded(s) => s.camera(),
+            Self::Live(s) => s.camera(),
+        }
+    }
+
+    fn play(self, sensors: Option<&mut Sensors<'_>>, shared: &Arc<Shared>) {
+        match self {
+            Self::Recorded(s) => play(s, sensors, shared),
+            Self::Live(s) => play(s, sensors, shared),
+        }
+    }
+}
+
+/// The kind of source, for the page: never its path.
+fn source_kind(spec: &SourceSpec) -> &'static str {
+    match spec {
+        SourceSpec::Replay(_) => "recording",
+        SourceSpec::Fakenect(_) => "fakenect dump",
+        SourceSpec::Sim(_) => "simulation",
+        SourceSpec::V4l2(_) => "V4L2 camera",
+        SourceSpec::OpenNi2(_) => "OpenNI2 device",
+    }
+}
+
+/// What the page is told once and again with every state.
+struct PageInfo {
+    camera: [u32; 2],
+    display: [u32; 2],
+    method: Option<&'static str>,
+    source: &'static str,
+}
+
+/// The reply to `/api/state`.
+#[derive(Serialize)]
+struct StateReply<'a> {
+    #[serde(flatten)]
+    status: &'a Status,
+    paused: bool,
+    pausable: bool,
+    touches: Vec<&'a TouchView>,
+    camera: [u32; 2],
+    display: [u32; 2],
+    method: Option<&'static str>,
+    source: &'static str,
+}
+
+/// Serves the console until the process is stopped.
+pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
+    // A bad calibration or source is said before anything listens.
+    let loaded = options.calib.as_deref().map(load).transpose()?;
+    let opened = Opened::open(&options.source, options.seed)?;
+    let camera = opened.camera();
+    let page = PageInfo {
+        camera: [
+            u32::from(camera.intrinsics.width),
+            u32::from(camera.intrinsics.height),
+        ],
+        display: [options.display.0, options.display.1],
+        method: loaded.as_ref().map(Loaded::method),
+        source: source_kind(&options.source),
+    };
+    let shared = Arc::new(Shared::new(camera, matches!(opened, Opened::Recorded(_))));
+    let mut sensors = match &loaded {
+        None => None,
+        Some(Loaded::Lateral(id, c)) => Some(Sensors::single(c.clone(), *id)?),
+        Some(Loaded::Surface(id, c, maps)) => Some(Sensors::single(
+            Calibration::Surface(c.clone(), maps.map()),
+            *id,
+        )?),
+    };
+    let token = match security::open_without_token(options.listen.ip()) {
+        true => None,
+        false => Some(security::new_token()?),
+    };
+    let server = tiny_http::Server::http(options.listen)
+        .map_err(|e| format!("--listen {}: {e}", options.listen))?;
+    let addr = server
+        .server_addr()
+        .to_ip()
+        .ok_or("the console's server has no IP address")?;
+    let access = Access::new(addr, token);
+    let url = match access.token() {
+        Some(t) => format!("http://{addr}/?token={t}"),
+        None => format!("http://{addr}/"),
+    };
+    println!("console: {url}");
+    if addr.ip().is_unspecified() {
+        println!(
+            "(from another machine, put this machine's IP address in place of {})",
+            addr.ip()
+        );
+    }
+    let _ = std::io::stdout().flush();
+    std::thread::scope(|scope| {
+        let player = Arc::clone(&shared);
+        scope.spawn(move || opened.play(sensors.as_mut(), &player));
+        for request in server.incoming_requests() {
+            answer(request, &access, &shared, &page);
+        }
+    });
+    Ok(())
+}
+
+type Reply = tiny_http::Response<std::io::Cursor<Vec<u8>>>;
+
+fn reply(status: u16, content_type: &str, body: Vec<u8>) -> Reply {
+    let mut r = tiny_http::Response::from_data(body).with_status_code(status);
+    for (k, v) in [
+        ("Content-Type", content_type),
+        ("Cache-Control", "no-store"),
+        ("X-Content-Type-Options", "nosniff"),
+        ("Referrer-Policy", "no-referrer"),
+        ("Content-Security-Policy", CSP),
+    ] {
+        if let Ok(h) = tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes()) {
+            r.add_header(h);
+        }
+    }
+    r
+}
+
+fn text(status: u16, body: impl Into<String>) -> Reply {
+    reply(
+        status,
+        "text/plain; charset=utf-8",
+        body.into().into_bytes(),
+    )
+}
+
+fn json(status: u16, value: &impl Serialize) -> Reply {
+    match serde_json::to_vec(value) {
+        Ok(body) => reply(status, "application/json", body),
+        Err(e) => text(500, e.to_string()),
+    }
+}
+
+/// The value of `name` in a query string.
+fn query_param<'a>(query: &'a str, name: &str) -> Option<&'a str> {
+    query
+        .split('&')
+        .find_map(|kv| kv.strip_prefix(name)?.strip_prefix('='))
+}
+
+fn header<'a>(request: &'a tiny_http::Request, name: &'static str) -> Option<&'a str> {
+    request
+        .headers()
+        .iter()
+        .find(|h| h.field.equiv(name))
+        .map(|h| h.value.as_str())
+}
+
+/// Answers one request: checked first, then routed. Only the fixed routes
+/// below exist; nothing is served from disk.
+fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, page: &PageInfo) {
+    let url = request.url().to_owned();
+    let (path, query) = url.split_once('?').unwrap_or((&url, ""));
+    let facts = RequestFacts {
+        host: header(&request, "Host"),
+        origin: header(&request, "Origin"),
+        fetch_site: header(&request, "Sec-Fetch-Site"),
+        token: query_param(query, "token").or(header(&request, "X-Omnisurf-Token")),
+        api: path.starts_with("/api/"),
+    };
+    let checked = access.check(&facts);
+    let method = request.method().clone();
+    let json_body = header(&request, "Content-Type")
+        .is_some_and(|c| c.split(';').next().map(str::trim) == Some("application/json"));
+    let response = match checked {
+        Err(refusal) => text(refusal.status, refusal.reason),
+        Ok(()) => match (method, path) {
+            (tiny_http::Method::Get, "/") => reply(200, "text/html; charset=utf-8", PAGE.into()),
+            (tiny_http::Method::Get, "/console.js") => {
+                reply(200, "text/javascript; charset=utf-8", SCRIPT.into())
+            }
+            (tiny_http::Method::Get, "/console.css") => {
+                reply(200, "text/css; charset=utf-8", STYLE.into())
+            }
+            (tiny_http::Method::Get, "/api/state") => state(shared, page),
+            (tiny_http::Method::Get, "/api/frame.png") => match shared.view().png() {
+                Ok(Some(png)) => reply(200, "image/png", png),
+                Ok(None) => text(204, ""),
+                Err(e) => text(500, e),
+            },
+            (tiny_http::Method::Post, "/api/control") if !json_body => {
+                text(415, "control messages are application/json")
+            }
+            (tiny_http::Method::Post, "/api/control") => {
+                let mut body = Vec::new();
+                let read = request
+                    .as_reader()
+                    .take(MAX_MESSAGE as u64 + 1)
+                    .read_to_end(&mut body);
+                match read
+                    .map_err(|e| e.to_string())
+                    .and_then(|_| Control::parse(&body))
+                {
+                    Err(e) => text(400, e),
+                    Ok(c) => match shared.control(c) {
+                        Ok(p) => json(200, &serde_json::json!({ "paused": p.paused })),
+                        Err(e) => text(409, e),
+                    },
+                }
+            }
+            (
+                _,
+                "/" | "/console.js" | "/console.css" | "/api/state" | "/api/frame.png"
+                | "/api/control",
+            ) => text(405, "method not allowed"),
+            _ => text(404, "not found"),
+        },
+    };
+    let _ = request.respond(response);
+}
+
+fn state(shared: &Shared, page: &PageInfo) -> Reply {
+    let playback = shared.playback();
+    let mut view = shared.view();
+    view.touch_watch();
+    let reply = StateReply {
+        status: &view.status,
+        paused: playback.paused,
+        pausable: playback.pausable,
+        touches: view.touches.values().collect(),
+        camera: page.camera,
+        display: page.display,
+        method: page.method,
+        source: page.source,
+    };
+    json(200, &reply)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_address_is_loopback_and_open_without_token() {
+        let addr: SocketAddr = DEFAULT_LISTEN.parse().unwrap();
+        assert_eq!(addr.ip(), std::net::IpAddr::from([127, 0, 0, 1]));
+        assert!(security::open_without_token(addr.ip()));
+    }
+
+    #[test]
+    fn tokens_are_found_in_the_query() {
+        assert_eq!(query_param("a=1&token=abc", "token"), Some("abc"));
+        assert_eq!(query_param("tokens=abc", "token"), None);
+        assert_eq!(query_param("", "token"), None);
+    }
+}

@@ -1,0 +1,277 @@
+//! The console's frame loop: the source read through the same run loop as
+//! `omnisurf run` (detector, tracker), with a recording held, stepped or
+//! played at its own pace on the page's say, and every frame and step
+//! handed to the shared [`View`].
+
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use omnisurf_replay::CameraInfo;
+
+use super::message::Control;
+use super::view::View;
+use omnisurf_frames::{FrameStream, Next};
+use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::sensors::Sensors;
+
+/// A recording's frames further apart than this are shown this far apart.
+const MAX_GAP: Duration = Duration::from_secs(1);
+/// A paced recording this far behind its schedule starts a new one.
+const MAX_LATE: Duration = Duration::from_millis(100);
+
+/// Playback as the page sets it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Playback {
+    /// Held at the frame shown.
+    pub paused: bool,
+    /// Frames to read while paused.
+    pub steps: u32,
+    /// Whether the source can be held at all (a recording, not a camera).
+    pub pausable: bool,
+}
+
+/// What the frame loop and the server share.
+pub struct Shared {
+    view: Mutex<View>,
+    playback: Mutex<Playback>,
+    wake: Condvar,
+}
+
+/// Locks a mutex; a thread that panicked while holding it left data that is
+/// still only counters and pictures, so the lock is taken anyway.
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+impl Shared {
+    /// A view of `camera`; `pausable` for recordings.
+    pub fn new(camera: &CameraInfo, pausable: bool) -> Self {
+        let size = (camera.intrinsics.width, camera.intrinsics.height);
+        Self {
+            view: Mutex::new(View::new(
+                (u32::from(size.0), u32::from(size.1)),
+                camera.depth_unit_mm,
+            )),
+            playback: Mutex::new(Playback {
+                pausable,
+                ..Playback::default()
+            }),
+            wake: Condvar::new(),
+        }
+    }
+
+    /// The view, locked.
+    pub fn view(&self) -> MutexGuard<'_, View> {
+        lock(&self.view)
+    }
+
+    /// The playback state.
+    pub fn playback(&self) -> Playback {
+        *lock(&self.playback)
+    }
+
+    /// Applies a control message; a camera cannot be held.
+    pub fn control(&self, c: Control) -> Result<Playback, String> {
+        let mut p = lock(&self.playback);
+        if !p.pausable {
+            return Err("a live camera cannot be paused or stepped".into());
+        }
+        match c {
+            Control::Pause => p.paused = true,
+            Control::Play => {
+                p.paused = false;
+                p.steps = 0;
+            }
+            Control::Step => {
+                p.paused = true;
+                p.steps = p.steps.saturating_add(1);
+            }
+        }
+        self.wake.notify_all();
+        Ok(*p)
+    }
+
+    /// Blocks while paused with no step asked; returns whether this frame
+    /// is a step (then it is not paced).
+    fn wait_turn(&self) -> bool {
+        let mut p = lock(&self.playback);
+        loop {
+            if !p.paused {
+                return false;
+            }
+            if p.steps > 0 {
+                p.steps -= 1;
+                return true;
+            }
+            p = self
+                .wake
+                .wait(p)
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+        }
+    }
+}
+
+/// A source read under the page's playback control. A recording is paced
+/// by its time stamps, each frame due one frame interval after the one
+/// before; after a pause the schedule starts again, so it does not rush.
+pub struct Controlled<S> {
+    inner: S,
+    shared: Arc<Shared>,
+    pace: bool,
+    /// When the last frame was due, and its time stamp.
+    last: Option<(Instant, u64)>,
+}
+
+impl<S: FrameStream> Controlled<S> {
+    /// `inner` under `shared`'s playback; recordings are paced.
+    pub fn new(inner: S, shared: Arc<Shared>) -> Self {
+        let pace = !inner.live();
+        Self {
+            inner,
+            shared,
+            pace,
+            last: None,
+        }
+    }
+}
+
+impl<S: FrameStream> FrameStream for Controlled<S> {
+    fn camera(&self) -> &CameraInfo {
+        self.inner.camera()
+    }
+
+    fn next(&mut self, buf: &mut Vec<u16>) -> Next {
+        let step = self.shared.wait_turn();
+        let next = self.inner.next(buf);
+        if let Next::Frame(info) = &next {
+            let now = Instant::now();
+            let due = match (self.pace, step, self.last) {
+                (true, false, Some((previous, t))) => {
+                    let due =
+                        previous + Duration::from_micros(info.t_us.saturating_sub(t)).min(MAX_GAP);
+                    // Far behind (after a pause or a step): a new schedule from now.
+                    if due + MAX_LATE < now {
+                        now
+                    } else {
+                        due
+                    }
+                }
+                _ => now,
+            };
+            if let Some(wait) = due.checked_duration_since(now) {
+                std::thread::sleep(wait);
+            }
+            self.last = Some((due, info.t_us));
+        }
+        let mut view = self.shared.view();
+        match &next {
+            Next::Frame(info) => view.frame_read(info.index, buf),
+            Next::Bad(_) => view.status.unreadable += 1,
+            Next::Lost(_) => view.status.lost += 1,
+            Next::End => view.status.ended = true,
+        }
+        next
+    }
+
+    fn live(&self) -> bool {
+        self.inner.live()
+    }
+}
+
+/// Reads `stream` to its end into the view: through the detector and
+/// tracker of `sensors` when the console was given a calibration, else
+/// only as pictures.
+pub fn play<S: FrameStream>(stream: S, sensors: Option<&mut Sensors<'_>>, shared: &Arc<Shared>) {
+    let mut controlled = Controlled::new(stream, Arc::clone(shared));
+    let result = match sensors {
+        Some(sensors) => {
+            let mut outputs = Outputs::default();
+            run(
+                vec![Box::new(controlled)],
+                sensors,
+                &mut outputs,
+                RunOptions::default(),
+                |sensors, info, events| {
+                    let mut view = shared.view();
+                    view.stepped(info.index);
+                    view.events(events);
+                    view.draw(info.index, Some(sensors));
+                },
+            )
+            .map(|_| ())
+        }
+        None => {
+            let mut buf = Vec::new();
+            loop {
+                match controlled.next(&mut buf) {
+                    Next::Frame(info) => shared.view().draw(info.index, None),
+                    Next::End => break,
+                    Next::Bad(_) | Next::Lost(_) => {}
+                }
+            }
+            Ok(())
+        }
+    };
+    let mut view = shared.view();
+    view.status.ended = true;
+    if let Err(e) = result {
+        view.status.error = Some(e);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use omnisurf_core::camera::Intrinsics;
+    use omnisurf_frames::MemoryFrames;
+    use omnisurf_frames::Sequential;
+
+    fn frames(n: usize) -> Sequential<MemoryFrames> {
+        Sequential::new(MemoryFrames {
+            camera: CameraInfo {
+                intrinsics: Intrinsics::pinhole(2, 2, 1.0, 1.0, 0.5, 0.5),
+                depth_unit_mm: 1.0,
+                name: None,
+            },
+            frames: vec![vec![700; 4]; n],
+            t_us: (0..n as u64).map(|i| i * 1000).collect(),
+        })
+    }
+
+    #[test]
+    fn paused_recordings_wait_and_step_one_frame_at_a_time() {
+        let source = frames(5);
+        let shared = Arc::new(Shared::new(source.camera(), true));
+        shared.control(Control::Pause).unwrap();
+        let mut stream = Controlled::new(source, Arc::clone(&shared));
+        let reader = std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            let mut got = Vec::new();
+            while let Next::Frame(info) = stream.next(&mut buf) {
+                got.push(info.index);
+            }
+            got
+        });
+        std::thread::sleep(Duration::from_millis(100));
+        assert_eq!(shared.view().status.frames, 0, "paused: nothing read");
+        shared.control(Control::Step).unwrap();
+        shared.control(Control::Step).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while shared.view().status.frames < 2 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        assert_eq!(shared.view().status.frames, 2, "two steps: two frames");
+        assert_eq!(shared.view().status.frame, 1);
+        shared.control(Control::Play).unwrap();
+        assert_eq!(reader.join().unwrap(), vec![0, 1, 2, 3, 4]);
+        assert!(shared.view().status.ended);
+    }
+
+    #[test]
+    fn a_camera_cannot_be_held() {
+        let shared = Shared::new(frames(1).camera(), false);
+        assert!(shared.control(Control::Pause).is_err());
+        assert!(!shared.playback().paused);
+    }
+}

@@ -1,0 +1,11 @@
+//! The evaluations, benchmarks and demo: simulated sessions with ground
+//! truth run through calibration and the run loop, scored, and drawn.
+pub mod bench;
+pub mod bench_serial;
+pub mod bench_surface;
+pub mod demo;
+pub mod eval;
+pub mod eval_fusion;
+pub mod eval_gestures;
+pub mod eval_robustness;
+pub mod eval_surface;

@@ -1,0 +1,790 @@
+//! The frame loop: each source in a thread of its own, their frames joined
+//! into time steps by time stamp (sensors are not assumed to be in lockstep),
+//! each step through the sensors' detectors, the merge and the tracker, every
+//! event to the outputs (JSONL, human-readable lines, the robot-controller
+//! sinks). Heartbeats go out at 10 Hz per sensor, a JSONL status line every
+//! second, and both at once when a source's health changes. Heartbeats keep
+//! frame time for recordings; for live sources they keep the clock, so a
+//! stalled or dead camera is reported while no frame arrives.
+
+use std::io::Write;
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, TryRecvError};
+use std::time::{Duration, Instant};
+
+use omnisurf_core::config::{MAX_EVENTS, MAX_SENSORS};
+use omnisurf_core::event::{Phase, TouchEvent};
+use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::gesture::{GestureConfig, GestureEvent, Recogniser};
+use omnisurf_core::io::FrameInfo;
+use omnisurf_core::wire::{self, Health, Heartbeat};
+use omnisurf_replay::CameraInfo;
+use omnisurf_sinks::{Output, Sinks};
+
+use crate::gestures::{command_line, gesture_line, GestureMap};
+use crate::jsonl::{JsonlWriter, Status};
+use crate::sensors::{Events, Sensors};
+use crate::spec::SinkSpec;
+use omnisurf_frames::{FrameStream, Next};
+
+/// Heartbeats to the sinks, every 100 ms of frame time.
+pub const HEARTBEAT_INTERVAL_US: u64 = 100_000;
+/// JSONL status lines, every second of frame time.
+const STATUS_INTERVAL_US: u64 = 1_000_000;
+/// One entry per source, without a heap allocation per time step.
+type PerSource<T> = heapless::Vec<T, MAX_SENSORS>;
+/// Frames of different sensors this close in time are one step (half a
+/// frame at 30 fps).
+const STEP_WINDOW_US: u64 = 16_667;
+/// How long a step waits for a live sensor whose frame is late.
+const STEP_WAIT: Duration = Duration::from_millis(40);
+/// A live source silent this long is reported lost and its touches cancelled.
+pub const STALL_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// What a run did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunSummary {
+    /// Frames processed.
+    pub frames: u64,
+    /// Frames dropped as unreadable or of the wrong size.
+    pub frames_dropped: u64,
+    /// Touch events produced.
+    pub events: u64,
+    /// `start` events.
+    pub touches: u64,
+    /// Zone points dropped at capacity.
+    pub points_dropped: u64,
+    /// Events dropped at capacity.
+    pub events_dropped: u64,
+    /// Detections merged into another sensor's (several sensors).
+    pub merged: u64,
+    /// Times a source was lost (an error, or silent for `STALL_TIMEOUT`).
+    pub sources_lost: u64,
+}
+
+/// Options of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RunOptions {
+    /// Stop at the first bad frame instead of dropping it.
+    pub strict: bool,
+    /// Calibration identifier reported in heartbeats.
+    pub calibration_id: u32,
+}
+
+/// Where a run's events go. The JSONL and human-readable writers are
+/// synchronous (a file or the terminal: nothing is dropped); the sinks each
+/// sit behind their own bounded queue and never block the frame loop.
+#[derive(Default)]
+pub struct Outputs {
+    /// JSONL events and status lines.
+    pub jsonl: Option<JsonlWriter<Box<dyn Write>>>,
+    /// One line per event, for people.
+    pub human: Option<Box<dyn Write>>,
+    /// Serial, CAN and TUIO sinks.
+    pub sinks: Sinks,
+    /// Zenoh sinks: the JSONL stream's objects, published.
+    #[cfg(feature = "zenoh")]
+    pub zenoh: crate::zenoh_out::ZenohOutputs,
+    /// Gesture recognition, if asked for: gestures and the commands they are
+    /// bound to go to every output as their own events.
+    pub gestures: Option<Gestures>,
+    /// A progress line for people (frames, frames per second, touches down,
+    /// frames dropped), updated every few steps.
+    pub progress: Option<indicatif::ProgressBar>,
+}
+
+/// The gesture recogniser of a run and the commands its gestures map to.
+pub struct Gestures {
+    /// The recogniser.
+    pub recogniser: Box<Recogniser>,
+    /// Gesture-to-command bindings (empty: gestures only, command 0).
+    pub map: GestureMap,
+    next_id: u16,
+}
+
+impl Gestures {
+    /// A recogniser with the default thresholds and `map`'s bindings.
+    pub fn new(map: GestureMap) -> Self {
+        Self {
+            recogniser: Box::new(Recogniser::new(GestureConfig::default())),
+            map,
+            next_id: 0,
+        }
+    }
+}
+
+impl Outputs {
+    fn event(&mut self, e: &TouchEvent, fingers: u16) -> std::io::Result<()> {
+        if let Some(j) = self.jsonl.as_mut() {
+            j.event(e, fingers)?;
+        }
+        if let Some(h) = self.human.as_mut() {
+            writeln!(
+                h,
+                "frame {:6}  t {:9.3} s  touch {:3} {:6}  u {:7.1} v {:7.1}  ({:7.1}, {:7.1}) mm  fingers {}",
+                e.frame,
+                e.t_us as f64 / 1e6,
+                e.id,
+                e.phase.as_str(),
+                e.u,
+                e.v,
+                e.x_mm,
+                e.y_mm,
+                fingers
+            )?;
+        }
+        self.sinks.push(Output::Touch { event: *e, fingers });
+        #[cfg(feature = "zenoh")]
+        self.zenoh.touch(e, fingers);
+        Ok(())
+    }
+
+    /// Feeds a frame's touch events to the recogniser (or, at the end, flushes
+    /// it) and sends what it recognised.
+    fn gestures(
+        &mut self,
+        info: FrameInfo,
+        events: &[TouchEvent],
+        end: bool,
+    ) -> std::io::Result<()> {
+        let Some(g) = self.gestures.as_mut() else {
+            return Ok(());
+        };
+        let mut found: heapless::Vec<GestureEvent, MAX_EVENTS> = heapless::Vec::new();
+        if end {
+            g.recogniser.finish(info, &mut found);
+        } else {
+            g.recogniser.update(info, events, &mut found);
+        }
+        for e in &found {
+            let command = g.map.command_for(e);
+            if let Some(j) = self.jsonl.as_mut() {
+                j.line(|seq| gesture_line(seq, e))?;
+                if let Some(c) = &command {
+                    j.line(|seq| command_line(seq, c, &g.map))?;
+                }
+            }
+            #[cfg(feature = "zenoh")]
+            {
+                self.zenoh.gesture(|seq| gesture_line(seq, e));
+                if let Some(c) = &command {
+                    self.zenoh.gesture(|seq| command_line(seq, c, &g.map));
+                }
+            }
+            if let Some(h) = self.human.as_mut() {
+                let bound =
+                    command.map_or(String::new(), |c| format!("  -> command {}", c.command));
+                writeln!(
+                    h,
+                    "frame {:6}  gesture {} with {} finger(s) at u {:7.1} v {:7.1}{bound}",
+                    e.frame,
+                    e.kind().as_str(),
+                    e.fingers.count,
+                    e.u,
+                    e.v
+                )?;
+            }
+            let gesture = wire::Gesture::from_event(e, g.next_id, command.map_or(0, |c| c.command));
+            g.next_id = g.next_id.wrapping_add(1);
+            self.sinks.push(Output::Gesture {
+                t_us: e.t_us,
+                gesture,
+            });
+        }
+        Ok(())
+    }
+
+    fn status(&mut self, status: &Status) -> std::io::Result<()> {
+        match self.jsonl.as_mut() {
+            Some(j) => j.status(status),
+            None => Ok(()),
+        }
+    }
+
+    fn heartbeat(&mut self, status: &Status, calibration_id: u32) {
+        let sat = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
+        let heartbeat = Heartbeat {
+            frame: status.frame,
+            sensor: status.sensor,
+            health: status.health,
+            fps_centi: (status.fps * 100.0).clamp(0.0, f32::from(u16::MAX)) as u16,
+            calibration_id,
+            frames_dropped: sat(status.frames_dropped),
+            points_dropped: sat(status.points_dropped),
+            events_dropped: sat(status.events_dropped),
+            sink_dropped: 0,
+            touches: status.touches,
+            interval_ms: (HEARTBEAT_INTERVAL_US / 1000) as u16,
+        };
+        self.sinks.push(Output::Heartbeat {
+            t_us: status.t_us,
+            heartbeat,
+        });
+        #[cfg(feature = "zenoh")]
+        self.zenoh.status(status);
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(j) = self.jsonl.as_mut() {
+            j.flush()?;
+        }
+        if let Some(h) = self.human.as_mut() {
+            h.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// One source as the loop sees it.
+struct Source {
+    frames: Receiver<(Next, Vec<u16>)>,
+    spare: mpsc::Sender<Vec<u16>>,
+    camera: CameraInfo,
+    sensor: u8,
+    live: bool,
+    head: Option<(Next, Vec<u16>)>,
+    ended: bool,
+    health: Health,
+    /// When it last sent anything (live sources: for stalls).
+    heard: Instant,
+    /// Its last frame.
+    last: FrameInfo,
+}
+
+impl Source {
+    fn waiting(&self) -> bool {
+        self.head.is_none() && !self.ended
+    }
+
+    fn take(&mut self, got: Result<(Next, Vec<u16>), ()>) {
+        match got {
+            Ok(m) => {
+                self.heard = Instant::now();
+                self.head = Some(m);
+            }
+            Err(()) => self.ended = true,
+        }
+    }
+
+    fn frame_t(&self) -> Option<u64> {
+        match &self.head {
+            Some((Next::Frame(info), _)) => Some(info.t_us),
+            _ => None,
+        }
+    }
+}
+
+/// Runs every source through `sensors` (source k is the sensors' k-th) until
+/// every source has ended, writing events to `out` and handing each step's
+/// events to `on_step`. At the end, touches still down are cancelled and a
+/// last heartbeat per sensor says so.
+pub fn run(
+    sources: Vec<Box<dyn FrameStream + '_>>,
+    sensors: &mut Sensors<'_>,
+    out: &mut Outputs,
+    options: RunOptions,
+    mut on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
+) -> Result<RunSummary, String> {
+    if sources.len() != sensors.len() {
+        return Err(format!(
+            "{} sources for {} calibrated sensors: give one --source per sensor, in order",
+            sources.len(),
+            sensors.len()
+        ));
+    }
+    let numbers: Vec<u8> = (0..sensors.len())
+        .map(|k| sensors.sensor(k).unwrap_or(k as u8))
+        .collect();
+    std::thread::scope(|scope| {
+        let mut streams = Vec::new();
+        for (k, mut source) in sources.into_iter().enumerate() {
+            let (tx, frames) = mpsc::sync_channel(2);
+            let (spare, spares) = mpsc::channel::<Vec<u16>>();
+            let camera = source.camera().clone();
+            let live = source.live();
+            scope.spawn(move || loop {
+                let mut buf = spares.try_recv().unwrap_or_default();
+                let next = source.next(&mut buf);
+                let end = next == Next::End;
+                if tx.send((next, buf)).is_err() || end {
+                    break;
+                }
+            });
+            streams.push(Source {
+                frames,
+                spare,
+                camera,
+                sensor: numbers.get(k).copied().unwrap_or(k as u8),
+                live,
+                head: None,
+                ended: false,
+                health: Health::Ok,
+                heard: Instant::now(),
+                last: FrameInfo { index: 0, t_us: 0 },
+            });
+        }
+        Loop {
+            sources: streams,
+            sensors,
+            out,
+            options,
+            summary: RunSummary::default(),
+            events: Events::new(),
+            status_at: (0, 0),
+            heartbeat_at: None,
+            heartbeat_wall: Instant::now(),
+            last: FrameInfo { index: 0, t_us: 0 },
+        }
+        .run(&mut on_step)
+    })
+}
+
+/// The state of a run.
+struct Loop<'a, 's> {
+    sources: Vec<Source>,
+    sensors: &'a mut Sensors<'s>,
+    out: &'a mut Outputs,
+    options: RunOptions,
+    summary: RunSummary,
+    events: Events,
+    /// (frames, t_us) at the last status line.
+    status_at: (u64, u64),
+    /// Frame time of the last heartbeat.
+    heartbeat_at: Option<u64>,
+    /// Clock time of the last heartbeat.
+    heartbeat_wall: Instant,
+    /// The last step.
+    last: FrameInfo,
+}
+
+/// Gives the step's buffers back to their sources' threads.
+fn recycle(sources: &[Source], taken: PerSource<(usize, FrameInfo, Vec<u16>)>) {
+    for (k, _, buf) in taken {
+        if let Some(s) = sources.get(k) {
+            let _ = s.spare.send(buf);
+        }
+    }
+}
+
+fn io(e: std::io::Error) -> String {
+    format!("writing events: {e}")
+}
+
+impl Loop<'_, '_> {
+    fn run(
+        mut self,
+        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
+    ) -> Result<RunSummary, String> {
+        let live = self.sources.iter().any(|s| s.live);
+        loop {
+            if live {
+                self.gather_live();
+                self.watch_live()?;
+            } else {
+                for s in self.sources.iter_mut().filter(|s| s.waiting()) {
+                    let got = s.frames.recv().map_err(|_| ());
+                    s.take(got);
+                }
+            }
+            if self.settle()? {
+                continue; // a source had news; it may have more
+            }
+            let ready = self
+                .sources
+                .iter()
+                .all(|s| s.ended || s.frame_t().is_some());
+            let any = self.sources.iter().any(|s| s.frame_t().is_some());
+            if any && (ready || live) {
+                self.step(on_step)?;
+            } else if self.sources.iter().all(|s| s.ended) {
+                break;
+            }
+        }
+        self.finish(on_step)
+    }
+
+    /// Waits (by the clock) until every live source has a frame, or one has
+    /// been waiting `STEP_WAIT`, or a heartbeat is due.
+    fn gather_live(&mut self) {
+        let started = Instant::now();
+        let beat = self.heartbeat_wall + Duration::from_micros(HEARTBEAT_INTERVAL_US);
+        loop {
+            for s in self.sources.iter_mut().filter(|s| s.waiting()) {
+                match s.frames.try_recv() {
+                    Ok(m) => s.take(Ok(m)),
+                    Err(TryRecvError::Disconnected) => s.take(Err(())),
+                    Err(TryRecvError::Empty) => {}
+                }
+            }
+            let waiting: PerSource<usize> = (0..self.sources.len())
+                .filter(|&k| self.sources.get(k).is_some_and(Source::waiting))
+                .collect();
+            let have = self.sources.iter().any(|s| s.head.is_some());
+            let now = Instant::now();
+            if waiting.is_empty() || (have && now >= started + STEP_WAIT) || now >= beat {
+                return;
+            }
+            let until = if have { started + STEP_WAIT } else { beat };
+            match waiting.as_slice() {
+                [k] => {
+                    if let Some(s) = self.sources.get_mut(*k) {
+                        match s.frames.recv_timeout(until.saturating_duration_since(now)) {
+                            Ok(m) => s.take(Ok(m)),
+                            Err(RecvTimeoutError::Disconnected) => s.take(Err(())),
+                            Err(RecvTimeoutError::Timeout) => {}
+                        }
+                    }
+                }
+                _ => std::thread::sleep(Duration::from_millis(1)),
+            }
+        }
+    }
+
+    /// Clock-driven duties with live sources: stalls, and heartbeats while
+    /// frames do not come.
+    fn watch_live(&mut self) -> Result<(), String> {
+        let now = Instant::now();
+        for k in 0..self.sources.len() {
+            let stalled = self.sources.get(k).is_some_and(|s| {
+                s.live
+                    && !s.ended
+                    && s.head.is_none()
+                    && s.health == Health::Ok
+                    && now.duration_since(s.heard) >= STALL_TIMEOUT
+            });
+            if stalled {
+                self.lost(k)?;
+            }
+        }
+        if now.duration_since(self.heartbeat_wall) >= Duration::from_micros(HEARTBEAT_INTERVAL_US) {
+            // Frame time goes on with the clock while no frame comes.
+            let since = self
+                .sources
+                .iter()
+                .map(|s| now.duration_since(s.heard))
+                .min()
+                .unwrap_or_default();
+            let info = FrameInfo {
+                t_us: self.last.t_us + since.as_micros() as u64,
+                ..self.last
+            };
+            self.heartbeats(info, 0.0);
+        }
+        Ok(())
+    }
+
+    /// Handles heads that are not frames. Returns whether there were any.
+    fn settle(&mut self) -> Result<bool, String> {
+        let mut news = false;
+        for k in 0..self.sources.len() {
+            let Some(s) = self.sources.get_mut(k) else {
+                continue;
+            };
+            let head = match &s.head {
+                Some((Next::Frame(_), _)) | None => continue,
+                Some((next, _)) => next.clone(),
+            };
+            if let Some((_, buf)) = s.head.take() {
+                let _ = s.spare.send(buf);
+            }
+            news = true;
+            match head {
+                Next::Bad(e) => {
+                    if self.options.strict {
+                        return Err(e);
+                    }
+                    self.summary.frames_dropped += 1;
+                }
+                Next::Lost(_) => self.lost(k)?,
+                Next::End => {
+                    s.ended = true;
+                    s.health = Health::Ended;
+                }
+                Next::Frame(_) => {}
+            }
+        }
+        Ok(news)
+    }
+
+    /// Source `k` is lost: its touches are cancelled and its health said at once.
+    fn lost(&mut self, k: usize) -> Result<(), String> {
+        let Some(s) = self.sources.get_mut(k) else {
+            return Ok(());
+        };
+        if s.health == Health::Lost {
+            return Ok(());
+        }
+        s.health = Health::Lost;
+        let at = FrameInfo {
+            index: s.last.index,
+            t_us: self.last.t_us.max(s.last.t_us),
+        };
+        self.summary.sources_lost += 1;
+        self.events.clear();
+        let down = self.sensors.sensor_lost(k, at, &mut self.events);
+        self.emit(at, down)?;
+        self.frame_end(at);
+        self.health_changed(k, at)
+    }
+
+    fn health_changed(&mut self, k: usize, at: FrameInfo) -> Result<(), String> {
+        let Some(s) = self.sources.get(k) else {
+            return Ok(());
+        };
+        let status = self.status_of(s.sensor, s.health, at, 0.0);
+        self.out.heartbeat(&status, self.options.calibration_id);
+        self.out.status(&status).map_err(io)?;
+        self.out.flush().map_err(io)
+    }
+
+    /// One time step: the earliest frame and those within `STEP_WINDOW_US`
+    /// of it, one per source.
+    fn step(
+        &mut self,
+        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
+    ) -> Result<(), String> {
+        let Some(t0) = self.sources.iter().filter_map(Source::frame_t).min() else {
+            return Ok(());
+        };
+        let mut taken: PerSource<(usize, FrameInfo, Vec<u16>)> = PerSource::new();
+        for (k, s) in self.sources.iter_mut().enumerate() {
+            if s.frame_t().is_some_and(|t| t <= t0 + STEP_WINDOW_US) {
+                if let Some((Next::Frame(info), buf)) = s.head.take() {
+                    s.last = info;
+                    // At most one frame per source, and Sensors takes at most MAX_SENSORS.
+                    let _ = taken.push((k, info, buf));
+                }
+            }
+        }
+        let Some(&(_, first, _)) = taken.first() else {
+            return Ok(());
+        };
+        let info = FrameInfo {
+            index: first.index,
+            t_us: t0,
+        };
+        let mut frames: PerSource<(usize, DepthFrame<'_>)> = PerSource::new();
+        let mut recovered: PerSource<usize> = PerSource::new();
+        for (k, _, buf) in &taken {
+            let Some(s) = self.sources.get(*k) else {
+                continue;
+            };
+            match s.camera.frame(buf) {
+                Ok(f) => {
+                    let _ = frames.push((*k, f));
+                    if s.health == Health::Lost {
+                        let _ = recovered.push(*k);
+                    }
+                }
+                Err(e) if self.options.strict => {
+                    return Err(format!("sensor {} frame {}: {e}", s.sensor, info.index))
+                }
+                Err(_) => self.summary.frames_dropped += 1,
+            }
+        }
+        if frames.is_empty() {
+            drop(frames);
+            recycle(&self.sources, taken);
+            return Ok(());
+        }
+        self.events.clear();
+        let outcome = self.sensors.step(&frames, info, &mut self.events);
+        drop(frames);
+        let stats = match outcome {
+            Ok(stats) => stats,
+            Err((k, e)) => {
+                // No frame of this step was usable: the tracker did not advance.
+                if self.options.strict {
+                    return Err(format!("source {k} frame {}: {e}", info.index));
+                }
+                self.summary.frames_dropped += 1;
+                recycle(&self.sources, taken);
+                return Ok(());
+            }
+        };
+        if let Some((k, e)) = stats.refused.first() {
+            if self.options.strict {
+                return Err(format!("source {k} frame {}: {e}", info.index));
+            }
+        }
+        self.summary.frames_dropped += stats.refused.len() as u64;
+        self.summary.frames += 1;
+        self.summary.points_dropped += u64::from(stats.frames.points_dropped);
+        self.summary.events_dropped += u64::from(stats.frames.events_dropped);
+        self.summary.merged += u64::from(stats.fusion.merged);
+        self.emit(info, stats.frames.touches_down)?;
+        self.frame_end(info);
+        for k in recovered {
+            if let Some(s) = self.sources.get_mut(k) {
+                s.health = Health::Ok;
+            }
+            self.health_changed(k, info)?;
+        }
+        recycle(&self.sources, taken);
+        let elapsed = info.t_us.saturating_sub(self.status_at.1);
+        let fps = (self.summary.frames - self.status_at.0) as f32 * 1e6 / elapsed.max(1) as f32;
+        if self
+            .heartbeat_at
+            .is_none_or(|t| info.t_us >= t + HEARTBEAT_INTERVAL_US || info.t_us < t)
+        {
+            self.heartbeats(info, fps);
+            self.heartbeat_at = Some(info.t_us);
+        }
+        if elapsed >= STATUS_INTERVAL_US {
+            for k in 0..self.sources.len() {
+                if let Some(s) = self.sources.get(k) {
+                    let status = self.status_of(s.sensor, s.health, info, fps);
+                    self.out.status(&status).map_err(io)?;
+                }
+            }
+            self.status_at = (self.summary.frames, info.t_us);
+        }
+        self.last = info;
+        if let Some(bar) = self
+            .out
+            .progress
+            .as_ref()
+            .filter(|_| self.summary.frames.is_multiple_of(10))
+        {
+            bar.set_position(self.summary.frames);
+            bar.set_message(format!(
+                "{fps:.1} frames/s, {} touches down, {} frames dropped",
+                stats.frames.touches_down, self.summary.frames_dropped
+            ));
+        }
+        on_step(self.sensors, info, &self.events);
+        Ok(())
+    }
+
+    /// The step's events to every output, and to the gesture recogniser.
+    fn emit(&mut self, info: FrameInfo, touches_down: u16) -> Result<(), String> {
+        self.summary.events += self.events.len() as u64;
+        self.summary.touches += self
+            .events
+            .iter()
+            .filter(|e| e.phase == Phase::Start)
+            .count() as u64;
+        for e in &self.events {
+            self.out.event(e, touches_down).map_err(io)?;
+        }
+        self.out.gestures(info, &self.events, false).map_err(io)
+    }
+
+    /// Tells the sinks a step's events are complete (TUIO sends its bundle,
+    /// uinput its report), also after cancels outside a frame.
+    fn frame_end(&mut self, info: FrameInfo) {
+        self.out.sinks.push(Output::FrameEnd {
+            frame: info.index,
+            t_us: info.t_us,
+        });
+    }
+
+    fn heartbeats(&mut self, info: FrameInfo, fps: f32) {
+        for s in &self.sources {
+            let status = self.status_of(s.sensor, s.health, info, fps);
+            self.out.heartbeat(&status, self.options.calibration_id);
+        }
+        self.heartbeat_wall = Instant::now();
+    }
+
+    fn status_of(&self, sensor: u8, health: Health, info: FrameInfo, fps: f32) -> Status {
+        let s = &self.summary;
+        Status {
+            frame: info.index,
+            t_us: info.t_us,
+            sensor,
+            fps,
+            health,
+            frames_dropped: s.frames_dropped,
+            points_dropped: s.points_dropped,
+            events_dropped: s.events_dropped,
+            touches: self.sensors.tracker().touches_down() as u16,
+        }
+    }
+
+    /// Every source has ended: touches still down are cancelled.
+    fn finish(
+        mut self,
+        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
+    ) -> Result<RunSummary, String> {
+        let last = self.last;
+        self.events.clear();
+        let down = self.sensors.all_lost(last, &mut self.events);
+        self.emit(last, down)?;
+        self.out.gestures(last, &[], true).map_err(io)?;
+        self.frame_end(last);
+        for k in 0..self.sources.len() {
+            if let Some(s) = self.sources.get_mut(k) {
+                s.health = Health::Ended;
+            }
+            self.health_changed(k, last)?;
+        }
+        on_step(self.sensors, last, &self.events);
+        Ok(self.summary)
+    }
+}
+impl Outputs {
+    /// Opens every sink named by `specs`; TUIO positions and the uinput screen
+    /// take the display's size.
+    pub fn open(specs: &[SinkSpec], (width, height): (u32, u32)) -> Result<Self, String> {
+        let mut out = Self::default();
+        for spec in specs {
+            match spec {
+                SinkSpec::Jsonl(path) if out.jsonl.is_some() => {
+                    return Err(format!(
+                        "only one jsonl sink is allowed (a second one: {path:?})"
+                    ))
+                }
+                SinkSpec::Jsonl(None) => {
+                    out.jsonl = Some(JsonlWriter::new(Box::new(std::io::stdout())))
+                }
+                SinkSpec::Jsonl(Some(path)) => {
+                    let file = std::fs::File::create(path)
+                        .map_err(|e| format!("{}: {e}", path.display()))?;
+                    out.jsonl = Some(JsonlWriter::new(Box::new(std::io::BufWriter::new(file))));
+                }
+                SinkSpec::Stdout => out.human = Some(Box::new(std::io::stdout())),
+                SinkSpec::Serial(rest) => {
+                    let config = omnisurf_serial::SerialConfig::from_spec(rest)?;
+                    out.sinks.add(
+                        omnisurf_serial::spawn(config)
+                            .map_err(|e| format!("serial:{rest}: {e}"))?,
+                    );
+                }
+                SinkSpec::Can(rest) => out.sinks.add(omnisurf_can::spawn_spec(rest)?),
+                SinkSpec::Tuio(rest) => {
+                    let config =
+                        omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)?;
+                    out.sinks.add(
+                        omnisurf_tuio::spawn(config).map_err(|e| format!("tuio:{rest}: {e}"))?,
+                    );
+                }
+                SinkSpec::Uinput(name) => {
+                    let config = omnisurf_uinput::UinputConfig::from_spec(name, width, height)?;
+                    out.sinks.add(
+                        omnisurf_uinput::spawn(config)
+                            .map_err(|e| format!("uinput:{name}: {e}"))?,
+                    );
+                }
+                #[cfg(feature = "zenoh")]
+                SinkSpec::Zenoh(rest) => out.zenoh.add(rest)?,
+                #[cfg(not(feature = "zenoh"))]
+                SinkSpec::Zenoh(rest) => {
+                    return Err(format!(
+                        "zenoh:{rest}: this build has no Zenoh (build with --features zenoh)"
+                    ))
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// A calibration's identifier for heartbeats: a hash of the file's bytes,
+/// so a receiver can tell when the sensor was recalibrated.
+pub fn calibration_id(path: &std::path::Path) -> u32 {
+    let bytes = std::fs::read(path).unwrap_or_default();
+    // FNV-1a.
+    bytes.iter().fold(0x811c_9dc5u32, |h, &b| {
+        (h ^ u32::from(b)).wrapping_mul(0x0100_0193)
+    })
+}

@@ -1,0 +1,324 @@
+//! One surface seen by one or more sensors: a detector per sensor (lateral
+//! or surface method), the multi-sensor merge (`core::fusion`, TR-459 Sec.
+//! 3.3) and one tracker, so a finger keeps its touch id when it moves from
+//! one sensor's area into the next. With one sensor the merge is skipped and
+//! this is the core's `Pipeline` (or `SurfacePipeline`), step for step.
+
+use std::path::PathBuf;
+
+use omnisurf_calib::calib_file::{CalibrationFile, Mode};
+use omnisurf_calib::calibrate_surface::{self, MapBuffers};
+use omnisurf_core::calib::LateralCalibration;
+use omnisurf_core::config::{MAX_BLOBS, MAX_SENSORS};
+use omnisurf_core::event::TouchEvent;
+use omnisurf_core::frame::{DepthFrame, FrameError};
+use omnisurf_core::fusion::{Fusion, FusionConfig, FusionStats, SensorGeometry};
+use omnisurf_core::io::FrameInfo;
+use omnisurf_core::pipeline::{lifted_from_view, LateralDetector};
+use omnisurf_core::stats::FrameStats;
+use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceDetector, SurfaceMap};
+use omnisurf_core::tracker::{Detection, Tracker};
+
+/// Events of one time step.
+pub type Events = heapless::Vec<TouchEvent, { omnisurf_core::config::MAX_EVENTS }>;
+
+/// Every sensor's detections of one step, before the merge.
+type StepDetections = heapless::Vec<Detection, { MAX_BLOBS * MAX_SENSORS }>;
+
+/// One sensor's calibration, by method. A surface sensor's map (per-sample
+/// band and surface depth) is borrowed from the caller, who keeps it.
+#[allow(clippy::large_enum_variant)] // a handful, made once per run
+pub enum Calibration<'a> {
+    /// TR-459: the camera looks along the surface.
+    Lateral(LateralCalibration),
+    /// Omni-surface: the camera looks at the surface.
+    Surface(SurfaceCalibration, SurfaceMap<'a>),
+}
+
+impl From<LateralCalibration> for Calibration<'_> {
+    fn from(c: LateralCalibration) -> Self {
+        Self::Lateral(c)
+    }
+}
+
+/// One sensor's detection stages.
+#[derive(Debug)]
+pub enum Detector<'a> {
+    /// The lateral method.
+    Lateral(Box<LateralDetector>),
+    /// The surface method.
+    Surface(Box<SurfaceDetector<'a>>),
+}
+
+impl Detector<'_> {
+    fn detect(
+        &mut self,
+        frame: &DepthFrame<'_>,
+        out: &mut heapless::Vec<Detection, MAX_BLOBS>,
+        stats: &mut FrameStats,
+    ) -> Result<(), FrameError> {
+        match self {
+            Self::Lateral(d) => d.detect(frame, out, stats),
+            Self::Surface(d) => d.detect(frame, out, stats),
+        }
+    }
+
+    /// A lateral sensor's lifted detections for the touches no detection
+    /// in `out` is near (the surface method sees its lifted fingers in its
+    /// band).
+    fn lifted(&self, tracker: &Tracker, frame: &DepthFrame<'_>, out: &mut StepDetections) {
+        if let Self::Lateral(d) = self {
+            lifted_from_view(d, tracker, frame, out);
+        }
+    }
+
+    /// The lateral detector, if this is one (for pictures of its last frame).
+    pub fn lateral(&self) -> Option<&LateralDetector> {
+        match self {
+            Self::Lateral(d) => Some(d),
+            Self::Surface(_) => None,
+        }
+    }
+}
+
+/// The detectors, the merge and the tracker of one surface.
+#[derive(Debug)]
+pub struct Sensors<'a> {
+    detectors: Vec<Detector<'a>>,
+    numbers: Vec<u8>,
+    fusion: Option<Fusion>,
+    tracker: Tracker,
+}
+
+/// What one step did.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StepStats {
+    /// The sensors' frame statistics, summed.
+    pub frames: FrameStats,
+    /// The merge's.
+    pub fusion: FusionStats,
+    /// Frames the detectors refused (source index, why); the step went on
+    /// without them.
+    pub refused: Vec<(usize, FrameError)>,
+}
+
+impl<'a> Sensors<'a> {
+    /// Sensors from their calibrations (sensor number, calibration), in the
+    /// order their sources are given; the tracker settings are the first's.
+    pub fn new(
+        calibrations: Vec<(u8, Calibration<'a>)>,
+        fusion: FusionConfig,
+    ) -> Result<Self, String> {
+        let mut geometry = Vec::new();
+        let mut detectors = Vec::new();
+        let mut numbers = Vec::new();
+        let mut tracker = None;
+        for (sensor, calib) in calibrations {
+            let (to_surface, homography, workspace) = match &calib {
+                Calibration::Lateral(c) => (c.to_surface, c.homography, c.workspace.clone()),
+                Calibration::Surface(c, _) => (c.to_surface, c.homography, c.workspace.clone()),
+            };
+            geometry.push(
+                SensorGeometry::new_checked(
+                    sensor,
+                    to_surface.camera_position().xy(),
+                    homography,
+                    &workspace,
+                )
+                .map_err(|e| e.to_string())?,
+            );
+            let refused = |e: &dyn std::fmt::Display| format!("sensor {sensor}: {e}");
+            detectors.push(match calib {
+                Calibration::Lateral(c) => {
+                    tracker.get_or_insert(c.tracker);
+                    Detector::Lateral(Box::new(
+                        LateralDetector::new(c, sensor).map_err(|e| refused(&e))?,
+                    ))
+                }
+                Calibration::Surface(c, map) => {
+                    tracker.get_or_insert(c.tracker);
+                    Detector::Surface(Box::new(
+                        SurfaceDetector::new(c, map, sensor).map_err(|e| refused(&e))?,
+                    ))
+                }
+            });
+            numbers.push(sensor);
+        }
+        let tracker = tracker.ok_or("no sensor calibrated")?;
+        let fusion = match geometry.len() {
+            0 | 1 => None,
+            _ => Some(Fusion::new_checked(&geometry, fusion).map_err(|e| e.to_string())?),
+        };
+        Ok(Self {
+            detectors,
+            numbers,
+            fusion,
+            tracker: Tracker::new(tracker),
+        })
+    }
+
+    /// One sensor on its own.
+    pub fn single(calibration: impl Into<Calibration<'a>>, sensor: u8) -> Result<Self, String> {
+        Self::new(vec![(sensor, calibration.into())], FusionConfig::default())
+    }
+
+    /// Number of sensors.
+    pub fn len(&self) -> usize {
+        self.detectors.len()
+    }
+
+    /// Whether there are none (never, once made).
+    pub fn is_empty(&self) -> bool {
+        self.detectors.is_empty()
+    }
+
+    /// Detector `k` (in source order), for inspection of its last frame.
+    pub fn detector(&self, k: usize) -> Option<&Detector<'a>> {
+        self.detectors.get(k)
+    }
+
+    /// The number of the sensor of source `k`.
+    pub fn sensor(&self, k: usize) -> Option<u8> {
+        self.numbers.get(k).copied()
+    }
+
+    /// The merge, if there are several sensors.
+    pub fn fusion(&self) -> Option<&Fusion> {
+        self.fusion.as_ref()
+    }
+
+    /// The tracker.
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// One time step: the frames of the sensors that delivered one (by index
+    /// in source order), stamped `info`. A frame of the wrong size is
+    /// refused and skipped (its sensor contributes nothing this step); if
+    /// every frame is refused, the tracker does not advance and the first
+    /// refusal is the error.
+    pub fn step(
+        &mut self,
+        frames: &[(usize, DepthFrame<'_>)],
+        info: FrameInfo,
+        events: &mut Events,
+    ) -> Result<StepStats, (usize, FrameError)> {
+        let mut stats = StepStats::default();
+        let mut found = StepDetections::new();
+        for (k, frame) in frames {
+            let Some(detector) = self.detectors.get_mut(*k) else {
+                continue;
+            };
+            let mut mine: heapless::Vec<Detection, MAX_BLOBS> = heapless::Vec::new();
+            let mut frame_stats = FrameStats::default();
+            if let Err(e) = detector.detect(frame, &mut mine, &mut frame_stats) {
+                stats.refused.push((*k, e));
+                continue;
+            }
+            add(&mut stats.frames, &frame_stats);
+            for d in mine {
+                let _ = found.push(d); // MAX_BLOBS per sensor, MAX_SENSORS sensors
+            }
+        }
+        // A touch is lifted only where no sensor still sees it: judged
+        // against every sensor's detections, not the lifting sensor's own.
+        for (k, frame) in frames {
+            if stats.refused.iter().any(|(r, _)| r == k) {
+                continue;
+            }
+            if let Some(detector) = self.detectors.get(*k) {
+                detector.lifted(&self.tracker, frame, &mut found);
+            }
+        }
+        if stats.refused.len() == frames.len() {
+            if let Some(&first) = stats.refused.first() {
+                return Err(first);
+            }
+        }
+        let detections: &[Detection] = match &self.fusion {
+            None => &found,
+            Some(fusion) => {
+                let mut merged = StepDetections::new();
+                stats.fusion = fusion.fuse(&found, &mut merged);
+                found = merged;
+                &found
+            }
+        };
+        let t = self
+            .tracker
+            .update(detections, info.index, info.t_us, events);
+        stats.frames = stats.frames.with_tracking(&t);
+        Ok(stats)
+    }
+
+    /// Sensor `k` (source order) was lost: the touches it saw last are
+    /// cancelled; with one sensor, all of them.
+    pub fn sensor_lost(&mut self, k: usize, info: FrameInfo, events: &mut Events) -> u16 {
+        let Some(sensor) = self.sensor(k) else {
+            return self.tracker.touches_down() as u16;
+        };
+        let t = if self.detectors.len() == 1 {
+            self.tracker.cancel_all(info.index, info.t_us, events)
+        } else {
+            self.tracker
+                .cancel_sensor(sensor, info.index, info.t_us, events)
+        };
+        t.touches_down
+    }
+
+    /// Every source has ended: every touch still down is cancelled.
+    pub fn all_lost(&mut self, info: FrameInfo, events: &mut Events) -> u16 {
+        self.tracker
+            .cancel_all(info.index, info.t_us, events)
+            .touches_down
+    }
+}
+
+fn add(sum: &mut FrameStats, s: &FrameStats) {
+    sum.points_kept = sum.points_kept.saturating_add(s.points_kept);
+    sum.points_dropped = sum.points_dropped.saturating_add(s.points_dropped);
+    sum.blobs_found = sum.blobs_found.saturating_add(s.blobs_found);
+    sum.blobs_dropped = sum.blobs_dropped.saturating_add(s.blobs_dropped);
+    sum.contacts = sum.contacts.saturating_add(s.contacts);
+    sum.near = sum.near.saturating_add(s.near);
+    sum.events_dropped = sum.events_dropped.saturating_add(s.events_dropped);
+}
+/// A sensor's calibration as loaded from its file, owning what its
+/// detector borrows (a surface sensor's filled map).
+#[allow(clippy::large_enum_variant)] // one per sensor, made once
+pub enum Loaded {
+    /// A lateral sensor.
+    Lateral(LateralCalibration),
+    /// A surface sensor and its map.
+    Surface(SurfaceCalibration, MapBuffers),
+}
+
+impl Loaded {
+    /// The calibration its sensor is made from.
+    pub fn calibration(&self) -> Calibration<'_> {
+        match self {
+            Self::Lateral(c) => Calibration::Lateral(c.clone()),
+            Self::Surface(c, maps) => Calibration::Surface(c.clone(), maps.map()),
+        }
+    }
+}
+
+/// Every sensor of every file, in order, with its id; the error names the
+/// file and field.
+pub fn load_calibrations(paths: &[PathBuf]) -> Result<Vec<(u8, Loaded)>, String> {
+    let mut loaded = Vec::new();
+    for path in paths {
+        let file = CalibrationFile::load(path).map_err(|e| e.to_string())?;
+        for sensor in &file.sensor {
+            let here = |e: String| format!("{}: {e}", path.display());
+            loaded.push(match sensor.mode {
+                Mode::Surface => {
+                    let (core, maps) = calibrate_surface::load(sensor, path)?;
+                    (sensor.id, Loaded::Surface(core, maps))
+                }
+                Mode::Lateral => (sensor.id, Loaded::Lateral(sensor.to_core().map_err(here)?)),
+            });
+        }
+    }
+    Ok(loaded)
+}

@@ -1,0 +1,198 @@
+//! Parsing of the command line's compact forms (`replay:DIR`, `u1,v1,u2,v2`),
+//! each with an error that names the accepted forms.
+
+use std::path::PathBuf;
+
+use omnisurf_frames::Frames;
+use omnisurf_replay::{Fakenect, Recording};
+
+/// Where frames come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SourceSpec {
+    /// A recording directory.
+    Replay(PathBuf),
+    /// A libfreenect fakenect dump.
+    Fakenect(PathBuf),
+    /// A simulated scenario, rendered on the fly.
+    Sim(String),
+    /// A V4L2 depth camera (a RealSense or Orbbec on Linux): `/dev/videoN`.
+    V4l2(PathBuf),
+    /// An OpenNI2 device or `.oni` recording.
+    OpenNi2(String),
+}
+
+/// Accepted source forms, for error messages.
+pub const SOURCE_FORMS: &str = "replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE or openni2:URI";
+
+impl std::str::FromStr for SourceSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split_once(':') {
+            Some(("replay", dir)) if !dir.is_empty() => Ok(Self::Replay(dir.into())),
+            Some(("fakenect", dir)) if !dir.is_empty() => Ok(Self::Fakenect(dir.into())),
+            Some(("sim", name)) if !name.is_empty() => Ok(Self::Sim(name.into())),
+            Some(("v4l2", dev)) if !dev.is_empty() => Ok(Self::V4l2(dev.into())),
+            Some(("openni2", uri)) if !uri.is_empty() => Ok(Self::OpenNi2(uri.into())),
+            _ => Err(format!("unknown source `{s}`: expected {SOURCE_FORMS}")),
+        }
+    }
+}
+
+/// Where events go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SinkSpec {
+    /// JSONL to a file, or to stdout for `-`.
+    Jsonl(Option<PathBuf>),
+    /// One human-readable line per event on stdout.
+    Stdout,
+    /// Binary wire frames over a serial port: `PATH[@BAUD]`.
+    Serial(String),
+    /// CAN frames: `slcan:PATH[@BITRATE][,options]` or `socketcan:IFACE`.
+    Can(String),
+    /// TUIO 1.1 over UDP: `[HOST:PORT]`.
+    Tuio(String),
+    /// A Linux touchscreen through uinput: the device name (empty: default).
+    Uinput(String),
+    /// Zenoh publishers (feature `zenoh`): `KEYEXPR[,options]`.
+    Zenoh(String),
+}
+
+/// Accepted sink forms.
+pub const SINK_FORMS: &str = "jsonl:PATH, jsonl:- (stdout), stdout, serial:PATH[@BAUD], \
+can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME] or zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]";
+
+impl std::str::FromStr for SinkSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split_once(':') {
+            _ if s == "stdout" => Ok(Self::Stdout),
+            _ if s == "tuio" => Ok(Self::Tuio(String::new())),
+            _ if s == "uinput" => Ok(Self::Uinput(String::new())),
+            Some(("jsonl", "-")) => Ok(Self::Jsonl(None)),
+            Some(("jsonl", path)) if !path.is_empty() => Ok(Self::Jsonl(Some(path.into()))),
+            Some(("serial", rest)) if !rest.is_empty() => Ok(Self::Serial(rest.into())),
+            Some(("can", rest)) if rest.starts_with("slcan:") || rest.starts_with("socketcan:") => {
+                Ok(Self::Can(rest.into()))
+            }
+            Some(("tuio", rest)) => Ok(Self::Tuio(rest.into())),
+            Some(("uinput", name)) => Ok(Self::Uinput(name.into())),
+            Some(("zenoh", rest)) if !rest.is_empty() => Ok(Self::Zenoh(rest.into())),
+            _ => Err(format!("unknown sink `{s}`: expected {SINK_FORMS}")),
+        }
+    }
+}
+
+/// Parses `WxH` (a display size in pixels).
+pub fn size(s: &str) -> Result<(u32, u32), String> {
+    s.split_once('x')
+        .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)))
+        .filter(|&(w, h): &(u32, u32)| w > 0 && h > 0)
+        .ok_or_else(|| format!("display size `{s}`: expected WIDTHxHEIGHT, e.g. 1024x768"))
+}
+
+/// Parses `a,b,c,...` into exactly `N` finite numbers.
+pub fn numbers<const N: usize>(s: &str, what: &str) -> Result<[f32; N], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let bad = || format!("{what} `{s}`: expected {N} comma-separated numbers");
+    if parts.len() != N {
+        return Err(bad());
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(bad)?;
+    }
+    Ok(out)
+}
+
+/// Parses a polygon `u,v;u,v;u,v...` (at least three vertices).
+pub fn polygon(s: &str) -> Result<Vec<(f32, f32)>, String> {
+    let vertices = s
+        .split(';')
+        .map(|p| numbers::<2>(p, "workspace vertex").map(|[u, v]| (u, v)))
+        .collect::<Result<Vec<_>, _>>()?;
+    if vertices.len() < 3 {
+        return Err(format!(
+            "workspace `{s}`: expected at least three vertices u,v;u,v;u,v"
+        ));
+    }
+    Ok(vertices)
+}
+
+/// Opens a recorded or simulated source for random access (a sim: source
+/// rendered with `seed`); live sources are read in order only.
+pub fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames + Send>, String> {
+    Ok(match source {
+        SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(|e| e.to_string())?),
+        SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
+        SourceSpec::Sim(name) => crate::scenarios::lateral(name, seed, 20.0)?.frames,
+        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
+            return Err("live sources are read in order by `omnisurf run` only".into())
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sources_and_sinks_parse_or_name_the_forms() {
+        assert_eq!(
+            "replay:rec".parse::<SourceSpec>(),
+            Ok(SourceSpec::Replay("rec".into()))
+        );
+        assert_eq!(
+            "sim:demo".parse::<SourceSpec>(),
+            Ok(SourceSpec::Sim("demo".into()))
+        );
+        let err = "kinect:/dev/video0".parse::<SourceSpec>().unwrap_err();
+        assert!(err.contains("replay:DIR"), "{err}");
+        assert_eq!("jsonl:-".parse::<SinkSpec>(), Ok(SinkSpec::Jsonl(None)));
+        assert_eq!(
+            "tuio:127.0.0.1:3333".parse::<SinkSpec>(),
+            Ok(SinkSpec::Tuio("127.0.0.1:3333".into()))
+        );
+        assert_eq!(
+            "can:slcan:/dev/ttyACM0@500000".parse::<SinkSpec>(),
+            Ok(SinkSpec::Can("slcan:/dev/ttyACM0@500000".into()))
+        );
+        assert!("can:/dev/x".parse::<SinkSpec>().is_err());
+        assert_eq!(
+            "uinput".parse::<SinkSpec>(),
+            Ok(SinkSpec::Uinput(String::new()))
+        );
+        assert_eq!(
+            "uinput:table".parse::<SinkSpec>(),
+            Ok(SinkSpec::Uinput("table".into()))
+        );
+        assert_eq!(
+            "zenoh:omnisurf/wall,connect=tcp/127.0.0.1:7447".parse::<SinkSpec>(),
+            Ok(SinkSpec::Zenoh(
+                "omnisurf/wall,connect=tcp/127.0.0.1:7447".into()
+            ))
+        );
+        assert!("zenoh:".parse::<SinkSpec>().is_err());
+        assert_eq!(size("1024x768"), Ok((1024, 768)));
+        assert!(size("1024").is_err());
+        assert!("tcp:1"
+            .parse::<SinkSpec>()
+            .unwrap_err()
+            .contains("jsonl:PATH"));
+    }
+
+    #[test]
+    fn numbers_and_polygons() {
+        assert_eq!(
+            numbers::<4>("1, 2,3,4", "horizon"),
+            Ok([1.0, 2.0, 3.0, 4.0])
+        );
+        assert!(numbers::<4>("1,2,3", "horizon").is_err());
+        assert!(numbers::<2>("1,nan", "x").is_err());
+        assert_eq!(polygon("0,0;10,0;10,10").map(|p| p.len()), Ok(3));
+        assert!(polygon("0,0;10,0").is_err());
+    }
+}

@@ -1,0 +1,254 @@
+//! `omnisurf calibrate`: a sensor's calibration file from a recording of
+//! the empty surface and held targets, checked before it is written.
+
+use std::path::{Path, PathBuf};
+
+use omnisurf_calib::calib_file::{write_background, CalibrationFile, Figures, SensorCalibration};
+use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
+use omnisurf_calib::calibrate_surface::{calibrate_surface, SurfaceOptions};
+use omnisurf_frames::Frames;
+use omnisurf_replay::Target;
+use omnisurf_runtime::spec::{self, SourceSpec};
+
+use super::{Method, SurfaceModelArg};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Detection method.
+    #[arg(long, value_enum)]
+    pub mode: Method,
+    /// replay:DIR or fakenect:DIR.
+    #[arg(long)]
+    pub source: SourceSpec,
+    /// The horizon line L: u1,v1,u2,v2 (image pixels); proposed from the recording when left out.
+    #[arg(long)]
+    pub horizon: Option<String>,
+    /// Targets CSV: frame_start,frame_end,u,v.
+    #[arg(long)]
+    pub targets: PathBuf,
+    /// Output calibration file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// τh: rows of the zone above L (proposed with L when left out, else 24).
+    #[arg(long)]
+    pub zone_rows: Option<u16>,
+    /// τa,τc: usable depth range, mm.
+    #[arg(long, default_value = "500,2000")]
+    pub depth_range: String,
+    /// Workspace Q in display coordinates, u,v;u,v;... (default: hull of the contacts).
+    #[arg(long)]
+    pub workspace: Option<String>,
+    /// Surface mode: frames of the empty surface at the start of the recording.
+    #[arg(long, default_value_t = 30)]
+    pub empty_frames: usize,
+    /// Surface mode: E, the RMS error the B-spline fit must reach, mm.
+    #[arg(long, default_value_t = 1.5)]
+    pub max_rms: f64,
+    /// Surface mode: the surface model.
+    #[arg(long, value_enum, default_value = "bspline")]
+    pub model: SurfaceModelArg,
+}
+
+pub fn run(args: Args) -> Result<(), String> {
+    match args.mode {
+        Method::Surface => surface(args),
+        Method::Lateral => lateral(args),
+    }
+}
+
+fn surface(args: Args) -> Result<(), String> {
+    let Args {
+        source,
+        targets,
+        out,
+        workspace,
+        empty_frames,
+        max_rms,
+        model,
+        ..
+    } = args;
+
+    let mut frames = match source {
+        SourceSpec::Sim(_) => {
+            return Err("calibrate reads recordings: expected replay:DIR or fakenect:DIR".into())
+        }
+        s => spec::open_frames(&s, 0)?,
+    };
+    let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
+    let options = omnisurf_calib::calibrate_surface::SurfaceOptions {
+        empty_frames,
+        fit: omnisurf_calib::bspline_fit::FitOptions {
+            max_rms_mm: max_rms,
+            ..Default::default()
+        },
+        model: model.into(),
+        workspace_uv: workspace.as_deref().map(spec::polygon).transpose()?,
+        ..Default::default()
+    };
+    calibrate_surface_to(frames.as_mut(), &targets, &options, &out)
+}
+
+fn lateral(args: Args) -> Result<(), String> {
+    let Args {
+        source,
+        horizon,
+        targets,
+        out,
+        zone_rows,
+        depth_range,
+        workspace,
+        ..
+    } = args;
+
+    let [near, far] = spec::numbers::<2>(&depth_range, "depth range")?;
+    let horizon = horizon
+        .as_deref()
+        .map(|h| spec::numbers::<4>(h, "horizon"))
+        .transpose()?;
+    let mut frames = match source {
+        SourceSpec::Sim(_) | SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
+            return Err(
+                "calibrate reads recordings: expected replay:DIR or fakenect:DIR \
+                 (record a live source first)"
+                    .into(),
+            )
+        }
+        s => spec::open_frames(&s, 0)?,
+    };
+    let (line, zone_rows) = match horizon {
+        Some([u1, v1, u2, v2]) => ([(u1, v1), (u2, v2)], zone_rows.unwrap_or(24)),
+        None => {
+            let p = propose_horizon(frames.as_mut(), (near, far)).map_err(|e| e.to_string())?;
+            let [(u1, v1), (u2, v2)] = p.line;
+            println!(
+                "horizon (proposed from {} fingertip bottoms): {u1:.1},{v1:.1},{u2:.1},{v2:.1}; zone rows {}",
+                p.samples, p.rows
+            );
+            (p.line, zone_rows.unwrap_or(p.rows))
+        }
+    };
+    let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
+    let options = LateralOptions {
+        horizon: line,
+        zone_rows,
+        depth_range_mm: (near, far),
+        workspace_uv: workspace.as_deref().map(spec::polygon).transpose()?,
+        ..LateralOptions::default()
+    };
+    let unit = frames.camera().depth_unit_mm;
+    let result = calibrate_lateral(frames.as_mut(), &targets, &options);
+    let missed = result
+        .as_ref()
+        .map_or(true, |(_, _, r)| r.targets_used < r.targets_given);
+    // A zone given by hand that misses targets: say what the
+    // recording proposes.
+    let hint = if horizon.is_some() && missed {
+        match propose_horizon(frames.as_mut(), (near, far)) {
+            Ok(p) => format!(
+                "\nthe given zone (L, {zone_rows} rows, depth {near:.0}-{far:.0} mm) misses \
+                 targets; the recording proposes --horizon {:.1},{:.1},{:.1},{:.1} \
+                 --zone-rows {} (or leave --horizon out)",
+                p.line[0].0, p.line[0].1, p.line[1].0, p.line[1].1, p.rows
+            ),
+            Err(e) => format!("\nno zone could be proposed either: {e}"),
+        }
+    } else {
+        String::new()
+    };
+    let (calib, plane, report) = result.map_err(|e| format!("{e}{hint}"))?;
+    if !hint.is_empty() {
+        eprintln!("warning: {}", hint.trim_start());
+    }
+    println!(
+        "plane: {} of {} fingertip samples are inliers; touches moved P by {:+.2} mm",
+        report.plane_inliers, report.plane_samples, report.height_offset_mm
+    );
+    println!(
+        "homography: {} of {} targets, RMS error {:.2} px{}",
+        report.targets_used,
+        report.targets_given,
+        report.homography_rms_px,
+        omnisurf_calib::targets::TouchList(&report.touches)
+    );
+    println!(
+        "workspace: {} vertices around {} contacts",
+        report.workspace_vertices, report.workspace_contacts
+    );
+    for m in &calib.masked {
+        println!(
+            "masked: a thing lying in the zone at ({:.0}, {:.0}) mm, nothing within {:.0} mm of it is a touch",
+            m.x_mm, m.y_mm, m.radius_mm
+        );
+    }
+    let sensor = SensorCalibration::from_core(
+        0,
+        unit,
+        &calib,
+        plane,
+        report.homography_rms_px,
+        report.targets_used as u32,
+    );
+    CalibrationFile {
+        version: omnisurf_calib::calib_file::VERSION,
+        sensor: vec![sensor],
+    }
+    .save(&out)
+    .map_err(|e| e.to_string())?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// Calibrates a surface sensor and writes the calibration file (and, for
+/// the background model, its sidecar file next to it).
+fn calibrate_surface_to(
+    frames: &mut dyn Frames,
+    targets: &[Target],
+    options: &SurfaceOptions,
+    out: &Path,
+) -> Result<(), String> {
+    let picture = out.with_extension("region.png");
+    let options = SurfaceOptions {
+        region_picture: Some(picture.clone()),
+        ..options.clone()
+    };
+    let _ = std::fs::remove_file(&picture);
+    let result = calibrate_surface(frames, targets, &options);
+    if picture.exists() {
+        println!(
+            "wrote {} (the empty surface: green the region fitted, red left out)",
+            picture.display()
+        );
+    }
+    let cal = result.map_err(|e| e.to_string())?;
+    println!("{}", cal.report);
+    let background_file = cal.background.as_ref().map(|_| {
+        let stem = out
+            .file_name()
+            .map_or("calib".into(), |n| n.to_string_lossy().into_owned());
+        format!("{stem}.background")
+    });
+    if let (Some(bg), Some(name)) = (&cal.background, &background_file) {
+        write_background(out, name, bg)?;
+    }
+    let sensor = SensorCalibration::from_surface_core(
+        0,
+        &cal.calib,
+        &cal.surface,
+        Figures {
+            fit_mm: (cal.report.fit_rms_mm as f32, cal.report.fit_max_mm as f32),
+            plane: cal.plane,
+            homography_rms_px: cal.report.homography_rms_px,
+            targets: cal.report.targets.0 as u32,
+        },
+        background_file,
+        &cal.mask,
+    );
+    CalibrationFile {
+        version: omnisurf_calib::calib_file::VERSION,
+        sensor: vec![sensor],
+    }
+    .save(out)
+    .map_err(|e| e.to_string())?;
+    println!("wrote {}", out.display());
+    Ok(())
+}

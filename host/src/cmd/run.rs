@@ -1,0 +1,161 @@
+//! `omnisurf run`: touches from one or more sources, to every sink.
+
+use std::path::PathBuf;
+
+use omnisurf_core::fusion::FusionConfig;
+use omnisurf_frames::{Faulty, FrameStream, Paced, Sequential};
+use omnisurf_runtime::progress;
+use omnisurf_runtime::run::{calibration_id, run as run_loop, Outputs, RunOptions};
+use omnisurf_runtime::sensors::{load_calibrations, Sensors};
+use omnisurf_runtime::spec::{self, SinkSpec, SourceSpec};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// replay:DIR, fakenect:DIR or sim:SCENARIO (or from --board); one per
+    /// sensor, in the order of the calibrated sensors, to fuse several.
+    #[arg(long, required_unless_present = "board")]
+    pub source: Vec<SourceSpec>,
+    /// Calibration file (or from --board); several files' sensors are
+    /// joined in order.
+    #[arg(long, required_unless_present = "board")]
+    pub calib: Vec<PathBuf>,
+    /// Deliver recorded frames at their own pace, as a camera would (the
+    /// clock then drives heartbeats and stall detection).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Inject a fault into every source: lost:A[-B], stall:A[-B],
+    /// short:A[-B] or back:A[-B] (frame indices); as many as wanted.
+    #[arg(long)]
+    pub fault: Vec<omnisurf_frames::Fault>,
+    /// A board profile (boards/NAME/board.toml) giving source, calibration, sinks and display;
+    /// options given as well override it.
+    #[arg(long)]
+    pub board: Option<PathBuf>,
+    /// Where events go, as many as wanted: jsonl:PATH, jsonl:-, stdout,
+    /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME],
+    /// zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS] (feature zenoh).
+    #[arg(long)]
+    pub sink: Vec<SinkSpec>,
+    /// Stop at the first bad frame instead of skipping it.
+    #[arg(long)]
+    pub strict: bool,
+    /// Seed of a sim: source.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Display size WxH, pixels (TUIO positions are normalised to it; the uinput screen has it).
+    #[arg(long)]
+    pub display: Option<String>,
+    /// Recognise gestures and send them (and their commands) to every sink.
+    #[arg(long)]
+    pub gestures: bool,
+    /// Gesture-to-command bindings (TOML); implies --gestures.
+    #[arg(long)]
+    pub gesture_map: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<(), String> {
+    let Args {
+        source,
+        calib,
+        realtime,
+        fault,
+        board,
+        sink,
+        strict,
+        seed,
+        display,
+        gestures,
+        gesture_map,
+    } = args;
+
+    let board = board
+        .as_deref()
+        .map(omnisurf_runtime::board::Board::load)
+        .transpose()?;
+    let sources = match (source.is_empty(), &board) {
+        (false, _) => source,
+        (true, Some(b)) => vec![b.source.clone()],
+        (true, None) => return Err("--source is required".into()),
+    };
+    let calibs = match (calib.is_empty(), &board) {
+        (false, _) => calib,
+        (true, Some(b)) => vec![b.calib.clone()],
+        (true, None) => return Err("--calib is required".into()),
+    };
+    let sink = match (sink.is_empty(), &board) {
+        (false, _) => sink,
+        (true, Some(b)) => b.sinks.clone(),
+        (true, None) => vec![SinkSpec::Jsonl(None)],
+    };
+    let display = match (display, &board) {
+        (Some(d), _) => spec::size(&d)?,
+        (None, Some(b)) => b.display,
+        (None, None) => (1024, 768),
+    };
+    // Every file's sensors in order; a surface sensor's map is kept here,
+    // borrowed by its detector.
+    let loaded = load_calibrations(&calibs)?;
+    if loaded.len() != sources.len() {
+        return Err(format!(
+            "{} sources for {} calibrated sensors: give one --source per sensor, in order",
+            sources.len(),
+            loaded.len()
+        ));
+    }
+    let calibrated = loaded
+        .iter()
+        .map(|(id, l)| (*id, l.calibration()))
+        .collect();
+    let mut sensors = Sensors::new(calibrated, FusionConfig::default())?;
+    let mut outputs = Outputs::open(&sink, display)?;
+    if gestures || gesture_map.is_some() {
+        let map = gesture_map
+            .as_deref()
+            .map(omnisurf_runtime::gestures::GestureMap::load)
+            .transpose()?
+            .unwrap_or_default();
+        outputs.gestures = Some(omnisurf_runtime::run::Gestures::new(map));
+    }
+    let mut streams: Vec<Box<dyn FrameStream>> = Vec::new();
+    let mut total = 0;
+    for spec in &sources {
+        if matches!(spec, SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_)) {
+            let live = omnisurf_runtime::live::open(spec)?;
+            streams.push(if fault.is_empty() {
+                Box::new(live)
+            } else {
+                Box::new(Faulty::new(live, fault.clone()))
+            });
+            continue;
+        }
+        let frames = Sequential::new(spec::open_frames(spec, seed)?);
+        total = total.max(frames.len());
+        streams.push(match (realtime, fault.is_empty()) {
+            (false, true) => Box::new(frames),
+            (false, false) => Box::new(Faulty::new(frames, fault.clone())),
+            (true, true) => Box::new(Paced::new(frames)),
+            (true, false) => Box::new(Faulty::new(Paced::new(frames), fault.clone())),
+        });
+    }
+    outputs.progress = Some(progress::bar(total as u64, "frames"));
+    let options = RunOptions {
+        strict,
+        calibration_id: calibration_id(&calibs[0]),
+    };
+    let summary = run_loop(streams, &mut sensors, &mut outputs, options, |_, _, _| {})?;
+    if let Some(bar) = outputs.progress.take() {
+        bar.finish_and_clear();
+    }
+    for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
+        eprintln!("sink {name}: {stats:?}");
+    }
+    #[cfg(feature = "zenoh")]
+    for (name, stats) in outputs.zenoh.close(std::time::Duration::from_secs(2)) {
+        eprintln!("sink {name}: {stats:?}");
+    }
+    eprintln!(
+        "{} frames ({} dropped), {} touches, {} events",
+        summary.frames, summary.frames_dropped, summary.touches, summary.events
+    );
+    Ok(())
+}
