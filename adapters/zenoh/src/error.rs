@@ -20,6 +20,16 @@ pub enum Error {
     Open(String),
     /// The worker thread could not be started.
     Io(std::io::Error),
+    /// The `ros2:` text is malformed.
+    Ros2Spec(String),
+    /// A ROS 2 message definition this crate carries does not parse (a
+    /// bug, caught by the tests).
+    MsgDef {
+        /// `pkg/msg/Name`.
+        type_name: String,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 impl fmt::Display for Error {
@@ -30,6 +40,10 @@ impl fmt::Display for Error {
             Self::Config(s) => write!(f, "zenoh configuration: {s}"),
             Self::Open(s) => write!(f, "zenoh session: {s}"),
             Self::Io(e) => write!(f, "zenoh sink worker: {e}"),
+            Self::Ros2Spec(s) => write!(f, "ros2 sink: {s}"),
+            Self::MsgDef { type_name, reason } => {
+                write!(f, "ROS 2 message definition {type_name}: {reason}")
+            }
         }
     }
 }

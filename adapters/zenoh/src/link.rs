@@ -57,8 +57,8 @@ impl Item for Record {}
 /// The link's connection, as the program reports it in the status.
 #[derive(Debug, Default)]
 pub struct LinkState {
-    up: AtomicBool,
-    failures: AtomicU64,
+    pub(crate) up: AtomicBool,
+    pub(crate) failures: AtomicU64,
 }
 
 impl LinkState {
@@ -70,16 +70,17 @@ impl LinkState {
     pub fn failures(&self) -> u64 {
         self.failures.load(Ordering::Relaxed)
     }
-    fn fail(&self) {
+    pub(crate) fn fail(&self) {
         self.failures.fetch_add(1, Ordering::Relaxed);
         self.up.store(false, Ordering::Relaxed);
     }
 }
 
 /// First and longest wait between two attempts to open the session.
-const BACKOFF: (Duration, Duration) = (Duration::from_millis(250), Duration::from_secs(5));
+pub(crate) const BACKOFF: (Duration, Duration) =
+    (Duration::from_millis(250), Duration::from_secs(5));
 /// How often the connection to the `connect=` endpoints is looked at.
-const CHECK_EVERY: Duration = Duration::from_millis(100);
+pub(crate) const CHECK_EVERY: Duration = Duration::from_millis(100);
 
 struct Open {
     session: Session,
@@ -161,7 +162,7 @@ impl ZenohLink {
     }
 }
 
-fn has_neighbour(session: &Session) -> bool {
+pub(crate) fn has_neighbour(session: &Session) -> bool {
     let info = session.info();
     info.routers_zid().wait().next().is_some() || info.peers_zid().wait().next().is_some()
 }

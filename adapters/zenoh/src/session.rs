@@ -10,15 +10,25 @@ use crate::{Error, Mode, ZenohSpec};
 
 /// The configuration of a session for `spec`.
 pub fn zenoh_config(spec: &ZenohSpec) -> Result<Config, Error> {
+    config_for(spec.mode, &spec.connect, &spec.listen)
+}
+
+/// The configuration of a session in `mode` with these endpoints (shared by
+/// the `zenoh:` and the `ros2:` sinks).
+pub(crate) fn config_for(
+    mode: Mode,
+    connect: &[String],
+    listen: &[String],
+) -> Result<Config, Error> {
     let mut config = Config::default();
-    let listen = match (spec.mode, spec.listen.is_empty()) {
+    let listen = match (mode, listen.is_empty()) {
         (Mode::Peer, true) => vec!["tcp/127.0.0.1:0".to_owned()],
-        _ => spec.listen.clone(),
+        _ => listen.to_vec(),
     };
     let json = |v: &[String]| serde_json::to_string(v).map_err(|e| Error::Config(e.to_string()));
     let settings = [
-        ("mode", format!("\"{}\"", spec.mode.as_str())),
-        ("connect/endpoints", json(&spec.connect)?),
+        ("mode", format!("\"{}\"", mode.as_str())),
+        ("connect/endpoints", json(connect)?),
         ("listen/endpoints", json(&listen)?),
         ("scouting/multicast/enabled", "false".to_owned()),
     ];
