@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Real third-party client tests of the serial, CAN (SLCAN), TUIO and Zenoh
-# sinks. Sets up on a fresh machine: socat from apt (as root), and a Python
-# venv at tests/clients/.venv with python-can 4, cantools, pyserial,
-# python-osc and eclipse-zenoh 1.10 (the release line of the zenoh crate).
+# Real third-party client tests of the serial, CAN (SLCAN), TUIO, Zenoh and
+# ROS 2 (rmw_zenoh) sinks. Sets up on a fresh machine: socat from apt (as
+# root), and a Python venv at tests/clients/.venv with python-can 4,
+# cantools, pyserial, python-osc, eclipse-zenoh 1.10 (the release line of
+# the zenoh crate), and zenoh-ros2-sdk 0.1.8 with rosbags 0.11 (a ROS 2
+# client that needs no ROS: rmw_zenoh's conventions, rosbags' CDR).
 # Then runs the Rust integration tests that drive those clients. A missing
 # client makes the tests fail, never skip.
 set -euo pipefail
@@ -21,15 +23,18 @@ if ! command -v socat >/dev/null; then
 fi
 
 venv="$here/.venv"
-if ! "$venv/bin/python" -c 'import can, cantools, serial, pythonosc, zenoh' 2>/dev/null; then
+if ! "$venv/bin/python" -c 'import can, cantools, serial, pythonosc, zenoh, zenoh_ros2_sdk, rosbags' 2>/dev/null; then
     python3 -m venv "$venv"
     "$venv/bin/pip" install -q --disable-pip-version-check \
-        'python-can==4.*' cantools pyserial python-osc 'eclipse-zenoh==1.10.*'
+        'python-can==4.*' cantools pyserial python-osc 'eclipse-zenoh==1.10.*' \
+        'zenoh-ros2-sdk==0.1.8' 'rosbags==0.11.*'
 fi
 "$venv/bin/python" -c 'import can, cantools, serial, pythonosc; print("clients: python-can", can.__version__, "cantools", cantools.__version__)'
 "$venv/bin/pip" show eclipse-zenoh | sed -n 's/^Version: /clients: eclipse-zenoh /p'
+"$venv/bin/pip" show zenoh-ros2-sdk rosbags | sed -n 's/^Name: /clients: /p; s/^Version: /  version /p'
 
 cargo test --release -p omnisurf-can --test slcan_python --test dbc_agrees --test parsers
 cargo test --release -p omnisurf-serial --test serial_python
 cargo test --release -p omnisurf-tuio --test tuio_python
 cargo test --release -p omnisurf --features zenoh --test zenoh_python
+cargo test --release -p omnisurf-zenoh --test ros2_python
