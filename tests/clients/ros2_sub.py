@@ -16,6 +16,7 @@ token goes or after TIMEOUT s.
 Usage: ros2_sub.py NAMESPACE DOMAIN PORT MSGDIR MARK [TIMEOUT]"""
 import json
 import os
+import shutil
 import sys
 import tempfile
 import threading
@@ -173,7 +174,21 @@ mark.write_text("graph read\n")
 gone.wait(max(0.0, timeout - (time.monotonic() - t0)))
 time.sleep(0.2)  # anything still in flight behind the token's end
 
+
+def decoded_all():
+    """Whether the SDK's subscribers (their callbacks run on threads of
+    their own) have handed over as many messages as samples arrived."""
+    with lock:
+        return all(len(received[leaf]) >= sum(1 for x in samples if x["key"] == s.keyexpr)
+                   for leaf, s in subs.items())
+
+
+end = time.monotonic() + 10.0
+while not decoded_all() and time.monotonic() < end:
+    time.sleep(0.02)
+
 store = session.store
+shutil.rmtree(msgs, ignore_errors=True)
 with lock:
     done({
         "received": received,
