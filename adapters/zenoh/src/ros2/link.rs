@@ -364,3 +364,46 @@ pub fn spawn_ros2(spec: &Ros2Spec, capacity: usize) -> Result<(Sink, Arc<LinkSta
     let sink = Sink::spawn(&format!("ros2:{}", spec.namespace), link, capacity)?;
     Ok((sink, state))
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn by_default_the_node_listens_on_loopback_only_and_does_not_scout() {
+        let spec = Ros2Spec::parse("/wall").unwrap();
+        let config = session::config_for(spec.mode, &spec.connect, &spec.listen).unwrap();
+        let listen: Vec<String> =
+            serde_json::from_str(&config.get_json("listen/endpoints").unwrap()).unwrap();
+        assert_eq!(listen, ["tcp/127.0.0.1:0"]);
+        assert_eq!(
+            config.get_json("scouting/multicast/enabled").unwrap(),
+            "false"
+        );
+    }
+
+    #[test]
+    fn topics_keys_and_frame_ids() {
+        let spec = Ros2Spec::parse("/lab/wall,domain=3").unwrap();
+        let t = topics(&spec).unwrap();
+        let names: Vec<&str> = t.iter().map(|i| i.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "/lab/wall/touches",
+                "/lab/wall/gestures",
+                "/lab/wall/diagnostics"
+            ]
+        );
+        assert_eq!(
+            t[2].key,
+            format!(
+                "3/lab/wall/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/{}",
+                t[2].type_hash
+            )
+        );
+        assert_eq!(frame_id(&spec), "lab/wall/surface");
+        assert_eq!(frame_id(&Ros2Spec::parse("/").unwrap()), "surface");
+    }
+}
