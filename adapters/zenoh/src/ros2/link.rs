@@ -1,7 +1,9 @@
 //! The link behind a `ros2:` sink: a Zenoh session that looks like one
 //! rmw_zenoh node (`/NAMESPACE/omnisurf`) with three publishers, each
 //! sample CDR-encoded and carrying rmw_zenoh's attachment. Touch events are
-//! gathered until their frame ends and go out as one `TouchArray`.
+//! gathered until their frame ends and go out as one `TouchArray`: in the
+//! sink's counters a touch event is "ignored" and its frame's message is
+//! sent or lost.
 
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -322,6 +324,8 @@ impl Link<Output> for Ros2Link {
 
 impl Drop for Ros2Link {
     fn drop(&mut self) {
+        // A last frame whose end never came still goes out.
+        self.end_frame();
         if let Some(open) = self.open.take() {
             // The tokens go with the session: the node leaves the ROS graph.
             let _ = open.session.close().wait();
