@@ -263,3 +263,98 @@ fn a_router_that_is_not_there_is_not_fatal() {
         "losses are counted: {stats}"
     );
 }
+
+/// `--sink ros2:` through the program: a ROS 2 client that is not ours
+/// (zenoh-ros2-sdk subscribing by rmw_zenoh's keys, rosbags decoding the
+/// CDR) receives one TouchArray per frame with touch events, and the touches
+/// in them are the JSONL stream's touch events of the same run, in order.
+#[test]
+fn a_ros2_client_receives_the_runs_touches_equal_to_the_jsonl_stream() {
+    let dir = tempfile::tempdir().unwrap();
+    let calib = calibrate(dir.path());
+    let rec = dir.path().join("multi2");
+    ok(&[
+        "sim",
+        "lateral",
+        "--scenario",
+        "multi2",
+        "--seed",
+        "11",
+        "--out",
+        rec.to_str().unwrap(),
+    ]);
+    let python = root().join("tests/clients/.venv/bin/python");
+    let ns = format!("/omnisurf_run{}", std::process::id());
+    let port = free_port();
+    let mark = dir.path().join("graph-read");
+    let mut client = Command::new(&python)
+        .arg(root().join("tests/clients/ros2_sub.py"))
+        .args([
+            ns.as_str(),
+            "7",
+            &port.to_string(),
+            root().join("adapters/zenoh/ros").to_str().unwrap(),
+            mark.to_str().unwrap(),
+            "120",
+        ])
+        .current_dir(root().join("tests/clients"))
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(client.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    assert!(line.starts_with("READY"), "ros2_sub.py said {line:?}");
+
+    let jsonl = dir.path().join("events.jsonl");
+    ok(&[
+        "run",
+        "--source",
+        &format!("replay:{}", rec.display()),
+        "--calib",
+        calib.to_str().unwrap(),
+        "--sink",
+        &format!("ros2:{ns},domain=7,connect=tcp/127.0.0.1:{port},wait=15000"),
+        "--sink",
+        &format!("jsonl:{}", jsonl.display()),
+    ]);
+    let mut rest = String::new();
+    out.read_to_string(&mut rest).unwrap();
+    assert!(client.wait().unwrap().success());
+    let got: Value = serde_json::from_str(rest.trim()).unwrap();
+    assert_eq!(got["timed_out"], false, "the node's token never went");
+
+    let expected: Vec<Value> = std::fs::read_to_string(&jsonl)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .filter(|l| l["kind"] == "touch")
+        .collect();
+    assert!(expected.len() > 50, "the recording has touches");
+    let arrays = got["received"]["touches"].as_array().unwrap();
+    let received: Vec<(&Value, &Value)> = arrays
+        .iter()
+        .flat_map(|a| a["touches"].as_array().unwrap().iter().map(move |t| (a, t)))
+        .collect();
+    assert_eq!(received.len(), expected.len(), "touches received");
+    let phases = ["start", "move", "end", "cancel"];
+    for (i, ((array, g), e)) in received.iter().zip(&expected).enumerate() {
+        let what = format!("touch event {i} ({e})");
+        assert_eq!(array["frame"], e["frame"], "{what}");
+        assert_eq!(g["id"], e["id"], "{what}");
+        assert_eq!(g["sensor"], e["sensor"], "{what}");
+        let phase = g["phase"].as_u64().unwrap() as usize;
+        assert_eq!(phases[phase], e["phase"], "{what}");
+        for k in ["u", "v", "x_mm", "y_mm", "height_mm"] {
+            // JSONL writes two decimals; the message carries the f32.
+            let want = e[k].as_f64().unwrap();
+            let have = g[k].as_f64().unwrap();
+            assert!((have - want).abs() <= 0.005 + 1e-4, "{what}: {k} {have}");
+        }
+    }
+    // After the last array of a frame, its count of touches down.
+    let last_of_frame = arrays.last().unwrap();
+    let last_event = expected.last().unwrap();
+    assert_eq!(last_of_frame["fingers"], last_event["fingers"]);
+}

@@ -767,16 +767,27 @@ impl Outputs {
                 }
                 #[cfg(feature = "zenoh")]
                 SinkSpec::Zenoh(rest) => out.zenoh.add(rest)?,
-                #[cfg(not(feature = "zenoh"))]
-                SinkSpec::Zenoh(rest) => {
-                    return Err(format!(
-                        "zenoh:{rest}: this build has no Zenoh (build with --features zenoh)"
-                    ))
+                #[cfg(feature = "zenoh")]
+                SinkSpec::Ros2(rest) => {
+                    let spec = omnisurf_zenoh::Ros2Spec::parse(rest).map_err(|e| e.to_string())?;
+                    let (sink, _) =
+                        omnisurf_zenoh::spawn_ros2(&spec, omnisurf_sinks::DEFAULT_CAPACITY)
+                            .map_err(|e| format!("ros2:{rest}: {e}"))?;
+                    out.sinks.add(sink);
                 }
+                #[cfg(not(feature = "zenoh"))]
+                SinkSpec::Zenoh(rest) => return Err(no_zenoh("zenoh", rest)),
+                #[cfg(not(feature = "zenoh"))]
+                SinkSpec::Ros2(rest) => return Err(no_zenoh("ros2", rest)),
             }
         }
         Ok(out)
     }
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn no_zenoh(scheme: &str, rest: &str) -> String {
+    format!("{scheme}:{rest}: this build has no Zenoh (build with --features zenoh)")
 }
 
 /// A calibration's identifier for heartbeats: a hash of the file's bytes,

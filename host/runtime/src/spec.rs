@@ -55,11 +55,15 @@ pub enum SinkSpec {
     Uinput(String),
     /// Zenoh publishers (feature `zenoh`): `KEYEXPR[,options]`.
     Zenoh(String),
+    /// ROS 2 topics the way rmw_zenoh publishes them (feature `zenoh`):
+    /// `/NAMESPACE[,domain=N][,options]`.
+    Ros2(String),
 }
 
 /// Accepted sink forms.
 pub const SINK_FORMS: &str = "jsonl:PATH, jsonl:- (stdout), stdout, serial:PATH[@BAUD], \
-can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME] or zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]";
+can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME], zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS] \
+or ros2:/NAMESPACE[,domain=N][,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]";
 
 impl std::str::FromStr for SinkSpec {
     type Err = String;
@@ -77,6 +81,7 @@ impl std::str::FromStr for SinkSpec {
             Some(("tuio", rest)) => Ok(Self::Tuio(rest.into())),
             Some(("uinput", name)) => Ok(Self::Uinput(name.into())),
             Some(("zenoh", rest)) if !rest.is_empty() => Ok(Self::Zenoh(rest.into())),
+            Some(("ros2", rest)) if !rest.is_empty() => Ok(Self::Ros2(rest.into())),
             _ => Err(format!("unknown sink `{s}`: expected {SINK_FORMS}")),
         }
     }

@@ -33,7 +33,8 @@ pub struct Args {
     pub board: Option<PathBuf>,
     /// Where events go, as many as wanted: jsonl:PATH, jsonl:-, stdout,
     /// serial:PATH[@BAUD], can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME],
-    /// zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS] (feature zenoh).
+    /// zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS],
+    /// ros2:/NAMESPACE[,domain=N][,connect=...] (both feature zenoh; docs/zenoh.md, docs/ros2.md).
     #[arg(long)]
     pub sink: Vec<SinkSpec>,
     /// Stop at the first bad frame instead of skipping it.
