@@ -6,10 +6,7 @@ use std::process::Command;
 #[cfg(not(feature = "openni2"))]
 #[test]
 fn openni2_without_the_feature_names_it() {
-    let calib = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/wall.toml"
-    );
+    let calib = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/wall.toml");
     let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["run", "--source", "openni2:Dummy", "--calib", calib])
         .output()
@@ -22,10 +19,7 @@ fn openni2_without_the_feature_names_it() {
 #[cfg(not(feature = "v4l2"))]
 #[test]
 fn v4l2_without_the_feature_names_it() {
-    let calib = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/wall.toml"
-    );
+    let calib = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/wall.toml");
     let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["run", "--source", "v4l2:/dev/video0", "--calib", calib])
         .output()
@@ -38,10 +32,7 @@ fn v4l2_without_the_feature_names_it() {
 #[cfg(not(feature = "zenoh"))]
 #[test]
 fn zenoh_without_the_feature_names_it() {
-    let calib = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/wall.toml"
-    );
+    let calib = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/wall.toml");
     let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args([
             "run",

@@ -13,10 +13,7 @@ use omnisurf_openni2::{OpenNi2Source, OpenOptions};
 
 /// A calibration for the Dummy's 320x240 stream: the fuzz seed's, resized.
 fn calibration(dir: &std::path::Path) -> std::path::PathBuf {
-    let seed = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/wall.toml"
-    );
+    let seed = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/wall.toml");
     let text = std::fs::read_to_string(seed).unwrap();
     let text = text
         .replace("width = 640", "width = 320")
