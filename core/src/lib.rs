@@ -11,6 +11,7 @@
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+#![deny(clippy::indexing_slicing)] // no index that could panic: get() and checked lengths
 
 #[macro_use]
 mod log; // trace!/debug!/warn! (defmt, log or nothing); first, for textual scope

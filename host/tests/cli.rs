@@ -1,5 +1,6 @@
 //! The command line end to end: simulate → calibrate → run → score, and every
 //! bad input a clear one-line error with exit code 2 and no file written.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // its helpers are test code too
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -1,6 +1,7 @@
 //! The surface method end to end through the command line: simulate a
 //! curved panel seen at an angle → `calibrate --mode surface` → `run` →
 //! the touch events match the simulator's truth.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // its helpers are test code too
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -9,6 +9,7 @@
 //! - the JSONL writer's `seq` increases by one per line, from 0.
 //!
 //! The wall rig is calibrated once from its simulated session (seconds).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // its helpers are test code too
 
 use std::collections::BTreeSet;
 use std::sync::OnceLock;

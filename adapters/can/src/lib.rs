@@ -17,6 +17,7 @@
 //! answers a host's commands (`C`, `S6`, `O`, `V`, `N`, `F`, …) with the
 //! adapter's replies, so a program using an SLCAN adapter (python-can's
 //! `slcan` interface) can read our frames through a pty as if from a bus.
+#![deny(clippy::indexing_slicing)] // no index that could panic: get() and checked lengths
 
 pub mod candump;
 pub mod decode;

@@ -18,6 +18,7 @@
 //! # Ok(())
 //! # }
 //! ```
+#![deny(clippy::indexing_slicing)] // no index that could panic: get() and checked lengths
 
 mod error;
 mod ffi;

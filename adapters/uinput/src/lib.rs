@@ -10,6 +10,7 @@
 //! module) and write access to it. The device is made through the `evdev`
 //! crate's uinput support; this crate has no `unsafe`.
 #![forbid(unsafe_code)]
+#![deny(clippy::indexing_slicing)] // no index that could panic: get() and checked lengths
 
 pub mod mt;
 

@@ -2,6 +2,7 @@
 //! omnisurf source reads it ([`known`]), enumeration and hot-plug events
 //! ([`devices`]), and the Kinect v1's tilt motor, LED and accelerometer
 //! ([`kinect`]).
+#![deny(clippy::indexing_slicing)] // no index that could panic: get() and checked lengths
 
 pub mod devices;
 pub mod kinect;

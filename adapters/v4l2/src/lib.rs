@@ -8,6 +8,7 @@
 //!
 //! Building this crate runs bindgen (the `v4l` crate): it needs `clang`
 //! and `libclang-dev`.
+#![deny(clippy::indexing_slicing)] // no index that could panic: get() and checked lengths
 
 mod list;
 mod source;
