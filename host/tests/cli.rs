@@ -3,26 +3,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // its helpers are test code too
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
 use omnisurf_replay::read_truth;
 
-fn omnisurf(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(args)
-        .output()
-        .expect("the omnisurf binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = omnisurf(args);
-    assert!(
-        out.status.success(),
-        "omnisurf {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
+mod common;
+use common::{calibrate, line_after, ok, omnisurf};
 
 /// Runs a command that must fail with exit code 2 and returns its error text.
 fn refused(args: &[&str]) -> String {
@@ -39,50 +25,6 @@ fn refused(args: &[&str]) -> String {
         "{err}"
     );
     err
-}
-
-fn line_after<'a>(text: &'a str, label: &str) -> &'a str {
-    text.lines()
-        .find_map(|l| l.strip_prefix(label))
-        .map(str::trim)
-        .unwrap_or_else(|| panic!("no `{label}` in {text}"))
-}
-
-/// Simulates a wall calibration session and calibrates from it via the CLI.
-fn calibrate(dir: &Path) -> std::path::PathBuf {
-    let rec = dir.join("calibration");
-    let rec_s = rec.to_str().unwrap();
-    let sim = ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "calibration-wall",
-        "--seed",
-        "3",
-        "--out",
-        rec_s,
-    ]);
-    let calib = dir.join("calib.toml");
-    let targets = rec.join("targets.csv");
-    let out = ok(&[
-        "calibrate",
-        "--mode",
-        "lateral",
-        "--source",
-        &format!("replay:{rec_s}"),
-        "--horizon",
-        line_after(&sim, "horizon:"),
-        "--zone-rows",
-        line_after(&sim, "zone rows:"),
-        "--depth-range",
-        line_after(&sim, "depth range:"),
-        "--targets",
-        targets.to_str().unwrap(),
-        "--out",
-        calib.to_str().unwrap(),
-    ]);
-    assert!(out.contains("RMS error"), "{out}");
-    calib
 }
 
 #[test]

@@ -4,26 +4,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // its helpers are test code too
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 use omnisurf_replay::read_truth;
 
-fn omnisurf(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(args)
-        .output()
-        .expect("the omnisurf binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = omnisurf(args);
-    assert!(
-        out.status.success(),
-        "omnisurf {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
+mod common;
+use common::ok;
 
 fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")

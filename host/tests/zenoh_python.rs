@@ -7,69 +7,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use serde_json::Value;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "omnisurf {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn line_after<'a>(text: &'a str, label: &str) -> &'a str {
-    text.lines()
-        .find_map(|l| l.strip_prefix(label))
-        .map(str::trim)
-        .unwrap_or_else(|| panic!("no `{label}` in {text}"))
-}
-
-/// A simulated wall calibration, calibrated through the command line.
-fn calibrate(dir: &Path) -> PathBuf {
-    let rec = dir.join("calibration");
-    let rec_s = rec.to_str().unwrap();
-    let sim = ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "calibration-wall",
-        "--seed",
-        "3",
-        "--out",
-        rec_s,
-    ]);
-    let calib = dir.join("calib.toml");
-    ok(&[
-        "calibrate",
-        "--mode",
-        "lateral",
-        "--source",
-        &format!("replay:{rec_s}"),
-        "--horizon",
-        line_after(&sim, "horizon:"),
-        "--zone-rows",
-        line_after(&sim, "zone rows:"),
-        "--depth-range",
-        line_after(&sim, "depth range:"),
-        "--targets",
-        rec.join("targets.csv").to_str().unwrap(),
-        "--out",
-        calib.to_str().unwrap(),
-    ]);
-    calib
-}
+mod common;
+use common::{calibrate, multi2, ok, root};
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -96,17 +39,7 @@ fn python_zenoh_receives_every_touch_in_order_equal_to_the_jsonl_stream() {
     );
     let dir = tempfile::tempdir().unwrap();
     let calib = calibrate(dir.path());
-    let rec = dir.path().join("multi2");
-    ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "multi2",
-        "--seed",
-        "11",
-        "--out",
-        rec.to_str().unwrap(),
-    ]);
+    let rec = multi2(dir.path(), "multi2");
 
     let key = format!("omnisurf/test{}", std::process::id());
     let port = free_port();
@@ -212,17 +145,7 @@ fn python_zenoh_receives_every_touch_in_order_equal_to_the_jsonl_stream() {
 fn a_router_that_is_not_there_is_not_fatal() {
     let dir = tempfile::tempdir().unwrap();
     let calib = calibrate(dir.path());
-    let rec = dir.path().join("multi2");
-    ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "multi2",
-        "--seed",
-        "11",
-        "--out",
-        rec.to_str().unwrap(),
-    ]);
+    let rec = multi2(dir.path(), "multi2");
     let jsonl = dir.path().join("events.jsonl");
     // A client whose router is not there cannot open its session; it tries
     // again with backoff while the run goes on.
@@ -272,17 +195,7 @@ fn a_router_that_is_not_there_is_not_fatal() {
 fn a_ros2_client_receives_the_runs_touches_equal_to_the_jsonl_stream() {
     let dir = tempfile::tempdir().unwrap();
     let calib = calibrate(dir.path());
-    let rec = dir.path().join("multi2");
-    ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "multi2",
-        "--seed",
-        "11",
-        "--out",
-        rec.to_str().unwrap(),
-    ]);
+    let rec = multi2(dir.path(), "multi2");
     let python = root().join("tests/clients/.venv/bin/python");
     let ns = format!("/omnisurf_run{}", std::process::id());
     let port = free_port();

@@ -11,7 +11,8 @@ use omnisurf_replay::CameraInfo;
 use super::message::Control;
 use super::view::View;
 use omnisurf_frames::{FrameStream, Next};
-use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::outputs::Outputs;
+use omnisurf_runtime::run::{run, RunOptions};
 use omnisurf_runtime::sensors::Sensors;
 
 /// A recording's frames further apart than this are shown this far apart.

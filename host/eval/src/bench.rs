@@ -18,7 +18,8 @@ use omnisurf_replay::{CameraInfo, Recording, RecordingWriter};
 use omnisurf_frames::Frames;
 use omnisurf_frames::Sequential;
 use omnisurf_runtime::jsonl::JsonlWriter;
-use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::outputs::Outputs;
+use omnisurf_runtime::run::{run, RunOptions};
 use omnisurf_runtime::sensors::Sensors;
 
 /// The figures `omnisurf bench` prints.

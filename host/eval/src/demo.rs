@@ -16,7 +16,8 @@ use omnisurf_frames::Frames;
 use omnisurf_frames::Sequential;
 use omnisurf_picture::{depth_image, draw_blobs, draw_zone, Canvas};
 use omnisurf_runtime::jsonl::JsonlWriter;
-use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::outputs::Outputs;
+use omnisurf_runtime::run::{run, RunOptions};
 use omnisurf_runtime::scenarios;
 use omnisurf_runtime::sensors::Sensors;
 

@@ -16,7 +16,8 @@ use serde::Serialize;
 use omnisurf_calib::calibrate::{calibrate_lateral, LateralReport};
 use omnisurf_frames::Sequential;
 use omnisurf_picture::{Canvas, PALETTE};
-use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::outputs::Outputs;
+use omnisurf_runtime::run::{run, RunOptions};
 use omnisurf_runtime::scenarios::{self, Scenario};
 use omnisurf_runtime::sensors::Sensors;
 

@@ -19,7 +19,8 @@ use crate::eval::{CalibrationFigures, Spread};
 use omnisurf_calib::calibrate::calibrate_lateral;
 use omnisurf_frames::{FrameStream, Sequential};
 use omnisurf_picture::{Canvas, PALETTE};
-use omnisurf_runtime::run::{run, Outputs, RunOptions};
+use omnisurf_runtime::outputs::Outputs;
+use omnisurf_runtime::run::{run, RunOptions};
 use omnisurf_runtime::scenarios;
 use omnisurf_runtime::sensors::Sensors;
 

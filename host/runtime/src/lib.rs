@@ -7,6 +7,7 @@ pub mod board;
 pub mod gestures;
 pub mod jsonl;
 pub mod live;
+pub mod outputs;
 pub mod progress;
 pub mod record;
 pub mod run;

@@ -4,8 +4,9 @@ use std::path::PathBuf;
 
 use omnisurf_core::fusion::FusionConfig;
 use omnisurf_frames::{Faulty, FrameStream, Paced, Sequential};
+use omnisurf_runtime::outputs::{Gestures, Outputs};
 use omnisurf_runtime::progress;
-use omnisurf_runtime::run::{calibration_id, run as run_loop, Outputs, RunOptions};
+use omnisurf_runtime::run::{calibration_id, run as run_loop, RunOptions};
 use omnisurf_runtime::sensors::{load_calibrations, Sensors};
 use omnisurf_runtime::spec::{self, SinkSpec, SourceSpec};
 
@@ -115,7 +116,7 @@ pub fn run(args: Args) -> Result<(), String> {
             .map(omnisurf_runtime::gestures::GestureMap::load)
             .transpose()?
             .unwrap_or_default();
-        outputs.gestures = Some(omnisurf_runtime::run::Gestures::new(map));
+        outputs.gestures = Some(Gestures::new(map));
     }
     let mut streams: Vec<Box<dyn FrameStream>> = Vec::new();
     let mut total = 0;
