@@ -1,1 +1,4 @@
-//! Integration tests live in tests/tests.
+//! What the cross-crate tests (in `tests/tests`) and the fuzz targets (in
+//! `tests/fuzz`) share: the event stream's invariants.
+
+pub mod invariants;

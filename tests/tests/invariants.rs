@@ -15,7 +15,7 @@ use std::collections::BTreeSet;
 use std::sync::OnceLock;
 
 use omnisurf_core::config::MAX_EVENTS;
-use omnisurf_core::event::{Phase, TouchEvent};
+use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::nalgebra::Vector2;
@@ -27,6 +27,7 @@ use omnisurf_runtime::jsonl::JsonlWriter;
 use omnisurf_runtime::outputs::Outputs;
 use omnisurf_runtime::run::{run, RunOptions};
 use omnisurf_runtime::sensors::Sensors;
+use omnisurf_tests::invariants::{in_polygon, Invariants};
 use proptest::prelude::*;
 
 /// Scenarios with touches, several fingers, hovering and noise.
@@ -41,78 +42,6 @@ fn calibrated() -> &'static Pipeline {
             .expect("the simulated wall rig calibrates")
             .0
     })
-}
-
-/// Whether `p` lies in `polygon` or within 0.01 mm of its boundary.
-fn in_polygon(polygon: &[Vector2<f32>], p: Vector2<f32>) -> bool {
-    let n = polygon.len();
-    let mut inside = false;
-    let mut near = false;
-    for i in 0..n {
-        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-        if (a.y > p.y) != (b.y > p.y) {
-            let x = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
-            if p.x < x {
-                inside = !inside;
-            }
-        }
-        let ab = b - a;
-        let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-        near |= (a + ab * t - p).norm() <= 0.01;
-    }
-    inside || near
-}
-
-/// The event-stream checker: ids down, and every rule above.
-struct Invariants {
-    down: BTreeSet<u16>,
-    workspace: Vec<Vector2<f32>>,
-    starts: usize,
-    finishes: usize,
-}
-
-impl Invariants {
-    fn new(pipeline: &Pipeline) -> Self {
-        Self {
-            down: BTreeSet::new(),
-            workspace: pipeline
-                .detector()
-                .calibration()
-                .workspace
-                .vertices()
-                .to_vec(),
-            starts: 0,
-            finishes: 0,
-        }
-    }
-
-    fn event(&mut self, e: &TouchEvent) -> Result<(), String> {
-        match e.phase {
-            Phase::Start => {
-                self.starts += 1;
-                if !self.down.insert(e.id) {
-                    return Err(format!("id {} started while down: {e:?}", e.id));
-                }
-            }
-            Phase::Move if !self.down.contains(&e.id) => {
-                return Err(format!("move of id {} that is not down: {e:?}", e.id))
-            }
-            Phase::Move => {}
-            Phase::End | Phase::Cancel => {
-                self.finishes += 1;
-                if !self.down.remove(&e.id) {
-                    return Err(format!(
-                        "{:?} of id {} that is not down: {e:?}",
-                        e.phase, e.id
-                    ));
-                }
-            }
-        }
-        if !in_polygon(&self.workspace, Vector2::new(e.x_mm, e.y_mm)) {
-            return Err(format!("event outside the workspace: {e:?}"));
-        }
-        Ok(())
-    }
 }
 
 /// Checks a JSONL stream: one JSON object per line, `seq` from 0 up by one,
@@ -182,7 +111,7 @@ fn fault() -> impl Strategy<Value = Fault> {
 fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), String> {
     let mut scenario = omnisurf_runtime::scenarios::lateral(name, seed, 6.0)?;
     let mut pipeline = Box::new(calibrated().clone());
-    let mut check = Invariants::new(&pipeline);
+    let mut check = Invariants::new(pipeline.detector().calibration().workspace.vertices());
     let camera = scenario.frames.camera().clone();
     let (w, h) = (camera.intrinsics.width, camera.intrinsics.height);
     let shared = Shared::default();
@@ -209,10 +138,10 @@ fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), Stri
             events.clear();
             let stats = pipeline.source_lost(last, &mut events);
             emit(&events, &mut check, stats.touches_down)?;
-            if !check.down.is_empty() || stats.touches_down != 0 {
+            if check.down() != 0 || stats.touches_down != 0 {
                 return Err(format!(
-                    "touches left down after source_lost: {:?}",
-                    check.down
+                    "touches left down after source_lost: {}",
+                    check.down()
                 ));
             }
         }
@@ -239,11 +168,11 @@ fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), Stri
                     ));
                 }
                 emit(&events, &mut check, stats.touches_down)?;
-                if usize::from(stats.touches_down) != check.down.len() {
+                if usize::from(stats.touches_down) != check.down() {
                     return Err(format!(
                         "frame {i}: {} touches down, events say {}",
                         stats.touches_down,
-                        check.down.len()
+                        check.down()
                     ));
                 }
             }
@@ -256,8 +185,8 @@ fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), Stri
     events.clear();
     let stats = pipeline.source_lost(last, &mut events);
     emit(&events, &mut check, stats.touches_down)?;
-    if !check.down.is_empty() {
-        return Err(format!("touches never ended: {:?}", check.down));
+    if check.down() != 0 {
+        return Err(format!("touches never ended: {}", check.down()));
     }
     if check.starts != check.finishes {
         return Err(format!("{} starts, {} ends", check.starts, check.finishes));
@@ -267,7 +196,7 @@ fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), Stri
     }
     let lines = sink.written();
     let text = String::from_utf8(shared.0.lock().unwrap().clone()).map_err(|e| e.to_string())?;
-    let n = check_jsonl(&text, &check.workspace)?;
+    let n = check_jsonl(&text, check.workspace())?;
     if n as u64 != lines {
         return Err(format!("writer counted {lines} lines, file has {n}"));
     }
@@ -331,7 +260,7 @@ fn run_drops_and_counts_bad_frames_and_its_jsonl_keeps_the_invariants() {
             short: [10, 60, 61, 62].into(),
             limit: FRAMES,
         };
-        let mut check = Invariants::new(pipeline);
+        let mut check = Invariants::new(pipeline.detector().calibration().workspace.vertices());
         let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0).unwrap();
         let shared = Shared::default();
         let mut outputs = Outputs {
@@ -356,10 +285,10 @@ fn run_drops_and_counts_bad_frames_and_its_jsonl_keeps_the_invariants() {
         assert_eq!(failure, None, "{name}");
         assert_eq!(summary.frames_dropped, 8, "{name}: {summary:?}");
         assert_eq!(summary.frames, FRAMES as u64 - 8, "{name}");
-        assert!(check.down.is_empty(), "{name}: touches left down");
+        assert!(check.down() == 0, "{name}: touches left down");
         assert!(summary.touches > 0, "{name}: no touches at all");
         let text = String::from_utf8(shared.0.lock().unwrap().clone()).unwrap();
-        let lines = check_jsonl(&text, &check.workspace).unwrap();
+        let lines = check_jsonl(&text, check.workspace()).unwrap();
         assert_eq!(
             lines as u64,
             outputs.jsonl.as_ref().map_or(0, |j| j.written())

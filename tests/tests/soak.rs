@@ -20,7 +20,6 @@
 #![allow(clippy::expect_used)] // its helpers are test code too
 
 use std::cell::RefCell;
-use std::collections::BTreeSet;
 use std::io::Write;
 use std::rc::Rc;
 use std::time::Instant;
@@ -29,8 +28,8 @@ use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
-use omnisurf_core::nalgebra::Vector2;
 use omnisurf_runtime::jsonl::JsonlWriter;
+use omnisurf_tests::invariants::Invariants;
 
 const SCENARIOS: [(&str, f64); 4] = [
     ("multi2", 0.0),
@@ -96,25 +95,6 @@ impl Rng {
     }
 }
 
-fn in_polygon(polygon: &[Vector2<f32>], p: Vector2<f32>) -> bool {
-    let n = polygon.len();
-    let mut inside = false;
-    let mut near = false;
-    for i in 0..n {
-        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-        if (a.y > p.y) != (b.y > p.y) {
-            let x = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
-            if p.x < x {
-                inside = !inside;
-            }
-        }
-        let ab = b - a;
-        let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-        near |= (a + ab * t - p).norm() <= 0.01;
-    }
-    inside || near
-}
-
 #[derive(Debug, Default, Clone, Copy)]
 struct Figures {
     frames: u64,
@@ -134,7 +114,6 @@ fn soak(total: u64) -> Figures {
     let (pipeline, _) = omnisurf_eval::eval::calibrated("wall", 3).expect("calibrates");
     let mut pipeline = Box::new(pipeline);
     let calib = pipeline.detector().calibration().clone();
-    let workspace = calib.workspace.vertices().to_vec();
     let (w, h) = (calib.intrinsics.width, calib.intrinsics.height);
     let zone = pipeline.detector().zone();
     let rows: Vec<u16> = (0..calib.zone.rows)
@@ -168,28 +147,19 @@ fn soak(total: u64) -> Figures {
     let counting = Counting::default();
     let mut sink = JsonlWriter::new(counting.clone());
     let mut events: heapless::Vec<TouchEvent, MAX_EVENTS> = heapless::Vec::new();
-    let mut down = BTreeSet::new();
+    let mut events_check = Invariants::new(calib.workspace.vertices());
     let mut f = Figures::default();
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let mut t_us = 0u64;
     let mut last_info = FrameInfo { index: 0, t_us: 0 };
     let t1 = Instant::now();
 
-    let check = |events: &[TouchEvent], down: &mut BTreeSet<u16>, f: &mut Figures| {
+    let check = |events: &[TouchEvent], invariants: &mut Invariants, f: &mut Figures| {
         for e in events {
-            let ok = match e.phase {
-                Phase::Start => {
-                    f.starts += 1;
-                    down.insert(e.id)
-                }
-                Phase::Move => down.contains(&e.id),
-                Phase::End | Phase::Cancel => down.remove(&e.id),
-            };
-            assert!(ok, "frame {}: phase out of order: {e:?}", f.frames);
-            assert!(
-                in_polygon(&workspace, Vector2::new(e.x_mm, e.y_mm)),
-                "outside the workspace: {e:?}"
-            );
+            f.starts += u64::from(e.phase == Phase::Start);
+            if let Err(err) = invariants.event(e) {
+                panic!("frame {}: {err}", f.frames);
+            }
         }
     };
 
@@ -211,8 +181,11 @@ fn soak(total: u64) -> Figures {
             f.lost += 1;
             let stats = pipeline.source_lost(last_info, &mut events);
             assert_eq!(stats.touches_down, 0);
-            check(&events, &mut down, &mut f);
-            assert!(down.is_empty(), "touches left down after source_lost");
+            check(&events, &mut events_check, &mut f);
+            assert!(
+                events_check.down() == 0,
+                "touches left down after source_lost"
+            );
         } else if roll < 210 {
             // 0.08 %: a frame of the wrong size is refused.
             f.wrong_size += 1;
@@ -234,26 +207,27 @@ fn soak(total: u64) -> Figures {
                 .process(&frame, info, &mut events)
                 .expect("right size");
             assert_eq!(stats.events_dropped, 0);
-            check(&events, &mut down, &mut f);
-            assert_eq!(usize::from(stats.touches_down), down.len());
+            check(&events, &mut events_check, &mut f);
+            assert_eq!(usize::from(stats.touches_down), events_check.down());
             f.frames += 1;
         }
         f.events_in += events.len() as u64;
         for e in &events {
-            sink.event(e, down.len() as u16).expect("counting writer");
+            sink.event(e, events_check.down() as u16)
+                .expect("counting writer");
         }
         last_info = info;
     }
     events.clear();
     pipeline.source_lost(last_info, &mut events);
-    check(&events, &mut down, &mut f);
+    check(&events, &mut events_check, &mut f);
     f.events_in += events.len() as u64;
     for e in &events {
         sink.event(e, 0).expect("counting writer");
     }
     sink.flush().expect("flush");
     f.resident_end = resident_bytes();
-    assert!(down.is_empty());
+    assert!(events_check.down() == 0);
     let c = counting.0.borrow();
     assert_eq!(c.bad_seq, None, "a line out of sequence");
     assert_eq!(

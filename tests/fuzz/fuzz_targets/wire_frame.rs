@@ -3,14 +3,20 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use omnisurf_core::wire::{cobs, decode_frame, encode_frame, Packet, Repr, MAX_FRAME_LEN, MAX_MESSAGE_LEN};
+use omnisurf_core::wire::{
+    cobs, decode_frame, encode_frame, Packet, Repr, MAX_FRAME_LEN, MAX_MESSAGE_LEN,
+};
 
 fuzz_target!(|data: &[u8]| {
     // As a frame off a serial line (COBS, with or without its delimiter).
     if let Ok(repr) = decode_frame(data) {
         let mut out = [0u8; MAX_FRAME_LEN];
         let n = encode_frame(&repr, &mut out).expect("a parsed message re-encodes");
-        assert_eq!(decode_frame(&out[..n]).ok(), Some(repr), "parse(emit(m)) == m");
+        assert_eq!(
+            decode_frame(&out[..n]).ok(),
+            Some(repr),
+            "parse(emit(m)) == m"
+        );
     }
     // As a bare message.
     if let Ok(packet) = Packet::new_checked(data) {

@@ -10,8 +10,6 @@
 
 pub mod surface;
 
-use std::collections::BTreeSet;
-
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
@@ -20,11 +18,12 @@ use omnisurf_core::pipeline::Pipeline;
 use omnisurf_core::blob::BlobThresholds;
 use omnisurf_core::calib::LateralCalibration;
 use omnisurf_core::camera::{Distortion, Intrinsics};
-use omnisurf_core::event::{Phase, TouchEvent};
+use omnisurf_core::event::TouchEvent;
 use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
 use omnisurf_core::nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector2, Vector3};
 use omnisurf_core::tracker::TrackerConfig;
 use omnisurf_core::zone::ZoneSpec;
+use omnisurf_tests::invariants::Invariants;
 
 /// Frame records read from one input.
 pub const MAX_FRAMES: usize = 24;
@@ -404,97 +403,11 @@ impl FrameHead {
     }
 }
 
-/// Checks the event stream of one sensor: every `start` is followed by
-/// exactly one `end` or `cancel` of the same id, nothing refers to an id
-/// that is not down, an id is never started again while down, display
-/// coordinates are finite, and surface positions lie in the workspace
-/// (when it is convex: the centroid of points of a concave polygon may lie
-/// outside it).
-pub struct Invariants {
-    down: BTreeSet<u16>,
-    workspace: Vec<Vector2<f32>>,
-    convex: bool,
-}
-
-/// Whether `p` is inside `polygon` or within a hair of its boundary.
-pub fn in_polygon(polygon: &[Vector2<f32>], p: Vector2<f32>) -> bool {
-    let n = polygon.len();
-    let mut inside = false;
-    let mut near = false;
-    for i in 0..n {
-        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
-        if (a.y > p.y) != (b.y > p.y) {
-            let x = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
-            if p.x < x {
-                inside = !inside;
-            }
-        }
-        let ab = b - a;
-        let t = ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-        let d = (a + ab * t - p).norm();
-        let scale = 1.0 + a.norm().max(b.norm()).max(p.norm());
-        near |= d <= 1e-4 * scale;
-    }
-    inside || near
-}
-
-fn is_convex(polygon: &[Vector2<f32>]) -> bool {
-    let n = polygon.len();
-    let mut sign = 0.0f32;
-    for i in 0..n {
-        let (a, b, c) = (polygon[i], polygon[(i + 1) % n], polygon[(i + 2) % n]);
-        let z = (b - a).perp(&(c - b));
-        if z != 0.0 {
-            if sign != 0.0 && z.signum() != sign {
-                return false;
-            }
-            sign = z.signum();
-        }
-    }
-    true
-}
-
-impl Invariants {
-    /// A checker for events of a pipeline with this workspace.
-    pub fn new(workspace: &[Vector2<f32>]) -> Self {
-        Self {
-            down: BTreeSet::new(),
-            workspace: workspace.to_vec(),
-            convex: is_convex(workspace),
-        }
-    }
-
-    /// Touches down now, as the events say.
-    pub fn down(&self) -> usize {
-        self.down.len()
-    }
-
-    /// Forgets what is down (after events were dropped for capacity, the
-    /// stream no longer tells).
-    pub fn reset(&mut self) {
-        self.down.clear();
-    }
-
-    /// Checks one event; panics (the fuzz finding) on a violation.
-    pub fn event(&mut self, e: &TouchEvent) {
-        assert!(
-            e.u.is_finite() && e.v.is_finite(),
-            "event with non-finite display coordinates: {e:?}"
-        );
-        match e.phase {
-            Phase::Start => assert!(self.down.insert(e.id), "id started while down: {e:?}"),
-            Phase::Move => assert!(self.down.contains(&e.id), "move of an id not down: {e:?}"),
-            Phase::End | Phase::Cancel => {
-                assert!(self.down.remove(&e.id), "end of an id not down: {e:?}")
-            }
-        }
-        if self.convex {
-            let p = Vector2::new(e.x_mm, e.y_mm);
-            assert!(
-                in_polygon(&self.workspace, p),
-                "event outside the workspace {:?}: {e:?}",
-                self.workspace
-            );
+/// Checks every event; a broken invariant is the fuzz finding (a panic).
+fn check_all(check: &mut Invariants, events: &[TouchEvent]) {
+    for e in events {
+        if let Err(e) = check.event(e) {
+            panic!("{e}");
         }
     }
 }
@@ -533,7 +446,7 @@ pub fn pipeline_case(data: &[u8]) -> usize {
         if head.flags & flag::LOST != 0 {
             events.clear();
             let stats = pipeline.source_lost(info, &mut events);
-            events.iter().for_each(|e| check.event(e));
+            check_all(&mut check, &events);
             produced += events.len();
             assert_eq!(stats.touches_down, 0, "touches down after source_lost");
             if stats.events_dropped == 0 {
@@ -579,7 +492,7 @@ pub fn pipeline_case(data: &[u8]) -> usize {
             );
             continue;
         };
-        events.iter().for_each(|e| check.event(e));
+        check_all(&mut check, &events);
         produced += events.len();
         if stats.events_dropped != 0 {
             check.reset();
@@ -590,7 +503,7 @@ pub fn pipeline_case(data: &[u8]) -> usize {
     }
     events.clear();
     pipeline.source_lost(FrameInfo { index: 0, t_us }, &mut events);
-    events.iter().for_each(|e| check.event(e));
+    check_all(&mut check, &events);
     produced += events.len();
     produced
 }
