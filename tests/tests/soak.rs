@@ -17,7 +17,7 @@
 //! The million-frame run:
 //! `cargo test --release -p omnisurf-tests --test soak -- --ignored --nocapture`
 //! (`OMNISURF_SOAK_FRAMES=N` sets the count of either test).
-#![allow(clippy::expect_used)] // its helpers are test code too
+#![allow(clippy::expect_used, clippy::panic)] // its helpers are test code too
 
 use std::cell::RefCell;
 use std::io::Write;
