@@ -13,8 +13,10 @@ use omnisurf_sinks::{Output, Sinks};
 
 use crate::gestures::{command_line, gesture_line, GestureMap};
 use crate::jsonl::{JsonlWriter, Status};
-use crate::run::HEARTBEAT_INTERVAL_US;
 use crate::spec::SinkSpec;
+
+/// Heartbeats to the sinks, every 100 ms of frame time.
+pub const HEARTBEAT_INTERVAL_US: u64 = 100_000;
 
 /// Where a run's events go. The JSONL and human-readable writers are
 /// synchronous (a file or the terminal: nothing is dropped); the sinks each

@@ -19,12 +19,10 @@ use omnisurf_replay::CameraInfo;
 use omnisurf_sinks::Output;
 
 use crate::jsonl::Status;
-use crate::outputs::Outputs;
+use crate::outputs::{Outputs, HEARTBEAT_INTERVAL_US};
 use crate::sensors::{Events, Sensors};
 use omnisurf_frames::{FrameStream, Next};
 
-/// Heartbeats to the sinks, every 100 ms of frame time.
-pub const HEARTBEAT_INTERVAL_US: u64 = 100_000;
 /// JSONL status lines, every second of frame time.
 const STATUS_INTERVAL_US: u64 = 1_000_000;
 /// One entry per source, without a heap allocation per time step.
