@@ -59,6 +59,35 @@ pub struct Args {
     pub without: Vec<String>,
 }
 
+/// The surface types `--surfaces` names (all when it names none), and
+/// whether it names the lateral method (robustness only). A name that is
+/// none of them is refused, not left out in silence.
+fn chosen_surfaces(
+    names: &[String],
+    lateral_allowed: bool,
+) -> Result<(Vec<omnisurf_sim::SurfaceKind>, bool), String> {
+    let all = omnisurf_sim::SurfaceKind::ALL;
+    let known = |n: &str| all.iter().any(|k| k.name() == n) || (lateral_allowed && n == "lateral");
+    if let Some(bad) = names.iter().find(|n| !known(n)) {
+        let mut choices: Vec<&str> = all.iter().map(|k| k.name()).collect();
+        if lateral_allowed {
+            choices.push("lateral");
+        }
+        return Err(format!(
+            "--surfaces: {bad:?} is none of {}",
+            choices.join(", ")
+        ));
+    }
+    let kinds = all
+        .into_iter()
+        .filter(|k| names.is_empty() || names.iter().any(|s| s == k.name()))
+        .collect();
+    Ok((
+        kinds,
+        names.is_empty() || names.iter().any(|s| s == "lateral"),
+    ))
+}
+
 pub fn run(args: Args) -> Result<(), String> {
     let Args {
         method,
@@ -78,17 +107,14 @@ pub fn run(args: Args) -> Result<(), String> {
     let (json, table, name) = match method {
         Evaluation::Robustness => {
             let dir = out.clone().unwrap_or_else(|| PathBuf::from("robustness"));
-            let kinds = omnisurf_sim::SurfaceKind::ALL
-                .into_iter()
-                .filter(|k| surfaces.is_empty() || surfaces.iter().any(|s| s == k.name()))
-                .collect::<Vec<_>>();
+            let (kinds, lateral) = chosen_surfaces(&surfaces, true)?;
             let report = omnisurf_eval::eval_robustness::robustness(
                 &omnisurf_eval::eval_robustness::RobustOptions {
                     rigs,
                     seed,
                     out: dir.clone(),
                     keep_recordings,
-                    lateral: surfaces.is_empty() || surfaces.iter().any(|s| s == "lateral"),
+                    lateral,
                     surfaces: kinds,
                     without,
                 },
@@ -102,15 +128,7 @@ pub fn run(args: Args) -> Result<(), String> {
             return Ok(());
         }
         Evaluation::Surface => {
-            let kinds = omnisurf_sim::SurfaceKind::ALL
-                .into_iter()
-                .filter(|k| surfaces.is_empty() || surfaces.iter().any(|s| s == k.name()))
-                .collect::<Vec<_>>();
-            if kinds.is_empty() {
-                return Err(format!(
-                    "--surfaces: none of {surfaces:?} is flat, curved, concave, convex or bumpy"
-                ));
-            }
+            let (kinds, _) = chosen_surfaces(&surfaces, false)?;
             let report = omnisurf_eval::eval_surface::surface(
                 seed,
                 seconds,
