@@ -21,8 +21,11 @@ pub const MAX_MASKED_PLACES: usize = 8;
 /// Sensors fused into one surface.
 pub const MAX_SENSORS: usize = 4;
 
-/// Frames a new touch must be seen before its `start` (TR-459: 4).
-pub const DWELL_FRAMES: u8 = 4;
+/// Frames a new touch must be seen before its `start` (TR-459: 4). Three
+/// here: a quick tap holds the surface for about 100 ms, three frames at
+/// 30 fps, and with four it started after its finger had left, or not at
+/// all (`eval robustness`: 3-frame taps missed on most lateral rigs).
+pub const DWELL_FRAMES: u8 = 3;
 /// Frames a lost touch coasts on its prediction before its `end` (TR-459: ~5).
 pub const COAST_FRAMES: u8 = 5;
 

@@ -482,19 +482,20 @@ mod tests {
         let finger = frame_with(&[(28..36, 1000)]);
         let empty = frame_with(&[]);
         let mut phases: Vec<Phase, 16> = Vec::new();
-        for i in 0..4 {
+        let dwell = u32::from(crate::config::DWELL_FRAMES);
+        for i in 0..dwell {
             let (stats, events) = run(&mut p, &finger, i);
             assert_eq!(stats.contacts, 1, "frame {i}: {stats:?}");
             phases.extend(events.iter().map(|e| e.phase));
         }
         assert_eq!(phases, [Phase::Start]);
-        let (_, events) = run(&mut p, &finger, 4);
+        let (_, events) = run(&mut p, &finger, dwell);
         let e = events[0];
         assert_eq!(e.phase, Phase::Move);
         // Identity H: display coordinates are surface mm; the finger is centred on x = 0, 1 m out.
         assert!(e.u.abs() < 3.0 && (e.v - 1000.0).abs() < 3.0, "{e:?}");
         let mut ends = 0;
-        for i in 5..12 {
+        for i in dwell + 1..dwell + 8 {
             let (_, events) = run(&mut p, &empty, i);
             ends += events.iter().filter(|e| e.phase == Phase::End).count();
         }

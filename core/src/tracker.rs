@@ -664,7 +664,7 @@ mod tests {
     #[test]
     fn a_touch_starts_on_its_dwell_frame_and_not_before() {
         let mut run = Run::<4>::new();
-        for _ in 0..3 {
+        for _ in 1..DWELL_FRAMES {
             let (events, stats) = run.frame(&[at_uv(100.0, 100.0)]);
             assert!(events.is_empty());
             assert_eq!((stats.tracks, stats.touches_down), (1, 0));
@@ -673,9 +673,10 @@ mod tests {
         assert_eq!(phases(&events), [(0, Phase::Start)]);
         assert_eq!(stats.touches_down, 1);
         let e = events.first().copied();
+        let last = DWELL_FRAMES - 1;
         assert_eq!(
             e.map(|e| (e.frame, e.t_us, e.x_mm, e.height_mm)),
-            Some((3, 3 * FRAME_US, 50.0, 1.0))
+            Some((u32::from(last), u64::from(last) * FRAME_US, 50.0, 1.0))
         );
         let (events, _) = run.frame(&[at_uv(100.0, 100.0)]);
         assert_eq!(phases(&events), [(0, Phase::Move)]);
@@ -684,12 +685,13 @@ mod tests {
     #[test]
     fn a_tentative_track_that_misses_a_frame_is_dropped_silently() {
         let mut run = Run::<4>::new();
-        run.frame(&[at_uv(100.0, 100.0)]);
-        run.frame(&[at_uv(100.0, 100.0)]);
+        for _ in 1..DWELL_FRAMES {
+            run.frame(&[at_uv(100.0, 100.0)]);
+        }
         let (events, stats) = run.frame(&[]);
         assert!(events.is_empty());
         assert_eq!(stats.tracks, 0);
-        for _ in 0..3 {
+        for _ in 1..DWELL_FRAMES {
             assert!(
                 run.frame(&[at_uv(100.0, 100.0)]).0.is_empty(),
                 "dwell starts over"
@@ -718,8 +720,9 @@ mod tests {
             );
         }
         // Dwell with one near frame in the middle: it still counts.
-        run.frame(&[at_uv(100.0, 100.0)]);
-        run.frame(&[at_uv(100.0, 100.0)]);
+        for _ in 2..DWELL_FRAMES {
+            run.frame(&[at_uv(100.0, 100.0)]);
+        }
         run.frame(&[near]);
         assert_eq!(
             phases(&run.frame(&[at_uv(100.0, 100.0)]).0),
@@ -862,7 +865,7 @@ mod tests {
             "the touch coasted"
         );
         assert_eq!((stats.tracks, stats.touches_down), (2, 1));
-        for _ in 0..2 {
+        for _ in 2..DWELL_FRAMES {
             run.frame(&[at_uv(161.0, 100.0)]);
         }
         let (events, _) = run.frame(&[at_uv(161.0, 100.0)]);
