@@ -374,31 +374,35 @@ pub(crate) fn tracks(events: &[TouchEvent]) -> Vec<Track> {
 }
 
 /// Scores reported touches against true episodes. A touch matches the
-/// episode it follows (within `match_px`) on the most frames.
+/// episode it follows (within `match_px`) on the most frames, the nearer
+/// on average of two it follows as long.
 pub(crate) fn episodes(scenario: &Scenario, events: &[TouchEvent], match_px: f32) -> Episodes {
     let truth = truth_episodes(&scenario.truth);
     let reported = tracks(events);
     let mut matched_tracks = 0;
     let mut per_episode: Vec<Vec<usize>> = vec![Vec::new(); truth.len()];
     for (ti, t) in reported.iter().enumerate() {
+        // The episode it follows on the most frames; of two it follows on
+        // as many (two fingers side by side, both within `match_px`), the
+        // nearer one.
         let best = truth
             .iter()
             .enumerate()
             .map(|(ei, e)| {
-                let close = e
+                let (close, sum) = e
                     .path
                     .iter()
-                    .filter(|(f, u, v)| {
+                    .filter_map(|(f, u, v)| {
                         t.path
                             .get(f)
-                            .is_some_and(|(tu, tv)| (tu - u).hypot(tv - v) <= match_px)
+                            .map(|(tu, tv)| (tu - u).hypot(tv - v))
+                            .filter(|&d| d <= match_px)
                     })
-                    .count();
-                (close, ei)
+                    .fold((0usize, 0.0f32), |(n, s), d| (n + 1, s + d));
+                (close, sum / close.max(1) as f32, ei)
             })
-            .max();
-        if let Some((close, ei)) = best.filter(|(close, _)| *close > 0) {
-            let _ = close;
+            .max_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+        if let Some((_, _, ei)) = best.filter(|(close, _, _)| *close > 0) {
             matched_tracks += 1;
             per_episode[ei].push(ti);
         }
