@@ -183,6 +183,21 @@ pub fn calibrate_lateral(
         min_inlier_fraction: 0.3,
         seed: 0x0C0FFEE,
     };
+    if samples.len() < 3 {
+        return Err(fail("plane fit")(format!(
+            "a fingertip was seen in the zone ({} rows above L from ({:.0}, {:.0}) to ({:.0}, {:.0}), \
+             depths {:.0}-{:.0} mm) in {} frames, at least 3 are needed: give --horizon on the \
+             image line where the touches nearest the camera appear, or check --depth-range",
+            options.zone_rows,
+            options.horizon[0].0,
+            options.horizon[0].1,
+            options.horizon[1].0,
+            options.horizon[1].1,
+            options.depth_range_mm.0,
+            options.depth_range_mm.1,
+            samples.len()
+        )));
+    }
     let (plane, inliers) =
         fit::fit_plane_ransac(&samples, &ransac).map_err(|e| fail("plane fit")(e.to_string()))?;
     let mut to_surface =
@@ -334,8 +349,8 @@ const FINGER_ROWS: f32 = 6.0;
 /// reach, across the image, lie on the line where touches nearest the camera
 /// appear. L is fitted to the lower envelope of each frame's lowest fingertip
 /// pixel (depth in range, with `TIP_RUN` in-range pixels above it, none of
-/// them in range in most frames), and τh reaches the highest of those
-/// bottoms plus a few rows of finger.
+/// them in range in most frames, and one in the frames before and after),
+/// and τh reaches the highest of those bottoms plus a few rows of finger.
 pub fn propose_horizon(
     frames: &mut dyn Frames,
     depth_range_mm: (f32, f32),
@@ -365,22 +380,48 @@ pub fn propose_horizon(
         }
     }
     let moving: Vec<bool> = in_range_frames.iter().map(|&n| 2 * n <= read).collect();
-    let mut bottoms: Vec<(f32, f32)> = Vec::new();
-    for i in 0..frames.len() {
-        if frames.read(i, &mut buf).is_err() || buf.len() < w * h {
-            continue;
+    // Each frame's fingertip pixels: the bottom of a vertical run of
+    // `TIP_RUN` in-range pixels of what moves.
+    let tips_of = |buf: &[u16]| -> Vec<bool> {
+        let mut run = vec![0u8; w];
+        let mut tips = vec![false; w * h];
+        for (row, tips_row) in tips.chunks_exact_mut(w).enumerate() {
+            for (col, (r, tip)) in run.iter_mut().zip(tips_row.iter_mut()).enumerate() {
+                let i = row * w + col;
+                let ok = moving.get(i).copied().unwrap_or(false)
+                    && buf.get(i).copied().is_some_and(in_range);
+                *r = if ok { r.saturating_add(1) } else { 0 };
+                *tip = usize::from(*r) >= TIP_RUN;
+            }
         }
-        // The frame's lowest pixel that has a run of in-range pixels above
-        // it, of what moves.
-        let tip = |row: usize, col: usize| {
-            (0..TIP_RUN).all(|k| {
-                let i = (row - k) * w + col;
-                moving[i] && in_range(buf[i])
-            })
+        tips
+    };
+    // A frame's bottom is its lowest fingertip pixel that is one in the
+    // frames before and after it too (within a pixel): a finger stays, where
+    // the speckle of a surface seen at a grazing angle, in range now and then
+    // and lower in the image than any fingertip, does not.
+    let near = |tips: &[bool], row: usize, col: usize| {
+        (row.saturating_sub(1)..=(row + 1).min(h - 1)).any(|r| {
+            (col.saturating_sub(1)..=(col + 1).min(w - 1))
+                .any(|c| tips.get(r * w + c).copied().unwrap_or(false))
+        })
+    };
+    let mut bottoms: Vec<(f32, f32)> = Vec::new();
+    let mut window: [Option<Vec<bool>>; 3] = [None, None, None];
+    for i in 0..=frames.len() {
+        let next = (i < frames.len())
+            .then(|| frames.read(i, &mut buf).ok())
+            .flatten()
+            .filter(|_| buf.len() >= w * h)
+            .map(|_| tips_of(&buf));
+        window.rotate_left(1);
+        window[2] = next;
+        let [Some(before), Some(now), Some(after)] = &window else {
+            continue;
         };
-        let lowest = (TIP_RUN..h).rev().find_map(|row| {
+        let lowest = (0..h).rev().find_map(|row| {
             (0..w)
-                .find(|&col| tip(row, col))
+                .find(|&col| now[row * w + col] && near(before, row, col) && near(after, row, col))
                 .map(|col| (col as f32, row as f32))
         });
         bottoms.extend(lowest);
