@@ -126,6 +126,7 @@ async function tick() {
     }
     showStats(s);
     drawDisplay(s);
+    showGuide(s);
     if (s.picture !== null && s.picture !== window.omnisurf.lastPicture) {
       await drawPicture(s.picture);
     }
@@ -136,6 +137,108 @@ async function tick() {
   setTimeout(tick, 30);
 }
 
+async function calibrate(cmd) {
+  try {
+    await api("/api/calibrate", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ cmd }),
+    });
+    problem(null);
+  } catch (e) {
+    problem(e.message);
+  }
+}
+
+const order = ["idle", "surface", "targets", "fitting", "fitted", "saved"];
+
+// The guide's panel, and the target page: one target at a time at its
+// display coordinates, its ring filling while the finger dwells.
+function showGuide(s) {
+  const g = s.guide;
+  $("guide").hidden = !g;
+  if (!g) return;
+  $("guide-step").textContent = g.step === "targets" ? `(target ${Math.min(g.held + 1, g.targets.length)} of ${g.targets.length})` : `(${g.step})`;
+  for (const li of document.querySelectorAll("#guide-steps li")) {
+    const at = order.indexOf(li.dataset.step), now = order.indexOf(g.step === "fitting" ? "fitted" : g.step);
+    li.className = at === now ? "now" : at < now ? "done" : "";
+  }
+  $("guide-message").textContent = g.message;
+  $("cal-start").disabled = g.step !== "idle";
+  $("cal-done").disabled = g.step !== "surface";
+  $("cal-undo").disabled = !["surface", "targets", "fitted"].includes(g.step);
+  $("cal-save").disabled = g.step !== "fitted";
+  const checks = $("guide-checks");
+  checks.hidden = !g.fit;
+  if (g.fit) {
+    const body = checks.tBodies[0];
+    body.replaceChildren(...g.fit.checks.map((c, i) => {
+      const tr = document.createElement("tr");
+      tr.className = c.outlier ? "outlier" : "";
+      const r = c.residual_px === null ? "no touch" : `${c.residual_px.toFixed(2)} px${c.outlier ? " (left out)" : ""}`;
+      for (const text of [i + 1, `${c.target[0].toFixed(0)}, ${c.target[1].toFixed(0)}`, `${c.frames[0]}-${c.frames[1]}`, r]) {
+        const td = document.createElement("td");
+        td.textContent = text;
+        tr.append(td);
+      }
+      return tr;
+    }));
+    const f = g.fit;
+    $("guide-figures").textContent = `H: ${f.targets_used} of ${f.checks.length} targets, RMS ${f.homography_rms_px.toFixed(2)} px. ` +
+      `Zone: L (${f.horizon[0].map((x) => x.toFixed(1))}) to (${f.horizon[1].map((x) => x.toFixed(1))}), τh ${f.zone_rows} rows, ` +
+      `depth ${f.depth_range_mm[0]}-${f.depth_range_mm[1]} mm. P: ${f.plane[1]} of ${f.plane[0]} fingertip samples. Q: ${f.workspace_vertices} vertices.`;
+  } else {
+    $("guide-figures").textContent = g.proposed ? `L proposed: (${g.proposed[0][0].map((x) => x.toFixed(1))}) to (${g.proposed[0][1].map((x) => x.toFixed(1))}), τh ${g.proposed[1]} rows` : `${g.frames} frames recorded`;
+  }
+  drawTargets(s);
+}
+
+function drawTargets(s) {
+  const g = s.guide, c = $("targets");
+  c.hidden = document.fullscreenElement !== c;
+  if (c.width !== s.display[0] || c.height !== s.display[1]) {
+    c.width = s.display[0];
+    c.height = s.display[1];
+  }
+  const ctx = c.getContext("2d");
+  ctx.fillStyle = "#000";
+  ctx.fillRect(0, 0, c.width, c.height);
+  ctx.font = "28px system-ui, sans-serif";
+  ctx.textAlign = "center";
+  ctx.fillStyle = "#ddd";
+  const k = g.held;
+  if (g.step !== "targets" || k >= g.targets.length) {
+    ctx.fillText(g.message, c.width / 2, c.height / 2);
+    return;
+  }
+  const [u, v] = g.targets[k];
+  const r = 40;
+  ctx.strokeStyle = "#555";
+  ctx.lineWidth = 10;
+  ctx.beginPath();
+  ctx.arc(u, v, r, 0, 2 * Math.PI);
+  ctx.stroke();
+  ctx.strokeStyle = "#3cb44b";
+  ctx.beginPath();
+  ctx.arc(u, v, r, -Math.PI / 2, -Math.PI / 2 + 2 * Math.PI * Math.min(g.dwell, 1));
+  ctx.stroke();
+  ctx.strokeStyle = "#fff";
+  ctx.lineWidth = 2;
+  ctx.beginPath();
+  ctx.moveTo(u - 20, v); ctx.lineTo(u + 20, v);
+  ctx.moveTo(u, v - 20); ctx.lineTo(u, v + 20);
+  ctx.stroke();
+  const below = v < c.height - 120;
+  ctx.fillText(`target ${k + 1} of ${g.targets.length}`, u < 200 ? 200 : u > c.width - 200 ? c.width - 200 : u, below ? v + 90 : v - 70);
+  ctx.font = "22px system-ui, sans-serif";
+  ctx.fillText(g.message, c.width / 2, below ? c.height - 30 : 40);
+}
+
+$("cal-start").addEventListener("click", () => calibrate("start"));
+$("cal-done").addEventListener("click", () => calibrate("done"));
+$("cal-undo").addEventListener("click", () => calibrate("undo"));
+$("cal-save").addEventListener("click", () => calibrate("save"));
+$("cal-targets").addEventListener("click", () => $("targets").requestFullscreen());
 $("pause").addEventListener("click", () => control("pause"));
 $("play").addEventListener("click", () => control("play"));
 $("step").addEventListener("click", () => control("step"));

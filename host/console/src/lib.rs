@@ -7,9 +7,11 @@
 //!
 //! The security model is in [`security`] and docs/console.md.
 
+pub mod guide;
 pub mod message;
 pub mod player;
 pub mod security;
+pub mod sim_user;
 pub mod view;
 
 use std::io::{Read, Write};
@@ -53,6 +55,10 @@ pub struct ConsoleOptions {
     pub display: (u32, u32),
     /// Seed of a `sim:` source.
     pub seed: u64,
+    /// Guided calibration, when `--out` was given.
+    pub guide: Option<guide::GuideOptions>,
+    /// The `sim:` source plays a user following the guide (tests only).
+    pub sim_user: bool,
 }
 
 /// A loaded calibration, owning what its detector borrows.
@@ -97,6 +103,7 @@ fn load(path: &Path) -> Result<Loaded, String> {
 enum Opened {
     Recorded(Sequential<Box<dyn Frames + Send>>),
     Live(omnisurf_frames::LiveStream),
+    SimUser(sim_user::SimUser),
 }
 
 impl Opened {
@@ -121,6 +128,7 @@ impl Opened {
         match self {
             Self::Recorded(s) => s.camera(),
             Self::Live(s) => s.camera(),
+            Self::SimUser(s) => s.camera(),
         }
     }
 
@@ -128,6 +136,7 @@ impl Opened {
         match self {
             Self::Recorded(s) => play(s, sensors, shared),
             Self::Live(s) => play(s, sensors, shared),
+            Self::SimUser(s) => play(s, sensors, shared),
         }
     }
 }
@@ -163,14 +172,34 @@ struct StateReply<'a> {
     display: [u32; 2],
     method: Option<&'static str>,
     source: &'static str,
+    guide: Option<guide::GuideView>,
 }
 
 /// Serves the console until the process is stopped.
 pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
     // A bad calibration or source is said before anything listens.
     let loaded = options.calib.as_deref().map(load).transpose()?;
-    let opened = Opened::open(&options.source, options.seed)?;
+    let (opened, shared) = match (options.sim_user, &options.source) {
+        (true, SourceSpec::Sim(name)) => {
+            let scenario = omnisurf_runtime::scenarios::lateral(name, options.seed, 20.0)?;
+            let shared = Arc::new(Shared::new(scenario.frames.camera(), false));
+            let user = sim_user::SimUser::new(scenario, Arc::clone(&shared))?;
+            (Opened::SimUser(user), shared)
+        }
+        (true, _) => return Err("--sim-user plays a sim: calibration scenario".into()),
+        (false, spec) => {
+            let opened = Opened::open(spec, options.seed)?;
+            let shared = Arc::new(Shared::new(
+                opened.camera(),
+                matches!(opened, Opened::Recorded(_)),
+            ));
+            (opened, shared)
+        }
+    };
     let camera = opened.camera();
+    if let Some(g) = &options.guide {
+        shared.set_guide(guide::Guide::new(g.clone(), camera)?);
+    }
     let page = PageInfo {
         camera: [
             u32::from(camera.intrinsics.width),
@@ -180,7 +209,6 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
         method: loaded.as_ref().map(Loaded::method),
         source: source_kind(&options.source),
     };
-    let shared = Arc::new(Shared::new(camera, matches!(opened, Opened::Recorded(_))));
     let mut sensors = match &loaded {
         None => None,
         Some(Loaded::Lateral(id, c)) => Some(Sensors::single(c.clone(), *id)?),
@@ -302,7 +330,7 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                 Ok(None) => text(204, ""),
                 Err(e) => text(500, e),
             },
-            (tiny_http::Method::Post, "/api/control") if !json_body => {
+            (tiny_http::Method::Post, "/api/control" | "/api/calibrate") if !json_body => {
                 text(415, "control messages are application/json")
             }
             (tiny_http::Method::Post, "/api/control") => {
@@ -322,10 +350,33 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                     },
                 }
             }
+            (tiny_http::Method::Post, "/api/calibrate") => {
+                let mut body = Vec::new();
+                let read = request
+                    .as_reader()
+                    .take(MAX_MESSAGE as u64 + 1)
+                    .read_to_end(&mut body);
+                match read
+                    .map_err(|e| e.to_string())
+                    .and_then(|_| message::parse_guide(&body))
+                {
+                    Err(e) => text(400, e),
+                    Ok(c) => match shared.guide().as_mut() {
+                        None => text(
+                            409,
+                            "the console was started without --out: nothing to calibrate",
+                        ),
+                        Some(g) => match g.command(c) {
+                            Ok(()) => json(200, &g.view()),
+                            Err(e) => text(409, e),
+                        },
+                    },
+                }
+            }
             (
                 _,
                 "/" | "/console.js" | "/console.css" | "/api/state" | "/api/frame.png"
-                | "/api/control",
+                | "/api/control" | "/api/calibrate",
             ) => text(405, "method not allowed"),
             _ => text(404, "not found"),
         },
@@ -335,6 +386,7 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
 
 fn state(shared: &Shared, page: &PageInfo) -> Reply {
     let playback = shared.playback();
+    let guide = shared.guide().as_ref().map(guide::Guide::view);
     let mut view = shared.view();
     view.touch_watch();
     let reply = StateReply {
@@ -346,6 +398,7 @@ fn state(shared: &Shared, page: &PageInfo) -> Reply {
         display: page.display,
         method: page.method,
         source: page.source,
+        guide,
     };
     json(200, &reply)
 }

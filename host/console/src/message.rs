@@ -50,6 +50,31 @@ impl Control {
     }
 }
 
+/// Parses a guided calibration message: exactly `{"cmd":"start"}`,
+/// `"done"`, `"undo"` or `"save"`. Like [`Control`], it names no file: the
+/// calibration is saved where `--out` says.
+pub fn parse_guide(body: &[u8]) -> Result<crate::guide::GuideCommand, String> {
+    use crate::guide::GuideCommand;
+    if body.len() > MAX_MESSAGE {
+        return Err(format!("message longer than {MAX_MESSAGE} bytes"));
+    }
+    let value: serde_json::Value =
+        serde_json::from_slice(body).map_err(|e| format!("not JSON: {e}"))?;
+    let object = value
+        .as_object()
+        .ok_or("expected an object such as {\"cmd\":\"start\"}")?;
+    if let Some(key) = object.keys().find(|k| k.as_str() != "cmd") {
+        return Err(format!("unknown field `{key}`: only `cmd` is accepted"));
+    }
+    match object.get("cmd").and_then(serde_json::Value::as_str) {
+        Some("start") => Ok(GuideCommand::Start),
+        Some("done") => Ok(GuideCommand::Done),
+        Some("undo") => Ok(GuideCommand::Undo),
+        Some("save") => Ok(GuideCommand::Save),
+        _ => Err("`cmd` must be \"start\", \"done\", \"undo\" or \"save\"".into()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -90,6 +115,7 @@ mod tests {
         #[test]
         fn arbitrary_bytes_never_panic(body in proptest::collection::vec(any::<u8>(), 0..300)) {
             let _ = Control::parse(&body);
+            let _ = parse_guide(&body);
         }
 
         /// An object is accepted exactly when its only field is a known `cmd`.
@@ -103,6 +129,10 @@ mod tests {
                 && fields.get("cmd").is_some_and(|c| known.contains(&c.as_str()));
             let parsed = Control::parse(&body);
             prop_assert_eq!(parsed.is_ok(), expected, "{:?}", fields);
+            let guide = ["start", "done", "undo", "save"];
+            let expected = fields.len() == 1
+                && fields.get("cmd").is_some_and(|c| guide.contains(&c.as_str()));
+            prop_assert_eq!(parse_guide(&body).is_ok(), expected, "{:?}", fields);
             if let Ok(c) = parsed {
                 prop_assert_eq!(Some(c.name()), fields.get("cmd").map(String::as_str));
             }

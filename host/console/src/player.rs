@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use omnisurf_replay::CameraInfo;
 
+use super::guide::Guide;
 use super::message::Control;
 use super::view::View;
 use omnisurf_frames::{FrameStream, Next};
@@ -36,6 +37,8 @@ pub struct Shared {
     view: Mutex<View>,
     playback: Mutex<Playback>,
     wake: Condvar,
+    /// The guided calibration, when `--out` was given.
+    guide: Mutex<Option<Guide>>,
 }
 
 /// Locks a mutex; a thread that panicked while holding it left data that is
@@ -58,6 +61,43 @@ impl Shared {
                 ..Playback::default()
             }),
             wake: Condvar::new(),
+            guide: Mutex::new(None),
+        }
+    }
+
+    /// The guided calibration, set once before the frame loop starts.
+    pub fn set_guide(&self, guide: Guide) {
+        *lock(&self.guide) = Some(guide);
+    }
+
+    /// The guide, locked (`None` inside without `--out`).
+    pub fn guide(&self) -> MutexGuard<'_, Option<Guide>> {
+        lock(&self.guide)
+    }
+
+    /// Hands a frame to the guide; a fit it asks for runs on a thread of
+    /// its own, so frames and pages are not held up by it.
+    fn guide_frame(self: &Arc<Self>, pixels: &[u16], t_us: u64) {
+        let job = {
+            let mut guide = self.guide();
+            let Some(g) = guide.as_mut() else { return };
+            if let Err(e) = g.frame(pixels, t_us) {
+                self.view().status.error = Some(format!("recording the session: {e}"));
+            }
+            let job = g.fit_job();
+            if job.is_some() {
+                g.fitting();
+            }
+            job
+        };
+        if let Some(job) = job {
+            let shared = Arc::clone(self);
+            std::thread::spawn(move || {
+                let result = job.run();
+                if let Some(g) = shared.guide().as_mut() {
+                    g.fitted(result);
+                }
+            });
         }
     }
 
@@ -163,6 +203,9 @@ impl<S: FrameStream> FrameStream for Controlled<S> {
                 std::thread::sleep(wait);
             }
             self.last = Some((due, info.t_us));
+        }
+        if let Next::Frame(info) = &next {
+            self.shared.guide_frame(buf, info.t_us);
         }
         let mut view = self.shared.view();
         match &next {

@@ -180,20 +180,9 @@ fn lateral(args: Args) -> Result<(), String> {
             m.x_mm, m.y_mm, m.radius_mm
         );
     }
-    let sensor = SensorCalibration::from_core(
-        0,
-        unit,
-        &calib,
-        plane,
-        report.homography_rms_px,
-        report.targets_used as u32,
-    );
-    CalibrationFile {
-        version: omnisurf_calib::calib_file::VERSION,
-        sensor: vec![sensor],
-    }
-    .save(&out)
-    .map_err(|e| e.to_string())?;
+    omnisurf_calib::calibration_file_of::lateral_file(&calib, plane, &report, unit)
+        .save(&out)
+        .map_err(|e| e.to_string())?;
     println!("wrote {}", out.display());
     Ok(())
 }

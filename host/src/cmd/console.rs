@@ -22,6 +22,35 @@ pub struct Args {
     /// Seed of a sim: source.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Guided calibration: the calibration file to write (the session's
+    /// recording NAME-session/ and targets CSV NAME-targets.csv go beside it).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// The targets' display coordinates, u,v;u,v;... (default: 13 targets,
+    /// a 3x3 grid at 10/50/90 % of the display and four at 30/70 %).
+    #[arg(long)]
+    pub targets_at: Option<String>,
+    /// Still frames that make a hold.
+    #[arg(long, default_value_t = 12)]
+    pub dwell_frames: usize,
+    /// τa,τc: usable depth range, mm (lateral).
+    #[arg(long, default_value = "500,2000")]
+    pub depth_range: String,
+    /// Test only: the sim: calibration scenario plays a user who touches
+    /// the targets the console shows.
+    #[arg(long, hide = true)]
+    pub sim_user: bool,
+}
+
+/// The default targets: where the simulator's calibration puts them.
+fn default_targets((w, h): (u32, u32)) -> Vec<(f32, f32)> {
+    let (w, h) = (w as f32, h as f32);
+    let mut at: Vec<(f32, f32)> = [0.1, 0.5, 0.9]
+        .iter()
+        .flat_map(|&fv| [0.1, 0.5, 0.9].map(|fu| (fu, fv)))
+        .collect();
+    at.extend([(0.3, 0.3), (0.7, 0.3), (0.7, 0.7), (0.3, 0.7)]);
+    at.into_iter().map(|(fu, fv)| (fu * w, fv * h)).collect()
 }
 
 pub fn run(args: Args) -> Result<(), String> {
@@ -31,13 +60,37 @@ pub fn run(args: Args) -> Result<(), String> {
         listen,
         display,
         seed,
+        out,
+        targets_at,
+        dwell_frames,
+        depth_range,
+        sim_user,
     } = args;
+    let display = spec::size(&display)?;
+    let [near, far] = spec::numbers::<2>(&depth_range, "depth range")?;
+    let guide = match (out, targets_at) {
+        (None, None) => None,
+        (None, Some(_)) => {
+            return Err("--targets-at needs --out, the calibration file to write".into())
+        }
+        (Some(out), at) => Some(omnisurf_console::guide::GuideOptions {
+            targets: match at {
+                Some(at) => spec::polygon(&at).map_err(|e| format!("--targets-at: {e}"))?,
+                None => default_targets(display),
+            },
+            out,
+            dwell_frames,
+            depth_range_mm: (near, far),
+        }),
+    };
 
     omnisurf_console::serve(&omnisurf_console::ConsoleOptions {
         source,
         calib,
         listen,
-        display: spec::size(&display)?,
+        display,
         seed,
+        guide,
+        sim_user,
     })
 }

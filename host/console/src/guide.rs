@@ -1,0 +1,728 @@
+//! Guided calibration: the steps a user goes through on the page, one at
+//! a time, with an undo. The console does not calibrate: it records every
+//! frame of the session to disk as `omnisurf record` would and decides
+//! which frames are the holds of the targets; at the end it calls the
+//! calibration library's `calibrate_lateral` on that recording, exactly as
+//! `omnisurf calibrate` does, and saves the file with the recording and the
+//! targets CSV beside it, so the offline command refits the same file.
+//!
+//! A hold is found from the depth alone (there is no calibration yet): a
+//! hand is down when enough pixels are nearer than the empty surface
+//! (the per-pixel median of step 1), and it dwells while the centre of
+//! those pixels stays still. `dwell_frames` still frames in a row are a
+//! hold; a hand that moves or lifts before is refused as too short. Whether
+//! the touch was on the target can only be judged once H is fitted: the
+//! fit's residual per target says it, and undo takes a bad one back.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
+use omnisurf_replay::{CameraInfo, Recording, RecordingWriter, Target};
+
+/// A hand is this much nearer than the empty surface (mm) where it is.
+const NEAR_MM: f32 = 40.0;
+/// Fewest such pixels that are a hand rather than noise.
+const MIN_HAND_PIXELS: usize = 300;
+/// The hand's centre moving less than this (pixels a frame) is still.
+const STILL_PX: f32 = 1.0;
+/// A still run this long that ends before the dwell is said to be too short
+/// (shorter ones are a hand passing by).
+const MIN_REFUSED: usize = 3;
+/// Frames of step 1 kept for the median of the empty surface.
+const REFERENCE_FRAMES: usize = 31;
+
+/// What the guide was given on the command line.
+#[derive(Debug, Clone)]
+pub struct GuideOptions {
+    /// The targets, display pixels, in the order they are shown.
+    pub targets: Vec<(f32, f32)>,
+    /// The calibration file to write; the recording and targets CSV go beside it.
+    pub out: PathBuf,
+    /// Still frames that make a hold.
+    pub dwell_frames: usize,
+    /// τa, τc: usable depth range, mm (as `calibrate --depth-range`).
+    pub depth_range_mm: (f32, f32),
+}
+
+/// The files of a session, all named from `--out`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SessionFiles {
+    /// The calibration file.
+    pub calib: PathBuf,
+    /// The session's recording directory.
+    pub recording: PathBuf,
+    /// The targets CSV.
+    pub targets: PathBuf,
+}
+
+impl SessionFiles {
+    /// `DIR/NAME.toml` gives `DIR/NAME-session/` and `DIR/NAME-targets.csv`.
+    pub fn of(out: &Path) -> Self {
+        let stem = out
+            .file_stem()
+            .map_or("calib".into(), |s| s.to_string_lossy().into_owned());
+        Self {
+            calib: out.to_path_buf(),
+            recording: out.with_file_name(format!("{stem}-session")),
+            targets: out.with_file_name(format!("{stem}-targets.csv")),
+        }
+    }
+}
+
+/// Where the session is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Step {
+    /// Not started.
+    Idle,
+    /// Step 1: the fingertip moves over the surface (lateral: for P and L).
+    Surface,
+    /// Step 2: the targets, one at a time.
+    Targets,
+    /// Step 4: fitting (in the background).
+    Fitting,
+    /// Step 4: fitted, the checks shown.
+    Fitted,
+    /// Step 5: saved.
+    Saved,
+}
+
+/// What the page asks of the guide.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GuideCommand {
+    /// Start a session (step 1).
+    Start,
+    /// Step 1 is done.
+    Done,
+    /// Take the last step back.
+    Undo,
+    /// Save the fitted calibration (step 5).
+    Save,
+}
+
+/// One target's check after the fit.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TargetCheck {
+    /// The target, display pixels.
+    pub target: [f32; 2],
+    /// Its hold, frames of the session's recording.
+    pub frames: [u32; 2],
+    /// |H(touch) - target|, display pixels (none: no touch found).
+    pub residual_px: Option<f32>,
+    /// Left out of H.
+    pub outlier: bool,
+}
+
+/// The fit's figures, as the page shows them.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FitView {
+    /// RMS of H over the targets used, display pixels.
+    pub homography_rms_px: f32,
+    /// Targets used of those given.
+    pub targets_used: usize,
+    /// Per target.
+    pub checks: Vec<TargetCheck>,
+    /// L, image pixels.
+    pub horizon: [[f32; 2]; 2],
+    /// τh, rows.
+    pub zone_rows: u16,
+    /// τa, τc, mm.
+    pub depth_range_mm: [f32; 2],
+    /// Q's vertices.
+    pub workspace_vertices: usize,
+    /// Fingertip samples of P, inliers of them.
+    pub plane: [usize; 2],
+}
+
+/// The guide's state for the page.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct GuideView {
+    /// The step.
+    pub step: Step,
+    /// Frames recorded in this session.
+    pub frames: usize,
+    /// All targets, display pixels.
+    pub targets: Vec<[f32; 2]>,
+    /// Targets held.
+    pub held: usize,
+    /// The ring: share of the dwell done.
+    pub dwell: f32,
+    /// Whether the hand must lift before the next hold counts.
+    pub lift: bool,
+    /// What the page says now.
+    pub message: String,
+    /// L and τh proposed at the end of step 1.
+    pub proposed: Option<([[f32; 2]; 2], u16)>,
+    /// The fit, once made.
+    pub fit: Option<FitView>,
+    /// File names written (names only, never paths).
+    pub saved: Vec<String>,
+}
+
+/// A fitted calibration, kept until it is saved.
+struct Fitted {
+    file: omnisurf_calib::calib_file::CalibrationFile,
+    view: FitView,
+}
+
+/// The session: recording, holds and the step.
+pub struct Guide {
+    options: GuideOptions,
+    files: SessionFiles,
+    camera: CameraInfo,
+    step: Step,
+    writer: Option<RecordingWriter>,
+    recorded: usize,
+    /// Frames of step 1 sampled for the reference, then the reference.
+    samples: Vec<Vec<u16>>,
+    reference: Vec<u16>,
+    holds: Vec<Target>,
+    dwell: Dwell,
+    message: String,
+    proposed: Option<([[f32; 2]; 2], u16)>,
+    fitted: Option<Fitted>,
+    fit_running: bool,
+    saved: Vec<String>,
+}
+
+/// The hold being made.
+#[derive(Debug, Default, Clone, Copy)]
+struct Dwell {
+    /// Still frames in a row so far, and the first of them.
+    run: usize,
+    start: usize,
+    /// The hand's centre in the last frame it was seen.
+    centre: Option<(f32, f32)>,
+    /// The hand must be lifted first (after a hold).
+    lift: bool,
+}
+
+impl Guide {
+    /// A guide for `camera`; nothing is written until the session starts.
+    pub fn new(options: GuideOptions, camera: &CameraInfo) -> Result<Self, String> {
+        if options.targets.len() < 5 {
+            return Err(format!(
+                "--targets-at: {} targets given; H needs 5 at least",
+                options.targets.len()
+            ));
+        }
+        let files = SessionFiles::of(&options.out);
+        Ok(Self {
+            options,
+            files,
+            camera: camera.clone(),
+            step: Step::Idle,
+            writer: None,
+            recorded: 0,
+            samples: Vec::new(),
+            reference: Vec::new(),
+            holds: Vec::new(),
+            dwell: Dwell::default(),
+            message: "press Start: step 1, move a fingertip over the whole surface, touching it"
+                .into(),
+            proposed: None,
+            fitted: None,
+            fit_running: false,
+            saved: Vec::new(),
+        })
+    }
+
+    /// The step.
+    pub fn step(&self) -> Step {
+        self.step
+    }
+
+    /// The target shown now (index, display pixels), in step 2.
+    pub fn shown(&self) -> Option<(usize, (f32, f32))> {
+        let k = self.holds.len();
+        match self.step {
+            Step::Targets => self.options.targets.get(k).map(|&t| (k, t)),
+            _ => None,
+        }
+    }
+
+    /// The files this session writes.
+    pub fn files(&self) -> &SessionFiles {
+        &self.files
+    }
+
+    /// The state for the page.
+    pub fn view(&self) -> GuideView {
+        GuideView {
+            step: self.step,
+            frames: self.recorded,
+            targets: self.options.targets.iter().map(|&(u, v)| [u, v]).collect(),
+            held: self.holds.len(),
+            dwell: self.dwell.run as f32 / self.options.dwell_frames.max(1) as f32,
+            lift: self.dwell.lift,
+            message: self.message.clone(),
+            proposed: self.proposed,
+            fit: self.fitted.as_ref().map(|f| f.view.clone()),
+            saved: self.saved.clone(),
+        }
+    }
+
+    /// One frame of the source: recorded while a session runs, and looked
+    /// at for a hold in step 2.
+    pub fn frame(&mut self, pixels: &[u16], t_us: u64) -> Result<(), String> {
+        let Some(writer) = self.writer.as_mut() else {
+            return Ok(());
+        };
+        if matches!(self.step, Step::Fitting | Step::Fitted | Step::Saved) {
+            return Ok(());
+        }
+        writer
+            .write_frame(pixels, t_us)
+            .map_err(|e| e.to_string())?;
+        let index = self.recorded;
+        self.recorded += 1;
+        match self.step {
+            Step::Surface => {
+                // Every few frames, so the median spans the whole step.
+                if index % 4 == 0 {
+                    if self.samples.len() == REFERENCE_FRAMES {
+                        self.samples.remove(0);
+                    }
+                    self.samples.push(pixels.to_vec());
+                }
+            }
+            Step::Targets => self.look(index, pixels),
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Step 2: the dwell on the shown target.
+    fn look(&mut self, index: usize, pixels: &[u16]) {
+        let Some((k, (u, v))) = self.shown() else {
+            return;
+        };
+        let hand = hand_centre(
+            pixels,
+            &self.reference,
+            usize::from(self.camera.intrinsics.width),
+            NEAR_MM / self.camera.depth_unit_mm,
+        );
+        let d = &mut self.dwell;
+        let Some(centre) = hand else {
+            if d.run >= MIN_REFUSED && !d.lift {
+                self.message = format!(
+                    "too short: target {} held {} of {} frames; touch it again and hold still",
+                    k + 1,
+                    d.run,
+                    self.options.dwell_frames
+                );
+            } else if d.lift {
+                self.message = format!(
+                    "touch target {} of {} and hold still",
+                    k + 1,
+                    self.options.targets.len()
+                );
+            }
+            *d = Dwell::default();
+            return;
+        };
+        if d.lift {
+            return;
+        }
+        let still = d
+            .centre
+            .is_some_and(|c| (c.0 - centre.0).hypot(c.1 - centre.1) < STILL_PX);
+        d.centre = Some(centre);
+        if !still {
+            if d.run >= MIN_REFUSED {
+                self.message = format!(
+                    "too short: the touch moved after {} of {} frames; hold still on target {}",
+                    d.run,
+                    self.options.dwell_frames,
+                    k + 1
+                );
+            }
+            d.run = 0;
+            return;
+        }
+        if d.run == 0 {
+            d.start = index;
+        }
+        d.run += 1;
+        if d.run < self.options.dwell_frames {
+            return;
+        }
+        self.holds.push(Target {
+            frame_start: d.start as u32,
+            frame_end: index as u32,
+            u,
+            v,
+        });
+        *d = Dwell {
+            lift: true,
+            ..Dwell::default()
+        };
+        self.message = match self.shown() {
+            Some((next, _)) => format!(
+                "target {} held; lift the finger, then touch target {} of {}",
+                k + 1,
+                next + 1,
+                self.options.targets.len()
+            ),
+            None => "all targets held; fitting".into(),
+        };
+        if self.shown().is_none() {
+            self.step = Step::Fitting;
+        }
+    }
+
+    /// Applies a command from the page.
+    pub fn command(&mut self, c: GuideCommand) -> Result<(), String> {
+        match (c, self.step) {
+            (GuideCommand::Start, Step::Idle) => {
+                let writer = RecordingWriter::create(&self.files.recording, &self.camera)
+                    .map_err(|e| {
+                        format!("{e} (the session's recording goes beside --out; move the old one away)")
+                    })?;
+                self.writer = Some(writer);
+                self.recorded = 0;
+                self.step = Step::Surface;
+                self.message = "step 1: move a fingertip over the whole surface, touching it, \
+                                edges too; then press Done"
+                    .into();
+                Ok(())
+            }
+            (GuideCommand::Done, Step::Surface) => {
+                let reference = median(&self.samples).ok_or("no frames recorded yet")?;
+                let recording =
+                    Recording::open(&self.files.recording).map_err(|e| e.to_string())?;
+                let mut frames = recording;
+                let p = propose_horizon(&mut frames, self.options.depth_range_mm)
+                    .map_err(|e| format!("step 1 again: {e}"))?;
+                self.proposed = Some((
+                    [[p.line[0].0, p.line[0].1], [p.line[1].0, p.line[1].1]],
+                    p.rows,
+                ));
+                self.reference = reference;
+                self.samples.clear();
+                self.step = Step::Targets;
+                self.dwell = Dwell {
+                    lift: true,
+                    ..Dwell::default()
+                };
+                self.message = format!(
+                    "step 2: touch target 1 of {} and hold still until the ring is full",
+                    self.options.targets.len()
+                );
+                Ok(())
+            }
+            (GuideCommand::Undo, Step::Targets) if !self.holds.is_empty() => {
+                self.holds.pop();
+                self.dwell = Dwell {
+                    lift: true,
+                    ..Dwell::default()
+                };
+                self.message = format!("target {} again", self.holds.len() + 1);
+                Ok(())
+            }
+            (GuideCommand::Undo, Step::Surface | Step::Targets) => {
+                // Back to the start: the recording is begun again.
+                self.writer = None;
+                std::fs::remove_dir_all(&self.files.recording)
+                    .map_err(|e| format!("{}: {e}", self.files.recording.display()))?;
+                self.step = Step::Idle;
+                self.samples.clear();
+                self.proposed = None;
+                self.message = "session discarded; press Start to begin again".into();
+                Ok(())
+            }
+            (GuideCommand::Undo, Step::Fitted) => {
+                self.fitted = None;
+                self.holds.pop();
+                self.step = Step::Targets;
+                self.dwell = Dwell {
+                    lift: true,
+                    ..Dwell::default()
+                };
+                self.message = format!("target {} again", self.holds.len() + 1);
+                Ok(())
+            }
+            (GuideCommand::Save, Step::Fitted) => self.save(),
+            (c, s) => Err(format!("{c:?} cannot be done in step {s:?}")),
+        }
+    }
+
+    /// What a fit needs, taken while the guide is locked; the fit itself
+    /// runs without the lock.
+    pub fn fit_job(&self) -> Option<FitJob> {
+        (self.step == Step::Fitting && !self.fit_running).then(|| FitJob {
+            recording: self.files.recording.clone(),
+            targets: self.holds.clone(),
+            depth_range_mm: self.options.depth_range_mm,
+        })
+    }
+
+    /// The fit of [`Guide::fit_job`] has been started.
+    pub fn fitting(&mut self) {
+        self.fit_running = true;
+    }
+
+    /// The fit's outcome.
+    pub fn fitted(
+        &mut self,
+        result: Result<(omnisurf_calib::calib_file::CalibrationFile, FitView), String>,
+    ) {
+        self.fit_running = false;
+        if self.step != Step::Fitting {
+            return;
+        }
+        match result {
+            Ok((file, view)) => {
+                self.message = format!(
+                    "fitted: H from {} of {} targets, RMS {:.2} px; Save, or Undo to hold the last target again",
+                    view.targets_used,
+                    self.holds.len(),
+                    view.homography_rms_px
+                );
+                self.fitted = Some(Fitted { file, view });
+                self.step = Step::Fitted;
+            }
+            Err(e) => {
+                self.holds.pop();
+                self.step = Step::Targets;
+                self.dwell = Dwell {
+                    lift: true,
+                    ..Dwell::default()
+                };
+                self.message = format!("the fit failed: {e}; hold the last target again, or Undo");
+            }
+        }
+    }
+
+    fn save(&mut self) -> Result<(), String> {
+        let fitted = self.fitted.as_ref().ok_or("nothing fitted")?;
+        if let Some(w) = self.writer.take() {
+            w.finish().map_err(|e| e.to_string())?;
+        }
+        omnisurf_replay::write_targets(&self.files.targets, &self.holds)
+            .map_err(|e| e.to_string())?;
+        fitted
+            .file
+            .save(&self.files.calib)
+            .map_err(|e| e.to_string())?;
+        let name = |p: &Path| {
+            p.file_name()
+                .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+        };
+        self.saved = vec![
+            name(&self.files.calib),
+            name(&self.files.recording),
+            name(&self.files.targets),
+        ];
+        self.step = Step::Saved;
+        self.message = format!("saved {}", self.saved.join(", "));
+        Ok(())
+    }
+}
+
+/// The recording and holds a fit reads.
+pub struct FitJob {
+    recording: PathBuf,
+    targets: Vec<Target>,
+    depth_range_mm: (f32, f32),
+}
+
+impl FitJob {
+    /// `omnisurf calibrate --mode lateral` on the session so far: L and τh
+    /// proposed from the whole recording, the default options otherwise.
+    pub fn run(&self) -> Result<(omnisurf_calib::calib_file::CalibrationFile, FitView), String> {
+        let mut frames = Recording::open(&self.recording).map_err(|e| e.to_string())?;
+        let p = propose_horizon(&mut frames, self.depth_range_mm).map_err(|e| e.to_string())?;
+        let options = LateralOptions {
+            horizon: p.line,
+            zone_rows: p.rows,
+            depth_range_mm: self.depth_range_mm,
+            workspace_uv: None,
+            ..LateralOptions::default()
+        };
+        let unit = frames.camera().depth_unit_mm;
+        let (calib, plane, report) =
+            calibrate_lateral(&mut frames, &self.targets, &options).map_err(|e| e.to_string())?;
+        let view = FitView {
+            homography_rms_px: report.homography_rms_px,
+            targets_used: report.targets_used,
+            checks: report
+                .touches
+                .iter()
+                .map(|t| TargetCheck {
+                    target: [t.target.u, t.target.v],
+                    frames: [t.target.frame_start, t.target.frame_end],
+                    residual_px: t.residual,
+                    outlier: t.outlier || t.above_tips,
+                })
+                .collect(),
+            horizon: [[p.line[0].0, p.line[0].1], [p.line[1].0, p.line[1].1]],
+            zone_rows: p.rows,
+            depth_range_mm: [self.depth_range_mm.0, self.depth_range_mm.1],
+            workspace_vertices: report.workspace_vertices,
+            plane: [report.plane_samples, report.plane_inliers],
+        };
+        let file = omnisurf_calib::calibration_file_of::lateral_file(&calib, plane, &report, unit);
+        Ok((file, view))
+    }
+}
+
+/// Per-pixel median of `frames` (0 where most frames have no reading).
+fn median(frames: &[Vec<u16>]) -> Option<Vec<u16>> {
+    let n = frames.first()?.len();
+    let mut column = Vec::with_capacity(frames.len());
+    Some(
+        (0..n)
+            .map(|i| {
+                column.clear();
+                column.extend(frames.iter().filter_map(|f| f.get(i).copied()));
+                column.sort_unstable();
+                column.get(column.len() / 2).copied().unwrap_or(0)
+            })
+            .collect(),
+    )
+}
+
+/// The centre (column, row) of the pixels `near` depth units nearer than
+/// `reference`, if there are enough of them to be a hand.
+fn hand_centre(pixels: &[u16], reference: &[u16], width: usize, near: f32) -> Option<(f32, f32)> {
+    let (mut n, mut sc, mut sr) = (0usize, 0f64, 0f64);
+    for (i, (&d, &r)) in pixels.iter().zip(reference).enumerate() {
+        if d > 0 && r > 0 && f32::from(r) - f32::from(d) > near {
+            n += 1;
+            sc += (i % width.max(1)) as f64;
+            sr += (i / width.max(1)) as f64;
+        }
+    }
+    (n >= MIN_HAND_PIXELS).then(|| ((sc / n as f64) as f32, (sr / n as f64) as f32))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use omnisurf_core::camera::Intrinsics;
+
+    fn camera() -> CameraInfo {
+        CameraInfo {
+            intrinsics: Intrinsics::pinhole(40, 40, 50.0, 50.0, 20.0, 20.0),
+            depth_unit_mm: 1.0,
+            name: None,
+        }
+    }
+
+    /// A 40x40 surface at 1000 mm with, if given, a 20x20 hand at (c, r).
+    fn frame(hand: Option<(usize, usize)>) -> Vec<u16> {
+        let mut f = vec![1000u16; 1600];
+        if let Some((c, r)) = hand {
+            for y in r..r + 20 {
+                for x in c..c + 20 {
+                    f[y * 40 + x] = 900;
+                }
+            }
+        }
+        f
+    }
+
+    fn guide(dir: &Path) -> Guide {
+        let options = GuideOptions {
+            targets: (0..5).map(|k| (k as f32 * 10.0, 5.0)).collect(),
+            out: dir.join("calib.toml"),
+            dwell_frames: 5,
+            depth_range_mm: (500.0, 2000.0),
+        };
+        Guide::new(options, &camera()).unwrap()
+    }
+
+    fn started(dir: &Path) -> Guide {
+        let mut g = guide(dir);
+        g.command(GuideCommand::Start).unwrap();
+        for _ in 0..8 {
+            g.frame(&frame(None), 0).unwrap();
+        }
+        // Done needs a proposal from fingertips; set step 2 up as Done would.
+        g.reference = median(&g.samples).unwrap();
+        g.step = Step::Targets;
+        g.dwell.lift = true;
+        g
+    }
+
+    #[test]
+    fn a_still_hand_is_a_hold_and_the_next_target_waits_for_a_lift() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut g = started(dir.path());
+        assert_eq!(g.shown(), Some((0, (0.0, 5.0))));
+        g.frame(&frame(None), 0).unwrap();
+        // Coming down (moving), then still for the dwell.
+        g.frame(&frame(Some((0, 0))), 0).unwrap();
+        g.frame(&frame(Some((5, 5))), 0).unwrap();
+        for _ in 0..6 {
+            g.frame(&frame(Some((10, 10))), 0).unwrap();
+        }
+        assert_eq!(g.holds.len(), 1, "{}", g.message);
+        let h = g.holds[0];
+        assert_eq!((h.frame_start, h.frame_end), (12, 16));
+        assert_eq!(g.shown(), Some((1, (10.0, 5.0))));
+        // Still on the old target: not a hold of the new one.
+        for _ in 0..10 {
+            g.frame(&frame(Some((10, 10))), 0).unwrap();
+        }
+        assert_eq!(g.holds.len(), 1);
+        g.frame(&frame(None), 0).unwrap();
+        for _ in 0..6 {
+            g.frame(&frame(Some((3, 3))), 0).unwrap();
+        }
+        assert_eq!(g.holds.len(), 2);
+        // Undo takes the last hold back.
+        g.command(GuideCommand::Undo).unwrap();
+        assert_eq!(g.holds.len(), 1);
+        assert_eq!(g.shown(), Some((1, (10.0, 5.0))));
+    }
+
+    #[test]
+    fn a_touch_that_lifts_early_is_refused_as_too_short() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut g = started(dir.path());
+        g.frame(&frame(None), 0).unwrap();
+        for _ in 0..4 {
+            g.frame(&frame(Some((10, 10))), 0).unwrap();
+        }
+        g.frame(&frame(None), 0).unwrap();
+        assert!(g.holds.is_empty());
+        assert!(g.message.starts_with("too short"), "{}", g.message);
+    }
+
+    #[test]
+    fn nothing_is_saved_before_a_fit_and_commands_out_of_turn_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut g = guide(dir.path());
+        assert!(g.command(GuideCommand::Save).is_err());
+        assert!(g.command(GuideCommand::Done).is_err());
+        g.command(GuideCommand::Start).unwrap();
+        assert!(g.command(GuideCommand::Start).is_err());
+        // Undo in step 1: the session is discarded.
+        g.command(GuideCommand::Undo).unwrap();
+        assert_eq!(g.step(), Step::Idle);
+        assert!(!g.files().recording.exists());
+    }
+
+    #[test]
+    fn session_files_sit_beside_the_calibration_file() {
+        let f = SessionFiles::of(Path::new("/x/wall.toml"));
+        assert_eq!(f.recording, Path::new("/x/wall-session"));
+        assert_eq!(f.targets, Path::new("/x/wall-targets.csv"));
+    }
+
+    #[test]
+    fn fewer_than_five_targets_are_refused() {
+        let options = GuideOptions {
+            targets: vec![(0.0, 0.0); 4],
+            out: "c.toml".into(),
+            dwell_frames: 5,
+            depth_range_mm: (500.0, 2000.0),
+        };
+        assert!(Guide::new(options, &camera()).is_err());
+    }
+}
