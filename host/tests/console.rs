@@ -376,7 +376,12 @@ impl Browser {
 
     /// Waits until `script` returns true.
     fn until(&self, script: &str, what: &str) {
-        let deadline = Instant::now() + Duration::from_secs(30);
+        self.until_within(script, what, 30);
+    }
+
+    /// Waits up to `seconds` until `script` returns true.
+    fn until_within(&self, script: &str, what: &str, seconds: u64) {
+        let deadline = Instant::now() + Duration::from_secs(seconds);
         while self.script(script) != Value::Bool(true) {
             assert!(
                 Instant::now() < deadline,
@@ -553,4 +558,172 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
         .as_u64()
         .unwrap();
     assert!(ids >= 2, "the demo's touches were shown: {ids}");
+}
+
+/// The whole guided calibration through the real server and a real
+/// browser, the user played by the simulator: the console shows each
+/// target, the simulated finger touches the surface point the simulator's
+/// true display mapping puts there, and the saved calibration must map the
+/// camera's view of every display point back to it within 1 px RMS. The
+/// saved recording and targets CSV refitted by `omnisurf calibrate` must
+/// give the same file, byte for byte.
+#[test]
+fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
+    let scenario = omnisurf_runtime::scenarios::lateral("calibration-wall", 1, 20.0).unwrap();
+    let targets_at: Vec<String> = scenario
+        .targets
+        .iter()
+        .map(|t| format!("{},{}", t.u, t.v))
+        .collect();
+    let display = scenario.display;
+    // The trace before the first target: step 1.
+    let trace = scenario.targets[0].frame_start - 12;
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("wall.toml");
+    let c = console(&[
+        "--source",
+        "sim:calibration-wall",
+        "--sim-user",
+        "--out",
+        out.to_str().unwrap(),
+        "--targets-at",
+        &targets_at.join(";"),
+        "--display",
+        &format!("{}x{}", display.width_px, display.height_px),
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    let browser = Browser::start();
+    browser.call("POST", "/url", Some(json!({"url": c.url})));
+    browser.until(
+        "return window.omnisurf.state !== null && window.omnisurf.state.guide.step === 'idle'",
+        "the page shows the guide",
+    );
+    // Out of turn: the button is off, and the server refuses it anyway.
+    assert_eq!(
+        browser.script("return document.getElementById('cal-save').disabled"),
+        Value::Bool(true)
+    );
+    assert_eq!(
+        status_of(
+            c.addr,
+            "POST",
+            "/api/calibrate",
+            &[JSON],
+            r#"{"cmd":"save"}"#
+        ),
+        409
+    );
+    assert_eq!(
+        status_of(
+            c.addr,
+            "POST",
+            "/api/calibrate",
+            &[JSON],
+            r#"{"cmd":"save","out":"/tmp/x.toml"}"#
+        ),
+        400,
+        "no message names a file"
+    );
+    browser.click("#cal-start");
+    browser.until_within(
+        &format!("return window.omnisurf.state.guide.frames > {}", trace + 5),
+        "step 1: the fingertip trace recorded",
+        300,
+    );
+    browser.click("#cal-done");
+    browser.until(
+        "return window.omnisurf.state.guide.step === 'targets'",
+        "step 2",
+    );
+    browser.click("#cal-targets");
+    browser.until_within(
+        "const g = window.omnisurf.state.guide; return g.held === 2 && g.dwell > 0.4 \
+         && document.fullscreenElement === document.getElementById('targets')",
+        "target 3 being held, full screen",
+        120,
+    );
+    let dir = screenshot_dir();
+    browser.screenshot(&dir.join("calibration-target.png"));
+    browser.until_within(
+        "return window.omnisurf.state.guide.step === 'fitted'",
+        "all targets held and fitted",
+        600,
+    );
+    browser.script("document.exitFullscreen(); return true");
+    browser.until(
+        "return document.fullscreenElement === null",
+        "back from full screen",
+    );
+    let guide = browser.script("return window.omnisurf.state.guide");
+    let fit = &guide["fit"];
+    assert_eq!(
+        fit["checks"].as_array().unwrap().len(),
+        scenario.targets.len(),
+        "{guide}"
+    );
+    assert!(fit["homography_rms_px"].as_f64().unwrap() < 2.0, "{guide}");
+    browser.until(
+        "return document.querySelectorAll('#guide-checks tbody tr').length === 13",
+        "the residual of each target shown",
+    );
+    browser.screenshot(&dir.join("calibration-fit.png"));
+    browser.click("#cal-save");
+    browser.until(
+        "return window.omnisurf.state.guide.step === 'saved'",
+        "saved",
+    );
+    let saved = browser.script("return window.omnisurf.state.guide.saved");
+    assert_eq!(
+        saved,
+        json!(["wall.toml", "wall-session", "wall-targets.csv"]),
+        "only names reach the page"
+    );
+
+    // H against the simulator's truth, over the whole display.
+    let file = omnisurf_calib::calib_file::CalibrationFile::load(&out).unwrap();
+    let calib = file.sensor[0].to_core().unwrap();
+    let rig = omnisurf_sim::rig::Rig::wall();
+    let (mut sum, mut n) = (0.0f64, 0);
+    for i in 0..=16 {
+        for j in 0..=12 {
+            let u = display.width_px as f32 * i as f32 / 16.0;
+            let v = display.height_px as f32 * j as f32 / 12.0;
+            let (x, y) = rig.display.from_uv(u, v);
+            let world = nalgebra::Vector3::new(x, y, rig.relief.height(x, y));
+            let camera = rig.pose.world_to_camera(&world);
+            let on_p = calib.to_surface.surface_xy(&camera);
+            let shown = calib.homography.apply(&on_p).unwrap();
+            sum += f64::from((shown.x - u).powi(2) + (shown.y - v).powi(2));
+            n += 1;
+        }
+    }
+    let rms = (sum / f64::from(n)).sqrt();
+    eprintln!("guided lateral calibration: H is {rms:.3} px RMS from the truth over the display");
+    assert!(rms <= 1.0, "H is {rms:.3} px RMS from the truth");
+
+    // The offline refit of what was saved gives the same file.
+    let refit = work.path().join("refit.toml");
+    let offline = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["calibrate", "--mode", "lateral", "--source"])
+        .arg(format!(
+            "replay:{}",
+            work.path().join("wall-session").display()
+        ))
+        .arg("--targets")
+        .arg(work.path().join("wall-targets.csv"))
+        .arg("--out")
+        .arg(&refit)
+        .output()
+        .unwrap();
+    assert!(
+        offline.status.success(),
+        "{}",
+        String::from_utf8_lossy(&offline.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&refit).unwrap(),
+        std::fs::read_to_string(&out).unwrap(),
+        "the offline refit differs"
+    );
 }
