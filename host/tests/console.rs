@@ -680,27 +680,56 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
         "only names reach the page"
     );
 
-    // H against the simulator's truth, over the whole display.
-    let file = omnisurf_calib::calib_file::CalibrationFile::load(&out).unwrap();
-    let calib = file.sensor[0].to_core().unwrap();
-    let rig = omnisurf_sim::rig::Rig::wall();
-    let (mut sum, mut n) = (0.0f64, 0);
-    for i in 0..=16 {
-        for j in 0..=12 {
-            let u = display.width_px as f32 * i as f32 / 16.0;
-            let v = display.height_px as f32 * j as f32 / 12.0;
-            let (x, y) = rig.display.from_uv(u, v);
-            let world = nalgebra::Vector3::new(x, y, rig.relief.height(x, y));
-            let camera = rig.pose.world_to_camera(&world);
-            let on_p = calib.to_surface.surface_xy(&camera);
-            let shown = calib.homography.apply(&on_p).unwrap();
-            sum += f64::from((shown.x - u).powi(2) + (shown.y - v).powi(2));
-            n += 1;
-        }
+    // Against the simulator's truth, over the whole display: the touches
+    // `omnisurf run` reports with this calibration while the simulated
+    // finger holds each of the 160 points of the grid scenario (16 x 10
+    // over the display, TR-459 experiment 1), against where it touched.
+    let grid = omnisurf_runtime::scenarios::lateral("grid", 1, 20.0).unwrap();
+    let events = work.path().join("grid.jsonl");
+    let run = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["run", "--source", "sim:grid", "--calib"])
+        .arg(&out)
+        .arg(format!("--sink=jsonl:{}", events.display()))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let touches: Vec<Value> = std::fs::read_to_string(&events)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .filter(|e: &Value| e["kind"] == "touch")
+        .collect();
+    let mut sum = 0.0;
+    for t in &grid.targets {
+        let held: Vec<(f64, f64)> = touches
+            .iter()
+            .filter(|e| {
+                (t.frame_start..=t.frame_end).contains(&(e["frame"].as_u64().unwrap() as u32))
+            })
+            .map(|e| (e["u"].as_f64().unwrap(), e["v"].as_f64().unwrap()))
+            .collect();
+        assert!(
+            !held.is_empty(),
+            "no touch reported on grid point ({}, {})",
+            t.u,
+            t.v
+        );
+        let n = held.len() as f64;
+        let (u, v) = held
+            .iter()
+            .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+        sum += (u - f64::from(t.u)).powi(2) + (v - f64::from(t.v)).powi(2);
     }
-    let rms = (sum / f64::from(n)).sqrt();
-    eprintln!("guided lateral calibration: H is {rms:.3} px RMS from the truth over the display");
-    assert!(rms <= 1.0, "H is {rms:.3} px RMS from the truth");
+    let rms = (sum / grid.targets.len() as f64).sqrt();
+    eprintln!(
+        "guided lateral calibration: touches on {} grid points {rms:.3} px RMS from the truth",
+        grid.targets.len()
+    );
+    assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
 
     // The offline refit of what was saved gives the same file.
     let refit = work.path().join("refit.toml");
