@@ -195,7 +195,6 @@ function showGuide(s) {
 
 function drawTargets(s) {
   const g = s.guide, c = $("targets");
-  c.hidden = document.fullscreenElement !== c;
   if (c.width !== s.display[0] || c.height !== s.display[1]) {
     c.width = s.display[0];
     c.height = s.display[1];
@@ -232,6 +231,8 @@ function drawTargets(s) {
   ctx.fillText(`target ${k + 1} of ${g.targets.length}`, u < 200 ? 200 : u > c.width - 200 ? c.width - 200 : u, below ? v + 90 : v - 70);
   ctx.font = "22px system-ui, sans-serif";
   ctx.fillText(g.message, c.width / 2, below ? c.height - 30 : 40);
+  ctx.fillStyle = "#889";
+  ctx.fillText("hold the fingertip on the cross until the ring is full", c.width / 2, below ? c.height - 62 : 72);
 }
 
 $("cal-start").addEventListener("click", () => calibrate("start"));

@@ -30,7 +30,7 @@ const STILL_PX: f32 = 1.0;
 /// A still run this long that ends before the dwell is said to be too short
 /// (shorter ones are a hand passing by).
 const MIN_REFUSED: usize = 3;
-/// Frames of step 1 kept for the median of the empty surface.
+/// Frames of step 1 kept for the median of the surface without the hand.
 const REFERENCE_FRAMES: usize = 31;
 
 /// What the guide was given on the command line.
@@ -279,14 +279,13 @@ impl Guide {
         let index = self.recorded;
         self.recorded += 1;
         match self.step {
-            Step::Surface => {
-                // Every few frames, so the median spans the whole step.
-                if index % 4 == 0 {
-                    if self.samples.len() == REFERENCE_FRAMES {
-                        self.samples.remove(0);
-                    }
-                    self.samples.push(pixels.to_vec());
+            // Every fourth frame, so the median spans the last four seconds
+            // of the step, a moving hand in few of them.
+            Step::Surface if index.is_multiple_of(4) => {
+                if self.samples.len() == REFERENCE_FRAMES {
+                    self.samples.remove(0);
                 }
+                self.samples.push(pixels.to_vec());
             }
             Step::Targets => self.look(index, pixels),
             _ => {}
