@@ -569,15 +569,8 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
 /// give the same file, byte for byte.
 #[test]
 fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
-    let scenario = omnisurf_runtime::scenarios::lateral("calibration-wall", 1, 20.0).unwrap();
-    let targets_at: Vec<String> = scenario
-        .targets
-        .iter()
-        .map(|t| format!("{},{}", t.u, t.v))
-        .collect();
+    let (scenario, targets_at, trace) = simulated_user();
     let display = scenario.display;
-    // The trace before the first target: step 1.
-    let trace = scenario.targets[0].frame_start - 12;
     let work = tempfile::tempdir().unwrap();
     let out = work.path().join("wall.toml");
     let c = console(&[
@@ -587,7 +580,7 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
         "--out",
         out.to_str().unwrap(),
         "--targets-at",
-        &targets_at.join(";"),
+        &targets_at,
         "--display",
         &format!("{}x{}", display.width_px, display.height_px),
         "--listen",
@@ -680,15 +673,25 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
         "only names reach the page"
     );
 
-    // Against the simulator's truth, over the whole display: the touches
-    // `omnisurf run` reports with this calibration while the simulated
-    // finger holds each of the 160 points of the grid scenario (16 x 10
-    // over the display, TR-459 experiment 1), against where it touched.
+    let rms = grid_rms(&out, work.path());
+    eprintln!(
+        "guided lateral calibration (browser): touches on the grid {rms:.3} px RMS from the truth"
+    );
+    assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
+
+    assert_refits_the_same(&out, work.path(), "wall");
+}
+
+/// How far (RMS, display pixels) the touches `omnisurf run` reports with
+/// the calibration `calib` are from where the simulated finger touched,
+/// while it holds each of the 160 points of the grid scenario (16 x 10 over
+/// the display, TR-459 experiment 1).
+fn grid_rms(calib: &Path, work: &Path) -> f64 {
     let grid = omnisurf_runtime::scenarios::lateral("grid", 1, 20.0).unwrap();
-    let events = work.path().join("grid.jsonl");
+    let events = work.join("grid.jsonl");
     let run = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["run", "--source", "sim:grid", "--calib"])
-        .arg(&out)
+        .arg(calib)
         .arg(format!("--sink=jsonl:{}", events.display()))
         .output()
         .unwrap();
@@ -724,23 +727,20 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
             .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
         sum += (u - f64::from(t.u)).powi(2) + (v - f64::from(t.v)).powi(2);
     }
-    let rms = (sum / grid.targets.len() as f64).sqrt();
-    eprintln!(
-        "guided lateral calibration: touches on {} grid points {rms:.3} px RMS from the truth",
-        grid.targets.len()
-    );
-    assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
+    (sum / grid.targets.len() as f64).sqrt()
+}
 
-    // The offline refit of what was saved gives the same file.
-    let refit = work.path().join("refit.toml");
+/// The offline refit of the saved recording and targets gives the same file.
+fn assert_refits_the_same(out: &Path, work: &Path, name: &str) {
+    let refit = work.join("refit.toml");
     let offline = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["calibrate", "--mode", "lateral", "--source"])
         .arg(format!(
             "replay:{}",
-            work.path().join("wall-session").display()
+            work.join(format!("{name}-session")).display()
         ))
         .arg("--targets")
-        .arg(work.path().join("wall-targets.csv"))
+        .arg(work.join(format!("{name}-targets.csv")))
         .arg("--out")
         .arg(&refit)
         .output()
@@ -752,7 +752,75 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
     );
     assert_eq!(
         std::fs::read_to_string(&refit).unwrap(),
-        std::fs::read_to_string(&out).unwrap(),
+        std::fs::read_to_string(out).unwrap(),
         "the offline refit differs"
     );
+}
+
+/// The scenario the simulated user plays, its targets as `--targets-at`
+/// and the frames of its fingertip trace (step 1).
+fn simulated_user() -> (omnisurf_runtime::scenarios::Scenario, String, u32) {
+    let scenario = omnisurf_runtime::scenarios::lateral("calibration-wall", 1, 20.0).unwrap();
+    let at: Vec<String> = scenario
+        .targets
+        .iter()
+        .map(|t| format!("{},{}", t.u, t.v))
+        .collect();
+    let trace = scenario.targets[0].frame_start - 12;
+    (scenario, at.join(";"), trace)
+}
+
+/// The same calibration in terminal mode: prompts on stdout, Enter on stdin.
+#[test]
+fn the_terminal_guides_a_lateral_calibration_played_by_a_simulated_user() {
+    let (_, targets_at, trace) = simulated_user();
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("desk.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["calibrate", "--live", "--mode", "lateral"])
+        .args(["--source", "sim:calibration-wall", "--sim-user"])
+        .args(["--targets-at", &targets_at, "--out"])
+        .arg(&out)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let child = Running(child);
+    let mut said = Vec::new();
+    let mut entered_done = false;
+    for line in stdout.lines() {
+        let line = line.unwrap();
+        if let Some(n) = line
+            .strip_prefix("step 1: ")
+            .and_then(|r| r.strip_suffix(" frames"))
+            .and_then(|n| n.parse::<u32>().ok())
+        {
+            if n > trace + 5 && !entered_done {
+                stdin.write_all(b"\n").unwrap();
+                entered_done = true;
+            }
+        }
+        if line.starts_with("(press Enter to save") {
+            stdin.write_all(b"\n").unwrap();
+        }
+        said.push(line);
+    }
+    let said = said.join("\n");
+    let mut child = child;
+    assert!(child.0.wait().unwrap().success(), "{said}");
+    assert!(said.contains("all targets held"), "{said}");
+    assert!(said.contains("H residual"), "{said}");
+    assert!(
+        said.contains("refit offline with: omnisurf calibrate"),
+        "{said}"
+    );
+    let rms = grid_rms(&out, work.path());
+    eprintln!(
+        "guided lateral calibration (terminal): touches on the grid {rms:.3} px RMS from the truth"
+    );
+    assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
+    assert_refits_the_same(&out, work.path(), "desk");
 }

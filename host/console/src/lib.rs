@@ -12,6 +12,7 @@ pub mod message;
 pub mod player;
 pub mod security;
 pub mod sim_user;
+pub mod terminal;
 pub mod view;
 
 use std::io::{Read, Write};
@@ -141,6 +142,32 @@ impl Opened {
     }
 }
 
+/// The source, and what the frame loop and the server (or terminal) share;
+/// with `sim_user`, the `sim:` scenario plays a user following the guide.
+fn open_source(
+    source: &SourceSpec,
+    seed: u64,
+    sim_user: bool,
+) -> Result<(Opened, Arc<Shared>), String> {
+    Ok(match (sim_user, source) {
+        (true, SourceSpec::Sim(name)) => {
+            let scenario = omnisurf_runtime::scenarios::lateral(name, seed, 20.0)?;
+            let shared = Arc::new(Shared::new(scenario.frames.camera(), false));
+            let user = sim_user::SimUser::new(scenario, Arc::clone(&shared))?;
+            (Opened::SimUser(user), shared)
+        }
+        (true, _) => return Err("--sim-user plays a sim: calibration scenario".into()),
+        (false, spec) => {
+            let opened = Opened::open(spec, seed)?;
+            let shared = Arc::new(Shared::new(
+                opened.camera(),
+                matches!(opened, Opened::Recorded(_)),
+            ));
+            (opened, shared)
+        }
+    })
+}
+
 /// The kind of source, for the page: never its path.
 fn source_kind(spec: &SourceSpec) -> &'static str {
     match spec {
@@ -179,23 +206,7 @@ struct StateReply<'a> {
 pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
     // A bad calibration or source is said before anything listens.
     let loaded = options.calib.as_deref().map(load).transpose()?;
-    let (opened, shared) = match (options.sim_user, &options.source) {
-        (true, SourceSpec::Sim(name)) => {
-            let scenario = omnisurf_runtime::scenarios::lateral(name, options.seed, 20.0)?;
-            let shared = Arc::new(Shared::new(scenario.frames.camera(), false));
-            let user = sim_user::SimUser::new(scenario, Arc::clone(&shared))?;
-            (Opened::SimUser(user), shared)
-        }
-        (true, _) => return Err("--sim-user plays a sim: calibration scenario".into()),
-        (false, spec) => {
-            let opened = Opened::open(spec, options.seed)?;
-            let shared = Arc::new(Shared::new(
-                opened.camera(),
-                matches!(opened, Opened::Recorded(_)),
-            ));
-            (opened, shared)
-        }
-    };
+    let (opened, shared) = open_source(&options.source, options.seed, options.sim_user)?;
     let camera = opened.camera();
     if let Some(g) = &options.guide {
         shared.set_guide(guide::Guide::new(g.clone(), camera)?);

@@ -23,9 +23,28 @@ pub struct Args {
     /// The horizon line L: u1,v1,u2,v2 (image pixels); proposed from the recording when left out.
     #[arg(long)]
     pub horizon: Option<String>,
-    /// Targets CSV: frame_start,frame_end,u,v.
-    #[arg(long)]
-    pub targets: PathBuf,
+    /// Targets CSV: frame_start,frame_end,u,v (not with --live).
+    #[arg(long, required_unless_present = "live")]
+    pub targets: Option<PathBuf>,
+    /// Guided calibration of a live source on the terminal (lateral): step 1
+    /// the fingertip over the surface, then each target held in turn; the
+    /// recording NAME-session/ and targets NAME-targets.csv are written
+    /// beside --out (docs/console.md).
+    #[arg(long, conflicts_with = "targets")]
+    pub live: bool,
+    /// With --live: the targets' display coordinates, u,v;u,v;...
+    #[arg(long, requires = "live")]
+    pub targets_at: Option<String>,
+    /// With --live: still frames that make a hold.
+    #[arg(long, default_value_t = 12)]
+    pub dwell_frames: usize,
+    /// Seed of a sim: source (--live).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Test only: the sim: calibration scenario plays a user who touches
+    /// the targets shown.
+    #[arg(long, hide = true, requires = "live")]
+    pub sim_user: bool,
     /// Output calibration file.
     #[arg(long)]
     pub out: PathBuf,
@@ -50,10 +69,39 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<(), String> {
+    if args.live {
+        return live(args);
+    }
     match args.mode {
         Method::Surface => surface(args),
         Method::Lateral => lateral(args),
     }
+}
+
+/// `--live`: the console's guided calibration with terminal prompts.
+fn live(args: Args) -> Result<(), String> {
+    if args.mode != Method::Lateral {
+        return Err("--live calibrates the lateral method only (so far)".into());
+    }
+    let [near, far] = spec::numbers::<2>(&args.depth_range, "depth range")?;
+    let targets = args
+        .targets_at
+        .as_deref()
+        .ok_or("--live needs --targets-at u,v;u,v;... (the targets' display coordinates)")?;
+    let out =
+        omnisurf_console::terminal::calibrate_live(&omnisurf_console::terminal::TerminalOptions {
+            source: args.source,
+            seed: args.seed,
+            guide: omnisurf_console::guide::GuideOptions {
+                targets: spec::polygon(targets).map_err(|e| format!("--targets-at: {e}"))?,
+                out: args.out,
+                dwell_frames: args.dwell_frames,
+                depth_range_mm: (near, far),
+            },
+            sim_user: args.sim_user,
+        })?;
+    println!("wrote {}", out.display());
+    Ok(())
 }
 
 fn surface(args: Args) -> Result<(), String> {
@@ -74,7 +122,7 @@ fn surface(args: Args) -> Result<(), String> {
         }
         s => spec::open_frames(&s, 0)?,
     };
-    let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
+    let targets = read_targets(targets)?;
     let options = omnisurf_calib::calibrate_surface::SurfaceOptions {
         empty_frames,
         fit: omnisurf_calib::bspline_fit::FitOptions {
@@ -127,7 +175,7 @@ fn lateral(args: Args) -> Result<(), String> {
             (p.line, zone_rows.unwrap_or(p.rows))
         }
     };
-    let targets = omnisurf_replay::read_targets(&targets).map_err(|e| e.to_string())?;
+    let targets = read_targets(targets)?;
     let options = LateralOptions {
         horizon: line,
         zone_rows,
@@ -185,6 +233,11 @@ fn lateral(args: Args) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     println!("wrote {}", out.display());
     Ok(())
+}
+
+fn read_targets(path: Option<PathBuf>) -> Result<Vec<Target>, String> {
+    let path = path.ok_or("--targets is needed: the targets CSV (or --live)")?;
+    omnisurf_replay::read_targets(&path).map_err(|e| e.to_string())
 }
 
 /// Calibrates a surface sensor and writes the calibration file (and, for

@@ -1,0 +1,176 @@
+//! `omnisurf calibrate --live`: the guided calibration with prompts on the
+//! terminal, for boards without a browser nearby. The same guide, frame
+//! loop and fit as the console's page; Enter stands for its buttons.
+
+use std::io::{BufRead, Write};
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::Duration;
+
+use omnisurf_runtime::spec::SourceSpec;
+
+use crate::guide::{Guide, GuideCommand, GuideOptions, GuideView, Step};
+use crate::player::Shared;
+
+/// How often the terminal looks at the guide.
+const POLL: Duration = Duration::from_millis(50);
+/// Step 1's progress line every this many frames.
+const PROGRESS_FRAMES: usize = 30;
+
+/// What `calibrate --live` was given.
+#[derive(Debug, Clone)]
+pub struct TerminalOptions {
+    /// The sensor's source.
+    pub source: SourceSpec,
+    /// Seed of a `sim:` source.
+    pub seed: u64,
+    /// The guide's targets, output and dwell.
+    pub guide: GuideOptions,
+    /// The `sim:` source plays a user following the guide (tests only).
+    pub sim_user: bool,
+}
+
+/// Runs steps 1–5 on the terminal: prompts and progress to stdout, Enter
+/// (or `u` and Enter, for undo) from stdin. Returns the calibration file
+/// written.
+pub fn calibrate_live(options: &TerminalOptions) -> Result<PathBuf, String> {
+    let (opened, shared) = crate::open_source(&options.source, options.seed, options.sim_user)?;
+    let guide = Guide::new(options.guide.clone(), opened.camera())?;
+    let out = guide.files().calib.clone();
+    shared.set_guide(guide);
+    let (lines, input) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::stdin().lock().lines() {
+            let Ok(line) = line else { break };
+            if lines.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let player = Arc::clone(&shared);
+    let frames = std::thread::spawn(move || opened.play(None, &player));
+    let result = prompt(&shared, &input, &frames);
+    // The frame loop ends with the source; a camera's is left to the exit.
+    drop(frames);
+    result.map(|()| out)
+}
+
+fn say(text: &str) {
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{text}");
+    let _ = out.flush();
+}
+
+fn command(shared: &Shared, c: GuideCommand) -> Result<(), String> {
+    match shared.guide().as_mut() {
+        Some(g) => g.command(c),
+        None => Err("no guide".into()),
+    }
+}
+
+fn view(shared: &Shared) -> Option<GuideView> {
+    shared.guide().as_ref().map(Guide::view)
+}
+
+/// The prompts, until saved or the source ends.
+fn prompt(
+    shared: &Shared,
+    input: &mpsc::Receiver<String>,
+    frames: &std::thread::JoinHandle<()>,
+) -> Result<(), String> {
+    command(shared, GuideCommand::Start)?;
+    let mut said = String::new();
+    let mut progress = 0;
+    let mut quarter = 0;
+    loop {
+        let g = view(shared).ok_or("no guide")?;
+        if g.message != said {
+            say(&g.message);
+            said.clone_from(&g.message);
+            if g.step == Step::Surface {
+                say("(press Enter when the whole surface is done)");
+            }
+            if g.step == Step::Fitted {
+                if let Some(fit) = &g.fit {
+                    for (k, c) in fit.checks.iter().enumerate() {
+                        let r = c
+                            .residual_px
+                            .map_or("no touch".into(), |r| format!("{r:.2} px"));
+                        let out = if c.outlier { " (left out)" } else { "" };
+                        say(&format!(
+                            "  target {:2} at ({:.0}, {:.0}), frames {}-{}: H residual {r}{out}",
+                            k + 1,
+                            c.target[0],
+                            c.target[1],
+                            c.frames[0],
+                            c.frames[1]
+                        ));
+                    }
+                }
+                say("(press Enter to save, or u and Enter to undo the last target)");
+            }
+        }
+        match g.step {
+            Step::Surface if g.frames >= progress + PROGRESS_FRAMES => {
+                progress = g.frames;
+                say(&format!("step 1: {} frames", g.frames));
+            }
+            Step::Targets => {
+                let q = (g.dwell * 4.0) as usize;
+                if q != quarter && q > 0 {
+                    say(&format!(
+                        "target {} of {}: ring {}",
+                        g.held + 1,
+                        g.targets.len(),
+                        ["", "1/4", "2/4", "3/4", "full"].get(q).unwrap_or(&"")
+                    ));
+                }
+                quarter = q;
+            }
+            Step::Saved => {
+                let files = shared.guide().as_ref().map(|g| g.files().clone());
+                if let Some(f) = files {
+                    say(&format!(
+                        "refit offline with: omnisurf calibrate --mode lateral --source replay:{} --targets {} --out FILE",
+                        f.recording.display(),
+                        f.targets.display()
+                    ));
+                }
+                return Ok(());
+            }
+            _ => {}
+        }
+        match input.try_recv() {
+            Ok(line) => {
+                let c = match (line.trim(), g.step) {
+                    ("u", _) => Some(GuideCommand::Undo),
+                    ("", Step::Surface) => Some(GuideCommand::Done),
+                    ("", Step::Fitted) => Some(GuideCommand::Save),
+                    _ => None,
+                };
+                if let Some(c) = c {
+                    if let Err(e) = command(shared, c) {
+                        say(&e);
+                    }
+                }
+                // An undo that discarded the session: begin it again.
+                if view(shared).is_some_and(|g| g.step == Step::Idle) {
+                    command(shared, GuideCommand::Start)?;
+                }
+            }
+            Err(mpsc::TryRecvError::Disconnected) if g.step == Step::Surface => {
+                return Err("stdin closed before step 1 was done".into())
+            }
+            Err(_) => {}
+        }
+        if frames.is_finished() {
+            let error = shared.view().status.error.clone();
+            return Err(match error {
+                Some(e) => e,
+                None => format!("the source ended in step {:?}", g.step),
+            });
+        }
+        std::thread::sleep(POLL);
+    }
+}
