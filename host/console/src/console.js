@@ -37,7 +37,7 @@ function problem(text) {
 }
 
 function showStats(s) {
-  const kind = s.method ? `${s.source}, ${s.method} calibration` : `${s.source}, no calibration (touches need --calib)`;
+  const kind = s.method ? `${s.source}, ${s.method} calibration` : s.guide ? `${s.source}, being calibrated (lateral)` : `${s.source}, no calibration (touches need --calib)`;
   $("source").textContent = kind;
   const state = $("playback");
   state.textContent = s.error ? "stopped" : s.ended ? "ended" : s.paused ? "paused" : "live";
