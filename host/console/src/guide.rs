@@ -46,6 +46,27 @@ pub struct GuideOptions {
     pub depth_range_mm: (f32, f32),
 }
 
+/// Parses `--targets-at`: display points `u,v;u,v;...`.
+pub fn parse_targets(s: &str) -> Result<Vec<(f32, f32)>, String> {
+    s.split(';')
+        .map(str::trim)
+        .filter(|p| !p.is_empty())
+        .map(|p| {
+            let number = |x: &str| {
+                x.trim()
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| format!("--targets-at: `{p}` is not u,v (display pixels)"))
+            };
+            match p.split(',').collect::<Vec<_>>().as_slice() {
+                [u, v] => Ok((number(u)?, number(v)?)),
+                _ => Err(format!("--targets-at: `{p}` is not u,v (display pixels)")),
+            }
+        })
+        .collect()
+}
+
 /// The files of a session, all named from `--out`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SessionFiles {
@@ -712,6 +733,18 @@ mod tests {
         let f = SessionFiles::of(Path::new("/x/wall.toml"));
         assert_eq!(f.recording, Path::new("/x/wall-session"));
         assert_eq!(f.targets, Path::new("/x/wall-targets.csv"));
+    }
+
+    #[test]
+    fn targets_parse_as_points_and_bad_ones_are_named() {
+        assert_eq!(
+            parse_targets("1,2; 3.5,4;").unwrap(),
+            vec![(1.0, 2.0), (3.5, 4.0)]
+        );
+        for bad in ["1", "1,2,3", "a,2", "1,NaN"] {
+            let e = parse_targets(bad).unwrap_err();
+            assert!(e.contains(bad), "{e}");
+        }
     }
 
     #[test]

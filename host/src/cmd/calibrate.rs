@@ -93,7 +93,7 @@ fn live(args: Args) -> Result<(), String> {
             source: args.source,
             seed: args.seed,
             guide: omnisurf_console::guide::GuideOptions {
-                targets: spec::polygon(targets).map_err(|e| format!("--targets-at: {e}"))?,
+                targets: omnisurf_console::guide::parse_targets(targets)?,
                 out: args.out,
                 dwell_frames: args.dwell_frames,
                 depth_range_mm: (near, far),

@@ -75,7 +75,7 @@ pub fn run(args: Args) -> Result<(), String> {
         }
         (Some(out), at) => Some(omnisurf_console::guide::GuideOptions {
             targets: match at {
-                Some(at) => spec::polygon(&at).map_err(|e| format!("--targets-at: {e}"))?,
+                Some(at) => omnisurf_console::guide::parse_targets(&at)?,
                 None => default_targets(display),
             },
             out,
