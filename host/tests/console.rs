@@ -376,7 +376,12 @@ impl Browser {
 
     /// Waits until `script` returns true.
     fn until(&self, script: &str, what: &str) {
-        let deadline = Instant::now() + Duration::from_secs(30);
+        self.until_within(script, what, 30);
+    }
+
+    /// Waits up to `seconds` until `script` returns true.
+    fn until_within(&self, script: &str, what: &str, seconds: u64) {
+        let deadline = Instant::now() + Duration::from_secs(seconds);
         while self.script(script) != Value::Bool(true) {
             assert!(
                 Instant::now() < deadline,
@@ -553,4 +558,269 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
         .as_u64()
         .unwrap();
     assert!(ids >= 2, "the demo's touches were shown: {ids}");
+}
+
+/// The whole guided calibration through the real server and a real
+/// browser, the user played by the simulator: the console shows each
+/// target, the simulated finger touches the surface point the simulator's
+/// true display mapping puts there, and the saved calibration must map the
+/// camera's view of every display point back to it within 1 px RMS. The
+/// saved recording and targets CSV refitted by `omnisurf calibrate` must
+/// give the same file, byte for byte.
+#[test]
+fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
+    let (scenario, targets_at, trace) = simulated_user();
+    let display = scenario.display;
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("wall.toml");
+    let c = console(&[
+        "--source",
+        "sim:calibration-wall",
+        "--sim-user",
+        "--out",
+        out.to_str().unwrap(),
+        "--targets-at",
+        &targets_at,
+        "--display",
+        &format!("{}x{}", display.width_px, display.height_px),
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    let browser = Browser::start();
+    browser.call("POST", "/url", Some(json!({"url": c.url})));
+    browser.until(
+        "return window.omnisurf.state !== null && window.omnisurf.state.guide.step === 'idle'",
+        "the page shows the guide",
+    );
+    // Out of turn: the button is off, and the server refuses it anyway.
+    assert_eq!(
+        browser.script("return document.getElementById('cal-save').disabled"),
+        Value::Bool(true)
+    );
+    assert_eq!(
+        status_of(
+            c.addr,
+            "POST",
+            "/api/calibrate",
+            &[JSON],
+            r#"{"cmd":"save"}"#
+        ),
+        409
+    );
+    assert_eq!(
+        status_of(
+            c.addr,
+            "POST",
+            "/api/calibrate",
+            &[JSON],
+            r#"{"cmd":"save","out":"/tmp/x.toml"}"#
+        ),
+        400,
+        "no message names a file"
+    );
+    browser.click("#cal-start");
+    browser.until_within(
+        &format!("return window.omnisurf.state.guide.frames > {}", trace + 5),
+        "step 1: the fingertip trace recorded",
+        300,
+    );
+    browser.click("#cal-done");
+    browser.until(
+        "return window.omnisurf.state.guide.step === 'targets'",
+        "step 2",
+    );
+    browser.click("#cal-targets");
+    browser.until_within(
+        "const g = window.omnisurf.state.guide; return g.held === 2 && g.dwell > 0.4 \
+         && document.fullscreenElement === document.getElementById('targets')",
+        "target 3 being held, full screen",
+        120,
+    );
+    let dir = screenshot_dir();
+    browser.screenshot(&dir.join("calibration-target.png"));
+    browser.until_within(
+        "return window.omnisurf.state.guide.step === 'fitted'",
+        "all targets held and fitted",
+        600,
+    );
+    browser.script("document.exitFullscreen(); return true");
+    browser.until(
+        "return document.fullscreenElement === null",
+        "back from full screen",
+    );
+    let guide = browser.script("return window.omnisurf.state.guide");
+    let fit = &guide["fit"];
+    assert_eq!(
+        fit["checks"].as_array().unwrap().len(),
+        scenario.targets.len(),
+        "{guide}"
+    );
+    assert!(fit["homography_rms_px"].as_f64().unwrap() < 2.0, "{guide}");
+    browser.until(
+        "return document.querySelectorAll('#guide-checks tbody tr').length === 13",
+        "the residual of each target shown",
+    );
+    browser.screenshot(&dir.join("calibration-fit.png"));
+    browser.click("#cal-save");
+    browser.until(
+        "return window.omnisurf.state.guide.step === 'saved'",
+        "saved",
+    );
+    let saved = browser.script("return window.omnisurf.state.guide.saved");
+    assert_eq!(
+        saved,
+        json!(["wall.toml", "wall-session", "wall-targets.csv"]),
+        "only names reach the page"
+    );
+
+    let rms = grid_rms(&out, work.path());
+    eprintln!(
+        "guided lateral calibration (browser): touches on the grid {rms:.3} px RMS from the truth"
+    );
+    assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
+
+    assert_refits_the_same(&out, work.path(), "wall");
+}
+
+/// How far (RMS, display pixels) the touches `omnisurf run` reports with
+/// the calibration `calib` are from where the simulated finger touched,
+/// while it holds each of the 160 points of the grid scenario (16 x 10 over
+/// the display, TR-459 experiment 1).
+fn grid_rms(calib: &Path, work: &Path) -> f64 {
+    let grid = omnisurf_runtime::scenarios::lateral("grid", 1, 20.0).unwrap();
+    let events = work.join("grid.jsonl");
+    let run = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["run", "--source", "sim:grid", "--calib"])
+        .arg(calib)
+        .arg(format!("--sink=jsonl:{}", events.display()))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let touches: Vec<Value> = std::fs::read_to_string(&events)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .filter(|e: &Value| e["kind"] == "touch")
+        .collect();
+    let mut sum = 0.0;
+    for t in &grid.targets {
+        let held: Vec<(f64, f64)> = touches
+            .iter()
+            .filter(|e| {
+                (t.frame_start..=t.frame_end).contains(&(e["frame"].as_u64().unwrap() as u32))
+            })
+            .map(|e| (e["u"].as_f64().unwrap(), e["v"].as_f64().unwrap()))
+            .collect();
+        assert!(
+            !held.is_empty(),
+            "no touch reported on grid point ({}, {})",
+            t.u,
+            t.v
+        );
+        let n = held.len() as f64;
+        let (u, v) = held
+            .iter()
+            .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+        sum += (u - f64::from(t.u)).powi(2) + (v - f64::from(t.v)).powi(2);
+    }
+    (sum / grid.targets.len() as f64).sqrt()
+}
+
+/// The offline refit of the saved recording and targets gives the same file.
+fn assert_refits_the_same(out: &Path, work: &Path, name: &str) {
+    let refit = work.join("refit.toml");
+    let offline = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["calibrate", "--mode", "lateral", "--source"])
+        .arg(format!(
+            "replay:{}",
+            work.join(format!("{name}-session")).display()
+        ))
+        .arg("--targets")
+        .arg(work.join(format!("{name}-targets.csv")))
+        .arg("--out")
+        .arg(&refit)
+        .output()
+        .unwrap();
+    assert!(
+        offline.status.success(),
+        "{}",
+        String::from_utf8_lossy(&offline.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&refit).unwrap(),
+        std::fs::read_to_string(out).unwrap(),
+        "the offline refit differs"
+    );
+}
+
+/// The scenario the simulated user plays, its targets as `--targets-at`
+/// and the frames of its fingertip trace (step 1).
+fn simulated_user() -> (omnisurf_runtime::scenarios::Scenario, String, u32) {
+    let scenario = omnisurf_runtime::scenarios::lateral("calibration-wall", 1, 20.0).unwrap();
+    let at: Vec<String> = scenario
+        .targets
+        .iter()
+        .map(|t| format!("{},{}", t.u, t.v))
+        .collect();
+    let trace = scenario.targets[0].frame_start - 12;
+    (scenario, at.join(";"), trace)
+}
+
+/// The same calibration in terminal mode: prompts on stdout, Enter on stdin.
+#[test]
+fn the_terminal_guides_a_lateral_calibration_played_by_a_simulated_user() {
+    let (_, targets_at, trace) = simulated_user();
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("desk.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["calibrate", "--live", "--mode", "lateral"])
+        .args(["--source", "sim:calibration-wall", "--sim-user"])
+        .args(["--targets-at", &targets_at, "--out"])
+        .arg(&out)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let child = Running(child);
+    let mut said = Vec::new();
+    let mut entered_done = false;
+    for line in stdout.lines() {
+        let line = line.unwrap();
+        if let Some(n) = line
+            .strip_prefix("step 1: ")
+            .and_then(|r| r.strip_suffix(" frames"))
+            .and_then(|n| n.parse::<u32>().ok())
+        {
+            if n > trace + 5 && !entered_done {
+                stdin.write_all(b"\n").unwrap();
+                entered_done = true;
+            }
+        }
+        if line.starts_with("(press Enter to save") {
+            stdin.write_all(b"\n").unwrap();
+        }
+        said.push(line);
+    }
+    let said = said.join("\n");
+    let mut child = child;
+    assert!(child.0.wait().unwrap().success(), "{said}");
+    assert!(said.contains("all targets held"), "{said}");
+    assert!(said.contains("H residual"), "{said}");
+    assert!(
+        said.contains("refit offline with: omnisurf calibrate"),
+        "{said}"
+    );
+    let rms = grid_rms(&out, work.path());
+    eprintln!(
+        "guided lateral calibration (terminal): touches on the grid {rms:.3} px RMS from the truth"
+    );
+    assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
+    assert_refits_the_same(&out, work.path(), "desk");
 }
