@@ -1,6 +1,7 @@
-//! The link behind a `zenoh:` sink: one publisher per topic, a liveliness
-//! token, and a session that is reopened with backoff while it cannot be
-//! opened. Records arrive already encoded (the program's JSONL objects).
+//! The link behind a `zenoh:` sink (and a sensor node's `--publish`): one
+//! publisher per topic, a liveliness token, and a session that is reopened
+//! with backoff while it cannot be opened. Records arrive already encoded
+//! (the program's JSONL objects, or detection messages).
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -24,10 +25,15 @@ pub enum Topic {
     Gestures,
     /// `KEYEXPR/status`: status at the heartbeat rate.
     Status,
+    /// `KEYEXPR/detections`: a sensor node's detection messages.
+    Detections,
 }
 
 impl Topic {
-    const ALL: [Topic; 3] = [Topic::Touches, Topic::Gestures, Topic::Status];
+    /// What a `zenoh:` sink publishes.
+    const EVENTS: &'static [Topic] = &[Topic::Touches, Topic::Gestures, Topic::Status];
+    /// What a sensor node publishes.
+    const SENSOR: &'static [Topic] = &[Topic::Detections];
 
     /// The last chunk of the key.
     pub fn leaf(self) -> &'static str {
@@ -35,11 +41,15 @@ impl Topic {
             Self::Touches => "touches",
             Self::Gestures => "gestures",
             Self::Status => "status",
+            Self::Detections => "detections",
         }
     }
 
-    fn index(self) -> usize {
-        self as usize
+    fn encoding(self) -> Encoding {
+        match self {
+            Self::Detections => Encoding::APPLICATION_OCTET_STREAM,
+            _ => Encoding::APPLICATION_JSON,
+        }
     }
 }
 
@@ -48,8 +58,8 @@ impl Topic {
 pub struct Record {
     /// Where it goes.
     pub topic: Topic,
-    /// Its payload: one JSON object.
-    pub json: String,
+    /// Its payload: one JSON object, or one detection message.
+    pub payload: Vec<u8>,
 }
 
 impl Item for Record {}
@@ -84,19 +94,23 @@ pub(crate) const CHECK_EVERY: Duration = Duration::from_millis(100);
 
 struct Open {
     session: Session,
-    publishers: Vec<Publisher<'static>>,
+    publishers: Vec<(Topic, Publisher<'static>)>,
     _token: LivelinessToken,
     connected: bool,
 }
 
 impl Open {
     fn publisher(&self, topic: Topic) -> Option<&Publisher<'static>> {
-        self.publishers.get(topic.index())
+        self.publishers
+            .iter()
+            .find(|(t, _)| *t == topic)
+            .map(|(_, p)| p)
     }
 }
 
 struct ZenohLink {
     spec: ZenohSpec,
+    topics: &'static [Topic],
     config: Config,
     state: Arc<LinkState>,
     open: Option<Open>,
@@ -112,7 +126,7 @@ impl ZenohLink {
         if self.open.is_some() || Instant::now() < self.retry_at {
             return;
         }
-        match open_publishers(&self.spec, self.config.clone()) {
+        match open_publishers(&self.spec, self.topics, self.config.clone()) {
             Ok(open) => {
                 self.backoff = BACKOFF.0;
                 self.open = Some(open);
@@ -142,7 +156,7 @@ impl ZenohLink {
     }
 
     /// Once, before the first record: waits up to `wait=` for a subscriber
-    /// of the touches to match.
+    /// of the first topic (touches, or detections) to match.
     fn wait_for_subscriber(&mut self) {
         self.waited = true;
         let Some(open) = self.open.as_ref() else {
@@ -151,7 +165,7 @@ impl ZenohLink {
         let end = Instant::now() + self.spec.wait;
         while Instant::now() < end {
             let matching = open
-                .publisher(Topic::Touches)
+                .publisher(self.topics[0])
                 .is_some_and(|p| p.matching_status().wait().is_ok_and(|m| m.matching()));
             if matching {
                 break;
@@ -167,21 +181,25 @@ pub(crate) fn has_neighbour(session: &Session) -> bool {
     info.routers_zid().wait().next().is_some() || info.peers_zid().wait().next().is_some()
 }
 
-fn open_publishers(spec: &ZenohSpec, config: Config) -> Result<Open, Error> {
+fn open_publishers(
+    spec: &ZenohSpec,
+    topics: &'static [Topic],
+    config: Config,
+) -> Result<Open, Error> {
     let session = session::open(config)?;
-    let mut publishers = Vec::with_capacity(Topic::ALL.len());
-    for topic in Topic::ALL {
+    let mut publishers = Vec::with_capacity(topics.len());
+    for &topic in topics {
         // Nothing may be lost silently in Zenoh's own queues: a congested
         // link blocks this worker, and the drop-oldest queue in front of it
         // then drops and counts.
         let publisher = session
             .declare_publisher(spec.below(topic.leaf()))
-            .encoding(Encoding::APPLICATION_JSON)
+            .encoding(topic.encoding())
             .congestion_control(CongestionControl::Block)
             .express(true)
             .wait()
             .map_err(|e| Error::Open(e.to_string()))?;
-        publishers.push(publisher);
+        publishers.push((topic, publisher));
     }
     let token = session
         .liveliness()
@@ -205,10 +223,10 @@ impl Link<Record> for ZenohLink {
         let Some(open) = self.open.as_ref() else {
             return Delivery::Lost;
         };
-        match open.publishers[out.topic.index()]
-            .put(out.json.as_str())
-            .wait()
-        {
+        let Some(publisher) = open.publisher(out.topic) else {
+            return Delivery::Lost;
+        };
+        match publisher.put(out.payload.clone()).wait() {
             Ok(()) => Delivery::Sent,
             Err(_) => Delivery::Lost,
         }
@@ -240,10 +258,28 @@ impl Drop for ZenohLink {
 /// is an error), its session is opened on the sink's worker thread and
 /// reopened there while it fails.
 pub fn spawn(spec: &ZenohSpec, capacity: usize) -> Result<(Sink<Record>, Arc<LinkState>), Error> {
+    spawn_with(spec, Topic::EVENTS, capacity)
+}
+
+/// Starts a sensor node's `--publish zenoh:` link: detection messages on
+/// `KEYEXPR/detections`, the liveliness token `KEYEXPR/alive`.
+pub fn spawn_sensor(
+    spec: &ZenohSpec,
+    capacity: usize,
+) -> Result<(Sink<Record>, Arc<LinkState>), Error> {
+    spawn_with(spec, Topic::SENSOR, capacity)
+}
+
+fn spawn_with(
+    spec: &ZenohSpec,
+    topics: &'static [Topic],
+    capacity: usize,
+) -> Result<(Sink<Record>, Arc<LinkState>), Error> {
     let config = session::zenoh_config(spec)?;
     let state = Arc::new(LinkState::default());
     let link = ZenohLink {
         spec: spec.clone(),
+        topics,
         config,
         state: Arc::clone(&state),
         open: None,
