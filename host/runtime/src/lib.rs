@@ -10,6 +10,8 @@ pub mod live;
 pub mod outputs;
 pub mod progress;
 pub mod record;
+#[cfg(feature = "zenoh")]
+pub mod remote;
 pub mod run;
 pub mod scenarios;
 pub mod sensors;

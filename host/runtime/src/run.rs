@@ -29,7 +29,7 @@ const STATUS_INTERVAL_US: u64 = 1_000_000;
 type PerSource<T> = heapless::Vec<T, MAX_SENSORS>;
 /// Frames of different sensors this close in time are one step (half a
 /// frame at 30 fps).
-const STEP_WINDOW_US: u64 = 16_667;
+pub const STEP_WINDOW_US: u64 = 16_667;
 /// How long a step waits for a live sensor whose frame is late.
 const STEP_WAIT: Duration = Duration::from_millis(40);
 /// A live source silent this long is reported lost and its touches cancelled.

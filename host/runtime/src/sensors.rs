@@ -88,6 +88,9 @@ pub struct Sensors<'a> {
     numbers: Vec<u8>,
     fusion: Option<Fusion>,
     tracker: Tracker,
+    /// The last step's detections before the merge (a sensor node sends
+    /// them).
+    found: StepDetections,
 }
 
 /// What one step did.
@@ -154,6 +157,7 @@ impl<'a> Sensors<'a> {
             numbers,
             fusion,
             tracker: Tracker::new(tracker),
+            found: StepDetections::new(),
         })
     }
 
@@ -235,6 +239,65 @@ impl<'a> Sensors<'a> {
                 return Err(first);
             }
         }
+        self.found.clone_from(&found);
+        self.track(found, info, events, &mut stats);
+        Ok(stats)
+    }
+
+    /// The last step's detections before the merge, lifted ones included:
+    /// what a sensor node publishes.
+    pub fn step_detections(&self) -> &[Detection] {
+        &self.found
+    }
+
+    /// One time step from remote sensors' detections (by index in source
+    /// order), as their nodes' [`Sensors::step_detections`] gave them. A
+    /// lateral sensor's lifted detection is taken only where no detection
+    /// of the step is near, as [`lifted_from_view`] judges it in one
+    /// process.
+    pub fn step_remote(
+        &mut self,
+        detections: &[(usize, &[Detection])],
+        info: FrameInfo,
+        events: &mut Events,
+    ) -> StepStats {
+        let mut stats = StepStats::default();
+        let mut found = StepDetections::new();
+        for (_, mine) in detections {
+            for d in mine.iter().filter(|d| !d.lifted) {
+                let _ = found.push(*d);
+            }
+        }
+        for (k, mine) in detections {
+            let near = match self.detectors.get(*k) {
+                Some(Detector::Lateral(d)) => Some(d.calibration().merge_distance_mm * 2.0),
+                Some(Detector::Surface(_)) => None,
+                None => continue,
+            };
+            for d in mine.iter().filter(|d| d.lifted) {
+                let seen = near.is_some_and(|near| {
+                    found.iter().any(|c| {
+                        let (dx, dy) = (c.x_mm - d.x_mm, c.y_mm - d.y_mm);
+                        dx * dx + dy * dy <= near * near
+                    })
+                });
+                if !seen {
+                    let _ = found.push(*d);
+                }
+            }
+        }
+        self.track(found, info, events, &mut stats);
+        stats
+    }
+
+    /// The merge and the tracker, for one step's detections.
+    fn track(
+        &mut self,
+        mut found: StepDetections,
+        info: FrameInfo,
+        events: &mut Events,
+        stats: &mut StepStats,
+    ) {
         let detections: &[Detection] = match &self.fusion {
             None => &found,
             Some(fusion) => {
@@ -248,7 +311,6 @@ impl<'a> Sensors<'a> {
             .tracker
             .update(detections, info.index, info.t_us, events);
         stats.frames = stats.frames.with_tracking(&t);
-        Ok(stats)
     }
 
     /// Sensor `k` (source order) was lost: the touches it saw last are

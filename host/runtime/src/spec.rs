@@ -38,6 +38,28 @@ impl std::str::FromStr for SourceSpec {
     }
 }
 
+/// A source of `omnisurf run`: frames, or a remote sensor node's
+/// detections (`zenoh:KEY[,options]`, feature `zenoh`, docs/zenoh.md).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RunSource {
+    /// Frames read here.
+    Frames(SourceSpec),
+    /// What follows `zenoh:`.
+    Zenoh(String),
+}
+
+impl std::str::FromStr for RunSource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split_once(':') {
+            Some(("zenoh", rest)) if !rest.is_empty() => Ok(Self::Zenoh(rest.into())),
+            _ => s.parse().map(Self::Frames).map_err(|_| {
+                format!("unknown source `{s}`: expected {SOURCE_FORMS} or zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client]")
+            }),
+        }
+    }
+}
+
 /// Where events go.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum SinkSpec {
@@ -154,6 +176,18 @@ mod tests {
             "sim:demo".parse::<SourceSpec>(),
             Ok(SourceSpec::Sim("demo".into()))
         );
+        assert_eq!(
+            "zenoh:omnisurf/wall/sensor/left".parse::<RunSource>(),
+            Ok(RunSource::Zenoh("omnisurf/wall/sensor/left".into()))
+        );
+        assert_eq!(
+            "sim:demo".parse::<RunSource>(),
+            Ok(RunSource::Frames(SourceSpec::Sim("demo".into())))
+        );
+        assert!("zenoh:"
+            .parse::<RunSource>()
+            .unwrap_err()
+            .contains("zenoh:KEYEXPR"));
         let err = "kinect:/dev/video0".parse::<SourceSpec>().unwrap_err();
         assert!(err.contains("replay:DIR"), "{err}");
         assert_eq!("jsonl:-".parse::<SinkSpec>(), Ok(SinkSpec::Jsonl(None)));

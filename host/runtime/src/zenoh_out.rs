@@ -18,6 +18,9 @@ use crate::jsonl::{status_object, touch_object, Status};
 pub struct ZenohOutputs {
     sinks: Vec<(Sink<Record>, Arc<LinkState>)>,
     seq: u64,
+    /// A fusing node's remote detection messages dropped so far (status
+    /// `"remote_dropped"`).
+    pub remote_dropped: u64,
 }
 
 impl ZenohOutputs {
@@ -46,23 +49,25 @@ impl ZenohOutputs {
     /// Queues a status (at the heartbeat rate), each link's with its own
     /// state: `"link_up"`, `"link_failures"` (sessions that failed to open
     /// and connections lost) and `"sink_dropped"` (records its queue or link
-    /// lost).
+    /// lost), and `"remote_dropped"` (a fusing node's detection messages
+    /// dropped: malformed, another version, unknown sensor or stale).
     pub fn status(&mut self, s: &Status) {
         if self.sinks.is_empty() {
             return;
         }
         for (sink, state) in &self.sinks {
             let extra = format!(
-                r#","link_up":{},"link_failures":{},"sink_dropped":{}"#,
+                r#","link_up":{},"link_failures":{},"sink_dropped":{},"remote_dropped":{}"#,
                 state.up(),
                 state.failures(),
-                sink.stats().dropped()
+                sink.stats().dropped(),
+                self.remote_dropped
             );
             let mut json = String::with_capacity(320);
             status_object(&mut json, self.seq, s, &extra);
             sink.push(Record {
                 topic: Topic::Status,
-                json,
+                payload: json.into_bytes(),
             });
         }
         self.seq += 1;
@@ -73,10 +78,13 @@ impl ZenohOutputs {
             for (sink, _) in rest {
                 sink.push(Record {
                     topic,
-                    json: json.clone(),
+                    payload: json.clone().into_bytes(),
                 });
             }
-            last.push(Record { topic, json });
+            last.push(Record {
+                topic,
+                payload: json.into_bytes(),
+            });
             self.seq += 1;
         }
     }

@@ -8,14 +8,21 @@ use omnisurf_runtime::outputs::{Gestures, Outputs};
 use omnisurf_runtime::progress;
 use omnisurf_runtime::run::{calibration_id, run as run_loop, RunOptions};
 use omnisurf_runtime::sensors::{load_calibrations, Sensors};
-use omnisurf_runtime::spec::{self, SinkSpec, SourceSpec};
+use omnisurf_runtime::spec::{self, RunSource, SinkSpec, SourceSpec};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// replay:DIR, fakenect:DIR or sim:SCENARIO (or from --board); one per
-    /// sensor, in the order of the calibrated sensors, to fuse several.
+    /// replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE, openni2:URI
+    /// (or from --board), or zenoh:KEYEXPR[,connect=...] (a sensor node's
+    /// detections, feature zenoh; docs/zenoh.md); one per sensor, in the
+    /// order of the calibrated sensors, to fuse several.
     #[arg(long, required_unless_present = "board")]
-    pub source: Vec<SourceSpec>,
+    pub source: Vec<RunSource>,
+    /// Be a sensor node: publish each frame's detections to
+    /// zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]
+    /// for a fusing node (feature zenoh; one calibrated sensor).
+    #[arg(long)]
+    pub publish: Option<String>,
     /// Calibration file (or from --board); several files' sensors are
     /// joined in order.
     #[arg(long, required_unless_present = "board")]
@@ -68,6 +75,7 @@ pub fn run(args: Args) -> Result<(), String> {
         display,
         gestures,
         gesture_map,
+        publish,
     } = args;
 
     let board = board
@@ -76,7 +84,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .transpose()?;
     let sources = match (source.is_empty(), &board) {
         (false, _) => source,
-        (true, Some(b)) => vec![b.source.clone()],
+        (true, Some(b)) => vec![RunSource::Frames(b.source.clone())],
         (true, None) => return Err("--source is required".into()),
     };
     let calibs = match (calib.is_empty(), &board) {
@@ -118,6 +126,39 @@ pub fn run(args: Args) -> Result<(), String> {
             .unwrap_or_default();
         outputs.gestures = Some(Gestures::new(map));
     }
+    let options = RunOptions {
+        strict,
+        calibration_id: calibration_id(&calibs[0]),
+    };
+    let remote: Vec<&String> = sources
+        .iter()
+        .filter_map(|s| match s {
+            RunSource::Zenoh(text) => Some(text),
+            RunSource::Frames(_) => None,
+        })
+        .collect();
+    if !remote.is_empty() {
+        if remote.len() != sources.len() {
+            return Err(
+                "--source zenoh: cannot be mixed with sources read here: run a sensor node for each camera (--publish)".into(),
+            );
+        }
+        if publish.is_some() {
+            return Err("--publish is for a sensor node, not for a fusing node".into());
+        }
+        return fusing(&remote, &mut sensors, outputs, options);
+    }
+    let sources: Vec<SourceSpec> = sources
+        .into_iter()
+        .filter_map(|s| match s {
+            RunSource::Frames(f) => Some(f),
+            RunSource::Zenoh(_) => None,
+        })
+        .collect();
+    let mut publisher = publish
+        .as_deref()
+        .map(|text| sensor_node(text, &sensors))
+        .transpose()?;
     let mut streams: Vec<Box<dyn FrameStream>> = Vec::new();
     let mut total = 0;
     for spec in &sources {
@@ -140,11 +181,21 @@ pub fn run(args: Args) -> Result<(), String> {
         });
     }
     outputs.progress = Some(progress::bar(total as u64, "frames"));
-    let options = RunOptions {
-        strict,
-        calibration_id: calibration_id(&calibs[0]),
-    };
-    let summary = run_loop(streams, &mut sensors, &mut outputs, options, |_, _, _| {})?;
+    let mut last = None;
+    let summary = run_loop(
+        streams,
+        &mut sensors,
+        &mut outputs,
+        options,
+        |s, info, _| {
+            if let Some(p) = publisher.as_mut() {
+                if last != Some(info) {
+                    p.publish(info, omnisurf_core::wire::Health::Ok, s.step_detections());
+                }
+            }
+            last = Some(info);
+        },
+    )?;
     if let Some(bar) = outputs.progress.take() {
         bar.finish_and_clear();
     }
@@ -155,9 +206,89 @@ pub fn run(args: Args) -> Result<(), String> {
     for (name, stats) in outputs.zenoh.close(std::time::Duration::from_secs(2)) {
         eprintln!("sink {name}: {stats:?}");
     }
+    if let Some(p) = publisher.take() {
+        let at = last.unwrap_or(omnisurf_core::io::FrameInfo { index: 0, t_us: 0 });
+        close_publisher(p, at, summary.frames);
+    }
     eprintln!(
         "{} frames ({} dropped), {} touches, {} events",
         summary.frames, summary.frames_dropped, summary.touches, summary.events
     );
     Ok(())
+}
+
+#[cfg(feature = "zenoh")]
+type Publisher = omnisurf_runtime::remote::SensorPublisher;
+#[cfg(not(feature = "zenoh"))]
+type Publisher = std::convert::Infallible;
+
+#[cfg(not(feature = "zenoh"))]
+const NO_ZENOH: &str = "this omnisurf was built without Zenoh: rebuild with `cargo build --release -p omnisurf --features zenoh` (docs/zenoh.md)";
+
+/// A sensor node's publisher for `--publish zenoh:...`.
+fn sensor_node(text: &str, sensors: &Sensors<'_>) -> Result<Publisher, String> {
+    let Some(rest) = text.strip_prefix("zenoh:") else {
+        return Err(format!(
+            "--publish {text}: expected zenoh:KEYEXPR[,options]"
+        ));
+    };
+    if sensors.len() != 1 {
+        return Err(format!(
+            "--publish: a sensor node runs one sensor, the calibration gives {}",
+            sensors.len()
+        ));
+    }
+    #[cfg(feature = "zenoh")]
+    return omnisurf_runtime::remote::SensorPublisher::open(rest, sensors.sensor(0).unwrap_or(0));
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = rest;
+        Err(NO_ZENOH.into())
+    }
+}
+
+#[cfg(feature = "zenoh")]
+fn close_publisher(p: Publisher, at: omnisurf_core::io::FrameInfo, frames: u64) {
+    let (up, failures) = p.link();
+    let (bytes, stats) = p.close(at, std::time::Duration::from_secs(2));
+    eprintln!(
+        "publish: {bytes} bytes in {} messages ({} B per frame), link up {up}, {failures} failures, {stats:?}",
+        frames + 1,
+        bytes / (frames + 1)
+    );
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn close_publisher(p: Publisher, _: omnisurf_core::io::FrameInfo, _: u64) {
+    match p {}
+}
+
+/// The fusing node: every source a sensor node's detections.
+#[cfg(feature = "zenoh")]
+fn fusing(
+    texts: &[&String],
+    sensors: &mut Sensors<'_>,
+    mut outputs: Outputs,
+    options: RunOptions,
+) -> Result<(), String> {
+    let specs = omnisurf_runtime::remote::specs(texts)?;
+    let summary =
+        omnisurf_runtime::remote::run_remote(&specs, sensors, &mut outputs, options, |_, _, _| {})?;
+    for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
+        eprintln!("sink {name}: {stats:?}");
+    }
+    for (name, stats) in outputs.zenoh.close(std::time::Duration::from_secs(2)) {
+        eprintln!("sink {name}: {stats:?}");
+    }
+    let (run, d) = (summary.run, summary.dropped);
+    eprintln!(
+        "{} steps, {} touches, {} events, {} sensors lost; messages dropped: {} malformed, {} of another version, {} from an unknown sensor, {} stale",
+        run.frames, run.touches, run.events, run.sources_lost, d.malformed, d.version, d.unknown_sensor, d.stale
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn fusing(_: &[&String], _: &mut Sensors<'_>, _: Outputs, _: RunOptions) -> Result<(), String> {
+    Err(NO_ZENOH.into())
 }
