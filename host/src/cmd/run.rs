@@ -190,7 +190,7 @@ pub fn run(args: Args) -> Result<(), String> {
         |s, info, _| {
             if let Some(p) = publisher.as_mut() {
                 if last != Some(info) {
-                    p.publish(info, omnisurf_core::wire::Health::Ok, s.step_detections());
+                    publish_step(p, info, s.step_detections());
                 }
             }
             last = Some(info);
@@ -256,6 +256,24 @@ fn close_publisher(p: Publisher, at: omnisurf_core::io::FrameInfo, frames: u64) 
         frames + 1,
         bytes / (frames + 1)
     );
+}
+
+#[cfg(feature = "zenoh")]
+fn publish_step(
+    p: &mut Publisher,
+    info: omnisurf_core::io::FrameInfo,
+    detections: &[omnisurf_core::tracker::Detection],
+) {
+    p.publish(info, omnisurf_core::wire::Health::Ok, detections);
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn publish_step(
+    p: &mut Publisher,
+    _: omnisurf_core::io::FrameInfo,
+    _: &[omnisurf_core::tracker::Detection],
+) {
+    match *p {}
 }
 
 #[cfg(not(feature = "zenoh"))]
