@@ -1,0 +1,248 @@
+//! Remote sensors on loopback, real processes and real Zenoh sessions: two
+//! sensor nodes (`--publish zenoh:...`) replaying the two-sensor array's
+//! recordings and one fusing node (`--source zenoh:...` twice) give the
+//! touches one process gives from the same recordings; a sensor node
+//! killed mid-touch is `lost`, its touches cancelled, within 200 ms.
+#![cfg(feature = "zenoh")]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use omnisurf_calib::calib_file::{CalibrationFile, SensorCalibration, VERSION};
+use omnisurf_calib::calibrate::calibrate_lateral;
+use omnisurf_runtime::scenarios;
+use omnisurf_sim::scenario::{self as sim, crossings};
+use omnisurf_sim::SensorArray;
+use serde_json::Value;
+
+mod common;
+use common::ok;
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Calibrates each sensor of the two-sensor array from its own session (as
+/// `omnisurf eval fusion` does) and records `n` hand-overs as each sees
+/// them: (one file per sensor, the wall's file, the recordings).
+fn wall(dir: &Path, n: usize) -> (Vec<PathBuf>, PathBuf, Vec<PathBuf>) {
+    let array = SensorArray::two();
+    let mut sensors = Vec::new();
+    let mut files = Vec::new();
+    for (k, rig) in array.sensors.iter().enumerate() {
+        let name = format!("calibration-{}", rig.name);
+        let mut session = scenarios::from_sim(&name, sim::calibration(rig, 5 + k as u64));
+        let options = session.calibration_options();
+        let unit = session.frames.camera().depth_unit_mm;
+        let (calib, plane, report) =
+            calibrate_lateral(session.frames.as_mut(), &session.targets, &options).unwrap();
+        let sensor = SensorCalibration::from_core(
+            k as u8,
+            unit,
+            &calib,
+            plane,
+            report.homography_rms_px,
+            report.targets_used as u32,
+        );
+        let path = dir.join(format!("sensor-{k}.toml"));
+        CalibrationFile {
+            version: VERSION,
+            sensor: vec![sensor.clone()],
+        }
+        .save(&path)
+        .unwrap();
+        files.push(path);
+        sensors.push(sensor);
+    }
+    let both = dir.join("wall.toml");
+    CalibrationFile {
+        version: VERSION,
+        sensor: sensors,
+    }
+    .save(&both)
+    .unwrap();
+    let script = crossings(&array, n, 17);
+    let mut recordings = Vec::new();
+    for (k, rig) in array.sensors.iter().enumerate() {
+        let seen = script.seen_by(rig, k as u8);
+        let rec = dir.join(format!("rec-{k}"));
+        scenarios::write(&scenarios::from_sim(&seen.name.clone(), seen), &rec).unwrap();
+        recordings.push(rec);
+    }
+    (files, both, recordings)
+}
+
+fn omnisurf() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+}
+
+/// The fusing node, listening on `port`, its JSONL on stdout.
+fn fusing_node(wall: &Path, port: u16) -> Child {
+    let mut cmd = omnisurf();
+    cmd.arg("run");
+    for name in ["left", "right"] {
+        cmd.arg("--source").arg(format!(
+            "zenoh:test/wall/sensor/{name},listen=tcp/127.0.0.1:{port}"
+        ));
+    }
+    cmd.arg("--calib")
+        .arg(wall)
+        .args(["--sink", "jsonl:-"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// A sensor node replaying `rec` at its own pace, publishing to `port`.
+fn sensor_node(rec: &Path, calib: &Path, name: &str, port: u16) -> Child {
+    omnisurf()
+        .arg("run")
+        .arg("--source")
+        .arg(format!("replay:{}", rec.display()))
+        .arg("--calib")
+        .arg(calib)
+        .arg("--realtime")
+        .arg("--publish")
+        .arg(format!(
+            "zenoh:test/wall/sensor/{name},connect=tcp/127.0.0.1:{port},wait=10000"
+        ))
+        .args(["--sink", "jsonl:/dev/null"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn touches(jsonl: &str) -> Vec<Value> {
+    jsonl
+        .lines()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+        .filter(|v| v["kind"] == "touch")
+        .collect()
+}
+
+fn count(events: &[Value], phase: &str) -> usize {
+    events.iter().filter(|e| e["phase"] == phase).count()
+}
+
+#[test]
+fn two_sensor_nodes_and_a_fusing_node_give_the_touches_of_one_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, both, recs) = wall(dir.path(), 3);
+    let one = dir.path().join("one.jsonl");
+    ok(&[
+        "run",
+        "--source",
+        &format!("replay:{}", recs[0].display()),
+        "--source",
+        &format!("replay:{}", recs[1].display()),
+        "--calib",
+        both.to_str().unwrap(),
+        "--sink",
+        &format!("jsonl:{}", one.display()),
+    ]);
+    let one = touches(&std::fs::read_to_string(&one).unwrap());
+    assert!(count(&one, "start") >= 3, "{one:?}");
+
+    let port = free_port();
+    let fusing = fusing_node(&both, port);
+    let left = sensor_node(&recs[0], &files[0], "left", port);
+    let right = sensor_node(&recs[1], &files[1], "right", port);
+    for node in [left, right] {
+        let out = node.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "sensor node: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let out = fusing.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "fusing node: {stderr}");
+    let remote = touches(&String::from_utf8_lossy(&out.stdout));
+    assert!(
+        stderr.contains("0 malformed, 0 of another version, 0 from an unknown sensor, 0 stale"),
+        "{stderr}"
+    );
+
+    for phase in ["start", "end", "cancel"] {
+        assert_eq!(count(&remote, phase), count(&one, phase), "{phase} events");
+    }
+    // Every touch once (no duplicates), on the same frames, within 0.5 mm.
+    assert_eq!(remote.len(), one.len(), "touch events");
+    for (r, o) in remote.iter().zip(&one) {
+        for field in ["id", "phase", "frame", "sensor"] {
+            assert_eq!(r[field], o[field], "{field}: {r} vs {o}");
+        }
+        for field in ["x_mm", "y_mm"] {
+            let d = (r[field].as_f64().unwrap() - o[field].as_f64().unwrap()).abs();
+            assert!(d <= 0.5, "{field} {d} mm apart: {r} vs {o}");
+        }
+    }
+}
+
+#[test]
+fn a_sensor_node_killed_mid_touch_is_lost_and_its_touches_cancelled_within_200_ms() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, both, recs) = wall(dir.path(), 3);
+    let port = free_port();
+    let mut fusing = fusing_node(&both, port);
+    let (tx, lines) = mpsc::channel();
+    let stdout = fusing.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            let v: Value = serde_json::from_str(&line).unwrap();
+            if tx.send((Instant::now(), v)).is_err() {
+                break;
+            }
+        }
+    });
+    let mut nodes = vec![
+        sensor_node(&recs[0], &files[0], "left", port),
+        sensor_node(&recs[1], &files[1], "right", port),
+    ];
+    // The first touch's sensor node is killed while the touch is down.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let (id, sensor) = loop {
+        let (_, v) = lines.recv_timeout(deadline - Instant::now()).unwrap();
+        if v["kind"] == "touch" && v["phase"] == "start" {
+            break (v["id"].clone(), v["sensor"].as_u64().unwrap() as usize);
+        }
+    };
+    let killed = Instant::now();
+    nodes[sensor].kill().unwrap();
+    let (mut cancelled, mut lost) = (None, None);
+    while cancelled.is_none() || lost.is_none() {
+        let (at, v) = lines.recv_timeout(Duration::from_secs(5)).unwrap();
+        if v["kind"] == "touch" && v["id"] == id && v["phase"] != "move" {
+            assert_eq!(v["phase"], "cancel", "the touch ended otherwise: {v}");
+            cancelled.get_or_insert(at);
+        }
+        if v["kind"] == "status" && v["sensor"] == sensor as u64 && v["health"] == "lost" {
+            lost.get_or_insert(at);
+        }
+    }
+    for (what, at) in [("cancel", cancelled), ("lost", lost)] {
+        let after = at.unwrap().duration_since(killed);
+        assert!(
+            after <= Duration::from_millis(200),
+            "{what} {after:?} after the kill"
+        );
+    }
+    for mut node in nodes {
+        let _ = node.kill();
+        let _ = node.wait();
+    }
+    let _ = fusing.kill();
+    let _ = fusing.wait();
+}
