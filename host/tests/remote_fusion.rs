@@ -2,7 +2,8 @@
 //! sensor nodes (`--publish zenoh:...`) replaying the two-sensor array's
 //! recordings and one fusing node (`--source zenoh:...` twice) give the
 //! touches one process gives from the same recordings; a sensor node
-//! killed mid-touch is `lost`, its touches cancelled, within 200 ms.
+//! killed mid-touch is `lost`, its touches cancelled, within 200 ms, and
+//! `ok` again once restarted.
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -191,7 +192,7 @@ fn two_sensor_nodes_and_a_fusing_node_give_the_touches_of_one_process() {
 }
 
 #[test]
-fn a_sensor_node_killed_mid_touch_is_lost_and_its_touches_cancelled_within_200_ms() {
+fn a_sensor_node_killed_mid_touch_is_lost_within_200_ms_and_back_when_restarted() {
     let dir = tempfile::tempdir().unwrap();
     let (files, both, recs) = wall(dir.path(), 3);
     let port = free_port();
@@ -238,6 +239,16 @@ fn a_sensor_node_killed_mid_touch_is_lost_and_its_touches_cancelled_within_200_m
             after <= Duration::from_millis(200),
             "{what} {after:?} after the kill"
         );
+    }
+    // Restarted, the node's first message brings its sensor back.
+    let name = ["left", "right"][sensor];
+    nodes.push(sensor_node(&recs[sensor], &files[sensor], name, port));
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let (_, v) = lines.recv_timeout(deadline - Instant::now()).unwrap();
+        if v["kind"] == "status" && v["sensor"] == sensor as u64 && v["health"] == "ok" {
+            break;
+        }
     }
     for mut node in nodes {
         let _ = node.kill();
