@@ -8,9 +8,31 @@ use zenoh::{Config, Session, Wait};
 
 use crate::{Error, Mode, ZenohSpec};
 
-/// The configuration of a session for `spec`.
+/// The configuration of a session for `spec`: from its `config=` file if
+/// it has one (what the spec gives as well on top), else omnisurf's.
 pub fn zenoh_config(spec: &ZenohSpec) -> Result<Config, Error> {
-    config_for(spec.mode, &spec.connect, &spec.listen)
+    let Some(path) = &spec.config else {
+        return config_for(spec.mode, &spec.connect, &spec.listen);
+    };
+    let mut config =
+        Config::from_file(path).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
+    let json = |v: &[String]| serde_json::to_string(v).map_err(|e| Error::Config(e.to_string()));
+    let mut settings = Vec::new();
+    if spec.mode_given {
+        settings.push(("mode", format!("\"{}\"", spec.mode.as_str())));
+    }
+    if !spec.connect.is_empty() {
+        settings.push(("connect/endpoints", json(&spec.connect)?));
+    }
+    if !spec.listen.is_empty() {
+        settings.push(("listen/endpoints", json(&spec.listen)?));
+    }
+    for (key, value) in &settings {
+        config
+            .insert_json5(key, value)
+            .map_err(|e| Error::Config(format!("{key} = {value}: {e}")))?;
+    }
+    Ok(config)
 }
 
 /// The configuration of a session in `mode` with these endpoints (shared by
@@ -79,5 +101,34 @@ mod tests {
             serde_json::from_str(&config.get_json("listen/endpoints").unwrap()).unwrap();
         assert!(listen.is_empty());
         assert!(zenoh_config(&ZenohSpec::parse("a,connect=nonsense").unwrap()).is_err());
+    }
+
+    #[test]
+    fn a_config_file_is_the_base_and_the_spec_goes_on_top() {
+        let dir =
+            std::env::temp_dir().join(format!("omnisurf-zenoh-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("zenoh.json5");
+        std::fs::write(
+            &file,
+            r#"{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:7447"] } }"#,
+        )
+        .unwrap();
+        let text = format!("a,config={}", file.display());
+        let config = zenoh_config(&ZenohSpec::parse(&text).unwrap()).unwrap();
+        assert_eq!(config.get_json("mode").unwrap(), "\"client\"");
+        let text = format!(
+            "a,config={},connect=tcp/127.0.0.1:9,mode=peer",
+            file.display()
+        );
+        let config = zenoh_config(&ZenohSpec::parse(&text).unwrap()).unwrap();
+        assert_eq!(config.get_json("mode").unwrap(), "\"peer\"");
+        let connect: Vec<String> =
+            serde_json::from_str(&config.get_json("connect/endpoints").unwrap()).unwrap();
+        assert_eq!(connect, ["tcp/127.0.0.1:9"]);
+        let missing = ZenohSpec::parse("a,config=/nonexistent/zenoh.json5").unwrap();
+        let err = zenoh_config(&missing).unwrap_err().to_string();
+        assert!(err.contains("/nonexistent/zenoh.json5"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

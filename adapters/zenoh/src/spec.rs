@@ -1,6 +1,7 @@
-//! The `zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]`
+//! The `zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS][,config=FILE]`
 //! form of `--sink` (and of `--publish` and `--source`).
 
+use std::path::PathBuf;
 use std::time::Duration;
 
 use zenoh::key_expr::OwnedKeyExpr;
@@ -39,6 +40,13 @@ pub struct ZenohSpec {
     pub listen: Vec<String>,
     /// Peer or client.
     pub mode: Mode,
+    /// Whether `mode=` was given (with a `config=` file, the file's mode
+    /// stands unless it was).
+    pub mode_given: bool,
+    /// A Zenoh configuration file (TLS, access control...): the session
+    /// starts from it instead of omnisurf's defaults; `connect=`, `listen=`
+    /// and `mode=` given as well override it.
+    pub config: Option<PathBuf>,
     /// How long to wait, once the session is open, for a subscriber to
     /// match before the first record is sent (so a replay's first touches
     /// are not published to nobody); 0 (the default) does not wait.
@@ -70,14 +78,17 @@ impl ZenohSpec {
             connect: Vec::new(),
             listen: Vec::new(),
             mode: Mode::Peer,
+            mode_given: false,
+            config: None,
             wait: Duration::ZERO,
         };
         for part in parts {
             match part.trim().split_once('=') {
                 Some(("connect", e)) if !e.is_empty() => spec.connect.push(e.to_owned()),
                 Some(("listen", e)) if !e.is_empty() => spec.listen.push(e.to_owned()),
-                Some(("mode", "peer")) => spec.mode = Mode::Peer,
-                Some(("mode", "client")) => spec.mode = Mode::Client,
+                Some(("mode", "peer")) => (spec.mode, spec.mode_given) = (Mode::Peer, true),
+                Some(("mode", "client")) => (spec.mode, spec.mode_given) = (Mode::Client, true),
+                Some(("config", f)) if !f.is_empty() => spec.config = Some(f.into()),
                 Some(("wait", ms)) => {
                     let ms: u64 = ms
                         .parse()
@@ -86,12 +97,12 @@ impl ZenohSpec {
                 }
                 _ => {
                     return Err(Error::Spec(format!(
-                        "unknown option `{part}` in `zenoh:{text}`: expected connect=ENDPOINT, listen=ENDPOINT, mode=peer|client or wait=MS"
+                        "unknown option `{part}` in `zenoh:{text}`: expected connect=ENDPOINT, listen=ENDPOINT, mode=peer|client, wait=MS or config=FILE"
                     )))
                 }
             }
         }
-        if spec.mode == Mode::Client && spec.connect.is_empty() {
+        if spec.mode == Mode::Client && spec.connect.is_empty() && spec.config.is_none() {
             return Err(Error::Spec(format!(
                 "`zenoh:{text}`: mode=client needs connect=ENDPOINT (the router)"
             )));
@@ -127,6 +138,9 @@ mod tests {
         assert_eq!(s.mode, Mode::Client);
         assert_eq!(s.wait, Duration::from_millis(500));
         assert_eq!(s.below("touches"), "omnisurf/wall/touches");
+        let s = ZenohSpec::parse("a,config=/etc/zenoh.json5").unwrap();
+        assert_eq!(s.config, Some(PathBuf::from("/etc/zenoh.json5")));
+        assert!(!s.mode_given);
     }
 
     #[test]

@@ -23,6 +23,11 @@ pub struct Args {
     /// for a fusing node (feature zenoh; one calibrated sensor).
     #[arg(long)]
     pub publish: Option<String>,
+    /// A Zenoh configuration file (TLS, access control; docs/zenoh.md) for
+    /// every zenoh: sink, source and --publish: `,config=FILE` added to each
+    /// that has none.
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
     /// Calibration file (or from --board); several files' sensors are
     /// joined in order.
     #[arg(long, required_unless_present = "board")]
@@ -76,6 +81,7 @@ pub fn run(args: Args) -> Result<(), String> {
         gestures,
         gesture_map,
         publish,
+        zenoh_config,
     } = args;
 
     let board = board
@@ -97,6 +103,25 @@ pub fn run(args: Args) -> Result<(), String> {
         (true, Some(b)) => b.sinks.clone(),
         (true, None) => vec![SinkSpec::Jsonl(None)],
     };
+    let with_config = |text: String| match &zenoh_config {
+        Some(file) if !text.contains(",config=") => format!("{text},config={}", file.display()),
+        _ => text,
+    };
+    let sink: Vec<SinkSpec> = sink
+        .into_iter()
+        .map(|s| match s {
+            SinkSpec::Zenoh(text) => SinkSpec::Zenoh(with_config(text)),
+            other => other,
+        })
+        .collect();
+    let sources: Vec<RunSource> = sources
+        .into_iter()
+        .map(|s| match s {
+            RunSource::Zenoh(text) => RunSource::Zenoh(with_config(text)),
+            other => other,
+        })
+        .collect();
+    let publish = publish.map(with_config);
     let display = match (display, &board) {
         (Some(d), _) => spec::size(&d)?,
         (None, Some(b)) => b.display,
