@@ -7,7 +7,9 @@
 //! stamp and those within [`STEP_WINDOW_US`] of it, as the one-process loop
 //! joins frames. A sensor is lost when its liveliness token goes or it is
 //! silent for [`STALL_TIMEOUT`] (its touches are cancelled, status `lost`),
-//! and back with its next message.
+//! and back with its next message. Heartbeats go out at 10 Hz of the
+//! sensors' time and a JSONL status line per sensor every second, as in
+//! one process.
 
 use std::collections::VecDeque;
 use std::sync::mpsc::{self, RecvTimeoutError};
@@ -25,7 +27,7 @@ use omnisurf_zenoh::{LinkState, Record, Topic, ZenohSpec};
 
 use crate::jsonl::Status;
 use crate::outputs::{Outputs, HEARTBEAT_INTERVAL_US};
-use crate::run::{RunOptions, RunSummary, STALL_TIMEOUT, STEP_WINDOW_US};
+use crate::run::{RunOptions, RunSummary, STALL_TIMEOUT, STATUS_INTERVAL_US, STEP_WINDOW_US};
 use crate::sensors::{Events, Sensors};
 
 /// How long a fusing node waits at its start for a sensor it has not heard
@@ -174,6 +176,7 @@ pub fn run_remote(
         last: FrameInfo { index: 0, t_us: 0 },
         heartbeat_at: None,
         heartbeat_wall: started,
+        status_at: None,
     };
     loop {
         match rx.recv_timeout(Duration::from_millis(10)) {
@@ -205,6 +208,8 @@ struct Fusing<'a, 's> {
     last: FrameInfo,
     heartbeat_at: Option<u64>,
     heartbeat_wall: Instant,
+    /// Frame time of the last JSONL status lines.
+    status_at: Option<u64>,
 }
 
 fn io(e: std::io::Error) -> String {
@@ -374,6 +379,16 @@ impl Fusing<'_, '_> {
         {
             self.heartbeats(info);
             self.heartbeat_at = Some(info.t_us);
+        }
+        if self
+            .status_at
+            .is_none_or(|t| info.t_us >= t + STATUS_INTERVAL_US || info.t_us < t)
+        {
+            for r in &self.remotes {
+                let status = self.status_of(r, info);
+                self.out.status(&status).map_err(io)?;
+            }
+            self.status_at = Some(info.t_us);
         }
         on_step(self.sensors, info, &self.events);
         Ok(true)

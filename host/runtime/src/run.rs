@@ -24,7 +24,7 @@ use crate::sensors::{Events, Sensors};
 use omnisurf_frames::{FrameStream, Next};
 
 /// JSONL status lines, every second of frame time.
-const STATUS_INTERVAL_US: u64 = 1_000_000;
+pub const STATUS_INTERVAL_US: u64 = 1_000_000;
 /// One entry per source, without a heap allocation per time step.
 type PerSource<T> = heapless::Vec<T, MAX_SENSORS>;
 /// Frames of different sensors this close in time are one step (half a
