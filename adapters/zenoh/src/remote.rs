@@ -17,8 +17,8 @@ use crate::{session, Error, ZenohSpec};
 pub enum Remote {
     /// A detection message's bytes (not yet decoded).
     Message(Vec<u8>),
-    /// Its sensor node's liveliness token appeared (`true`) or went.
-    Alive(bool),
+    /// Its sensor node's liveliness token went (the node died or left).
+    Gone,
 }
 
 /// The open subscriptions; dropping it closes them.
@@ -48,14 +48,13 @@ impl Subscriptions {
                 .map_err(|e| Error::Open(format!("{key}: {e}")))?;
             let alive = spec.below("alive");
             let to = tx.clone();
-            // With history, a token already there is reported at once.
             let liveliness = session
                 .liveliness()
                 .declare_subscriber(alive.as_str())
-                .history(true)
                 .callback(move |sample| {
-                    let up = sample.kind() == SampleKind::Put;
-                    let _ = to.send((k, Remote::Alive(up)));
+                    if sample.kind() == SampleKind::Delete {
+                        let _ = to.send((k, Remote::Gone));
+                    }
                 })
                 .wait()
                 .map_err(|e| Error::Open(format!("{alive}: {e}")))?;

@@ -240,14 +240,13 @@ impl Fusing<'_, '_> {
                 d.stale += after.stale - before.stale;
                 self.out.zenoh.remote_dropped = d.total();
             }
-            Remote::Alive(false) => {
+            Remote::Gone => {
                 // A node that ended closes its session after its last message.
                 let ending = r.queue.back().is_some_and(|m| m.health == Health::Ended);
                 if r.health == Health::Ok && !ending {
                     self.lost(k)?;
                 }
             }
-            Remote::Alive(true) => {}
         }
         Ok(())
     }
