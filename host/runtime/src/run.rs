@@ -24,12 +24,12 @@ use crate::sensors::{Events, Sensors};
 use omnisurf_frames::{FrameStream, Next};
 
 /// JSONL status lines, every second of frame time.
-const STATUS_INTERVAL_US: u64 = 1_000_000;
+pub const STATUS_INTERVAL_US: u64 = 1_000_000;
 /// One entry per source, without a heap allocation per time step.
 type PerSource<T> = heapless::Vec<T, MAX_SENSORS>;
 /// Frames of different sensors this close in time are one step (half a
 /// frame at 30 fps).
-const STEP_WINDOW_US: u64 = 16_667;
+pub const STEP_WINDOW_US: u64 = 16_667;
 /// How long a step waits for a live sensor whose frame is late.
 const STEP_WAIT: Duration = Duration::from_millis(40);
 /// A live source silent this long is reported lost and its touches cancelled.
