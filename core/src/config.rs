@@ -26,6 +26,12 @@ pub const MAX_SENSORS: usize = 4;
 /// 30 fps, and with four it started after its finger had left, or not at
 /// all (`eval robustness`: 3-frame taps missed on most lateral rigs).
 pub const DWELL_FRAMES: u8 = 3;
+/// The surface method's dwell, one frame longer: its detector, judging a
+/// fingertip's height over a noisy surface, calls a hover a touch for a
+/// few frames more often than the lateral one sees a finger in its zone,
+/// and a fourth frame filters those (eval robustness seed 33, surface
+/// rigs: touch-episode F1 median 0.46–0.75 with three, 0.55–0.97 with four).
+pub const SURFACE_DWELL_FRAMES: u8 = 4;
 /// Frames a lost touch coasts on its prediction before its `end` (TR-459: ~5).
 pub const COAST_FRAMES: u8 = 5;
 

@@ -89,7 +89,10 @@ impl Default for SurfaceOptions {
             model: ModelChoice::BSpline,
             stride: 2,
             thresholds: SurfaceThresholds::default(),
-            tracker: TrackerConfig::default(),
+            tracker: TrackerConfig {
+                dwell_frames: omnisurf_core::config::SURFACE_DWELL_FRAMES,
+                ..TrackerConfig::default()
+            },
             workspace_uv: None,
             workspace_margin_mm: 100.0,
             region_picture: None,
@@ -104,6 +107,10 @@ pub struct SurfaceReport {
     pub valid_pixels: usize,
     /// The B-spline fit (always made: it also checks the surface is smooth).
     pub fit_rms_mm: f64,
+    /// Its parts at and below the scale of the control grid's knot spans, mm.
+    pub fit_coarse_mm: f64,
+    /// See `fit_coarse_mm`.
+    pub fit_fine_mm: f64,
     /// Largest fit error, mm.
     pub fit_max_mm: f64,
     /// Control grid side.
@@ -148,8 +155,10 @@ impl std::fmt::Display for SurfaceReport {
         )?;
         writeln!(
             f,
-            "surface fit: RMS {:.2} mm, max {:.2} mm, {g}x{g} control points, {} of {} samples ({} valid pixels)",
-            self.fit_rms_mm, self.fit_max_mm, self.fit_samples.0, self.fit_samples.1, self.valid_pixels,
+            "surface fit: RMS {:.2} mm ({:.2} at the knot spans' scale, {:.2} finer), max {:.2} mm, \
+             {g}x{g} control points, {} of {} samples ({} valid pixels)",
+            self.fit_rms_mm, self.fit_coarse_mm, self.fit_fine_mm, self.fit_max_mm,
+            self.fit_samples.0, self.fit_samples.1, self.valid_pixels,
             g = self.fit_grid
         )?;
         writeln!(
@@ -410,6 +419,9 @@ pub fn calibrate_surface(
             .fit
             .max_rms_mm
             .max(f64::from(FIT_NOISE_SHARE * noise.sigma_mm(typical))),
+        // A frame's noise bounds the pattern finer than any grid: the
+        // sensor's own, which the band's bottom clears (below).
+        max_fine_rms_mm: f64::from(noise.sigma_mm(typical)),
         ..options.fit
     };
     let fitted: SurfaceFit =
@@ -585,6 +597,8 @@ pub fn calibrate_surface(
     let report = SurfaceReport {
         valid_pixels: valid,
         fit_rms_mm: fitted.rms_mm,
+        fit_coarse_mm: fitted.coarse_rms_mm,
+        fit_fine_mm: fitted.fine_rms_mm,
         fit_max_mm: fitted.max_mm,
         fit_grid: fitted.grid,
         fit_samples: (fitted.samples_used, fitted.samples_given),
