@@ -41,6 +41,12 @@ pub struct FitOptions {
     pub outlier_rms: f64,
     /// Weight of the smoothness penalty relative to the data.
     pub smoothing: f64,
+    /// When the largest grid misses E, the fit is still taken if its error
+    /// at the scale of that grid's knot spans is within E and the error
+    /// finer than the spans is within this (mm): such fine error no grid
+    /// follows, it is the sensor's own fixed pattern, and the band's bottom
+    /// clears it. At most E unless the caller knows the sensor's noise.
+    pub max_fine_rms_mm: f64,
 }
 
 impl Default for FitOptions {
@@ -51,6 +57,7 @@ impl Default for FitOptions {
             max_error_mm: 3.0,
             outlier_rms: 4.0,
             smoothing: 1e-4,
+            max_fine_rms_mm: 1.5,
         }
     }
 }
@@ -62,6 +69,12 @@ pub struct SurfaceFit {
     pub surface: BSplineSurface,
     /// RMS distance (height) of the kept samples from the surface, mm.
     pub rms_mm: f64,
+    /// The part of it at the scale of the grid's knot spans: the RMS of the
+    /// mean error of each span's cell, mm (`rms² = coarse² + fine²`).
+    pub coarse_rms_mm: f64,
+    /// The part finer than a knot span (each sample's error about its
+    /// cell's mean), mm.
+    pub fine_rms_mm: f64,
     /// Largest |height error| over the kept samples, mm.
     pub max_mm: f64,
     /// Control grid side.
@@ -88,10 +101,16 @@ pub enum SurfaceFitError {
     NotReached {
         /// RMS at the largest grid, mm.
         rms_mm: f64,
+        /// Its part at the scale of the knot spans, mm.
+        coarse_rms_mm: f64,
+        /// Its part finer than the spans, mm.
+        fine_rms_mm: f64,
         /// The grid side tried last.
         grid: usize,
         /// E, mm.
         target_mm: f64,
+        /// The bound of the finer part, mm.
+        fine_target_mm: f64,
     },
     /// The core refused the result (should not happen: names the field).
     Core(SurfaceError),
@@ -107,12 +126,18 @@ impl std::fmt::Display for SurfaceFitError {
             Self::Degenerate => write!(f, "the surface samples span no area"),
             Self::NotReached {
                 rms_mm,
+                coarse_rms_mm,
+                fine_rms_mm,
                 grid,
                 target_mm,
+                fine_target_mm,
             } => write!(
                 f,
                 "the fit reaches {rms_mm:.2} mm RMS with {grid}x{grid} control points, \
-                 above E = {target_mm:.2} mm (raise --max-rms or the grid, or average more frames)"
+                 above E = {target_mm:.2} mm ({coarse_rms_mm:.2} mm at the scale of the knot spans, \
+                 {fine_rms_mm:.2} mm finer, where {fine_target_mm:.2} mm would be the sensor's own \
+                 pattern): the surface is not smooth at this grid or the view holds more than it \
+                 (raise --max-rms or the grid, or average more frames)"
             ),
             Self::Core(e) => write!(f, "{e}"),
         }
@@ -256,6 +281,40 @@ fn to_core(d: &Domain, n: usize, z: &DVector<f64>) -> Result<BSplineSurface, Sur
         .map_err(SurfaceFitError::Core)
 }
 
+/// The RMS error's parts (`coarse`, `fine`) at and below the scale of an
+/// `n` x `n` grid's knot spans: the kept samples are binned into one cell
+/// per span, and each cell's mean error is the coarse part of its samples'.
+fn scale_parts(
+    r: &[f64],
+    keep: &[bool],
+    d: &Domain,
+    samples: &[Vector3<f64>],
+    n: usize,
+) -> (f64, f64) {
+    let spans = n.saturating_sub(DEGREE).max(1);
+    let cell = |p: &Vector3<f64>| {
+        let (u, v) = d.params(p);
+        let at = |t: f64| ((t * spans as f64).floor().max(0.0) as usize).min(spans - 1);
+        at(u) * spans + at(v)
+    };
+    let mut sums = vec![(0.0f64, 0usize); spans * spans];
+    for ((&e, p), _) in r.iter().zip(samples).zip(keep).filter(|(_, &k)| k) {
+        if let Some(c) = sums.get_mut(cell(p)) {
+            c.0 += e;
+            c.1 += 1;
+        }
+    }
+    let (mut coarse, mut fine, mut m) = (0.0, 0.0, 0usize);
+    for ((&e, p), _) in r.iter().zip(samples).zip(keep).filter(|(_, &k)| k) {
+        let mean = sums.get(cell(p)).map_or(0.0, |c| c.0 / c.1.max(1) as f64);
+        coarse += mean * mean;
+        fine += (e - mean) * (e - mean);
+        m += 1;
+    }
+    let m = m.max(1) as f64;
+    ((coarse / m).sqrt(), (fine / m).sqrt())
+}
+
 fn rms_max(r: &[f64], keep: &[bool]) -> (f64, f64, usize) {
     let (mut s2, mut max, mut n) = (0.0, 0.0f64, 0usize);
     for (&e, _) in r.iter().zip(keep).filter(|(_, &k)| k) {
@@ -276,7 +335,8 @@ fn grid_sides(max: usize) -> impl Iterator<Item = usize> {
 /// Fits a bicubic B-spline to surface-frame `samples` (mm), growing the
 /// control grid until the RMS error is within `options.max_rms_mm` and the
 /// largest within `options.max_error_mm` (else the largest grid whose RMS
-/// is within E; an error if none is).
+/// is within E, or whose error at its knot spans' scale is within E and
+/// finer error within `options.max_fine_rms_mm`; an error if none is).
 pub fn fit_surface(
     samples: &[Vector3<f64>],
     options: &FitOptions,
@@ -336,9 +396,12 @@ pub fn fit_surface(
         let surface = to_core(&d, n, &z)?;
         let r = residuals(&surface, &d, &finite);
         let (rms, max, used) = rms_max(&r, &keep);
+        let (coarse, fine) = scale_parts(&r, &keep, &d, &finite, n);
         let fit = SurfaceFit {
             surface,
             rms_mm: rms,
+            coarse_rms_mm: coarse,
+            fine_rms_mm: fine,
             max_mm: max,
             grid: n,
             samples_used: used,
@@ -352,12 +415,17 @@ pub fn fit_surface(
         }
         last = Some(fit);
     }
+    let fine_target = options.max_fine_rms_mm.max(options.max_rms_mm);
     match last {
         Some(f) if f.rms_mm <= options.max_rms_mm => Ok(f),
+        Some(f) if f.coarse_rms_mm <= options.max_rms_mm && f.fine_rms_mm <= fine_target => Ok(f),
         Some(f) => Err(SurfaceFitError::NotReached {
             rms_mm: f.rms_mm,
+            coarse_rms_mm: f.coarse_rms_mm,
+            fine_rms_mm: f.fine_rms_mm,
             grid: f.grid,
             target_mm: options.max_rms_mm,
+            fine_target_mm: fine_target,
         }),
         None => Err(SurfaceFitError::Degenerate),
     }
@@ -433,6 +501,24 @@ mod tests {
             "{err}"
         );
         assert!(err.to_string().contains("above E = 1.50 mm"), "{err}");
+        // The same roughness at a sensor's level of noise: finer than any
+        // grid, taken when the caller says the sensor reads that much.
+        let sensor = FitOptions {
+            max_fine_rms_mm: 8.0,
+            ..FitOptions::default()
+        };
+        let fit = fit_surface(&rough, &sensor).unwrap();
+        assert!(
+            fit.rms_mm > 1.5 && fit.coarse_rms_mm <= 1.5 && fit.fine_rms_mm <= 8.0,
+            "{fit:?}"
+        );
+        // but not where the sensor reads less than that roughness.
+        let quieter = FitOptions {
+            max_fine_rms_mm: 4.0,
+            ..FitOptions::default()
+        };
+        let err = fit_surface(&rough, &quieter).unwrap_err();
+        assert!(err.to_string().contains("4.00 mm would be"), "{err}");
         assert!(matches!(
             fit_surface(&samples[..10], &FitOptions::default()),
             Err(SurfaceFitError::TooFewSamples { got: 10, .. })
