@@ -8,7 +8,6 @@ pub mod bspline_fit;
 pub mod calib_file;
 pub mod calibrate;
 pub mod calibrate_surface;
-pub mod calibration_file_of;
 pub mod error;
 pub mod fit;
 pub mod sample_mask;

@@ -585,7 +585,8 @@ impl FitJob {
             workspace_vertices: report.workspace_vertices,
             plane: [report.plane_samples, report.plane_inliers],
         };
-        let file = omnisurf_calib::calibration_file_of::lateral_file(&calib, plane, &report, unit);
+        let file =
+            omnisurf_calib::calib_file::CalibrationFile::of_lateral(&calib, plane, &report, unit);
         Ok((file, view))
     }
 }

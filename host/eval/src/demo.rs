@@ -10,7 +10,7 @@ use omnisurf_core::event::TouchEvent;
 use omnisurf_replay::Recording;
 
 use crate::eval::tracks_picture;
-use omnisurf_calib::calib_file::{CalibrationFile, SensorCalibration, VERSION};
+use omnisurf_calib::calib_file::CalibrationFile;
 use omnisurf_calib::calibrate::calibrate_lateral;
 use omnisurf_frames::Frames;
 use omnisurf_frames::Sequential;
@@ -44,20 +44,9 @@ pub fn demo(out: &Path) -> Result<(), String> {
         report.plane_inliers, report.plane_samples, report.targets_used, report.homography_rms_px
     );
     let calib_path = out.join("calib.toml");
-    let sensor = SensorCalibration::from_core(
-        0,
-        recording.camera().depth_unit_mm,
-        &calib,
-        plane,
-        report.homography_rms_px,
-        report.targets_used as u32,
-    );
-    CalibrationFile {
-        version: VERSION,
-        sensor: vec![sensor],
-    }
-    .save(&calib_path)
-    .map_err(|e| e.to_string())?;
+    CalibrationFile::of_lateral(&calib, plane, &report, recording.camera().depth_unit_mm)
+        .save(&calib_path)
+        .map_err(|e| e.to_string())?;
     let loaded = CalibrationFile::load(&calib_path).map_err(|e| e.to_string())?;
     let calib = loaded.sensor[0].to_core()?;
 

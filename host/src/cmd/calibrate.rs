@@ -228,7 +228,7 @@ fn lateral(args: Args) -> Result<(), String> {
             m.x_mm, m.y_mm, m.radius_mm
         );
     }
-    omnisurf_calib::calibration_file_of::lateral_file(&calib, plane, &report, unit)
+    omnisurf_calib::calib_file::CalibrationFile::of_lateral(&calib, plane, &report, unit)
         .save(&out)
         .map_err(|e| e.to_string())?;
     println!("wrote {}", out.display());

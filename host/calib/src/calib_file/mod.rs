@@ -443,6 +443,29 @@ impl SensorCalibration {
 }
 
 impl CalibrationFile {
+    /// The file of one lateral sensor (id 0) with its figures from
+    /// `report`: what `omnisurf calibrate`, the console's guided
+    /// calibration and the demo write from the same fit.
+    pub fn of_lateral(
+        calib: &LateralCalibration,
+        plane: PlaneSection,
+        report: &crate::calibrate::LateralReport,
+        depth_unit_mm: f32,
+    ) -> Self {
+        let sensor = SensorCalibration::from_core(
+            0,
+            depth_unit_mm,
+            calib,
+            plane,
+            report.homography_rms_px,
+            report.targets_used as u32,
+        );
+        Self {
+            version: VERSION,
+            sensor: vec![sensor],
+        }
+    }
+
     /// Reads and checks a calibration file.
     pub fn load(path: &Path) -> Result<Self, CalibFileError> {
         let text = std::fs::read_to_string(path).map_err(|e| CalibFileError {
