@@ -30,11 +30,12 @@
 //! none.
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::Path;
 
 use omnisurf_core::gesture::{Gesture, GestureEvent, GestureKind, SwipeDirection, MAX_FINGERS};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
+
+use crate::jsonl::{to_json, Head, Num};
 
 /// What a binding matches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -295,37 +296,126 @@ impl GestureMap {
     }
 }
 
-/// A float as JSON: two decimals, and `null` for what JSON cannot hold (as
-/// in `jsonl.rs`).
-struct Num(f32);
+/// Members that follow `start_us`, by gesture (flattened into the line).
+#[derive(Serialize)]
+#[serde(untagged)]
+enum Params {
+    None,
+    Held {
+        held_us: u64,
+    },
+    Drag {
+        start_u: Num,
+        start_v: Num,
+        end_u: Num,
+        end_v: Num,
+        length_px: Num,
+        duration_us: u64,
+    },
+    Swipe {
+        direction: &'static str,
+        distance_px: Num,
+        speed_px_s: Num,
+    },
+    Pinch {
+        scale: Num,
+        direction: &'static str,
+    },
+    Rotate {
+        angle_deg: Num,
+    },
+    Pan {
+        du: Num,
+        dv: Num,
+    },
+}
 
-impl std::fmt::Display for Num {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.0.is_finite() {
-            write!(f, "{:.2}", self.0)
-        } else {
-            f.write_str("null")
+impl Params {
+    fn of(g: Gesture) -> Self {
+        match g {
+            Gesture::Tap | Gesture::DoubleTap => Self::None,
+            Gesture::LongPress { held_us } | Gesture::Touch { held_us } => Self::Held { held_us },
+            Gesture::Drag {
+                start,
+                end,
+                length_px,
+                duration_us,
+            } => Self::Drag {
+                start_u: Num(start[0]),
+                start_v: Num(start[1]),
+                end_u: Num(end[0]),
+                end_v: Num(end[1]),
+                length_px: Num(length_px),
+                duration_us,
+            },
+            Gesture::Swipe {
+                direction,
+                distance_px,
+                speed_px_s,
+            } => Self::Swipe {
+                direction: direction.as_str(),
+                distance_px: Num(distance_px),
+                speed_px_s: Num(speed_px_s),
+            },
+            Gesture::Pinch { scale } => Self::Pinch {
+                scale: Num(scale),
+                direction: if scale > 1.0 { "out" } else { "in" },
+            },
+            Gesture::Rotate { angle_deg } => Self::Rotate {
+                angle_deg: Num(angle_deg),
+            },
+            Gesture::Pan { du, dv } => Self::Pan {
+                du: Num(du),
+                dv: Num(dv),
+            },
         }
     }
 }
 
-fn ids(line: &mut String, e: &GestureEvent) {
-    line.push('[');
-    for (k, id) in e.fingers.ids().iter().enumerate() {
-        if k > 0 {
-            line.push(',');
-        }
-        let _ = write!(line, "{id}");
+#[derive(Serialize)]
+struct GestureLine<'a> {
+    #[serde(flatten)]
+    head: Head,
+    gesture: &'static str,
+    u: Num,
+    v: Num,
+    fingers: u8,
+    ids: &'a [u16],
+    start_us: u64,
+    #[serde(flatten)]
+    params: Params,
+}
+
+#[derive(Serialize)]
+struct CommandLine<'a> {
+    #[serde(flatten)]
+    head: Head,
+    command: u16,
+    gesture: &'static str,
+    fingers: u8,
+    ids: &'a [u16],
+    region: Option<&'a str>,
+    binding: usize,
+    u: Num,
+    v: Num,
+}
+
+fn head(seq: u64, e: &GestureEvent, kind: &'static str) -> Head {
+    Head {
+        seq,
+        t_us: e.t_us,
+        frame: e.frame,
+        sensor: e.sensor,
+        kind,
     }
-    line.push(']');
 }
 
 /// The JSONL line of a gesture (no newline), numbered `seq`:
 ///
 /// ```text
 /// {"seq":9,"t_us":1200000,"frame":36,"sensor":0,"kind":"gesture","gesture":"swipe",
-///  "u":412.50,"v":96.00,"fingers":1,"ids":[3],"start_us":1000000,
-///  "direction":"left","distance_px":180.00,"speed_px_s":900.00}
+///  "u":412.5,"v":96.0,"fingers":1,"ids":[3],"start_us":1000000,
+///  "direction":"left","distance_px":180.0,"speed_px_s":900.0}
 /// ```
 ///
 /// Parameters by gesture: `long_press`, `touch`: `held_us`; `drag`:
@@ -333,63 +423,16 @@ fn ids(line: &mut String, e: &GestureEvent) {
 /// `swipe`: `direction`, `distance_px`, `speed_px_s`; `pinch`: `scale`,
 /// `direction` (`in`/`out`); `rotate`: `angle_deg`; `pan`: `du`, `dv`.
 pub fn gesture_line(seq: u64, e: &GestureEvent) -> String {
-    let mut line = String::with_capacity(256);
-    let _ = write!(
-        line,
-        r#"{{"seq":{},"t_us":{},"frame":{},"sensor":{},"kind":"gesture","gesture":"{}","u":{},"v":{},"fingers":{},"ids":"#,
-        seq,
-        e.t_us,
-        e.frame,
-        e.sensor,
-        e.kind().as_str(),
-        Num(e.u),
-        Num(e.v),
-        e.fingers.count,
-    );
-    ids(&mut line, e);
-    let _ = write!(line, r#","start_us":{}"#, e.start_us);
-    let _ = match e.gesture {
-        Gesture::Tap | Gesture::DoubleTap => Ok(()),
-        Gesture::LongPress { held_us } | Gesture::Touch { held_us } => {
-            write!(line, r#","held_us":{held_us}"#)
-        }
-        Gesture::Drag {
-            start,
-            end,
-            length_px,
-            duration_us,
-        } => write!(
-            line,
-            r#","start_u":{},"start_v":{},"end_u":{},"end_v":{},"length_px":{},"duration_us":{}"#,
-            Num(start[0]),
-            Num(start[1]),
-            Num(end[0]),
-            Num(end[1]),
-            Num(length_px),
-            duration_us
-        ),
-        Gesture::Swipe {
-            direction,
-            distance_px,
-            speed_px_s,
-        } => write!(
-            line,
-            r#","direction":"{}","distance_px":{},"speed_px_s":{}"#,
-            direction.as_str(),
-            Num(distance_px),
-            Num(speed_px_s)
-        ),
-        Gesture::Pinch { scale } => write!(
-            line,
-            r#","scale":{},"direction":"{}""#,
-            Num(scale),
-            if scale > 1.0 { "out" } else { "in" }
-        ),
-        Gesture::Rotate { angle_deg } => write!(line, r#","angle_deg":{}"#, Num(angle_deg)),
-        Gesture::Pan { du, dv } => write!(line, r#","du":{},"dv":{}"#, Num(du), Num(dv)),
-    };
-    line.push('}');
-    line
+    to_json(&GestureLine {
+        head: head(seq, e, "gesture"),
+        gesture: e.kind().as_str(),
+        u: Num(e.u),
+        v: Num(e.v),
+        fingers: e.fingers.count,
+        ids: e.fingers.ids(),
+        start_us: e.start_us,
+        params: Params::of(e.gesture),
+    })
 }
 
 /// The JSONL line of a command (no newline), numbered `seq`:
@@ -402,48 +445,17 @@ pub fn gesture_line(seq: u64, e: &GestureEvent) -> String {
 /// `region` is `null` for a binding without one.
 pub fn command_line(seq: u64, c: &CommandEvent, map: &GestureMap) -> String {
     let e = &c.gesture;
-    let mut line = String::with_capacity(256);
-    let _ = write!(
-        line,
-        r#"{{"seq":{},"t_us":{},"frame":{},"sensor":{},"kind":"command","command":{},"gesture":"{}","fingers":{},"ids":"#,
-        seq,
-        e.t_us,
-        e.frame,
-        e.sensor,
-        c.command,
-        e.kind().as_str(),
-        e.fingers.count,
-    );
-    ids(&mut line, e);
-    match c.region.and_then(|r| map.region_name(r)) {
-        Some(name) => {
-            line.push_str(r#","region":""#);
-            json_escape(&mut line, name);
-            line.push('"');
-        }
-        None => line.push_str(r#","region":null"#),
-    }
-    let _ = write!(
-        line,
-        r#","binding":{},"u":{},"v":{}}}"#,
-        c.binding,
-        Num(e.u),
-        Num(e.v)
-    );
-    line
-}
-
-fn json_escape(out: &mut String, s: &str) {
-    for ch in s.chars() {
-        match ch {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(out, "\\u{:04x}", c as u32);
-            }
-            c => out.push(c),
-        }
-    }
+    to_json(&CommandLine {
+        head: head(seq, e, "command"),
+        command: c.command,
+        gesture: e.kind().as_str(),
+        fingers: e.fingers.count,
+        ids: e.fingers.ids(),
+        region: c.region.and_then(|r| map.region_name(r)),
+        binding: c.binding,
+        u: Num(e.u),
+        v: Num(e.v),
+    })
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@ use omnisurf_core::event::TouchEvent;
 use omnisurf_sinks::{Sink, SinkStats};
 use omnisurf_zenoh::{LinkState, Record, Topic, ZenohSpec};
 
-use crate::jsonl::{status_object, touch_object, Status};
+use crate::jsonl::{status_json, touch_json, LinkStatus, Status};
 
 /// Every `zenoh:` sink of a run and the sequence counter they share.
 #[derive(Default)]
@@ -35,8 +35,7 @@ impl ZenohOutputs {
 
     /// Queues a touch event.
     pub fn touch(&mut self, e: &TouchEvent, fingers: u16) {
-        let mut json = String::with_capacity(256);
-        touch_object(&mut json, self.seq, e, fingers);
+        let json = touch_json(self.seq, e, fingers);
         self.push(Topic::Touches, json);
     }
 
@@ -56,15 +55,13 @@ impl ZenohOutputs {
             return;
         }
         for (sink, state) in &self.sinks {
-            let extra = format!(
-                r#","link_up":{},"link_failures":{},"sink_dropped":{},"remote_dropped":{}"#,
-                state.up(),
-                state.failures(),
-                sink.stats().dropped(),
-                self.remote_dropped
-            );
-            let mut json = String::with_capacity(320);
-            status_object(&mut json, self.seq, s, &extra);
+            let link = LinkStatus {
+                link_up: state.up(),
+                link_failures: state.failures(),
+                sink_dropped: sink.stats().dropped(),
+                remote_dropped: self.remote_dropped,
+            };
+            let json = status_json(self.seq, s, Some(link));
             sink.push(Record {
                 topic: Topic::Status,
                 payload: json.into_bytes(),
