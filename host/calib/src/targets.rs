@@ -39,6 +39,11 @@ const AIM_SPREADS: f32 = 4.0;
 /// H's scale at a touch may differ from the overall scale by this factor
 /// (perspective across a surface seen at a slant), not more.
 const MAX_SCALE_RATIO: f64 = 4.0;
+/// Most touches whose every four are tried for the consensus of H
+/// (35,960 fits of four touches at 32, well under a second).
+const MAX_CONSENSUS_TARGETS: usize = 32;
+/// Refits of the consensus set to itself, at most.
+const CONSENSUS_ROUNDS: usize = 8;
 /// A touch this much higher (mm) than the lowest quarter of the targets'
 /// touches is the hand above a fingertip the camera cannot see (a fist's
 /// knuckles), not the tip: resting fingertips differ by a few mm across a
@@ -326,7 +331,7 @@ fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64), Ca
             TouchList(touches)
         )));
     }
-    let mut kept = seen.clone();
+    let mut kept = consensus(touches, &seen);
     loop {
         let src: Vec<Vector2<f64>> = kept.iter().map(|&i| contact64(&touches[i])).collect();
         let dst: Vec<Vector2<f64>> = kept.iter().map(|&i| touches[i].uv()).collect();
@@ -362,6 +367,82 @@ fn fit_homography(touches: &mut [TargetTouch]) -> Result<(Matrix3<f64>, f64), Ca
             }
         }
     }
+}
+
+/// The largest set of the `seen` touches that one H explains, each within
+/// its bound: every four of them give an exact H, the one under which most
+/// touches lie within their bounds wins (ties: the smaller sum of squared
+/// residual over bound), and its set is refitted until it stays the same.
+/// Dropping the worst touch of a fit to all of them, alone, can keep a
+/// touch far off its target whose pull on eight parameters from few touches
+/// makes good ones look worse (seen: one touch 116 mm off among nine left
+/// three good ones out and kept itself). All of `seen` when no four explain
+/// [`MIN_TARGETS`] or there are too many for every four to be tried.
+fn consensus(touches: &[TargetTouch], seen: &[usize]) -> Vec<usize> {
+    let n = seen.len();
+    if !(MIN_TARGETS..=MAX_CONSENSUS_TARGETS).contains(&n) {
+        return seen.to_vec();
+    }
+    let src: Vec<Vector2<f64>> = seen.iter().map(|&i| contact64(&touches[i])).collect();
+    let dst: Vec<Vector2<f64>> = seen.iter().map(|&i| touches[i].uv()).collect();
+    let scale = global_scale(&src, &dst);
+    let inliers = |h: &Matrix3<f64>| {
+        let mut set = Vec::new();
+        let mut cost = 0.0f64;
+        for &i in seen {
+            let t = &touches[i];
+            if let (Some(r), Some(b)) = (residual(h, t), bound(h, t, scale)) {
+                if r <= b {
+                    set.push(i);
+                    cost += f64::from(r / b).powi(2);
+                }
+            }
+        }
+        (set, cost)
+    };
+    let mut best: Option<(Vec<usize>, f64)> = None;
+    for a in 0..n {
+        for b in a + 1..n {
+            for c in b + 1..n {
+                for d in c + 1..n {
+                    let pick = [a, b, c, d];
+                    let s4 = pick.map(|k| src[k]);
+                    let d4 = pick.map(|k| dst[k]);
+                    let Ok((h, _)) = fit::fit_homography(&s4, &d4) else {
+                        continue;
+                    };
+                    let (set, cost) = inliers(&h);
+                    let better = best.as_ref().is_none_or(|(bs, bc)| {
+                        set.len() > bs.len() || (set.len() == bs.len() && cost < *bc)
+                    });
+                    if better {
+                        best = Some((set, cost));
+                    }
+                }
+            }
+        }
+    }
+    let Some((mut set, _)) = best else {
+        return seen.to_vec();
+    };
+    // Refit to the set until it stays (a few rounds; it shrinks or grows
+    // by the touches near their bounds).
+    for _ in 0..CONSENSUS_ROUNDS {
+        let s: Vec<Vector2<f64>> = set.iter().map(|&i| contact64(&touches[i])).collect();
+        let d: Vec<Vector2<f64>> = set.iter().map(|&i| touches[i].uv()).collect();
+        let Ok((h, _)) = fit::fit_homography(&s, &d) else {
+            break;
+        };
+        let (next, _) = inliers(&h);
+        if next == set || next.len() < MIN_TARGETS {
+            break;
+        }
+        set = next;
+    }
+    if set.len() < MIN_TARGETS {
+        return seen.to_vec();
+    }
+    set
 }
 
 fn contact64(t: &TargetTouch) -> Vector2<f64> {
@@ -583,6 +664,35 @@ mod tests {
             e.contains("do not agree") && e.contains("H residual"),
             "{e}"
         );
+    }
+
+    /// A measured calibration (a randomised flat rig seen from 1.3 m at 33°):
+    /// eight touches, the third 116 mm off where its row and column put it.
+    /// Dropping the worst of a fit to all left out the second, fifth and
+    /// sixth and kept the third; the consensus leaves out only the third.
+    #[test]
+    fn one_touch_far_off_does_not_outvote_good_ones() {
+        let measured = [
+            (59.7, 43.5, 136.0, 751.5, 4.1),
+            (199.0, 43.5, 3.1, 791.8, 5.2),
+            (338.3, 43.5, -123.9, 948.1, 6.3),
+            (59.7, 145.0, 108.9, 654.7, 5.3),
+            (199.0, 145.0, -25.1, 686.2, 4.4),
+            (338.3, 145.0, -159.7, 722.1, 3.6),
+            (59.7, 246.5, 79.8, 550.7, 3.2),
+            (338.3, 246.5, -185.8, 631.5, 4.5),
+        ];
+        let mut touches: Vec<TargetTouch> = measured
+            .iter()
+            .map(|&(u, v, x, y, spread_mm)| TargetTouch {
+                spread_mm,
+                ..touch(u, v, Vector2::new(x, y))
+            })
+            .collect();
+        let fitted = fit_homography(&mut touches);
+        assert!(fitted.is_ok(), "{fitted:?}");
+        let out: Vec<usize> = (0..touches.len()).filter(|&i| touches[i].outlier).collect();
+        assert_eq!(out, [2], "{}", TouchList(&touches));
     }
 
     #[test]
