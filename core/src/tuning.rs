@@ -24,6 +24,13 @@ pub const HYSTERESIS_RADIUS_MM: f32 = 25.0;
 /// touching (2 × 4 pixels).
 pub const MIN_FRAGMENT_PIXELS: usize = 4;
 
+/// A fragment not held (below) is a fingertip only this close to a hand's
+/// sample, mm: a tip cut off from its own finger or peeping past the one in
+/// front lies beside them; a speck of correlated depth noise or a flying
+/// patch alone on the surface is not a finger (on noisy randomised rigs
+/// such specks were most of the touches called where no finger was).
+pub const FRAGMENT_HAND_MM: f32 = 30.0;
+
 /// A fragment this close to a contact that touched in the previous frame,
 /// mm, needs only [`HELD_FRAGMENT_PIXELS`]: a touching tip that sinks
 /// behind the finger in front of it keeps touching while a sliver shows.

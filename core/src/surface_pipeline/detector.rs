@@ -15,8 +15,8 @@ use crate::stats::FrameStats;
 use crate::surface::Grid;
 use crate::tracker::Detection;
 use crate::tuning::{
-    FINGER_MERGE_MM, HELD_FRAGMENT_MM, HELD_FRAGMENT_PIXELS, HYSTERESIS_RADIUS_MM,
-    MIN_FRAGMENT_PIXELS, SAME_FINGER_MM,
+    FINGER_MERGE_MM, FRAGMENT_HAND_MM, HELD_FRAGMENT_MM, HELD_FRAGMENT_PIXELS,
+    HYSTERESIS_RADIUS_MM, MIN_FRAGMENT_PIXELS, SAME_FINGER_MM,
 };
 use crate::zone::ZonePoint;
 
@@ -355,6 +355,20 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         }
     }
 
+    /// Whether a sample of a hand lies within [`FRAGMENT_HAND_MM`] of `p`.
+    fn near_hand(&self, p: &ZonePoint) -> bool {
+        let reach2 = FRAGMENT_HAND_MM * FRAGMENT_HAND_MM;
+        self.points
+            .iter()
+            .zip(self.labels.as_slice())
+            .any(|(q, &l)| {
+                self.slot_of
+                    .get(usize::from(l))
+                    .is_some_and(|&s| s != FRAGMENT && s != NO_HAND)
+                    && (q.surface.xy() - p.surface.xy()).norm_squared() < reach2
+            })
+    }
+
     /// Fingertips seen in a few pixels only: blobs too small to be a hand
     /// (a steep finger's tip cut off from its body by a depth jump, or
     /// peeping past the finger in front of it) that lie low in the band and
@@ -378,6 +392,9 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 .touching_before
                 .iter()
                 .any(|c| (c - p.surface.xy()).norm() < HELD_FRAGMENT_MM);
+            if !held && !self.near_hand(&p) {
+                continue;
+            }
             let need = if held {
                 HELD_FRAGMENT_PIXELS
             } else {
@@ -566,6 +583,21 @@ mod tests {
         let px = hand_and(&[(20..21, 30..31, 990), (30..32, 30..31, 990)]);
         let (out, _) = detect_frame(&mut d, &px);
         assert!(out.iter().all(|c| !c.touching), "{out:?}");
+    }
+
+    #[test]
+    fn a_speck_away_from_every_hand_is_no_fingertip() {
+        let m = Mapped::new();
+        let mut d = m.detector();
+        // The sliver of the test above, 42 mm past the hand's edge: a speck
+        // of depth noise, not a tip peeping past a finger.
+        let (out, stats) = detect_frame(&mut d, &hand_and(&[(20..24, 55..57, 990)]));
+        assert!(out.iter().all(|c| !c.touching), "{out:?} {stats:?}");
+        // Nor alone on the empty surface.
+        let mut alone = [1000u16; N];
+        fill(&mut alone, 20..24, 55..57, 990);
+        let (out, _) = detect_frame(&mut d, &alone);
+        assert!(out.is_empty(), "{out:?}");
     }
 
     #[test]

@@ -26,8 +26,15 @@ use crate::fit::{self, RansacOptions};
 use crate::sample_mask::SampleMask;
 use crate::surface_region::{find_region, REGION_STEP};
 use crate::targets::workspace_polygon;
-use crate::targets::{fit_targets, TargetTouch, TouchList};
+use crate::targets::{fit_targets, TargetTouch, TouchList, MAD_TO_SIGMA};
 use omnisurf_frames::Frames;
+
+/// Spreads of the touches' d* the touch margin is: 2.5 σ, about 99 % of a
+/// normal spread's frames on one side.
+const TOUCH_SPREADS: f32 = 2.5;
+/// Smallest touch margin, mm: what the detector's own rounding and a
+/// finger's pressure leave even on a quiet sensor.
+const MIN_TOUCH_MARGIN_MM: f32 = 2.0;
 
 /// The range of τ a fingertip resting on the surface can give, mm: a
 /// little below the surface (noise) up to a thick finger's whole thickness.
@@ -121,6 +128,11 @@ pub struct SurfaceReport {
     pub noise: DepthNoise,
     /// τ measured over the targets, mm.
     pub finger_thickness_mm: f32,
+    /// How far the touches' d* spread about τ, frame to frame and target
+    /// to target (σ, robust), mm.
+    pub touch_spread_mm: f32,
+    /// The touch margin taken from it, mm.
+    pub touch_margin_mm: f32,
     /// Targets seen / given.
     pub targets: (usize, usize),
     /// RMS error of H, display pixels.
@@ -170,8 +182,11 @@ impl std::fmt::Display for SurfaceReport {
         )?;
         write!(
             f,
-            "finger thickness tau {:.1} mm; H from {} of {} targets, RMS {:.2} px; Q {} vertices",
+            "finger thickness tau {:.1} mm, touches spread {:.1} mm (sigma) about it, touch margin \
+             {:.1} mm; H from {} of {} targets, RMS {:.2} px; Q {} vertices",
             self.finger_thickness_mm,
+            self.touch_spread_mm,
+            self.touch_margin_mm,
             self.targets.0,
             self.targets.1,
             self.homography_rms_px,
@@ -561,6 +576,8 @@ pub fn calibrate_surface(
     let mut distances: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let tau =
         median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
+    let touch_spread = touch_spread_mm(&kept, tau);
+    let touch_margin = touch_margin_mm(touch_spread, options.thresholds.touch_margin_mm);
 
     // A touching tip's lowest part is seen at most about a finger's
     // thickness from the surface (from straight above, at its side); more
@@ -586,6 +603,10 @@ pub fn calibrate_surface(
         workspace,
         thresholds: SurfaceThresholds {
             finger_thickness_mm: tau.max(0.0),
+            touch_margin_mm: touch_margin,
+            // The hysteresis keeps its width.
+            release_margin_mm: touch_margin + options.thresholds.release_margin_mm
+                - options.thresholds.touch_margin_mm,
             ..options.thresholds
         },
         ..provisional
@@ -604,6 +625,8 @@ pub fn calibrate_surface(
         fit_samples: (fitted.samples_used, fitted.samples_given),
         noise,
         finger_thickness_mm: tau,
+        touch_spread_mm: touch_spread,
+        touch_margin_mm: touch_margin,
         targets: (src.len(), targets.len()),
         homography_rms_px: aimed.rms as f32,
         workspace_vertices: calib.workspace.vertices().len(),
@@ -645,6 +668,30 @@ pub fn load(
     Ok((calib, maps))
 }
 
+/// How far the kept touches' d* lie from τ (σ, robust): the median of the
+/// targets' own spreads and the median absolute deviation of the targets'
+/// values from τ, in quadrature. Robust, since a touch whose tip the hand
+/// half hides reads a finger's slope higher and is not what the margin is
+/// for.
+fn touch_spread_mm(kept: &[&TargetTouch], tau: f32) -> f32 {
+    let mut own: Vec<f32> = kept.iter().map(|t| t.value_spread_mm).collect();
+    let mut dev: Vec<f32> = kept.iter().map(|t| (t.value_mm - tau).abs()).collect();
+    let own = median(&mut own).unwrap_or(0.0);
+    let across = MAD_TO_SIGMA * median(&mut dev).unwrap_or(0.0);
+    own.hypot(across)
+}
+
+/// The touch margin (d* ≤ τ + margin starts a contact): [`TOUCH_SPREADS`]
+/// times the touches' measured spread, so that a touch is called in nearly
+/// every frame and a hover is not called as soon as it clears them, within
+/// [`MIN_TOUCH_MARGIN_MM`] and `most` (the configured margin: half the 10 mm
+/// a hover must be). A hover reads lower than τ plus its height, since the
+/// band hides less of a raised tip: on quiet sensors the configured margin
+/// alone called a third of the 10-20 mm hovers touches.
+fn touch_margin_mm(spread_mm: f32, most: f32) -> f32 {
+    (TOUCH_SPREADS * spread_mm).clamp(MIN_TOUCH_MARGIN_MM.min(most), most)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -665,6 +712,50 @@ mod tests {
                 (z, s)
             })
             .collect()
+    }
+
+    /// Touches with d* `values` (medians) and per-frame spreads `own`.
+    fn touches(values: &[f32], own: f32) -> Vec<TargetTouch> {
+        values
+            .iter()
+            .map(|&v| TargetTouch {
+                target: Target {
+                    u: 0.0,
+                    v: 0.0,
+                    frame_start: 0,
+                    frame_end: 0,
+                },
+                frames: 18,
+                seen: 18,
+                contact: Some(Vector2::zeros()),
+                spread_mm: 1.0,
+                value_mm: v,
+                value_spread_mm: own,
+                residual: None,
+                outlier: false,
+                above_tips: false,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_touch_margin_follows_the_touches_spread_not_a_half_hidden_one() {
+        let quiet = touches(&[15.4, 16.2, 16.4, 16.7, 15.9, 16.1], 0.5);
+        let kept: Vec<&TargetTouch> = quiet.iter().collect();
+        let spread = touch_spread_mm(&kept, 16.15);
+        assert!((0.5..0.9).contains(&spread), "{spread}");
+        assert!((touch_margin_mm(spread, 5.0) - 2.0).abs() < 1e-6);
+        // One tip half hidden, read 8 mm higher: the margin stays.
+        let mut one = quiet.clone();
+        one[0].value_mm = 24.3;
+        let kept: Vec<&TargetTouch> = one.iter().collect();
+        assert!(touch_margin_mm(touch_spread_mm(&kept, 16.3), 5.0) < 2.5);
+        // A noisy sensor: the configured margin at most.
+        let noisy = touches(&[14.0, 22.0, 18.0, 25.0, 12.0], 3.0);
+        let kept: Vec<&TargetTouch> = noisy.iter().collect();
+        assert_eq!(touch_margin_mm(touch_spread_mm(&kept, 18.0), 5.0), 5.0);
+        // A configured margin below the smallest one is kept.
+        assert_eq!(touch_margin_mm(0.1, 1.0), 1.0);
     }
 
     #[test]

@@ -24,6 +24,8 @@ pub type FrameContacts = Vec<(Vector2<f32>, f32)>;
 /// A target's hold: the contacts of each of its frames.
 pub type Hold = Vec<FrameContacts>;
 
+/// σ of a normal spread over its median absolute deviation.
+pub(crate) const MAD_TO_SIGMA: f32 = 1.4826;
 /// Contacts within this distance of each other (mm) are one place.
 const SAME_PLACE_MM: f32 = 15.0;
 /// A place needs contacts in this share of the hold's frames at least.
@@ -66,6 +68,10 @@ pub struct TargetTouch {
     /// The method's measurement of the touch (surface: d*, lateral: the
     /// blob's bottom height), median over the place's contacts, mm.
     pub value_mm: f32,
+    /// Spread of the place's per-frame measurements about `value_mm`: σ
+    /// from their median absolute deviation (the frames of the finger
+    /// coming down and lifting do not count).
+    pub value_spread_mm: f32,
     /// Distance of H(contact) from the target, display units (after the fit).
     pub residual: Option<f32>,
     /// Left out of H: the touch disagrees with the others.
@@ -127,6 +133,7 @@ impl TargetTouch {
             contact: None,
             spread_mm: 0.0,
             value_mm: 0.0,
+            value_spread_mm: 0.0,
             residual: None,
             outlier: false,
             above_tips: false,
@@ -158,9 +165,11 @@ impl TargetTouch {
                 .map(|(p, _)| (p - c).norm_squared())
                 .sum::<f32>()
                 / near.len() as f32;
+            let mut dev: Vec<f32> = near.iter().map(|(_, w)| (w - v).abs()).collect();
             touch.contact = Some(c);
             touch.spread_mm = ms.sqrt();
             touch.value_mm = v;
+            touch.value_spread_mm = MAD_TO_SIGMA * median(&mut dev).unwrap_or(0.0);
         }
         touch
     }
@@ -594,6 +603,7 @@ mod tests {
             contact: Some(contact),
             spread_mm: 1.0,
             value_mm: 5.0,
+            value_spread_mm: 0.5,
             residual: None,
             outlier: false,
             above_tips: false,
