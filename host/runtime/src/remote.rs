@@ -16,19 +16,20 @@ use std::sync::mpsc::{self, RecvTimeoutError};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use omnisurf_core::event::{Phase, TouchEvent};
+use omnisurf_core::event::TouchEvent;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::tracker::Detection;
 use omnisurf_core::wire::Health;
-use omnisurf_sinks::{Output, Sink, SinkStats};
+use omnisurf_sinks::{Sink, SinkStats};
 use omnisurf_zenoh::detections::{Dropped, Gate, SensorFrame};
 use omnisurf_zenoh::remote::{Remote, Subscriptions};
 use omnisurf_zenoh::{LinkState, Record, Topic, ZenohSpec};
 
-use crate::jsonl::Status;
-use crate::outputs::{Outputs, HEARTBEAT_INTERVAL_US};
-use crate::run::{RunOptions, RunSummary, STALL_TIMEOUT, STATUS_INTERVAL_US, STEP_WINDOW_US};
-use crate::sensors::{Events, Sensors};
+use crate::outputs::Outputs;
+use crate::run::{
+    one_per_sensor, Core, RunOptions, RunSummary, STALL_TIMEOUT, STATUS_INTERVAL_US, STEP_WINDOW_US,
+};
+use crate::sensors::Sensors;
 
 /// How long a fusing node waits at its start for a sensor it has not heard
 /// from before it counts it lost and goes on without it.
@@ -107,16 +108,13 @@ impl SensorPublisher {
     }
 }
 
-/// One remote sensor as the fusing loop sees it.
+/// One remote sensor as the fusing loop sees it (its health is in
+/// [`Core`]'s standings).
 struct Remote1 {
-    sensor: u8,
     gate: Gate,
     queue: VecDeque<SensorFrame>,
-    health: Health,
     /// Heard from at least once.
     heard_once: bool,
-    heard: Instant,
-    last: FrameInfo,
 }
 
 /// The `--source zenoh:` texts (what follows `zenoh:`), parsed.
@@ -145,37 +143,21 @@ pub fn run_remote(
     options: RunOptions,
     mut on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
 ) -> Result<RemoteSummary, String> {
-    if specs.len() != sensors.len() {
-        return Err(format!(
-            "{} sources for {} calibrated sensors: give one --source per sensor, in order",
-            specs.len(),
-            sensors.len()
-        ));
-    }
+    one_per_sensor(specs.len(), sensors)?;
     let (tx, rx) = mpsc::channel();
     let _subscriptions = Subscriptions::open(specs, &tx).map_err(|e| e.to_string())?;
     drop(tx);
     let started = Instant::now();
     let mut fusing = Fusing {
         remotes: (0..specs.len())
-            .map(|k| Remote1 {
-                sensor: sensors.sensor(k).unwrap_or(k as u8),
+            .map(|_| Remote1 {
                 gate: Gate::default(),
                 queue: VecDeque::new(),
-                health: Health::Ok,
                 heard_once: false,
-                heard: started,
-                last: FrameInfo { index: 0, t_us: 0 },
             })
             .collect(),
-        sensors,
-        out,
-        options,
-        summary: RemoteSummary::default(),
-        events: Events::new(),
-        last: FrameInfo { index: 0, t_us: 0 },
-        heartbeat_at: None,
-        heartbeat_wall: started,
+        core: Core::new(sensors, out, options, started),
+        dropped: Dropped::default(),
         status_at: None,
     };
     loop {
@@ -190,60 +172,60 @@ pub fn run_remote(
         }
         fusing.watch(started)?;
         while fusing.step(&mut on_step)? {}
-        if fusing.remotes.iter().all(|r| r.health == Health::Ended) {
+        if fusing
+            .core
+            .standings
+            .iter()
+            .all(|s| s.health == Health::Ended)
+        {
             break;
         }
     }
-    fusing.finish(&mut on_step)?;
-    Ok(fusing.summary)
+    fusing.core.finish(&mut on_step)?;
+    Ok(RemoteSummary {
+        run: fusing.core.summary,
+        dropped: fusing.dropped,
+    })
 }
 
 struct Fusing<'a, 's> {
     remotes: Vec<Remote1>,
-    sensors: &'a mut Sensors<'s>,
-    out: &'a mut Outputs,
-    options: RunOptions,
-    summary: RemoteSummary,
-    events: Events,
-    last: FrameInfo,
-    heartbeat_at: Option<u64>,
-    heartbeat_wall: Instant,
+    core: Core<'a, 's>,
+    /// Messages dropped, every sensor's together.
+    dropped: Dropped,
     /// Frame time of the last JSONL status lines.
     status_at: Option<u64>,
-}
-
-fn io(e: std::io::Error) -> String {
-    format!("writing events: {e}")
 }
 
 impl Fusing<'_, '_> {
     /// One piece of news from source `k`.
     fn take(&mut self, k: usize, news: Remote) -> Result<(), String> {
-        let Some(r) = self.remotes.get_mut(k) else {
+        let (Some(r), Some(st)) = (self.remotes.get_mut(k), self.core.standings.get_mut(k)) else {
             return Ok(());
         };
         match news {
             Remote::Message(bytes) => {
                 let before = r.gate.dropped;
-                if let Some(m) = r.gate.admit(&bytes, r.sensor) {
-                    r.heard = Instant::now();
+                if let Some(m) = r.gate.admit(&bytes, st.sensor) {
+                    st.heard = Instant::now();
                     r.heard_once = true;
-                    if r.health != Health::Ended {
+                    if st.health != Health::Ended {
                         r.queue.push_back(m);
                     }
                 }
                 let after = r.gate.dropped;
-                let d = &mut self.summary.dropped;
+                st.dropped = after.total();
+                let d = &mut self.dropped;
                 d.malformed += after.malformed - before.malformed;
                 d.version += after.version - before.version;
                 d.unknown_sensor += after.unknown_sensor - before.unknown_sensor;
                 d.stale += after.stale - before.stale;
-                self.out.zenoh.remote_dropped = d.total();
+                self.core.out.zenoh.remote_dropped = d.total();
             }
             Remote::Gone => {
                 // A node that ended closes its session after its last message.
                 let ending = r.queue.back().is_some_and(|m| m.health == Health::Ended);
-                if r.health == Health::Ok && !ending {
+                if st.health == Health::Ok && !ending {
                     self.lost(k)?;
                 }
             }
@@ -256,32 +238,23 @@ impl Fusing<'_, '_> {
     fn watch(&mut self, started: Instant) -> Result<(), String> {
         let now = Instant::now();
         for k in 0..self.remotes.len() {
-            let silent = self.remotes.get(k).is_some_and(|r| {
-                r.health == Health::Ok
-                    && r.queue.is_empty()
-                    && if r.heard_once {
-                        now.duration_since(r.heard) >= STALL_TIMEOUT
-                    } else {
-                        now.duration_since(started) >= START_WAIT
-                    }
-            });
+            let silent = match (self.remotes.get(k), self.core.standings.get(k)) {
+                (Some(r), Some(st)) => {
+                    st.health == Health::Ok
+                        && r.queue.is_empty()
+                        && if r.heard_once {
+                            now.duration_since(st.heard) >= STALL_TIMEOUT
+                        } else {
+                            now.duration_since(started) >= START_WAIT
+                        }
+                }
+                _ => false,
+            };
             if silent {
                 self.lost(k)?;
             }
         }
-        if now.duration_since(self.heartbeat_wall) >= Duration::from_micros(HEARTBEAT_INTERVAL_US) {
-            let since = self
-                .remotes
-                .iter()
-                .map(|r| now.duration_since(r.heard))
-                .min()
-                .unwrap_or_default();
-            let info = FrameInfo {
-                t_us: self.last.t_us + since.as_micros() as u64,
-                ..self.last
-            };
-            self.heartbeats(info);
-        }
+        self.core.beat_by_clock(now);
         Ok(())
     }
 
@@ -293,24 +266,28 @@ impl Fusing<'_, '_> {
     ) -> Result<bool, String> {
         // A sensor's last message ends it, in its turn.
         for k in 0..self.remotes.len() {
-            let ended = self.remotes.get_mut(k).is_some_and(|r| {
-                let end = r.queue.front().is_some_and(|m| m.health == Health::Ended);
-                if end {
-                    r.queue.clear();
-                    r.health = Health::Ended;
+            let ended = match (self.remotes.get_mut(k), self.core.standings.get_mut(k)) {
+                (Some(r), Some(st)) => {
+                    let end = r.queue.front().is_some_and(|m| m.health == Health::Ended);
+                    if end {
+                        r.queue.clear();
+                        st.health = Health::Ended;
+                    }
+                    end
                 }
-                end
-            });
+                _ => false,
+            };
             // As in one process: an ended sensor's touches stay until the
             // others end too (or another sensor's detections end them).
             if ended {
-                self.health_changed(k, self.last)?;
+                self.core.health_changed(k, self.core.last)?;
             }
         }
         let waiting = self
             .remotes
             .iter()
-            .any(|r| r.queue.is_empty() && r.health == Health::Ok);
+            .zip(&self.core.standings)
+            .any(|(r, st)| r.queue.is_empty() && st.health == Health::Ok);
         let Some(t0) = self
             .remotes
             .iter()
@@ -323,13 +300,18 @@ impl Fusing<'_, '_> {
             return Ok(false);
         }
         let mut taken: Vec<(usize, SensorFrame)> = Vec::new();
-        for (k, r) in self.remotes.iter_mut().enumerate() {
+        for (k, (r, st)) in self
+            .remotes
+            .iter_mut()
+            .zip(&mut self.core.standings)
+            .enumerate()
+        {
             if r.queue
                 .front()
                 .is_some_and(|m| m.t_us <= t0 + STEP_WINDOW_US)
             {
                 if let Some(m) = r.queue.pop_front() {
-                    r.last = FrameInfo {
+                    st.last = FrameInfo {
                         index: m.frame,
                         t_us: m.t_us,
                     };
@@ -348,142 +330,39 @@ impl Fusing<'_, '_> {
             .iter()
             .map(|(k, m)| (*k, m.detections.as_slice()))
             .collect();
-        self.events.clear();
-        let stats = self
+        let core = &mut self.core;
+        core.events.clear();
+        let stats = core
             .sensors
-            .step_remote(&detections, info, &mut self.events);
-        let s = &mut self.summary.run;
+            .step_remote(&detections, info, &mut core.events);
+        let s = &mut core.summary;
         s.frames += 1;
         s.points_dropped += u64::from(stats.frames.points_dropped);
         s.events_dropped += u64::from(stats.frames.events_dropped);
         s.merged += u64::from(stats.fusion.merged);
-        self.emit(info, stats.frames.touches_down)?;
-        self.frame_end(info);
+        core.emit(info, stats.frames.touches_down)?;
+        core.frame_end(info);
         for (k, _) in &taken {
-            let back = self.remotes.get_mut(*k).is_some_and(|r| {
-                let back = r.health == Health::Lost;
-                if back {
-                    r.health = Health::Ok;
-                }
-                back
-            });
-            if back {
-                self.health_changed(*k, info)?;
-            }
+            core.back(*k, info)?;
         }
-        self.last = info;
-        if self
-            .heartbeat_at
-            .is_none_or(|t| info.t_us >= t + HEARTBEAT_INTERVAL_US || info.t_us < t)
-        {
-            self.heartbeats(info);
-            self.heartbeat_at = Some(info.t_us);
-        }
+        core.last = info;
+        core.beat_by_step(info, 0.0);
         if self
             .status_at
             .is_none_or(|t| info.t_us >= t + STATUS_INTERVAL_US || info.t_us < t)
         {
-            for r in &self.remotes {
-                let status = self.status_of(r, info);
-                self.out.status(&status).map_err(io)?;
-            }
+            core.statuses(info, 0.0)?;
             self.status_at = Some(info.t_us);
         }
-        on_step(self.sensors, info, &self.events);
+        on_step(core.sensors, info, &core.events);
         Ok(true)
     }
 
-    /// Source `k` is lost: its touches are cancelled and its health said at once.
+    /// Source `k` is lost: its queue is dropped, its touches cancelled.
     fn lost(&mut self, k: usize) -> Result<(), String> {
-        let Some(r) = self.remotes.get_mut(k) else {
-            return Ok(());
-        };
-        r.health = Health::Lost;
-        r.queue.clear();
-        let at = FrameInfo {
-            index: r.last.index,
-            t_us: self.last.t_us.max(r.last.t_us),
-        };
-        self.summary.run.sources_lost += 1;
-        self.events.clear();
-        let down = self.sensors.sensor_lost(k, at, &mut self.events);
-        self.emit(at, down)?;
-        self.frame_end(at);
-        self.health_changed(k, at)
-    }
-
-    fn emit(&mut self, info: FrameInfo, touches_down: u16) -> Result<(), String> {
-        let s = &mut self.summary.run;
-        s.events += self.events.len() as u64;
-        s.touches += self
-            .events
-            .iter()
-            .filter(|e| e.phase == Phase::Start)
-            .count() as u64;
-        for e in &self.events {
-            self.out.event(e, touches_down).map_err(io)?;
+        if let Some(r) = self.remotes.get_mut(k) {
+            r.queue.clear();
         }
-        self.out.gestures(info, &self.events, false).map_err(io)
-    }
-
-    fn frame_end(&mut self, info: FrameInfo) {
-        self.out.sinks.push(Output::FrameEnd {
-            frame: info.index,
-            t_us: info.t_us,
-        });
-    }
-
-    fn status_of(&self, r: &Remote1, info: FrameInfo) -> Status {
-        let s = &self.summary.run;
-        Status {
-            frame: info.index,
-            t_us: info.t_us,
-            sensor: r.sensor,
-            fps: 0.0,
-            health: r.health,
-            frames_dropped: s.frames_dropped + r.gate.dropped.total(),
-            points_dropped: s.points_dropped,
-            events_dropped: s.events_dropped,
-            touches: self.sensors.tracker().touches_down() as u16,
-        }
-    }
-
-    fn health_changed(&mut self, k: usize, at: FrameInfo) -> Result<(), String> {
-        let Some(r) = self.remotes.get(k) else {
-            return Ok(());
-        };
-        let status = self.status_of(r, at);
-        self.out.heartbeat(&status, self.options.calibration_id);
-        self.out.status(&status).map_err(io)?;
-        self.out.flush().map_err(io)
-    }
-
-    fn heartbeats(&mut self, info: FrameInfo) {
-        for r in &self.remotes {
-            let status = self.status_of(r, info);
-            self.out.heartbeat(&status, self.options.calibration_id);
-        }
-        self.heartbeat_wall = Instant::now();
-    }
-
-    /// Every sensor has ended: touches still down are cancelled.
-    fn finish(
-        &mut self,
-        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-    ) -> Result<(), String> {
-        let last = self.last;
-        self.events.clear();
-        let down = self.sensors.all_lost(last, &mut self.events);
-        self.emit(last, down)?;
-        self.out.gestures(last, &[], true).map_err(io)?;
-        self.frame_end(last);
-        for k in 0..self.remotes.len() {
-            if let Some(r) = self.remotes.get_mut(k) {
-                r.health = Health::Ended;
-            }
-            self.health_changed(k, last)?;
-        }
-        on_step(self.sensors, last, &self.events);
-        Ok(())
+        self.core.lost(k)
     }
 }

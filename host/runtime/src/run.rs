@@ -65,20 +65,14 @@ pub struct RunOptions {
     pub calibration_id: u32,
 }
 
-/// One source as the loop sees it.
+/// One source as the loop sees it (its health is in [`Core`]'s standings).
 struct Source {
     frames: Receiver<(Next, Vec<u16>)>,
     spare: mpsc::Sender<Vec<u16>>,
     camera: CameraInfo,
-    sensor: u8,
     live: bool,
     head: Option<(Next, Vec<u16>)>,
     ended: bool,
-    health: Health,
-    /// When it last sent anything (live sources: for stalls).
-    heard: Instant,
-    /// Its last frame.
-    last: FrameInfo,
 }
 
 impl Source {
@@ -86,10 +80,11 @@ impl Source {
         self.head.is_none() && !self.ended
     }
 
-    fn take(&mut self, got: Result<(Next, Vec<u16>), ()>) {
+    /// What its thread sent (`Err`: it ended); `st` is its standing.
+    fn take(&mut self, st: &mut Standing, got: Result<(Next, Vec<u16>), ()>) {
         match got {
             Ok(m) => {
-                self.heard = Instant::now();
+                st.heard = Instant::now();
                 self.head = Some(m);
             }
             Err(()) => self.ended = true,
@@ -115,19 +110,10 @@ pub fn run(
     options: RunOptions,
     mut on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
 ) -> Result<RunSummary, String> {
-    if sources.len() != sensors.len() {
-        return Err(format!(
-            "{} sources for {} calibrated sensors: give one --source per sensor, in order",
-            sources.len(),
-            sensors.len()
-        ));
-    }
-    let numbers: Vec<u8> = (0..sensors.len())
-        .map(|k| sensors.sensor(k).unwrap_or(k as u8))
-        .collect();
+    one_per_sensor(sources.len(), sensors)?;
     std::thread::scope(|scope| {
         let mut streams = Vec::new();
-        for (k, mut source) in sources.into_iter().enumerate() {
+        for mut source in sources {
             let (tx, frames) = mpsc::sync_channel(2);
             let (spare, spares) = mpsc::channel::<Vec<u16>>();
             let camera = source.camera().clone();
@@ -144,47 +130,255 @@ pub fn run(
                 frames,
                 spare,
                 camera,
-                sensor: numbers.get(k).copied().unwrap_or(k as u8),
                 live,
                 head: None,
                 ended: false,
-                health: Health::Ok,
-                heard: Instant::now(),
-                last: FrameInfo { index: 0, t_us: 0 },
             });
         }
         Loop {
             sources: streams,
-            sensors,
-            out,
-            options,
-            summary: RunSummary::default(),
-            events: Events::new(),
+            core: Core::new(sensors, out, options, Instant::now()),
             status_at: (0, 0),
-            heartbeat_at: None,
-            heartbeat_wall: Instant::now(),
-            last: FrameInfo { index: 0, t_us: 0 },
         }
         .run(&mut on_step)
     })
 }
 
-/// The state of a run.
-struct Loop<'a, 's> {
-    sources: Vec<Source>,
-    sensors: &'a mut Sensors<'s>,
-    out: &'a mut Outputs,
-    options: RunOptions,
-    summary: RunSummary,
-    events: Events,
-    /// (frames, t_us) at the last status line.
-    status_at: (u64, u64),
+/// The sources must be the calibrated sensors, in order.
+pub(crate) fn one_per_sensor(sources: usize, sensors: &Sensors<'_>) -> Result<(), String> {
+    if sources == sensors.len() {
+        return Ok(());
+    }
+    Err(format!(
+        "{sources} sources for {} calibrated sensors: give one --source per sensor, in order",
+        sensors.len()
+    ))
+}
+
+/// A source's health and times, as heartbeats and status lines tell them.
+pub(crate) struct Standing {
+    pub(crate) sensor: u8,
+    pub(crate) health: Health,
+    /// When it last sent anything (for stalls).
+    pub(crate) heard: Instant,
+    /// Its last frame.
+    pub(crate) last: FrameInfo,
+    /// Its messages dropped before the loop saw them (remote sensors),
+    /// added to its status lines' `frames_dropped`.
+    pub(crate) dropped: u64,
+}
+
+/// What this loop and the fusing node's loop (`remote.rs`) share: the
+/// standings of the sources, where events go, heartbeats, status lines and
+/// the summary.
+pub(crate) struct Core<'a, 's> {
+    pub(crate) standings: Vec<Standing>,
+    pub(crate) sensors: &'a mut Sensors<'s>,
+    pub(crate) out: &'a mut Outputs,
+    pub(crate) options: RunOptions,
+    pub(crate) summary: RunSummary,
+    pub(crate) events: Events,
+    /// The last step.
+    pub(crate) last: FrameInfo,
     /// Frame time of the last heartbeat.
     heartbeat_at: Option<u64>,
     /// Clock time of the last heartbeat.
     heartbeat_wall: Instant,
-    /// The last step.
-    last: FrameInfo,
+}
+
+fn io(e: std::io::Error) -> String {
+    format!("writing events: {e}")
+}
+
+impl<'a, 's> Core<'a, 's> {
+    /// One standing per sensor, all `Ok` and heard from at `now`.
+    pub(crate) fn new(
+        sensors: &'a mut Sensors<'s>,
+        out: &'a mut Outputs,
+        options: RunOptions,
+        now: Instant,
+    ) -> Self {
+        let standings = (0..sensors.len())
+            .map(|k| Standing {
+                sensor: sensors.sensor(k).unwrap_or(k as u8),
+                health: Health::Ok,
+                heard: now,
+                last: FrameInfo { index: 0, t_us: 0 },
+                dropped: 0,
+            })
+            .collect();
+        Self {
+            standings,
+            sensors,
+            out,
+            options,
+            summary: RunSummary::default(),
+            events: Events::new(),
+            last: FrameInfo { index: 0, t_us: 0 },
+            heartbeat_at: None,
+            heartbeat_wall: now,
+        }
+    }
+
+    /// When the next heartbeat is due by the clock.
+    fn beat_wall(&self) -> Instant {
+        self.heartbeat_wall + Duration::from_micros(HEARTBEAT_INTERVAL_US)
+    }
+
+    /// Source `k` is lost: its touches are cancelled and its health said at once.
+    pub(crate) fn lost(&mut self, k: usize) -> Result<(), String> {
+        let Some(s) = self.standings.get_mut(k) else {
+            return Ok(());
+        };
+        if s.health == Health::Lost {
+            return Ok(());
+        }
+        s.health = Health::Lost;
+        let at = FrameInfo {
+            index: s.last.index,
+            t_us: self.last.t_us.max(s.last.t_us),
+        };
+        self.summary.sources_lost += 1;
+        self.events.clear();
+        let down = self.sensors.sensor_lost(k, at, &mut self.events);
+        self.emit(at, down)?;
+        self.frame_end(at);
+        self.health_changed(k, at)
+    }
+
+    /// Source `k` gave a usable frame at `info`: if it was lost, it is back.
+    pub(crate) fn back(&mut self, k: usize, info: FrameInfo) -> Result<(), String> {
+        match self.standings.get_mut(k) {
+            Some(s) if s.health == Health::Lost => s.health = Health::Ok,
+            _ => return Ok(()),
+        }
+        self.health_changed(k, info)
+    }
+
+    /// Source `k`'s health, said at once.
+    pub(crate) fn health_changed(&mut self, k: usize, at: FrameInfo) -> Result<(), String> {
+        let Some(s) = self.standings.get(k) else {
+            return Ok(());
+        };
+        let status = self.status_of(s, at, 0.0);
+        self.out.heartbeat(&status, self.options.calibration_id);
+        self.out.status(&status).map_err(io)?;
+        self.out.flush().map_err(io)
+    }
+
+    /// With no step for a heartbeat's interval of the clock, heartbeats go
+    /// out with frame time going on with the clock.
+    pub(crate) fn beat_by_clock(&mut self, now: Instant) {
+        if now.duration_since(self.heartbeat_wall) < Duration::from_micros(HEARTBEAT_INTERVAL_US) {
+            return;
+        }
+        let since = self
+            .standings
+            .iter()
+            .map(|s| now.duration_since(s.heard))
+            .min()
+            .unwrap_or_default();
+        let info = FrameInfo {
+            t_us: self.last.t_us + since.as_micros() as u64,
+            ..self.last
+        };
+        self.heartbeats(info, 0.0);
+    }
+
+    /// Heartbeats at step `info` if one is due by frame time.
+    pub(crate) fn beat_by_step(&mut self, info: FrameInfo, fps: f32) {
+        if self
+            .heartbeat_at
+            .is_none_or(|t| info.t_us >= t + HEARTBEAT_INTERVAL_US || info.t_us < t)
+        {
+            self.heartbeats(info, fps);
+            self.heartbeat_at = Some(info.t_us);
+        }
+    }
+
+    fn heartbeats(&mut self, info: FrameInfo, fps: f32) {
+        for s in &self.standings {
+            let status = self.status_of(s, info, fps);
+            self.out.heartbeat(&status, self.options.calibration_id);
+        }
+        self.heartbeat_wall = Instant::now();
+    }
+
+    /// A JSONL status line per source.
+    pub(crate) fn statuses(&mut self, info: FrameInfo, fps: f32) -> Result<(), String> {
+        for s in &self.standings {
+            let status = self.status_of(s, info, fps);
+            self.out.status(&status).map_err(io)?;
+        }
+        Ok(())
+    }
+
+    fn status_of(&self, s: &Standing, info: FrameInfo, fps: f32) -> Status {
+        let sum = &self.summary;
+        Status {
+            frame: info.index,
+            t_us: info.t_us,
+            sensor: s.sensor,
+            fps,
+            health: s.health,
+            frames_dropped: sum.frames_dropped + s.dropped,
+            points_dropped: sum.points_dropped,
+            events_dropped: sum.events_dropped,
+            touches: self.sensors.tracker().touches_down() as u16,
+        }
+    }
+
+    /// The step's events to every output, and to the gesture recogniser.
+    pub(crate) fn emit(&mut self, info: FrameInfo, touches_down: u16) -> Result<(), String> {
+        self.summary.events += self.events.len() as u64;
+        self.summary.touches += self
+            .events
+            .iter()
+            .filter(|e| e.phase == Phase::Start)
+            .count() as u64;
+        for e in &self.events {
+            self.out.event(e, touches_down).map_err(io)?;
+        }
+        self.out.gestures(info, &self.events, false).map_err(io)
+    }
+
+    /// Tells the sinks a step's events are complete (TUIO sends its bundle,
+    /// uinput its report), also after cancels outside a frame.
+    pub(crate) fn frame_end(&mut self, info: FrameInfo) {
+        self.out.sinks.push(Output::FrameEnd {
+            frame: info.index,
+            t_us: info.t_us,
+        });
+    }
+
+    /// Every source has ended: touches still down are cancelled.
+    pub(crate) fn finish(
+        &mut self,
+        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
+    ) -> Result<(), String> {
+        let last = self.last;
+        self.events.clear();
+        let down = self.sensors.all_lost(last, &mut self.events);
+        self.emit(last, down)?;
+        self.out.gestures(last, &[], true).map_err(io)?;
+        self.frame_end(last);
+        for k in 0..self.standings.len() {
+            if let Some(s) = self.standings.get_mut(k) {
+                s.health = Health::Ended;
+            }
+            self.health_changed(k, last)?;
+        }
+        on_step(self.sensors, last, &self.events);
+        Ok(())
+    }
+}
+
+/// The state of a run.
+struct Loop<'a, 's> {
+    sources: Vec<Source>,
+    core: Core<'a, 's>,
+    /// (frames, t_us) at the last status line.
+    status_at: (u64, u64),
 }
 
 /// Gives the step's buffers back to their sources' threads.
@@ -194,10 +388,6 @@ fn recycle(sources: &[Source], taken: PerSource<(usize, FrameInfo, Vec<u16>)>) {
             let _ = s.spare.send(buf);
         }
     }
-}
-
-fn io(e: std::io::Error) -> String {
-    format!("writing events: {e}")
 }
 
 impl Loop<'_, '_> {
@@ -211,9 +401,11 @@ impl Loop<'_, '_> {
                 self.gather_live();
                 self.watch_live()?;
             } else {
-                for s in self.sources.iter_mut().filter(|s| s.waiting()) {
-                    let got = s.frames.recv().map_err(|_| ());
-                    s.take(got);
+                for (s, st) in self.sources.iter_mut().zip(&mut self.core.standings) {
+                    if s.waiting() {
+                        let got = s.frames.recv().map_err(|_| ());
+                        s.take(st, got);
+                    }
                 }
             }
             if self.settle()? {
@@ -230,20 +422,23 @@ impl Loop<'_, '_> {
                 break;
             }
         }
-        self.finish(on_step)
+        self.core.finish(on_step)?;
+        Ok(self.core.summary)
     }
 
     /// Waits (by the clock) until every live source has a frame, or one has
     /// been waiting `STEP_WAIT`, or a heartbeat is due.
     fn gather_live(&mut self) {
         let started = Instant::now();
-        let beat = self.heartbeat_wall + Duration::from_micros(HEARTBEAT_INTERVAL_US);
+        let beat = self.core.beat_wall();
         loop {
-            for s in self.sources.iter_mut().filter(|s| s.waiting()) {
-                match s.frames.try_recv() {
-                    Ok(m) => s.take(Ok(m)),
-                    Err(TryRecvError::Disconnected) => s.take(Err(())),
-                    Err(TryRecvError::Empty) => {}
+            for (s, st) in self.sources.iter_mut().zip(&mut self.core.standings) {
+                if s.waiting() {
+                    match s.frames.try_recv() {
+                        Ok(m) => s.take(st, Ok(m)),
+                        Err(TryRecvError::Disconnected) => s.take(st, Err(())),
+                        Err(TryRecvError::Empty) => {}
+                    }
                 }
             }
             let waiting: PerSource<usize> = (0..self.sources.len())
@@ -257,10 +452,12 @@ impl Loop<'_, '_> {
             let until = if have { started + STEP_WAIT } else { beat };
             match waiting.as_slice() {
                 [k] => {
-                    if let Some(s) = self.sources.get_mut(*k) {
+                    if let (Some(s), Some(st)) =
+                        (self.sources.get_mut(*k), self.core.standings.get_mut(*k))
+                    {
                         match s.frames.recv_timeout(until.saturating_duration_since(now)) {
-                            Ok(m) => s.take(Ok(m)),
-                            Err(RecvTimeoutError::Disconnected) => s.take(Err(())),
+                            Ok(m) => s.take(st, Ok(m)),
+                            Err(RecvTimeoutError::Disconnected) => s.take(st, Err(())),
                             Err(RecvTimeoutError::Timeout) => {}
                         }
                     }
@@ -275,31 +472,18 @@ impl Loop<'_, '_> {
     fn watch_live(&mut self) -> Result<(), String> {
         let now = Instant::now();
         for k in 0..self.sources.len() {
-            let stalled = self.sources.get(k).is_some_and(|s| {
-                s.live
-                    && !s.ended
-                    && s.head.is_none()
-                    && s.health == Health::Ok
-                    && now.duration_since(s.heard) >= STALL_TIMEOUT
-            });
+            let stalled = self
+                .sources
+                .get(k)
+                .is_some_and(|s| s.live && !s.ended && s.head.is_none())
+                && self.core.standings.get(k).is_some_and(|s| {
+                    s.health == Health::Ok && now.duration_since(s.heard) >= STALL_TIMEOUT
+                });
             if stalled {
-                self.lost(k)?;
+                self.core.lost(k)?;
             }
         }
-        if now.duration_since(self.heartbeat_wall) >= Duration::from_micros(HEARTBEAT_INTERVAL_US) {
-            // Frame time goes on with the clock while no frame comes.
-            let since = self
-                .sources
-                .iter()
-                .map(|s| now.duration_since(s.heard))
-                .min()
-                .unwrap_or_default();
-            let info = FrameInfo {
-                t_us: self.last.t_us + since.as_micros() as u64,
-                ..self.last
-            };
-            self.heartbeats(info, 0.0);
-        }
+        self.core.beat_by_clock(now);
         Ok(())
     }
 
@@ -320,51 +504,22 @@ impl Loop<'_, '_> {
             news = true;
             match head {
                 Next::Bad(e) => {
-                    if self.options.strict {
+                    if self.core.options.strict {
                         return Err(e);
                     }
-                    self.summary.frames_dropped += 1;
+                    self.core.summary.frames_dropped += 1;
                 }
-                Next::Lost(_) => self.lost(k)?,
+                Next::Lost(_) => self.core.lost(k)?,
                 Next::End => {
                     s.ended = true;
-                    s.health = Health::Ended;
+                    if let Some(st) = self.core.standings.get_mut(k) {
+                        st.health = Health::Ended;
+                    }
                 }
                 Next::Frame(_) => {}
             }
         }
         Ok(news)
-    }
-
-    /// Source `k` is lost: its touches are cancelled and its health said at once.
-    fn lost(&mut self, k: usize) -> Result<(), String> {
-        let Some(s) = self.sources.get_mut(k) else {
-            return Ok(());
-        };
-        if s.health == Health::Lost {
-            return Ok(());
-        }
-        s.health = Health::Lost;
-        let at = FrameInfo {
-            index: s.last.index,
-            t_us: self.last.t_us.max(s.last.t_us),
-        };
-        self.summary.sources_lost += 1;
-        self.events.clear();
-        let down = self.sensors.sensor_lost(k, at, &mut self.events);
-        self.emit(at, down)?;
-        self.frame_end(at);
-        self.health_changed(k, at)
-    }
-
-    fn health_changed(&mut self, k: usize, at: FrameInfo) -> Result<(), String> {
-        let Some(s) = self.sources.get(k) else {
-            return Ok(());
-        };
-        let status = self.status_of(s.sensor, s.health, at, 0.0);
-        self.out.heartbeat(&status, self.options.calibration_id);
-        self.out.status(&status).map_err(io)?;
-        self.out.flush().map_err(io)
     }
 
     /// One time step: the earliest frame and those within `STEP_WINDOW_US`
@@ -377,10 +532,15 @@ impl Loop<'_, '_> {
             return Ok(());
         };
         let mut taken: PerSource<(usize, FrameInfo, Vec<u16>)> = PerSource::new();
-        for (k, s) in self.sources.iter_mut().enumerate() {
+        for (k, (s, st)) in self
+            .sources
+            .iter_mut()
+            .zip(&mut self.core.standings)
+            .enumerate()
+        {
             if s.frame_t().is_some_and(|t| t <= t0 + STEP_WINDOW_US) {
                 if let Some((Next::Frame(info), buf)) = s.head.take() {
-                    s.last = info;
+                    st.last = info;
                     // At most one frame per source, and Sensors takes at most MAX_SENSORS.
                     let _ = taken.push((k, info, buf));
                 }
@@ -393,23 +553,22 @@ impl Loop<'_, '_> {
             index: first.index,
             t_us: t0,
         };
+        let core = &mut self.core;
         let mut frames: PerSource<(usize, DepthFrame<'_>)> = PerSource::new();
-        let mut recovered: PerSource<usize> = PerSource::new();
+        let mut usable: PerSource<usize> = PerSource::new();
         for (k, _, buf) in &taken {
-            let Some(s) = self.sources.get(*k) else {
+            let (Some(s), Some(st)) = (self.sources.get(*k), core.standings.get(*k)) else {
                 continue;
             };
             match s.camera.frame(buf) {
                 Ok(f) => {
                     let _ = frames.push((*k, f));
-                    if s.health == Health::Lost {
-                        let _ = recovered.push(*k);
-                    }
+                    let _ = usable.push(*k);
                 }
-                Err(e) if self.options.strict => {
-                    return Err(format!("sensor {} frame {}: {e}", s.sensor, info.index))
+                Err(e) if core.options.strict => {
+                    return Err(format!("sensor {} frame {}: {e}", st.sensor, info.index))
                 }
-                Err(_) => self.summary.frames_dropped += 1,
+                Err(_) => core.summary.frames_dropped += 1,
             }
         }
         if frames.is_empty() {
@@ -417,140 +576,59 @@ impl Loop<'_, '_> {
             recycle(&self.sources, taken);
             return Ok(());
         }
-        self.events.clear();
-        let outcome = self.sensors.step(&frames, info, &mut self.events);
+        core.events.clear();
+        let outcome = core.sensors.step(&frames, info, &mut core.events);
         drop(frames);
         let stats = match outcome {
             Ok(stats) => stats,
             Err((k, e)) => {
                 // No frame of this step was usable: the tracker did not advance.
-                if self.options.strict {
+                if core.options.strict {
                     return Err(format!("source {k} frame {}: {e}", info.index));
                 }
-                self.summary.frames_dropped += 1;
+                core.summary.frames_dropped += 1;
                 recycle(&self.sources, taken);
                 return Ok(());
             }
         };
         if let Some((k, e)) = stats.refused.first() {
-            if self.options.strict {
+            if core.options.strict {
                 return Err(format!("source {k} frame {}: {e}", info.index));
             }
         }
-        self.summary.frames_dropped += stats.refused.len() as u64;
-        self.summary.frames += 1;
-        self.summary.points_dropped += u64::from(stats.frames.points_dropped);
-        self.summary.events_dropped += u64::from(stats.frames.events_dropped);
-        self.summary.merged += u64::from(stats.fusion.merged);
-        self.emit(info, stats.frames.touches_down)?;
-        self.frame_end(info);
-        for k in recovered {
-            if let Some(s) = self.sources.get_mut(k) {
-                s.health = Health::Ok;
-            }
-            self.health_changed(k, info)?;
+        core.summary.frames_dropped += stats.refused.len() as u64;
+        core.summary.frames += 1;
+        core.summary.points_dropped += u64::from(stats.frames.points_dropped);
+        core.summary.events_dropped += u64::from(stats.frames.events_dropped);
+        core.summary.merged += u64::from(stats.fusion.merged);
+        core.emit(info, stats.frames.touches_down)?;
+        core.frame_end(info);
+        for k in usable {
+            core.back(k, info)?;
         }
         recycle(&self.sources, taken);
         let elapsed = info.t_us.saturating_sub(self.status_at.1);
-        let fps = (self.summary.frames - self.status_at.0) as f32 * 1e6 / elapsed.max(1) as f32;
-        if self
-            .heartbeat_at
-            .is_none_or(|t| info.t_us >= t + HEARTBEAT_INTERVAL_US || info.t_us < t)
-        {
-            self.heartbeats(info, fps);
-            self.heartbeat_at = Some(info.t_us);
-        }
+        let fps = (core.summary.frames - self.status_at.0) as f32 * 1e6 / elapsed.max(1) as f32;
+        core.beat_by_step(info, fps);
         if elapsed >= STATUS_INTERVAL_US {
-            for k in 0..self.sources.len() {
-                if let Some(s) = self.sources.get(k) {
-                    let status = self.status_of(s.sensor, s.health, info, fps);
-                    self.out.status(&status).map_err(io)?;
-                }
-            }
-            self.status_at = (self.summary.frames, info.t_us);
+            core.statuses(info, fps)?;
+            self.status_at = (core.summary.frames, info.t_us);
         }
-        self.last = info;
-        if let Some(bar) = self
+        core.last = info;
+        if let Some(bar) = core
             .out
             .progress
             .as_ref()
-            .filter(|_| self.summary.frames.is_multiple_of(10))
+            .filter(|_| core.summary.frames.is_multiple_of(10))
         {
-            bar.set_position(self.summary.frames);
+            bar.set_position(core.summary.frames);
             bar.set_message(format!(
                 "{fps:.1} frames/s, {} touches down, {} frames dropped",
-                stats.frames.touches_down, self.summary.frames_dropped
+                stats.frames.touches_down, core.summary.frames_dropped
             ));
         }
-        on_step(self.sensors, info, &self.events);
+        on_step(core.sensors, info, &core.events);
         Ok(())
-    }
-
-    /// The step's events to every output, and to the gesture recogniser.
-    fn emit(&mut self, info: FrameInfo, touches_down: u16) -> Result<(), String> {
-        self.summary.events += self.events.len() as u64;
-        self.summary.touches += self
-            .events
-            .iter()
-            .filter(|e| e.phase == Phase::Start)
-            .count() as u64;
-        for e in &self.events {
-            self.out.event(e, touches_down).map_err(io)?;
-        }
-        self.out.gestures(info, &self.events, false).map_err(io)
-    }
-
-    /// Tells the sinks a step's events are complete (TUIO sends its bundle,
-    /// uinput its report), also after cancels outside a frame.
-    fn frame_end(&mut self, info: FrameInfo) {
-        self.out.sinks.push(Output::FrameEnd {
-            frame: info.index,
-            t_us: info.t_us,
-        });
-    }
-
-    fn heartbeats(&mut self, info: FrameInfo, fps: f32) {
-        for s in &self.sources {
-            let status = self.status_of(s.sensor, s.health, info, fps);
-            self.out.heartbeat(&status, self.options.calibration_id);
-        }
-        self.heartbeat_wall = Instant::now();
-    }
-
-    fn status_of(&self, sensor: u8, health: Health, info: FrameInfo, fps: f32) -> Status {
-        let s = &self.summary;
-        Status {
-            frame: info.index,
-            t_us: info.t_us,
-            sensor,
-            fps,
-            health,
-            frames_dropped: s.frames_dropped,
-            points_dropped: s.points_dropped,
-            events_dropped: s.events_dropped,
-            touches: self.sensors.tracker().touches_down() as u16,
-        }
-    }
-
-    /// Every source has ended: touches still down are cancelled.
-    fn finish(
-        mut self,
-        on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-    ) -> Result<RunSummary, String> {
-        let last = self.last;
-        self.events.clear();
-        let down = self.sensors.all_lost(last, &mut self.events);
-        self.emit(last, down)?;
-        self.out.gestures(last, &[], true).map_err(io)?;
-        self.frame_end(last);
-        for k in 0..self.sources.len() {
-            if let Some(s) = self.sources.get_mut(k) {
-                s.health = Health::Ended;
-            }
-            self.health_changed(k, last)?;
-        }
-        on_step(self.sensors, last, &self.events);
-        Ok(self.summary)
     }
 }
 /// A calibration's identifier for heartbeats: a hash of the file's bytes,
