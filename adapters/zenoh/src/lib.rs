@@ -15,6 +15,8 @@
 //! network, so the fuzz target builds it without the `net` feature), and
 //! [`remote`] a fusing node's subscriptions to its sensor nodes.
 
+#[cfg(feature = "net")]
+mod connection;
 pub mod detections;
 #[cfg(feature = "net")]
 mod error;
@@ -30,9 +32,11 @@ mod session;
 mod spec;
 
 #[cfg(feature = "net")]
+pub use connection::LinkState;
+#[cfg(feature = "net")]
 pub use error::Error;
 #[cfg(feature = "net")]
-pub use link::{spawn, spawn_sensor, LinkState, Record, Topic};
+pub use link::{spawn, spawn_sensor, Record, Topic};
 #[cfg(feature = "net")]
 pub use ros2::{spawn_ros2, Ros2Spec};
 #[cfg(feature = "net")]

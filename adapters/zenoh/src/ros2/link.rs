@@ -5,9 +5,8 @@
 //! sink's counters a touch event is "ignored" and its frame's message is
 //! sent or lost.
 
-use std::sync::atomic::Ordering;
 use std::sync::Arc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use omnisurf_core::event::TouchEvent;
 use omnisurf_sinks::{Context, Delivery, Link, Output, Sink};
@@ -15,14 +14,14 @@ use zenoh::bytes::Encoding;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
-use zenoh::{Config, Session, Wait};
+use zenoh::{Session, Wait};
 
 use super::keyexpr::{self, Node};
 use super::messages::{self, Stamp};
 use super::msgdef::{Registry, DIAGNOSTIC_ARRAY, GESTURE, TOUCH_ARRAY};
 use super::Ros2Spec;
-use crate::link::{has_neighbour, BACKOFF, CHECK_EVERY};
-use crate::{session, Error, LinkState};
+use crate::connection::{Connection, LinkState};
+use crate::{session, Error};
 
 /// One of the sink's topics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -99,11 +98,22 @@ struct Pub {
     seq: i64,
 }
 
-struct Open {
-    session: Session,
+/// What a `ros2:` link declares on its session.
+struct Declared {
     pubs: Vec<Pub>,
     _tokens: Vec<LivelinessToken>,
-    connected: bool,
+}
+
+impl Declared {
+    /// Whether every topic has a subscriber.
+    fn matched(&self) -> bool {
+        self.pubs.iter().all(|p| {
+            p.publisher
+                .matching_status()
+                .wait()
+                .is_ok_and(|m| m.matching())
+        })
+    }
 }
 
 /// The touch events of the frame being gathered.
@@ -118,13 +128,7 @@ struct Frame {
 struct Ros2Link {
     spec: Ros2Spec,
     topics: Vec<TopicInfo>,
-    config: Config,
-    state: Arc<LinkState>,
-    open: Option<Open>,
-    retry_at: Instant,
-    backoff: Duration,
-    checked_at: Instant,
-    waited: bool,
+    connection: Connection<Declared>,
     frame_id: String,
     /// Unix time in ns of the source's t = 0, fixed by the first output.
     epoch_ns: Option<u64>,
@@ -137,8 +141,7 @@ fn unix_ns() -> u64 {
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
-fn declare(spec: &Ros2Spec, topics: &[TopicInfo], config: Config) -> Result<Open, Error> {
-    let session = session::open(config)?;
+fn declare(session: &Session, spec: &Ros2Spec, topics: &[TopicInfo]) -> Result<Declared, Error> {
     let node = Node {
         domain: spec.domain,
         zid: session.zid().to_string(),
@@ -166,69 +169,13 @@ fn declare(spec: &Ros2Spec, topics: &[TopicInfo], config: Config) -> Result<Open
         });
         tokens.push(liveliness.declare_token(token).wait().map_err(e)?);
     }
-    Ok(Open {
-        session,
+    Ok(Declared {
         pubs,
         _tokens: tokens,
-        connected: false,
     })
 }
 
 impl Ros2Link {
-    fn ensure_open(&mut self) {
-        if self.open.is_some() || Instant::now() < self.retry_at {
-            return;
-        }
-        match declare(&self.spec, &self.topics, self.config.clone()) {
-            Ok(open) => {
-                self.backoff = BACKOFF.0;
-                self.open = Some(open);
-                self.check();
-            }
-            Err(_) => {
-                self.state.fail();
-                self.retry_at = Instant::now() + self.backoff;
-                self.backoff = (self.backoff * 2).min(BACKOFF.1);
-            }
-        }
-    }
-
-    fn check(&mut self) {
-        self.checked_at = Instant::now();
-        let Some(open) = self.open.as_mut() else {
-            return;
-        };
-        let connected = self.spec.connect.is_empty() || has_neighbour(&open.session);
-        if open.connected && !connected {
-            self.state.failures.fetch_add(1, Ordering::Relaxed);
-        }
-        open.connected = connected;
-        self.state.up.store(connected, Ordering::Relaxed);
-    }
-
-    /// Once, before the first message: waits up to `wait=` until every
-    /// topic has a subscriber.
-    fn wait_for_subscribers(&mut self) {
-        self.waited = true;
-        let Some(open) = self.open.as_ref() else {
-            return;
-        };
-        let end = Instant::now() + self.spec.wait;
-        while Instant::now() < end {
-            let all = open.pubs.iter().all(|p| {
-                p.publisher
-                    .matching_status()
-                    .wait()
-                    .is_ok_and(|m| m.matching())
-            });
-            if all {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        self.check();
-    }
-
     fn stamp(&mut self, t_us: u64) -> Stamp {
         let t_ns = t_us.saturating_mul(1000);
         let epoch = *self
@@ -238,13 +185,13 @@ impl Ros2Link {
     }
 
     fn publish(&mut self, topic: Ros2Topic, cdr: Vec<u8>) -> Delivery {
-        let Some(open) = self.open.as_mut() else {
+        let Some(declared) = self.connection.declared() else {
             return Delivery::Lost;
         };
         let Some(p) = Ros2Topic::ALL
             .iter()
             .position(|&t| t == topic)
-            .and_then(|i| open.pubs.get_mut(i))
+            .and_then(|i| declared.pubs.get_mut(i))
         else {
             return Delivery::Lost;
         };
@@ -278,10 +225,10 @@ impl Ros2Link {
 
 impl Link<Output> for Ros2Link {
     fn deliver(&mut self, out: &Output, ctx: &Context) -> Delivery {
-        self.ensure_open();
-        if !self.waited && self.open.is_some() {
-            self.wait_for_subscribers();
-        }
+        let (spec, topics) = (&self.spec, &self.topics);
+        // Once, before the first message: every topic may get a subscriber.
+        self.connection
+            .prepare(|session| declare(session, spec, topics), Declared::matched);
         match out {
             Output::Touch { event, fingers } => {
                 // A frame whose end was not seen (dropped from the queue)
@@ -311,14 +258,13 @@ impl Link<Output> for Ros2Link {
     }
 
     fn idle(&mut self) {
-        self.ensure_open();
-        if self.checked_at.elapsed() >= CHECK_EVERY {
-            self.check();
-        }
+        let (spec, topics) = (&self.spec, &self.topics);
+        self.connection
+            .idle(|session| declare(session, spec, topics));
     }
 
     fn is_up(&self) -> bool {
-        self.state.up()
+        self.connection.is_up()
     }
 }
 
@@ -326,10 +272,8 @@ impl Drop for Ros2Link {
     fn drop(&mut self) {
         // A last frame whose end never came still goes out.
         self.end_frame();
-        if let Some(open) = self.open.take() {
-            // The tokens go with the session: the node leaves the ROS graph.
-            let _ = open.session.close().wait();
-        }
+        // The node leaves the ROS graph.
+        self.connection.close();
     }
 }
 
@@ -355,13 +299,12 @@ pub fn spawn_ros2(spec: &Ros2Spec, capacity: usize) -> Result<(Sink, Arc<LinkSta
         frame_id: frame_id(spec),
         spec: spec.clone(),
         topics,
-        config,
-        state: Arc::clone(&state),
-        open: None,
-        retry_at: Instant::now(),
-        backoff: BACKOFF.0,
-        checked_at: Instant::now(),
-        waited: spec.wait.is_zero(),
+        connection: Connection::new(
+            config,
+            !spec.connect.is_empty(),
+            spec.wait,
+            Arc::clone(&state),
+        ),
         epoch_ns: None,
         pending: Frame::default(),
     };
