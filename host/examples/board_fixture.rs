@@ -21,7 +21,8 @@
 //!   frames, with the totals and digest lines, in the text format the
 //!   firmware prints.
 //!
-//! The text format (the firmware writes it with the same arithmetic):
+//! The text format (written by `omnisurf-board-report`, the firmware's own
+//! code, so that both print alike):
 //! `event frame=F t_us=T sensor=S id=I phase=P u=U v=V x_mm=X y_mm=Y h_mm=H`
 //! with U..H rounded to hundredths (`round(value * 100)` printed as a
 //! decimal with two places), then one `stats` line with the frame counters
@@ -39,21 +40,18 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use omnisurf_board_report::link::{heartbeat, GestureLine, Link, HEARTBEAT_FRAMES};
+use omnisurf_board_report::report::{Digest, EventLine, Totals};
 use omnisurf_core::blob::BlobThresholds;
 use omnisurf_core::calib::LateralCalibration;
 use omnisurf_core::camera::Intrinsics;
-use omnisurf_core::event::{Phase, TouchEvent};
+use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::DepthFrame;
-use omnisurf_core::gesture::{Gesture, GestureConfig, GestureEvent, GestureStats, Recogniser};
+use omnisurf_core::gesture::{GestureConfig, GestureEvent, GestureStats, Recogniser};
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::stats::FrameStats;
 use omnisurf_core::tracker::TrackerConfig;
-use omnisurf_core::wire::can::{
-    CanConfig, CanDrops, CanGesture, CanHeartbeat, CanMessage, CanTouch, CanTouchSurface, Encoder,
-};
-use omnisurf_core::wire::{
-    self, encode_frame, Health, Heartbeat, Message, Repr, Touch, MAX_FRAME_LEN,
-};
+use omnisurf_core::wire::Health;
 use omnisurf_core::zone::ZoneSpec;
 use omnisurf_runtime::scenarios;
 
@@ -63,8 +61,6 @@ const SEED: u64 = 7;
 /// The firmware's capacities for gestures: tracks at once, gestures a frame.
 const TRACKS: usize = 10;
 const GESTURES: usize = 8;
-/// A heartbeat every this many frames (10 Hz at 30 frames/s).
-const HEARTBEAT_FRAMES: u32 = 3;
 
 fn main() {
     let board = std::env::args_os()
@@ -424,84 +420,37 @@ fn fixture_source(
     Ok(s)
 }
 
-/// The events and counters of a run, in the firmware's text format.
+/// The events and counters of a run, in the firmware's text format (its
+/// lines, totals, digests and encoders are the firmware's own,
+/// `omnisurf-board-report`).
 #[derive(Default)]
 struct Report {
     lines: String,
     totals: Totals,
-    digest: Fnv,
+    digest: Digest,
     events: u32,
     link: Link,
     gestures_dropped: u32,
     ambiguous: u32,
 }
 
-#[derive(Default)]
-struct Totals {
-    frames: u32,
-    pixels_read: u64,
-    in_range: u64,
-    points_kept: u64,
-    points_dropped: u64,
-    blobs_found: u64,
-    blobs_dropped: u64,
-    contacts: u64,
-    tracks_refused: u64,
-    events_dropped: u64,
-}
-
 impl Report {
     fn frame(&mut self, s: &FrameStats, events: &[TouchEvent]) {
-        let t = &mut self.totals;
-        t.frames += 1;
-        t.pixels_read += u64::from(s.pixels_read);
-        t.in_range += u64::from(s.in_range);
-        t.points_kept += u64::from(s.points_kept);
-        t.points_dropped += u64::from(s.points_dropped);
-        t.blobs_found += u64::from(s.blobs_found);
-        t.blobs_dropped += u64::from(s.blobs_dropped);
-        t.contacts += u64::from(s.contacts);
-        t.tracks_refused += u64::from(s.tracks_refused);
-        self.lost(s, events);
+        self.totals.frame(s);
+        self.events(events);
     }
 
     fn lost(&mut self, s: &FrameStats, events: &[TouchEvent]) {
-        self.totals.events_dropped += u64::from(s.events_dropped);
-        for e in events {
-            self.event(e);
-        }
+        self.totals.lost(s);
+        self.events(events);
     }
 
-    fn event(&mut self, e: &TouchEvent) {
-        let _ = writeln!(
-            self.lines,
-            "event frame={} t_us={} sensor={} id={} phase={} u={} v={} x_mm={} y_mm={} h_mm={}",
-            e.frame,
-            e.t_us,
-            e.sensor,
-            e.id,
-            e.phase.as_str(),
-            hundredths(e.u),
-            hundredths(e.v),
-            hundredths(e.x_mm),
-            hundredths(e.y_mm),
-            hundredths(e.height_mm)
-        );
-        let d = &mut self.digest;
-        d.bytes(&e.frame.to_le_bytes());
-        d.bytes(&e.t_us.to_le_bytes());
-        d.bytes(&[e.sensor]);
-        d.bytes(&e.id.to_le_bytes());
-        d.bytes(&[match e.phase {
-            Phase::Start => 0,
-            Phase::Move => 1,
-            Phase::End => 2,
-            Phase::Cancel => 3,
-        }]);
-        for v in [e.u, e.v, e.x_mm, e.y_mm, e.height_mm] {
-            d.bytes(&v.to_bits().to_le_bytes());
+    fn events(&mut self, events: &[TouchEvent]) {
+        for e in events {
+            let _ = writeln!(self.lines, "{}", EventLine(e));
+            self.digest.event(e);
+            self.events += 1;
         }
-        self.events += 1;
     }
 
     fn gesture_stats(&mut self, s: &GestureStats) {
@@ -514,30 +463,19 @@ impl Report {
     fn gesture(&mut self, g: &GestureEvent) -> Result<(), String> {
         // The firmware prints a frame's gestures after its events: the
         // events of this frame are already in `lines`.
-        self.lines.push_str(&gesture_line(g));
-        self.lines.push('\n');
-        self.link.gesture(g)
+        let _ = writeln!(self.lines, "{}", GestureLine(g));
+        Ok(self.link.gesture(g)?)
     }
 
     fn text(&self) -> String {
-        let t = &self.totals;
         let l = &self.link;
         format!(
-            "{}stats frames={} pixels_read={} in_range={} points_kept={} points_dropped={} blobs_found={} blobs_dropped={} contacts={} tracks_refused={} events_dropped={}\n\
+            "{}{}\n\
              summary events={} digest={:016x}\n\
              summary gestures={} gestures_dropped={} ambiguous={} gesture_digest={:016x}\n\
              summary wire_frames={} wire_bytes={} wire_digest={:016x} can_frames={} can_digest={:016x} heartbeats={}\n",
             self.lines,
-            t.frames,
-            t.pixels_read,
-            t.in_range,
-            t.points_kept,
-            t.points_dropped,
-            t.blobs_found,
-            t.blobs_dropped,
-            t.contacts,
-            t.tracks_refused,
-            t.events_dropped,
+            self.totals,
             self.events,
             self.digest.0,
             l.gestures,
@@ -552,237 +490,4 @@ impl Report {
             l.heartbeats
         )
     }
-}
-
-/// `round(v * 100)` as a decimal with two places (the firmware's arithmetic:
-/// one f32 multiply, rounding half away from zero).
-fn hundredths(v: f32) -> String {
-    let n = (v * 100.0).round() as i64;
-    let sign = if n < 0 { "-" } else { "" };
-    let a = n.unsigned_abs();
-    format!("{sign}{}.{:02}", a / 100, a % 100)
-}
-
-/// FNV-1a, 64 bits.
-struct Fnv(u64);
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv {
-    fn bytes(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-}
-
-/// The heartbeat after a frame (the firmware's `link::heartbeat`).
-fn heartbeat(
-    frame: u32,
-    health: Health,
-    points_dropped: u64,
-    events_dropped: u64,
-    touches: u16,
-) -> Heartbeat {
-    let sat = |v: u64| u32::try_from(v).unwrap_or(u32::MAX);
-    Heartbeat {
-        frame,
-        sensor: 0,
-        health,
-        fps_centi: 3000,
-        calibration_id: 0,
-        frames_dropped: 0,
-        points_dropped: sat(points_dropped),
-        events_dropped: sat(events_dropped),
-        sink_dropped: 0,
-        touches,
-        interval_ms: 100,
-    }
-}
-
-/// The encoders' state and the digests of everything encoded (the
-/// firmware's `link::Link`).
-struct Link {
-    seq: u32,
-    gesture_id: u16,
-    can: Encoder,
-    gestures: u32,
-    gesture_digest: Fnv,
-    wire_frames: u32,
-    wire_bytes: u32,
-    wire_digest: Fnv,
-    can_frames: u32,
-    can_digest: Fnv,
-    heartbeats: u32,
-}
-
-impl Default for Link {
-    fn default() -> Self {
-        Self {
-            seq: 0,
-            gesture_id: 0,
-            can: Encoder::new(CanConfig::default()),
-            gestures: 0,
-            gesture_digest: Fnv::default(),
-            wire_frames: 0,
-            wire_bytes: 0,
-            wire_digest: Fnv::default(),
-            can_frames: 0,
-            can_digest: Fnv::default(),
-            heartbeats: 0,
-        }
-    }
-}
-
-impl Link {
-    fn wire(&mut self, t_us: u64, message: Message) -> Result<(), String> {
-        let repr = Repr {
-            seq: self.seq,
-            t_us,
-            message,
-        };
-        self.seq = self.seq.wrapping_add(1);
-        let mut buf = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(&repr, &mut buf).map_err(|e| format!("wire frame: {e}"))?;
-        self.wire_digest.bytes(buf.get(..n).unwrap_or(&[]));
-        self.wire_frames += 1;
-        self.wire_bytes += n as u32;
-        Ok(())
-    }
-
-    fn can(&mut self, msg: &CanMessage) {
-        let f = self.can.encode(msg);
-        self.can_digest.bytes(&f.id.raw().to_le_bytes());
-        self.can_digest.bytes(&f.data);
-        self.can_frames += 1;
-    }
-
-    fn touch(&mut self, e: &TouchEvent, fingers: u16) -> Result<(), String> {
-        self.wire(e.t_us, Message::Touch(Touch::from_event(e, fingers)))?;
-        self.can(&CanMessage::Touch(CanTouch::from_event(e, fingers)));
-        self.can(&CanMessage::TouchSurface(CanTouchSurface::from_event(e)));
-        Ok(())
-    }
-
-    fn gesture(&mut self, g: &GestureEvent) -> Result<(), String> {
-        digest_gesture(&mut self.gesture_digest, g);
-        self.gestures += 1;
-        let w = wire::Gesture::from_event(g, self.gesture_id, 0);
-        self.gesture_id = self.gesture_id.wrapping_add(1);
-        self.wire(g.t_us, Message::Gesture(w))?;
-        self.can(&CanMessage::Gesture(CanGesture::from_wire(&w)));
-        Ok(())
-    }
-
-    fn heartbeat(&mut self, t_us: u64, h: &Heartbeat) -> Result<(), String> {
-        self.wire(t_us, Message::Heartbeat(*h))?;
-        self.can(&CanMessage::Heartbeat(CanHeartbeat::from_wire(h)));
-        self.can(&CanMessage::Drops(CanDrops::from_wire(h)));
-        self.heartbeats += 1;
-        Ok(())
-    }
-}
-
-/// A gesture's parameters as numbers: integers, and floats by their bits.
-fn params(g: &Gesture) -> ([u64; 2], [f32; 5]) {
-    match *g {
-        Gesture::Tap | Gesture::DoubleTap => ([0, 0], [0.0; 5]),
-        Gesture::LongPress { held_us } | Gesture::Touch { held_us } => ([held_us, 0], [0.0; 5]),
-        Gesture::Drag {
-            start,
-            end,
-            length_px,
-            duration_us,
-        } => (
-            [duration_us, 0],
-            [start[0], start[1], end[0], end[1], length_px],
-        ),
-        Gesture::Swipe {
-            direction,
-            distance_px,
-            speed_px_s,
-        } => (
-            [direction as u64, 0],
-            [distance_px, speed_px_s, 0.0, 0.0, 0.0],
-        ),
-        Gesture::Pinch { scale } => ([0, 0], [scale, 0.0, 0.0, 0.0, 0.0]),
-        Gesture::Rotate { angle_deg } => ([0, 0], [angle_deg, 0.0, 0.0, 0.0, 0.0]),
-        Gesture::Pan { du, dv } => ([0, 0], [du, dv, 0.0, 0.0, 0.0]),
-    }
-}
-
-/// FNV-1a over every field of a gesture event, floats by their bits.
-fn digest_gesture(d: &mut Fnv, g: &GestureEvent) {
-    d.bytes(&g.frame.to_le_bytes());
-    d.bytes(&g.t_us.to_le_bytes());
-    d.bytes(&g.start_us.to_le_bytes());
-    d.bytes(&[g.sensor, g.kind() as u8, g.fingers.count]);
-    for id in g.fingers.ids() {
-        d.bytes(&id.to_le_bytes());
-    }
-    for v in [g.u, g.v] {
-        d.bytes(&v.to_bits().to_le_bytes());
-    }
-    let (ints, floats) = params(&g.gesture);
-    for i in ints {
-        d.bytes(&i.to_le_bytes());
-    }
-    for v in floats {
-        d.bytes(&v.to_bits().to_le_bytes());
-    }
-}
-
-/// A gesture event in the firmware's text format (`link::GestureLine`).
-fn gesture_line(g: &GestureEvent) -> String {
-    let mut s = format!(
-        "gesture frame={} t_us={} start_us={} sensor={} kind={} fingers={} ids=",
-        g.frame,
-        g.t_us,
-        g.start_us,
-        g.sensor,
-        g.kind().as_str(),
-        g.fingers.count
-    );
-    let ids: Vec<String> = g.fingers.ids().iter().map(u16::to_string).collect();
-    s.push_str(&ids.join("+"));
-    let _ = write!(s, " u={} v={}", hundredths(g.u), hundredths(g.v));
-    let _ = match g.gesture {
-        Gesture::Tap | Gesture::DoubleTap => Ok(()),
-        Gesture::LongPress { held_us } | Gesture::Touch { held_us } => {
-            write!(s, " held_us={held_us}")
-        }
-        Gesture::Drag {
-            start,
-            end,
-            length_px,
-            duration_us,
-        } => write!(
-            s,
-            " start={},{} end={},{} length_px={} duration_us={duration_us}",
-            hundredths(start[0]),
-            hundredths(start[1]),
-            hundredths(end[0]),
-            hundredths(end[1]),
-            hundredths(length_px)
-        ),
-        Gesture::Swipe {
-            direction,
-            distance_px,
-            speed_px_s,
-        } => write!(
-            s,
-            " direction={} distance_px={} speed_px_s={}",
-            direction.as_str(),
-            hundredths(distance_px),
-            hundredths(speed_px_s)
-        ),
-        Gesture::Pinch { scale } => write!(s, " scale={}", hundredths(scale)),
-        Gesture::Rotate { angle_deg } => write!(s, " angle_deg={}", hundredths(angle_deg)),
-        Gesture::Pan { du, dv } => write!(s, " du={} dv={}", hundredths(du), hundredths(dv)),
-    };
-    s
 }

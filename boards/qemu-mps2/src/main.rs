@@ -27,9 +27,7 @@ macro_rules! out {
 #[cfg(feature = "defmt")]
 use defmt_semihosting as _;
 
-mod link;
 mod measure;
-mod report;
 mod source;
 
 #[allow(clippy::all, missing_docs)]
@@ -54,9 +52,9 @@ use omnisurf_core::tracker::Tracker;
 use omnisurf_core::wire::Health;
 use omnisurf_core::zone::ZonePoint;
 
-use link::{GestureLine, Link, HEARTBEAT_FRAMES};
 use measure::{InstructionClock, StackProbe};
-use report::{Digest, EventLine, Totals};
+use omnisurf_board_report::link::{self, GestureLine, Link, HEARTBEAT_FRAMES};
+use omnisurf_board_report::report::{Digest, EventLine, Totals};
 use source::{FixtureSource, FRAME_PIXELS, STAGING_BYTES};
 
 /// Zone points kept per frame (the demo keeps at most ~230).

@@ -1,7 +1,6 @@
 //! What the firmware sends: the gesture recogniser's output, and every touch,
 //! gesture and heartbeat encoded as a COBS wire frame and as CAN frames,
 //! folded into digests (the bytes a serial port and a CAN bus would carry).
-//! `host/examples/board_fixture.rs` does the same computation on the host.
 
 use core::fmt;
 
@@ -60,6 +59,12 @@ pub struct Link {
     pub can_frames: u32,
     pub can_digest: Digest,
     pub heartbeats: u32,
+}
+
+impl Default for Link {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl Link {

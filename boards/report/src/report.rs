@@ -1,6 +1,6 @@
 //! The firmware's text output: one line per event, the counters summed over
-//! the run, and a digest of the events. `host/examples/board_fixture.rs`
-//! writes the same lines from the host pipeline; `run-test.sh` compares them.
+//! the run, and a digest of the events. The host fixture writes the same
+//! lines from the host pipeline; `run-test.sh` compares them.
 
 use core::fmt;
 
@@ -46,6 +46,12 @@ impl fmt::Display for EventLine<'_> {
 /// FNV-1a (64 bits) over every event's fields, floats by their bits: equal
 /// digests mean bit-exact equal events.
 pub struct Digest(pub u64);
+
+impl Default for Digest {
+    fn default() -> Self {
+        Self::new()
+    }
+}
 
 impl Digest {
     pub const fn new() -> Self {
