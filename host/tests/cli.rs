@@ -8,10 +8,13 @@ use std::process::Command;
 use omnisurf_replay::read_truth;
 
 mod common;
-use common::{calibrate, line_after, ok, omnisurf};
+use common::{
+    calibrate, calibrate_args, line_after, multi2, ok, omnisurf, read_jsonl, run_replay,
+    sim_lateral,
+};
 
 /// Runs a command that must fail with exit code 2 and returns its error text.
-fn refused(args: &[&str]) -> String {
+fn refused<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S]) -> String {
     let out = omnisurf(args);
     assert_eq!(
         out.status.code(),
@@ -31,35 +34,12 @@ fn refused(args: &[&str]) -> String {
 fn sim_calibrate_run_score() {
     let dir = tempfile::tempdir().unwrap();
     let calib = calibrate(dir.path());
-    let rec = dir.path().join("multi2");
-    let rec_s = rec.to_str().unwrap();
-    ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "multi2",
-        "--seed",
-        "11",
-        "--out",
-        rec_s,
-    ]);
+    let rec = multi2(dir.path(), "multi2");
     let events_path = dir.path().join("events.jsonl");
-    ok(&[
-        "run",
-        "--source",
-        &format!("replay:{rec_s}"),
-        "--calib",
-        calib.to_str().unwrap(),
-        "--sink",
-        &format!("jsonl:{}", events_path.display()),
-    ]);
+    run_replay(&rec, &calib, &[format!("jsonl:{}", events_path.display())]);
 
     let truth = read_truth(&rec.join("truth.jsonl")).unwrap();
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&events_path)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = read_jsonl(&events_path);
     let touches: Vec<&serde_json::Value> = lines.iter().filter(|l| l["kind"] == "touch").collect();
     assert!(
         lines.iter().any(|l| l["kind"] == "status"),
@@ -209,18 +189,7 @@ fn bad_files_name_the_file_and_write_nothing() {
 #[test]
 fn calibration_that_cannot_be_fitted_says_which_step_and_writes_no_file() {
     let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("calibration");
-    let rec_s = rec.to_str().unwrap();
-    let sim = ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "calibration-bench",
-        "--seed",
-        "5",
-        "--out",
-        rec_s,
-    ]);
+    let (rec, sim) = sim_lateral(dir.path(), "calibration-bench", 5, "calibration");
     // Targets all on one line: H cannot be fitted.
     let targets = dir.path().join("collinear.csv");
     let spans: Vec<String> = std::fs::read_to_string(rec.join("targets.csv"))
@@ -235,23 +204,7 @@ fn calibration_that_cannot_be_fitted_says_which_step_and_writes_no_file() {
         .collect();
     std::fs::write(&targets, spans.join("\n")).unwrap();
     let out = dir.path().join("calib.toml");
-    let err = refused(&[
-        "calibrate",
-        "--mode",
-        "lateral",
-        "--source",
-        &format!("replay:{rec_s}"),
-        "--horizon",
-        line_after(&sim, "horizon:"),
-        "--zone-rows",
-        line_after(&sim, "zone rows:"),
-        "--depth-range",
-        line_after(&sim, "depth range:"),
-        "--targets",
-        targets.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let err = refused(&calibrate_args(&rec, &sim, &targets, &out));
     assert!(
         err.contains("calibration failed at homography") && err.contains("collinear"),
         "{err}"
@@ -262,25 +215,14 @@ fn calibration_that_cannot_be_fitted_says_which_step_and_writes_no_file() {
 #[test]
 fn the_horizon_is_proposed_when_left_out() {
     let dir = tempfile::tempdir().unwrap();
-    let rec = dir.path().join("calibration");
-    let rec_s = rec.to_str().unwrap();
-    let sim = ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "calibration-bench",
-        "--seed",
-        "9",
-        "--out",
-        rec_s,
-    ]);
+    let (rec, sim) = sim_lateral(dir.path(), "calibration-bench", 9, "calibration");
     let calib = dir.path().join("calib.toml");
     let out = ok(&[
         "calibrate",
         "--mode",
         "lateral",
         "--source",
-        &format!("replay:{rec_s}"),
+        &format!("replay:{}", rec.display()),
         "--depth-range",
         line_after(&sim, "depth range:"),
         "--targets",

@@ -21,15 +21,7 @@ use omnisurf_sim::SensorArray;
 use serde_json::Value;
 
 mod common;
-use common::ok;
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use common::{free_port, ok};
 
 /// Calibrates each sensor of the two-sensor array from its own session (as
 /// `omnisurf eval fusion` does) and records `n` hand-overs as each sees

@@ -6,21 +6,12 @@
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::io::{BufRead, BufReader, Read};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use serde_json::Value;
 
 mod common;
-use common::{calibrate, multi2, ok, root};
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use common::{calibrate, free_port, multi2, read_jsonl, root, run_replay, Client};
 
 /// An object without its `seq` (the Zenoh stream numbers its own records).
 fn without_seq(v: &Value) -> Value {
@@ -31,54 +22,27 @@ fn without_seq(v: &Value) -> Value {
 
 #[test]
 fn python_zenoh_receives_every_touch_in_order_equal_to_the_jsonl_stream() {
-    let python = root().join("tests/clients/.venv/bin/python");
-    assert!(
-        python.exists(),
-        "{} is missing: run tests/clients/run.sh (it installs eclipse-zenoh)",
-        python.display()
-    );
     let dir = tempfile::tempdir().unwrap();
     let calib = calibrate(dir.path());
     let rec = multi2(dir.path(), "multi2");
 
     let key = format!("omnisurf/test{}", std::process::id());
     let port = free_port();
-    let mut client = Command::new(&python)
-        .arg(root().join("tests/clients/zenoh_sub.py"))
-        .args([&key, &port.to_string(), "120"])
-        .current_dir(root().join("tests/clients"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(client.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    assert!(line.starts_with("READY"), "zenoh_sub.py said {line:?}");
+    let client = Client::start("zenoh_sub.py", &[&key, &port.to_string(), "120"]);
 
     let jsonl = dir.path().join("events.jsonl");
-    ok(&[
-        "run",
-        "--source",
-        &format!("replay:{}", rec.display()),
-        "--calib",
-        calib.to_str().unwrap(),
-        "--sink",
-        &format!("zenoh:{key},connect=tcp/127.0.0.1:{port},wait=10000"),
-        "--sink",
-        &format!("jsonl:{}", jsonl.display()),
-    ]);
-    let mut rest = String::new();
-    out.read_to_string(&mut rest).unwrap();
-    assert!(client.wait().unwrap().success());
-    let got: Value = serde_json::from_str(rest.trim()).unwrap();
+    run_replay(
+        &rec,
+        &calib,
+        &[
+            format!("zenoh:{key},connect=tcp/127.0.0.1:{port},wait=10000"),
+            format!("jsonl:{}", jsonl.display()),
+        ],
+    );
+    let got = client.finish();
     assert_eq!(got["timed_out"], false, "the liveliness token never went");
 
-    let lines: Vec<Value> = std::fs::read_to_string(&jsonl)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let lines = read_jsonl(&jsonl);
     let expected: Vec<Value> = lines
         .iter()
         .filter(|l| l["kind"] == "touch")
@@ -196,52 +160,35 @@ fn a_ros2_client_receives_the_runs_touches_equal_to_the_jsonl_stream() {
     let dir = tempfile::tempdir().unwrap();
     let calib = calibrate(dir.path());
     let rec = multi2(dir.path(), "multi2");
-    let python = root().join("tests/clients/.venv/bin/python");
     let ns = format!("/omnisurf_run{}", std::process::id());
     let port = free_port();
     let mark = dir.path().join("graph-read");
-    let mut client = Command::new(&python)
-        .arg(root().join("tests/clients/ros2_sub.py"))
-        .args([
+    let client = Client::start(
+        "ros2_sub.py",
+        &[
             ns.as_str(),
             "7",
             &port.to_string(),
             root().join("adapters/zenoh/ros").to_str().unwrap(),
             mark.to_str().unwrap(),
             "120",
-        ])
-        .current_dir(root().join("tests/clients"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(client.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    assert!(line.starts_with("READY"), "ros2_sub.py said {line:?}");
+        ],
+    );
 
     let jsonl = dir.path().join("events.jsonl");
-    ok(&[
-        "run",
-        "--source",
-        &format!("replay:{}", rec.display()),
-        "--calib",
-        calib.to_str().unwrap(),
-        "--sink",
-        &format!("ros2:{ns},domain=7,connect=tcp/127.0.0.1:{port},wait=15000"),
-        "--sink",
-        &format!("jsonl:{}", jsonl.display()),
-    ]);
-    let mut rest = String::new();
-    out.read_to_string(&mut rest).unwrap();
-    assert!(client.wait().unwrap().success());
-    let got: Value = serde_json::from_str(rest.trim()).unwrap();
+    run_replay(
+        &rec,
+        &calib,
+        &[
+            format!("ros2:{ns},domain=7,connect=tcp/127.0.0.1:{port},wait=15000"),
+            format!("jsonl:{}", jsonl.display()),
+        ],
+    );
+    let got = client.finish();
     assert_eq!(got["timed_out"], false, "the node's token never went");
 
-    let expected: Vec<Value> = std::fs::read_to_string(&jsonl)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str::<Value>(l).unwrap())
+    let expected: Vec<Value> = read_jsonl(&jsonl)
+        .into_iter()
         .filter(|l| l["kind"] == "touch")
         .collect();
     assert!(expected.len() > 50, "the recording has touches");

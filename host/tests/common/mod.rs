@@ -1,9 +1,15 @@
 //! What the program's end-to-end tests share: running the program, reading
-//! its output, a calibrated simulated wall.
+//! its output, a calibrated simulated wall, free ports and the Python
+//! clients of tests/clients.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use std::ffi::OsStr;
+use std::fmt::Debug;
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, ChildStdout, Command, Output, Stdio};
+
+use serde_json::Value;
 
 /// The repository's root.
 pub fn root() -> PathBuf {
@@ -11,7 +17,7 @@ pub fn root() -> PathBuf {
 }
 
 /// Runs the program.
-pub fn omnisurf(args: &[&str]) -> Output {
+pub fn omnisurf<S: AsRef<OsStr> + Debug>(args: &[S]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(args)
         .output()
@@ -19,7 +25,7 @@ pub fn omnisurf(args: &[&str]) -> Output {
 }
 
 /// Runs the program, which must succeed; its standard output.
-pub fn ok(args: &[&str]) -> String {
+pub fn ok<S: AsRef<OsStr> + Debug>(args: &[S]) -> String {
     let out = omnisurf(args);
     assert!(
         out.status.success(),
@@ -37,56 +43,139 @@ pub fn line_after<'a>(text: &'a str, label: &str) -> &'a str {
         .unwrap_or_else(|| panic!("no `{label}` in {text}"))
 }
 
-/// Simulates a wall calibration session in `dir` and calibrates from it
-/// through the command line, as a user would; the calibration file.
-pub fn calibrate(dir: &Path) -> PathBuf {
-    let rec = dir.join("calibration");
-    let rec_s = rec.to_str().unwrap();
-    let sim = ok(&[
+/// Simulates the lateral `scenario` with `seed` into `dir/NAME`: the
+/// recording and what the program said (its rig's horizon, zone rows,
+/// depth range).
+pub fn sim_lateral(dir: &Path, scenario: &str, seed: u64, name: &str) -> (PathBuf, String) {
+    let rec = dir.join(name);
+    let said = ok(&[
         "sim",
         "lateral",
         "--scenario",
-        "calibration-wall",
+        scenario,
         "--seed",
-        "3",
+        &seed.to_string(),
         "--out",
-        rec_s,
+        rec.to_str().unwrap(),
     ]);
-    let calib = dir.join("calib.toml");
-    let targets = rec.join("targets.csv");
-    let out = ok(&[
+    (rec, said)
+}
+
+/// `omnisurf calibrate` of the recording `rec` with the rig `sim` said
+/// (see [`sim_lateral`]) and `targets`, to `out`.
+pub fn calibrate_args(rec: &Path, sim: &str, targets: &Path, out: &Path) -> Vec<String> {
+    [
         "calibrate",
         "--mode",
         "lateral",
         "--source",
-        &format!("replay:{rec_s}"),
+        &format!("replay:{}", rec.display()),
         "--horizon",
-        line_after(&sim, "horizon:"),
+        line_after(sim, "horizon:"),
         "--zone-rows",
-        line_after(&sim, "zone rows:"),
+        line_after(sim, "zone rows:"),
         "--depth-range",
-        line_after(&sim, "depth range:"),
+        line_after(sim, "depth range:"),
         "--targets",
         targets.to_str().unwrap(),
         "--out",
-        calib.to_str().unwrap(),
-    ]);
+        out.to_str().unwrap(),
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// Simulates a wall calibration session in `dir` and calibrates from it
+/// through the command line, as a user would; the calibration file.
+pub fn calibrate(dir: &Path) -> PathBuf {
+    let (rec, sim) = sim_lateral(dir, "calibration-wall", 3, "calibration");
+    let calib = dir.join("calib.toml");
+    let out = ok(&calibrate_args(
+        &rec,
+        &sim,
+        &rec.join("targets.csv"),
+        &calib,
+    ));
     assert!(out.contains("RMS error"), "{out}");
     calib
 }
 
 /// Simulates the lateral `multi2` scenario (two fingers) into `dir/NAME`.
 pub fn multi2(dir: &Path, name: &str) -> PathBuf {
-    let rec = dir.join(name);
-    ok(&[
-        "sim",
-        "lateral",
-        "--scenario",
-        "multi2",
-        "--seed",
-        "11",
-        "--out",
-        rec.to_str().unwrap(),
-    ]);
-    rec
+    sim_lateral(dir, "multi2", 11, name).0
+}
+
+/// `omnisurf run` of the recording `rec` with `calib`, to each of `sinks`
+/// (`--sink` specs); its standard output.
+pub fn run_replay(rec: &Path, calib: &Path, sinks: &[String]) -> String {
+    let mut args = vec![
+        "run".to_owned(),
+        "--source".to_owned(),
+        format!("replay:{}", rec.display()),
+        "--calib".to_owned(),
+        calib.to_str().unwrap().to_owned(),
+    ];
+    for sink in sinks {
+        args.extend(["--sink".to_owned(), sink.clone()]);
+    }
+    ok(&args)
+}
+
+/// Each line of a JSON lines file.
+pub fn read_jsonl(path: &Path) -> Vec<Value> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// A loopback TCP port nothing listens on (for a moment).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A client script of tests/clients, run by their venv's python, that has
+/// said `READY`.
+pub struct Client {
+    child: Child,
+    out: BufReader<ChildStdout>,
+}
+
+impl Client {
+    /// Starts `script` with `args` and waits for its `READY`.
+    pub fn start(script: &str, args: &[&str]) -> Self {
+        let clients = root().join("tests/clients");
+        let python = clients.join(".venv/bin/python");
+        assert!(
+            python.exists(),
+            "{} is missing: run tests/clients/run.sh (it installs eclipse-zenoh)",
+            python.display()
+        );
+        let mut child = Command::new(&python)
+            .arg(clients.join(script))
+            .args(args)
+            .current_dir(&clients)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut out = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        out.read_line(&mut line).unwrap();
+        assert!(line.starts_with("READY"), "{script} said {line:?}");
+        Self { child, out }
+    }
+
+    /// Its one JSON document, once it has succeeded.
+    pub fn finish(mut self) -> Value {
+        let mut rest = String::new();
+        self.out.read_to_string(&mut rest).unwrap();
+        assert!(self.child.wait().unwrap().success());
+        serde_json::from_str(rest.trim()).unwrap()
+    }
 }
