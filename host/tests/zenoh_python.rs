@@ -6,6 +6,7 @@
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use std::path::Path;
 use std::process::Command;
 
 use serde_json::Value;
@@ -20,6 +21,23 @@ fn without_seq(v: &Value) -> Value {
     v
 }
 
+/// Replays `rec` with `calib` to `sink` and to `dir/events.jsonl` while
+/// `client` listens: what the client received, once its liveliness token
+/// has gone with the run, and the JSONL stream's records.
+fn run_to(
+    client: Client,
+    rec: &Path,
+    calib: &Path,
+    sink: String,
+    dir: &Path,
+) -> (Value, Vec<Value>) {
+    let jsonl = dir.join("events.jsonl");
+    run_replay(rec, calib, &[sink, format!("jsonl:{}", jsonl.display())]);
+    let got = client.finish();
+    assert_eq!(got["timed_out"], false, "the liveliness token never went");
+    (got, read_jsonl(&jsonl))
+}
+
 #[test]
 fn python_zenoh_receives_every_touch_in_order_equal_to_the_jsonl_stream() {
     let dir = tempfile::tempdir().unwrap();
@@ -29,20 +47,13 @@ fn python_zenoh_receives_every_touch_in_order_equal_to_the_jsonl_stream() {
     let key = format!("omnisurf/test{}", std::process::id());
     let port = free_port();
     let client = Client::start("zenoh_sub.py", &[&key, &port.to_string(), "120"]);
-
-    let jsonl = dir.path().join("events.jsonl");
-    run_replay(
+    let (got, lines) = run_to(
+        client,
         &rec,
         &calib,
-        &[
-            format!("zenoh:{key},connect=tcp/127.0.0.1:{port},wait=10000"),
-            format!("jsonl:{}", jsonl.display()),
-        ],
+        format!("zenoh:{key},connect=tcp/127.0.0.1:{port},wait=10000"),
+        dir.path(),
     );
-    let got = client.finish();
-    assert_eq!(got["timed_out"], false, "the liveliness token never went");
-
-    let lines = read_jsonl(&jsonl);
     let expected: Vec<Value> = lines
         .iter()
         .filter(|l| l["kind"] == "touch")
@@ -174,23 +185,14 @@ fn a_ros2_client_receives_the_runs_touches_equal_to_the_jsonl_stream() {
             "120",
         ],
     );
-
-    let jsonl = dir.path().join("events.jsonl");
-    run_replay(
+    let (got, lines) = run_to(
+        client,
         &rec,
         &calib,
-        &[
-            format!("ros2:{ns},domain=7,connect=tcp/127.0.0.1:{port},wait=15000"),
-            format!("jsonl:{}", jsonl.display()),
-        ],
+        format!("ros2:{ns},domain=7,connect=tcp/127.0.0.1:{port},wait=15000"),
+        dir.path(),
     );
-    let got = client.finish();
-    assert_eq!(got["timed_out"], false, "the node's token never went");
-
-    let expected: Vec<Value> = read_jsonl(&jsonl)
-        .into_iter()
-        .filter(|l| l["kind"] == "touch")
-        .collect();
+    let expected: Vec<Value> = lines.into_iter().filter(|l| l["kind"] == "touch").collect();
     assert!(expected.len() > 50, "the recording has touches");
     let arrays = got["received"]["touches"].as_array().unwrap();
     let received: Vec<(&Value, &Value)> = arrays
