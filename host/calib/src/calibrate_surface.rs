@@ -24,10 +24,11 @@ use crate::error::{fail, CalibrateError};
 use crate::fit::median;
 use crate::fit::{self, RansacOptions};
 use crate::sample_mask::SampleMask;
-use crate::surface_region::{find_region, REGION_STEP};
+use crate::surface_region::{find_region, SurfaceRegion, REGION_STEP};
 use crate::targets::workspace_polygon;
 use crate::targets::{fit_targets, TargetTouch, TouchList};
 use omnisurf_frames::Frames;
+use omnisurf_picture::Canvas;
 
 /// The range of τ a fingertip resting on the surface can give, mm: a
 /// little below the surface (noise) up to a thick finger's whole thickness.
@@ -298,14 +299,42 @@ fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
     }
 }
 
-/// Calibrates a surface sensor from a recording whose first
-/// `options.empty_frames` frames show the empty surface and whose targets
-/// are touched later.
-pub fn calibrate_surface(
+/// The empty surface and the surface fitted to it: steps 1–3 of
+/// [`calibrate_surface`] (the empty frames per pixel, the region of the
+/// surface, the plane of its frame, the B-spline and the depth noise). The
+/// console's guide fits it as soon as the empty surface is recorded, with
+/// no targets yet (the region is then the largest piece of the view), to
+/// show [`EmptySurface::error_picture`] before any target is touched.
+pub struct EmptySurface {
+    camera: omnisurf_replay::CameraInfo,
+    /// The empty frames.
+    empty: Vec<Vec<u16>>,
+    per_pixel: Vec<BackgroundPixel>,
+    min_count: u16,
+    /// Pixels read in at least half of the empty frames.
+    pub valid: usize,
+    /// The region of the surface fitted.
+    pub region: SurfaceRegion,
+    plane: fit::Plane,
+    inliers: usize,
+    to_surface: omnisurf_core::geometry::RigidTransform,
+    /// The region's samples in the surface frame, and their pixels.
+    samples: Vec<Vector3<f64>>,
+    sample_pixels: Vec<(u16, u16)>,
+    /// The B-spline fit.
+    pub fitted: SurfaceFit,
+    /// σ(z), the fit's RMS error included.
+    pub noise: DepthNoise,
+}
+
+/// Fits the empty surface of a recording whose first
+/// `options.empty_frames` frames show it; `targets` (their holds' middle
+/// frames) choose the region, none the largest piece of the view.
+pub fn fit_empty_surface(
     frames: &mut dyn Frames,
     targets: &[Target],
     options: &SurfaceOptions,
-) -> Result<SurfaceCalibrated, CalibrateError> {
+) -> Result<EmptySurface, CalibrateError> {
     let camera = frames.camera().clone();
     let k = camera.intrinsics;
     let (w, h) = (k.width, k.height);
@@ -382,10 +411,12 @@ pub fn calibrate_surface(
     // Noise and the points of the surface, over the region.
     let noise = noise_model(&noise_pairs(&|x, y| region.contains_pixel(x, y)));
     let mut points = Vec::new();
+    let mut sample_pixels = Vec::new();
     for y in (0..h).step_by(usize::from(REGION_STEP)) {
         for x in (0..w).step_by(usize::from(REGION_STEP)) {
             let b = per_pixel[usize::from(y) * usize::from(w) + usize::from(x)];
             if b.count >= min_count && region.contains_pixel(x, y) {
+                sample_pixels.push((x, y));
                 points.push(
                     k.deproject(f32::from(x), f32::from(y), b.mean_mm)
                         .cast::<f64>(),
@@ -444,6 +475,105 @@ pub fn calibrate_surface(
             fitted.rms_mm
         )));
     }
+    Ok(EmptySurface {
+        camera,
+        empty,
+        per_pixel,
+        min_count,
+        valid,
+        region,
+        plane,
+        inliers,
+        to_surface,
+        samples,
+        sample_pixels,
+        fitted,
+        noise,
+    })
+}
+
+/// |fit - surface| at which [`EmptySurface::error_picture`] is full colour,
+/// mm: the default E.
+const ERROR_FULL_MM: f64 = 1.5;
+
+impl EmptySurface {
+    /// The fit's error map: over the region, each sample's height error
+    /// (the fit above the empty surface red, below it blue, white where
+    /// they agree, full colour at 1.5 mm); the rest of the view dim grey
+    /// (near bright), unread pixels dark.
+    pub fn error_picture(&self) -> Canvas {
+        let k = self.camera.intrinsics;
+        let (w, h) = (u32::from(k.width), u32::from(k.height));
+        let read = |b: &BackgroundPixel| b.count >= self.min_count && b.mean_mm > 0.0;
+        let (lo, hi) = self
+            .per_pixel
+            .iter()
+            .filter(|b| read(b))
+            .fold((f32::MAX, f32::MIN), |(lo, hi), b| {
+                (lo.min(b.mean_mm), hi.max(b.mean_mm))
+            });
+        let mut c = Canvas::new(w, h, [0, 0, 40]);
+        for (i, b) in self.per_pixel.iter().enumerate().take((w * h) as usize) {
+            if read(b) {
+                let t = ((b.mean_mm - lo) / (hi - lo).max(1.0)).clamp(0.0, 1.0);
+                let g = (110.0 - 70.0 * t) as u8;
+                c.put(i64::from(i as u32 % w), i64::from(i as u32 / w), [g, g, g]);
+            }
+        }
+        let step = i64::from(REGION_STEP);
+        for (p, &(x, y)) in self.samples.iter().zip(&self.sample_pixels) {
+            let s = &self.fitted.surface;
+            let uv = s.guess(&Vector2::new(p.x as f32, p.y as f32));
+            let e = f64::from(s.point(uv.x, uv.y).z) - p.z;
+            let t = (e.abs() / ERROR_FULL_MM).clamp(0.0, 1.0);
+            let fade = (255.0 * (1.0 - t)) as u8;
+            let colour = if e >= 0.0 {
+                [255, fade, fade]
+            } else {
+                [fade, fade, 255]
+            };
+            // The sample's block of the grid, centred on it.
+            let (x0, y0) = (i64::from(x) - step / 2, i64::from(y) - step / 2);
+            for yy in y0..y0 + step {
+                for xx in x0..x0 + step {
+                    c.put(xx, yy, colour);
+                }
+            }
+        }
+        c
+    }
+}
+
+/// Calibrates a surface sensor from a recording whose first
+/// `options.empty_frames` frames show the empty surface and whose targets
+/// are touched later.
+pub fn calibrate_surface(
+    frames: &mut dyn Frames,
+    targets: &[Target],
+    options: &SurfaceOptions,
+) -> Result<SurfaceCalibrated, CalibrateError> {
+    let EmptySurface {
+        camera,
+        empty,
+        per_pixel,
+        min_count,
+        valid,
+        region,
+        plane,
+        inliers,
+        to_surface,
+        samples,
+        fitted,
+        noise,
+        ..
+    } = fit_empty_surface(frames, targets, options)?;
+    let k = camera.intrinsics;
+    let (w, h) = (k.width, k.height);
+    let views: Vec<DepthFrame<'_>> = empty
+        .iter()
+        .filter_map(|px| camera.frame(px).ok())
+        .collect();
+    let mut buf = Vec::new();
     let (mut lo, mut hi) = (
         Vector2::new(f64::MAX, f64::MAX),
         Vector2::new(f64::MIN, f64::MIN),

@@ -466,6 +466,33 @@ impl CalibrationFile {
         }
     }
 
+    /// The file of one surface sensor (id 0) with its figures: what
+    /// `omnisurf calibrate --mode surface` and the console's guided
+    /// calibration write from the same fit; `background_file` names the
+    /// background model's sidecar file, when that is the model.
+    pub fn of_surface(
+        cal: &crate::calibrate_surface::SurfaceCalibrated,
+        background_file: Option<String>,
+    ) -> Self {
+        let sensor = SensorCalibration::from_surface_core(
+            0,
+            &cal.calib,
+            &cal.surface,
+            Figures {
+                fit_mm: (cal.report.fit_rms_mm as f32, cal.report.fit_max_mm as f32),
+                plane: cal.plane,
+                homography_rms_px: cal.report.homography_rms_px,
+                targets: cal.report.targets.0 as u32,
+            },
+            background_file,
+            &cal.mask,
+        );
+        Self {
+            version: VERSION,
+            sensor: vec![sensor],
+        }
+    }
+
     /// Reads and checks a calibration file.
     pub fn load(path: &Path) -> Result<Self, CalibFileError> {
         let text = std::fs::read_to_string(path).map_err(|e| CalibFileError {
