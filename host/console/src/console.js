@@ -8,7 +8,7 @@ const palette = ["#e6194b", "#3cb44b", "#ffe119", "#0082c8", "#f58230", "#911eb4
 const $ = (id) => document.getElementById(id);
 
 // What the page has done, for people and for the browser test.
-window.omnisurf = { picturesShown: 0, lastPicture: null, touchIds: [], state: null };
+window.omnisurf = { picturesShown: 0, lastPicture: null, fitPicture: null, touchIds: [], state: null };
 
 async function api(path, options) {
   const response = await fetch(path, { ...options, headers: { ...headers, ...(options && options.headers) } });
@@ -37,7 +37,7 @@ function problem(text) {
 }
 
 function showStats(s) {
-  const kind = s.method ? `${s.source}, ${s.method} calibration` : s.guide ? `${s.source}, being calibrated (lateral)` : `${s.source}, no calibration (touches need --calib)`;
+  const kind = s.method ? `${s.source}, ${s.method} calibration` : s.guide ? `${s.source}, being calibrated (${s.guide.method})` : `${s.source}, no calibration (touches need --calib)`;
   $("source").textContent = kind;
   const state = $("playback");
   state.textContent = s.error ? "stopped" : s.ended ? "ended" : s.paused ? "paused" : "live";
@@ -184,13 +184,35 @@ function showGuide(s) {
       return tr;
     }));
     const f = g.fit;
-    $("guide-figures").textContent = `H: ${f.targets_used} of ${f.checks.length} targets, RMS ${f.homography_rms_px.toFixed(2)} px. ` +
-      `Zone: L (${f.horizon[0].map((x) => x.toFixed(1))}) to (${f.horizon[1].map((x) => x.toFixed(1))}), τh ${f.zone_rows} rows, ` +
-      `depth ${f.depth_range_mm[0]}-${f.depth_range_mm[1]} mm. P: ${f.plane[1]} of ${f.plane[0]} fingertip samples. Q: ${f.workspace_vertices} vertices.`;
+    $("guide-figures").replaceChildren(`H: ${f.targets_used} of ${f.checks.length} targets, RMS ${f.homography_rms_px.toFixed(2)} px.`,
+      ...f.report.flatMap((line) => [document.createElement("br"), line]));
   } else {
     $("guide-figures").textContent = g.proposed ? `L proposed: (${g.proposed[0][0].map((x) => x.toFixed(1))}) to (${g.proposed[0][1].map((x) => x.toFixed(1))}), τh ${g.proposed[1]} rows` : `${g.frames} frames recorded`;
   }
+  $("guide-step1").textContent = g.method === "surface"
+    ? `1. Keep the surface clear: ${g.empty_frames} frames of it empty`
+    : "1. Move a fingertip over the whole surface, touching it";
+  showFitPicture(g).catch((e) => problem(e.message));
   drawTargets(s);
+}
+
+// Surface: the error map of the empty surface's fit, fetched once per fit.
+let fitPicture = null;
+async function showFitPicture(g) {
+  $("guide-empty-fit").replaceChildren(...g.empty_fit.flatMap((line, i) => i ? [document.createElement("br"), line] : [line]));
+  const want = g.picture;
+  if (want === fitPicture) return;
+  fitPicture = want;
+  $("guide-fit").hidden = want === null;
+  if (want === null) return;
+  const response = await api("/api/fit.png");
+  if (response.status === 204) return;
+  const bitmap = await createImageBitmap(await response.blob());
+  const canvas = $("guide-fit-picture");
+  canvas.width = bitmap.width;
+  canvas.height = bitmap.height;
+  canvas.getContext("2d").drawImage(bitmap, 0, 0);
+  window.omnisurf.fitPicture = want;
 }
 
 function drawTargets(s) {

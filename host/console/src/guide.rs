@@ -2,14 +2,24 @@
 //! a time, with an undo. The console does not calibrate: it records every
 //! frame of the session to disk as `omnisurf record` would and decides
 //! which frames are the holds of the targets; at the end it calls the
-//! calibration library's `calibrate_lateral` on that recording, exactly as
-//! `omnisurf calibrate` does, and saves the file with the recording and the
-//! targets CSV beside it, so the offline command refits the same file.
+//! calibration library's `calibrate_lateral` or `calibrate_surface` on that
+//! recording, exactly as `omnisurf calibrate` does, and saves the file with
+//! the recording and the targets CSV beside it, so the offline command
+//! refits the same file.
+//!
+//! Step 1 differs by method: lateral, a fingertip moves over the surface
+//! (for P and L) until Done; surface, the first `empty_frames` frames of
+//! the empty surface are recorded (the recording's empty frames that
+//! `calibrate_surface` reads), step 2 follows by itself and the empty
+//! surface is fitted at once by the library's `fit_empty_surface` (what
+//! `calibrate_surface` begins with), its error map served to the page.
+//! Step 2 and on are the same for both.
 //!
 //! A hold is found from the depth alone (there is no calibration yet): a
 //! hand is down when enough pixels are nearer than the empty surface
 //! (the per-pixel median of step 1), and it dwells while the centre of
-//! those pixels stays still. `dwell_frames` still frames in a row are a
+//! those pixels and their mean height stay still. `dwell_frames` still
+//! frames in a row are a
 //! hold; a hand that moves or lifts before is refused as too short. Whether
 //! the touch was on the target can only be judged once H is fitted: the
 //! fit's residual per target says it, and undo takes a bad one back.
@@ -18,24 +28,55 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use omnisurf_calib::calib_file::CalibrationFile;
 use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
+use omnisurf_calib::calibrate_surface::{calibrate_surface, fit_empty_surface, SurfaceOptions};
+use omnisurf_calib::targets::{TargetTouch, TouchList};
 use omnisurf_replay::{CameraInfo, Recording, RecordingWriter, Target};
 
 /// A hand is this much nearer than the empty surface (mm) where it is.
 const NEAR_MM: f32 = 40.0;
 /// Fewest such pixels that are a hand rather than noise.
 const MIN_HAND_PIXELS: usize = 300;
-/// The hand's centre moving less than this (pixels a frame) is still.
+/// The hand's centre moving less than this (pixels a frame) is still...
 const STILL_PX: f32 = 1.0;
+/// ... and its mean height over the surface changing less than this (mm a
+/// frame): a hand coming down straight under the camera keeps its centre.
+const STILL_MM: f32 = 2.0;
 /// A still run this long that ends before the dwell is said to be too short
 /// (shorter ones are a hand passing by).
 const MIN_REFUSED: usize = 3;
 /// Frames of step 1 kept for the median of the surface without the hand.
 const REFERENCE_FRAMES: usize = 31;
 
+/// The detection method calibrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GuideMethod {
+    /// TR-459: the camera looks along a flat surface.
+    Lateral,
+    /// Omni-surface: the camera looks at a surface of any shape.
+    Surface,
+}
+
+impl GuideMethod {
+    /// As `--mode` spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lateral => "lateral",
+            Self::Surface => "surface",
+        }
+    }
+}
+
 /// What the guide was given on the command line.
 #[derive(Debug, Clone)]
 pub struct GuideOptions {
+    /// The method calibrated.
+    pub method: GuideMethod,
+    /// Surface: frames of the empty surface recorded in step 1 (as
+    /// `calibrate --empty-frames`).
+    pub empty_frames: usize,
     /// The targets, display pixels, in the order they are shown.
     pub targets: Vec<(f32, f32)>,
     /// The calibration file to write; the recording and targets CSV go beside it.
@@ -98,7 +139,8 @@ impl SessionFiles {
 pub enum Step {
     /// Not started.
     Idle,
-    /// Step 1: the fingertip moves over the surface (lateral: for P and L).
+    /// Step 1: lateral, the fingertip moves over the surface (for P and
+    /// L); surface, the empty surface is recorded.
     Surface,
     /// Step 2: the targets, one at a time.
     Targets,
@@ -145,21 +187,25 @@ pub struct FitView {
     pub targets_used: usize,
     /// Per target.
     pub checks: Vec<TargetCheck>,
-    /// L, image pixels.
-    pub horizon: [[f32; 2]; 2],
-    /// τh, rows.
-    pub zone_rows: u16,
-    /// τa, τc, mm.
-    pub depth_range_mm: [f32; 2],
-    /// Q's vertices.
-    pub workspace_vertices: usize,
-    /// Fingertip samples of P, inliers of them.
-    pub plane: [usize; 2],
+    /// The rest of the fit's report, lines as `omnisurf calibrate` prints
+    /// them (lateral: the zone, P and Q; surface: the region, the fit, the
+    /// noise, τ, H and Q).
+    pub report: Vec<String>,
 }
 
 /// The guide's state for the page.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct GuideView {
+    /// The method calibrated.
+    pub method: GuideMethod,
+    /// Surface: the empty frames step 1 records.
+    pub empty_frames: usize,
+    /// Surface: the fit of the empty surface after step 1, as lines (or
+    /// why it failed).
+    pub empty_fit: Vec<String>,
+    /// Surface: the number of the fit's error map served at
+    /// `/api/fit.png` (a new number, a new picture), none before step 1's fit.
+    pub picture: Option<u32>,
     /// The step.
     pub step: Step,
     /// Frames recorded in this session.
@@ -183,9 +229,37 @@ pub struct GuideView {
 }
 
 /// A fitted calibration, kept until it is saved.
-struct Fitted {
-    file: omnisurf_calib::calib_file::CalibrationFile,
+pub struct Fitted {
+    file: CalibrationFile,
     view: FitView,
+}
+
+/// Surface: the fit of the empty surface after step 1.
+pub struct EmptyFit {
+    /// As the page shows it.
+    lines: Vec<String>,
+    /// Its error map, PNG.
+    picture: Vec<u8>,
+}
+
+/// Surface: where the fit of the empty surface is.
+enum EmptyFitState {
+    /// Not asked for (lateral, or step 1 not done).
+    None,
+    /// Step 1 is done: to be fitted.
+    Wanted,
+    /// Being fitted.
+    Running,
+    /// Fitted (its number), or failed.
+    Done(u32, Result<EmptyFit, String>),
+}
+
+/// What a fit job gives back.
+pub enum FitResult {
+    /// The empty surface, after step 1.
+    EmptySurface(Result<EmptyFit, String>),
+    /// The calibration, after the last target.
+    Calibration(Result<Fitted, String>),
 }
 
 /// The session: recording, holds and the step.
@@ -205,6 +279,9 @@ pub struct Guide {
     proposed: Option<([[f32; 2]; 2], u16)>,
     fitted: Option<Fitted>,
     fit_running: bool,
+    empty_fit: EmptyFitState,
+    /// Empty surfaces fitted in this run (numbers their pictures).
+    empty_fits: u32,
     saved: Vec<String>,
 }
 
@@ -214,8 +291,8 @@ struct Dwell {
     /// Still frames in a row so far, and the first of them.
     run: usize,
     start: usize,
-    /// The hand's centre in the last frame it was seen.
-    centre: Option<(f32, f32)>,
+    /// The hand's centre and mean height in the last frame it was seen.
+    centre: Option<(f32, f32, f32)>,
     /// The hand must be lifted first (after a hold).
     lift: bool,
 }
@@ -229,7 +306,11 @@ impl Guide {
                 options.targets.len()
             ));
         }
+        if options.method == GuideMethod::Surface && options.empty_frames == 0 {
+            return Err("--empty-frames: the surface method needs one at least".into());
+        }
         let files = SessionFiles::of(&options.out);
+        let method = options.method;
         Ok(Self {
             options,
             files,
@@ -241,11 +322,20 @@ impl Guide {
             reference: Vec::new(),
             holds: Vec::new(),
             dwell: Dwell::default(),
-            message: "press Start: step 1, move a fingertip over the whole surface, touching it"
-                .into(),
+            message: match method {
+                GuideMethod::Lateral => {
+                    "press Start: step 1, move a fingertip over the whole surface, touching it"
+                        .into()
+                }
+                GuideMethod::Surface => {
+                    "clear the surface, then press Start: step 1 records it empty".into()
+                }
+            },
             proposed: None,
             fitted: None,
             fit_running: false,
+            empty_fit: EmptyFitState::None,
+            empty_fits: 0,
             saved: Vec::new(),
         })
     }
@@ -272,6 +362,20 @@ impl Guide {
     /// The state for the page.
     pub fn view(&self) -> GuideView {
         GuideView {
+            method: self.options.method,
+            empty_frames: self.options.empty_frames,
+            empty_fit: match &self.empty_fit {
+                EmptyFitState::None => Vec::new(),
+                EmptyFitState::Wanted | EmptyFitState::Running => {
+                    vec!["fitting the empty surface".into()]
+                }
+                EmptyFitState::Done(_, Ok(fit)) => fit.lines.clone(),
+                EmptyFitState::Done(_, Err(e)) => vec![e.clone()],
+            },
+            picture: match &self.empty_fit {
+                EmptyFitState::Done(n, Ok(_)) => Some(*n),
+                _ => None,
+            },
             step: self.step,
             frames: self.recorded,
             targets: self.options.targets.iter().map(|&(u, v)| [u, v]).collect(),
@@ -283,6 +387,36 @@ impl Guide {
             fit: self.fitted.as_ref().map(|f| f.view.clone()),
             saved: self.saved.clone(),
         }
+    }
+
+    /// Surface: the error map (PNG) of the empty surface's fit, once made.
+    pub fn picture(&self) -> Option<&[u8]> {
+        match &self.empty_fit {
+            EmptyFitState::Done(_, Ok(fit)) => Some(&fit.picture),
+            _ => None,
+        }
+    }
+
+    /// The offline command that refits the saved session to the same file.
+    pub fn refit_command(&self) -> String {
+        let f = &self.files;
+        let empty = match self.options.method {
+            GuideMethod::Lateral => String::new(),
+            GuideMethod::Surface => format!(" --empty-frames {}", self.options.empty_frames),
+        };
+        let [near, far] = [self.options.depth_range_mm.0, self.options.depth_range_mm.1];
+        let range = match self.options.method {
+            GuideMethod::Lateral if (near, far) != (500.0, 2000.0) => {
+                format!(" --depth-range {near},{far}")
+            }
+            _ => String::new(),
+        };
+        format!(
+            "omnisurf calibrate --mode {} --source replay:{} --targets {}{empty}{range} --out FILE",
+            self.options.method.name(),
+            f.recording.display(),
+            f.targets.display()
+        )
     }
 
     /// One frame of the source: recorded while a session runs, and looked
@@ -299,19 +433,45 @@ impl Guide {
             .map_err(|e| e.to_string())?;
         let index = self.recorded;
         self.recorded += 1;
-        match self.step {
+        match (self.step, self.options.method) {
             // Every fourth frame, so the median spans the last four seconds
             // of the step, a moving hand in few of them.
-            Step::Surface if index.is_multiple_of(4) => {
+            (Step::Surface, GuideMethod::Lateral) if index.is_multiple_of(4) => {
                 if self.samples.len() == REFERENCE_FRAMES {
                     self.samples.remove(0);
                 }
                 self.samples.push(pixels.to_vec());
             }
-            Step::Targets => self.look(index, pixels),
+            // The empty frames, every one; step 2 follows the last.
+            (Step::Surface, GuideMethod::Surface) => {
+                if index.is_multiple_of(self.options.empty_frames.div_ceil(REFERENCE_FRAMES)) {
+                    self.samples.push(pixels.to_vec());
+                }
+                if self.recorded >= self.options.empty_frames {
+                    let reference = median(&self.samples).ok_or("no frames recorded yet")?;
+                    self.begin_targets(reference);
+                    self.empty_fit = EmptyFitState::Wanted;
+                }
+            }
+            (Step::Targets, _) => self.look(index, pixels),
             _ => {}
         }
         Ok(())
+    }
+
+    /// Step 2 begins, the hand compared with `reference`.
+    fn begin_targets(&mut self, reference: Vec<u16>) {
+        self.reference = reference;
+        self.samples.clear();
+        self.step = Step::Targets;
+        self.dwell = Dwell {
+            lift: true,
+            ..Dwell::default()
+        };
+        self.message = format!(
+            "step 2: touch target 1 of {} and hold still until the ring is full",
+            self.options.targets.len()
+        );
     }
 
     /// Step 2: the dwell on the shown target.
@@ -347,9 +507,10 @@ impl Guide {
         if d.lift {
             return;
         }
-        let still = d
-            .centre
-            .is_some_and(|c| (c.0 - centre.0).hypot(c.1 - centre.1) < STILL_PX);
+        let still_mm = STILL_MM / self.camera.depth_unit_mm;
+        let still = d.centre.is_some_and(|c| {
+            (c.0 - centre.0).hypot(c.1 - centre.1) < STILL_PX && (c.2 - centre.2).abs() < still_mm
+        });
         d.centre = Some(centre);
         if !still {
             if d.run >= MIN_REFUSED {
@@ -405,10 +566,24 @@ impl Guide {
                 self.writer = Some(writer);
                 self.recorded = 0;
                 self.step = Step::Surface;
-                self.message = "step 1: move a fingertip over the whole surface, touching it, \
-                                edges too; then press Done"
-                    .into();
+                self.message = match self.options.method {
+                    GuideMethod::Lateral => {
+                        "step 1: move a fingertip over the whole surface, touching it, \
+                         edges too; then press Done"
+                            .into()
+                    }
+                    GuideMethod::Surface => format!(
+                        "step 1: keep the surface clear: {} frames of it empty",
+                        self.options.empty_frames
+                    ),
+                };
                 Ok(())
+            }
+            (GuideCommand::Done, Step::Surface) if self.options.method == GuideMethod::Surface => {
+                Err(format!(
+                    "step 1 ends by itself after {} frames of the empty surface",
+                    self.options.empty_frames
+                ))
             }
             (GuideCommand::Done, Step::Surface) => {
                 let reference = median(&self.samples).ok_or("no frames recorded yet")?;
@@ -421,17 +596,7 @@ impl Guide {
                     [[p.line[0].0, p.line[0].1], [p.line[1].0, p.line[1].1]],
                     p.rows,
                 ));
-                self.reference = reference;
-                self.samples.clear();
-                self.step = Step::Targets;
-                self.dwell = Dwell {
-                    lift: true,
-                    ..Dwell::default()
-                };
-                self.message = format!(
-                    "step 2: touch target 1 of {} and hold still until the ring is full",
-                    self.options.targets.len()
-                );
+                self.begin_targets(reference);
                 Ok(())
             }
             (GuideCommand::Undo, Step::Targets) if !self.holds.is_empty() => {
@@ -451,6 +616,7 @@ impl Guide {
                 self.step = Step::Idle;
                 self.samples.clear();
                 self.proposed = None;
+                self.empty_fit = EmptyFitState::None;
                 self.message = "session discarded; press Start to begin again".into();
                 Ok(())
             }
@@ -473,36 +639,61 @@ impl Guide {
     /// What a fit needs, taken while the guide is locked; the fit itself
     /// runs without the lock.
     pub fn fit_job(&self) -> Option<FitJob> {
-        (self.step == Step::Fitting && !self.fit_running).then(|| FitJob {
+        let job = |kind| FitJob {
+            kind,
+            method: self.options.method,
             recording: self.files.recording.clone(),
             targets: self.holds.clone(),
             depth_range_mm: self.options.depth_range_mm,
-        })
+            empty_frames: self.options.empty_frames,
+        };
+        if matches!(self.empty_fit, EmptyFitState::Wanted) {
+            return Some(job(FitKind::EmptySurface));
+        }
+        (self.step == Step::Fitting && !self.fit_running).then(|| job(FitKind::Calibration))
     }
 
     /// The fit of [`Guide::fit_job`] has been started.
-    pub fn fitting(&mut self) {
-        self.fit_running = true;
+    pub fn fitting(&mut self, job: &FitJob) {
+        match job.kind {
+            FitKind::EmptySurface => self.empty_fit = EmptyFitState::Running,
+            FitKind::Calibration => self.fit_running = true,
+        }
     }
 
-    /// The fit's outcome.
-    pub fn fitted(
-        &mut self,
-        result: Result<(omnisurf_calib::calib_file::CalibrationFile, FitView), String>,
-    ) {
+    /// A fit's outcome.
+    pub fn fitted(&mut self, result: FitResult) {
+        let result = match result {
+            FitResult::EmptySurface(fit) => {
+                // Unless the session was discarded meanwhile.
+                if matches!(self.empty_fit, EmptyFitState::Running) {
+                    self.empty_fits += 1;
+                    self.empty_fit = EmptyFitState::Done(
+                        self.empty_fits,
+                        fit.map_err(|e| {
+                            format!(
+                                "the empty surface cannot be fitted: {e}; Undo to record it again"
+                            )
+                        }),
+                    );
+                }
+                return;
+            }
+            FitResult::Calibration(result) => result,
+        };
         self.fit_running = false;
         if self.step != Step::Fitting {
             return;
         }
         match result {
-            Ok((file, view)) => {
+            Ok(fitted) => {
                 self.message = format!(
                     "fitted: H from {} of {} targets, RMS {:.2} px; Save, or Undo to hold the last target again",
-                    view.targets_used,
+                    fitted.view.targets_used,
                     self.holds.len(),
-                    view.homography_rms_px
+                    fitted.view.homography_rms_px
                 );
-                self.fitted = Some(Fitted { file, view });
+                self.fitted = Some(fitted);
                 self.step = Step::Fitted;
             }
             Err(e) => {
@@ -543,19 +734,82 @@ impl Guide {
     }
 }
 
+/// Which fit a job makes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FitKind {
+    /// Surface: the empty surface, after step 1.
+    EmptySurface,
+    /// The calibration, after the last target.
+    Calibration,
+}
+
 /// The recording and holds a fit reads.
 pub struct FitJob {
+    kind: FitKind,
+    method: GuideMethod,
     recording: PathBuf,
     targets: Vec<Target>,
     depth_range_mm: (f32, f32),
+    empty_frames: usize,
 }
 
 impl FitJob {
-    /// `omnisurf calibrate --mode lateral` on the session so far: L and τh
-    /// proposed from the whole recording, the default options otherwise.
-    pub fn run(&self) -> Result<(omnisurf_calib::calib_file::CalibrationFile, FitView), String> {
-        let mut frames = Recording::open(&self.recording).map_err(|e| e.to_string())?;
-        let p = propose_horizon(&mut frames, self.depth_range_mm).map_err(|e| e.to_string())?;
+    /// `omnisurf calibrate` on the session so far, with its default
+    /// options but what the guide was given.
+    pub fn run(&self) -> FitResult {
+        let frames = Recording::open(&self.recording).map_err(|e| e.to_string());
+        match self.kind {
+            FitKind::EmptySurface => {
+                FitResult::EmptySurface(frames.and_then(|mut f| self.empty_surface(&mut f)))
+            }
+            FitKind::Calibration => {
+                FitResult::Calibration(frames.and_then(|mut f| match self.method {
+                    GuideMethod::Lateral => self.lateral(&mut f),
+                    GuideMethod::Surface => self.surface(&mut f),
+                }))
+            }
+        }
+    }
+
+    /// `calibrate --mode surface`'s options, with what the guide was given.
+    fn surface_options(&self) -> SurfaceOptions {
+        SurfaceOptions {
+            empty_frames: self.empty_frames,
+            ..SurfaceOptions::default()
+        }
+    }
+
+    /// The empty surface fitted as `calibrate_surface` begins, no target
+    /// touched yet, and its error map.
+    fn empty_surface(&self, frames: &mut Recording) -> Result<EmptyFit, String> {
+        let e =
+            fit_empty_surface(frames, &[], &self.surface_options()).map_err(|e| e.to_string())?;
+        let f = &e.fitted;
+        let lines = vec![
+            format!(
+                "empty surface fit: RMS {:.2} mm, max {:.2} mm, {g}x{g} control points, \
+                 {} of {} samples that read the empty surface ({} valid pixels)",
+                f.rms_mm,
+                f.max_mm,
+                e.region.len(),
+                e.region.valid,
+                e.valid,
+                g = f.grid
+            ),
+            format!(
+                "depth noise with the fit RMS: {:.2} mm at 1 m",
+                e.noise.sigma_mm(1000.0)
+            ),
+        ];
+        Ok(EmptyFit {
+            lines,
+            picture: e.error_picture().png()?,
+        })
+    }
+
+    /// `--mode lateral`: L and τh proposed from the whole recording.
+    fn lateral(&self, frames: &mut Recording) -> Result<Fitted, String> {
+        let p = propose_horizon(frames, self.depth_range_mm).map_err(|e| e.to_string())?;
         let options = LateralOptions {
             horizon: p.line,
             zone_rows: p.rows,
@@ -565,30 +819,66 @@ impl FitJob {
         };
         let unit = frames.camera().depth_unit_mm;
         let (calib, plane, report) =
-            calibrate_lateral(&mut frames, &self.targets, &options).map_err(|e| e.to_string())?;
+            calibrate_lateral(frames, &self.targets, &options).map_err(|e| e.to_string())?;
+        let [(u1, v1), (u2, v2)] = p.line;
+        let (near, far) = self.depth_range_mm;
         let view = FitView {
             homography_rms_px: report.homography_rms_px,
             targets_used: report.targets_used,
-            checks: report
-                .touches
-                .iter()
-                .map(|t| TargetCheck {
-                    target: [t.target.u, t.target.v],
-                    frames: [t.target.frame_start, t.target.frame_end],
-                    residual_px: t.residual,
-                    outlier: t.outlier || t.above_tips,
-                })
-                .collect(),
-            horizon: [[p.line[0].0, p.line[0].1], [p.line[1].0, p.line[1].1]],
-            zone_rows: p.rows,
-            depth_range_mm: [self.depth_range_mm.0, self.depth_range_mm.1],
-            workspace_vertices: report.workspace_vertices,
-            plane: [report.plane_samples, report.plane_inliers],
+            checks: checks(&report.touches),
+            report: vec![
+                format!(
+                    "zone: L ({u1:.1}, {v1:.1}) to ({u2:.1}, {v2:.1}), τh {} rows, depth {near}-{far} mm",
+                    p.rows
+                ),
+                format!(
+                    "plane: {} of {} fingertip samples are inliers",
+                    report.plane_inliers, report.plane_samples
+                ),
+                format!("workspace: {} vertices", report.workspace_vertices),
+            ],
         };
-        let file =
-            omnisurf_calib::calib_file::CalibrationFile::of_lateral(&calib, plane, &report, unit);
-        Ok((file, view))
+        let file = CalibrationFile::of_lateral(&calib, plane, &report, unit);
+        Ok(Fitted { file, view })
     }
+
+    /// `--mode surface`: the recording's first `empty_frames` frames are
+    /// the empty surface; the B-spline model and Q the hull of the touches.
+    fn surface(&self, frames: &mut Recording) -> Result<Fitted, String> {
+        let cal = calibrate_surface(frames, &self.targets, &self.surface_options())
+            .map_err(|e| e.to_string())?;
+        let r = &cal.report;
+        let full = r.to_string();
+        let list = TouchList(&r.touches).to_string();
+        let view = FitView {
+            homography_rms_px: r.homography_rms_px,
+            targets_used: r.targets.0,
+            checks: checks(&r.touches),
+            report: full
+                .strip_suffix(&list)
+                .unwrap_or(&full)
+                .lines()
+                .map(str::to_owned)
+                .collect(),
+        };
+        Ok(Fitted {
+            file: CalibrationFile::of_surface(&cal, None),
+            view,
+        })
+    }
+}
+
+/// Each target's check from the fit's touches.
+fn checks(touches: &[TargetTouch]) -> Vec<TargetCheck> {
+    touches
+        .iter()
+        .map(|t| TargetCheck {
+            target: [t.target.u, t.target.v],
+            frames: [t.target.frame_start, t.target.frame_end],
+            residual_px: t.residual,
+            outlier: t.outlier || t.above_tips,
+        })
+        .collect()
 }
 
 /// Per-pixel median of `frames` (0 where most frames have no reading).
@@ -608,17 +898,26 @@ fn median(frames: &[Vec<u16>]) -> Option<Vec<u16>> {
 }
 
 /// The centre (column, row) of the pixels `near` depth units nearer than
-/// `reference`, if there are enough of them to be a hand.
-fn hand_centre(pixels: &[u16], reference: &[u16], width: usize, near: f32) -> Option<(f32, f32)> {
-    let (mut n, mut sc, mut sr) = (0usize, 0f64, 0f64);
+/// `reference`, and their mean height over it (depth units), if there are
+/// enough of them to be a hand.
+fn hand_centre(
+    pixels: &[u16],
+    reference: &[u16],
+    width: usize,
+    near: f32,
+) -> Option<(f32, f32, f32)> {
+    let (mut n, mut sc, mut sr, mut sh) = (0usize, 0f64, 0f64, 0f64);
     for (i, (&d, &r)) in pixels.iter().zip(reference).enumerate() {
-        if d > 0 && r > 0 && f32::from(r) - f32::from(d) > near {
+        let height = f32::from(r) - f32::from(d);
+        if d > 0 && r > 0 && height > near {
             n += 1;
             sc += (i % width.max(1)) as f64;
             sr += (i / width.max(1)) as f64;
+            sh += f64::from(height);
         }
     }
-    (n >= MIN_HAND_PIXELS).then(|| ((sc / n as f64) as f32, (sr / n as f64) as f32))
+    let n64 = n as f64;
+    (n >= MIN_HAND_PIXELS).then(|| ((sc / n64) as f32, (sr / n64) as f32, (sh / n64) as f32))
 }
 
 #[cfg(test)]
@@ -648,7 +947,13 @@ mod tests {
     }
 
     fn guide(dir: &Path) -> Guide {
+        guide_of(dir, GuideMethod::Lateral)
+    }
+
+    fn guide_of(dir: &Path, method: GuideMethod) -> Guide {
         let options = GuideOptions {
+            method,
+            empty_frames: 30,
             targets: (0..5).map(|k| (k as f32 * 10.0, 5.0)).collect(),
             out: dir.join("calib.toml"),
             dwell_frames: 5,
@@ -730,6 +1035,37 @@ mod tests {
     }
 
     #[test]
+    fn surface_step_1_records_the_empty_surface_then_step_2_follows() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut g = guide_of(dir.path(), GuideMethod::Surface);
+        g.command(GuideCommand::Start).unwrap();
+        for _ in 0..29 {
+            g.frame(&frame(None), 0).unwrap();
+        }
+        assert_eq!(g.step(), Step::Surface);
+        // It ends by itself, not by Done.
+        assert!(g.command(GuideCommand::Done).is_err());
+        g.frame(&frame(None), 0).unwrap();
+        assert_eq!(g.step(), Step::Targets, "{}", g.message);
+        assert_eq!(g.reference, frame(None));
+        // Then the targets as for the lateral method.
+        g.frame(&frame(None), 0).unwrap();
+        for _ in 0..6 {
+            g.frame(&frame(Some((10, 10))), 0).unwrap();
+        }
+        assert_eq!(g.holds.len(), 1, "{}", g.message);
+        assert_eq!(
+            g.refit_command(),
+            format!(
+                "omnisurf calibrate --mode surface --source replay:{} --targets {} \
+                 --empty-frames 30 --out FILE",
+                g.files().recording.display(),
+                g.files().targets.display()
+            )
+        );
+    }
+
+    #[test]
     fn session_files_sit_beside_the_calibration_file() {
         let f = SessionFiles::of(Path::new("/x/wall.toml"));
         assert_eq!(f.recording, Path::new("/x/wall-session"));
@@ -751,6 +1087,8 @@ mod tests {
     #[test]
     fn fewer_than_five_targets_are_refused() {
         let options = GuideOptions {
+            method: GuideMethod::Lateral,
+            empty_frames: 30,
             targets: vec![(0.0, 0.0); 4],
             out: "c.toml".into(),
             dwell_frames: 5,

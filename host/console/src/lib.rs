@@ -116,8 +116,7 @@ impl Opened {
             SourceSpec::Fakenect(dir) => {
                 Box::new(omnisurf_replay::Fakenect::open(dir).map_err(|e| e.to_string())?)
             }
-            // 20 s for the open-ended scenarios, as `run` renders them.
-            SourceSpec::Sim(name) => omnisurf_runtime::scenarios::lateral(name, seed, 20.0)?.frames,
+            SourceSpec::Sim(name) => sim_scenario(name, seed)?.frames,
             SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
                 return Ok(Self::Live(omnisurf_runtime::live::open(spec)?))
             }
@@ -142,6 +141,18 @@ impl Opened {
     }
 }
 
+/// The `sim:` scenario `name`: a lateral one (20 s for the open-ended
+/// ones, as `run` renders them) or a surface one (`calibration-KIND-VIEW`,
+/// `session-KIND-VIEW`).
+fn sim_scenario(name: &str, seed: u64) -> Result<omnisurf_runtime::scenarios::Scenario, String> {
+    use omnisurf_runtime::scenarios;
+    match scenarios::surface(name, seed, 20.0) {
+        Ok(s) => Ok(scenarios::from_sim(name, s)),
+        Err(surface) => scenarios::lateral(name, seed, 20.0)
+            .map_err(|lateral| format!("{lateral}; or a surface scenario: {surface}")),
+    }
+}
+
 /// The source, and what the frame loop and the server (or terminal) share;
 /// with `sim_user`, the `sim:` scenario plays a user following the guide.
 fn open_source(
@@ -151,7 +162,7 @@ fn open_source(
 ) -> Result<(Opened, Arc<Shared>), String> {
     Ok(match (sim_user, source) {
         (true, SourceSpec::Sim(name)) => {
-            let scenario = omnisurf_runtime::scenarios::lateral(name, seed, 20.0)?;
+            let scenario = sim_scenario(name, seed)?;
             let shared = Arc::new(Shared::new(scenario.frames.camera(), false));
             let user = sim_user::SimUser::new(scenario, Arc::clone(&shared))?;
             (Opened::SimUser(user), shared)
@@ -341,6 +352,12 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                 Ok(None) => text(204, ""),
                 Err(e) => text(500, e),
             },
+            (tiny_http::Method::Get, "/api/fit.png") => {
+                match shared.guide().as_ref().and_then(guide::Guide::picture) {
+                    Some(png) => reply(200, "image/png", png.to_vec()),
+                    None => text(204, ""),
+                }
+            }
             (tiny_http::Method::Post, "/api/control" | "/api/calibrate") if !json_body => {
                 text(415, "control messages are application/json")
             }
@@ -387,7 +404,7 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
             (
                 _,
                 "/" | "/console.js" | "/console.css" | "/api/state" | "/api/frame.png"
-                | "/api/control" | "/api/calibrate",
+                | "/api/fit.png" | "/api/control" | "/api/calibrate",
             ) => text(405, "method not allowed"),
             _ => text(404, "not found"),
         },

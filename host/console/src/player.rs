@@ -85,8 +85,8 @@ impl Shared {
                 self.view().status.error = Some(format!("recording the session: {e}"));
             }
             let job = g.fit_job();
-            if job.is_some() {
-                g.fitting();
+            if let Some(job) = &job {
+                g.fitting(job);
             }
             job
         };

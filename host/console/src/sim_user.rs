@@ -1,6 +1,8 @@
 //! A simulated user for the closed-loop test of guided calibration: the
-//! simulator's calibration scenario played as a person would follow the
-//! console. Its fingertip trace plays when step 1 starts; then, whenever
+//! simulator's calibration scenario (lateral, or a surface one such as
+//! `calibration-curved-above`) played as a person would follow the
+//! console. What comes before its first hold plays when step 1 starts (the
+//! lateral fingertip trace; the surface scenarios' empty frames); then, whenever
 //! the console shows a target, the scenario's hold of the target at those
 //! display coordinates plays (the finger comes down on the surface point
 //! the simulator's true display mapping puts there, rests and lifts), and
@@ -49,8 +51,8 @@ pub struct SimUser {
 }
 
 impl SimUser {
-    /// Plays `scenario` (a `calibration-*` lateral scenario) against the
-    /// console's guide in `shared`.
+    /// Plays `scenario` (a `calibration-*` scenario, lateral or surface)
+    /// against the console's guide in `shared`.
     pub fn new(
         scenario: omnisurf_runtime::scenarios::Scenario,
         shared: Arc<Shared>,
@@ -72,7 +74,8 @@ impl SimUser {
         })
     }
 
-    /// The frame of the empty surface: between the trace and the first hold.
+    /// The frame of the empty surface: between step 1's frames and the
+    /// first hold.
     fn empty_frame(&self) -> u32 {
         self.targets
             .first()

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use omnisurf_runtime::spec::SourceSpec;
 
-use crate::guide::{Guide, GuideCommand, GuideOptions, GuideView, Step};
+use crate::guide::{Guide, GuideCommand, GuideMethod, GuideOptions, GuideView, Step};
 use crate::player::Shared;
 
 /// How often the terminal looks at the guide.
@@ -83,12 +83,21 @@ fn prompt(
     let mut said = String::new();
     let mut progress = 0;
     let mut quarter = 0;
+    let mut empty_fit = Vec::new();
     loop {
         let g = view(shared).ok_or("no guide")?;
+        // Surface: the empty surface's fit, once made (its error map is
+        // the page's).
+        if g.empty_fit != empty_fit {
+            for line in &g.empty_fit {
+                say(&format!("  {line}"));
+            }
+            empty_fit.clone_from(&g.empty_fit);
+        }
         if g.message != said {
             say(&g.message);
             said.clone_from(&g.message);
-            if g.step == Step::Surface {
+            if g.step == Step::Surface && g.method == GuideMethod::Lateral {
                 say("(press Enter when the whole surface is done)");
             }
             if g.step == Step::Fitted {
@@ -106,6 +115,9 @@ fn prompt(
                             c.frames[0],
                             c.frames[1]
                         ));
+                    }
+                    for line in &fit.report {
+                        say(&format!("  {line}"));
                     }
                 }
                 say("(press Enter to save, or u and Enter to undo the last target)");
@@ -129,13 +141,8 @@ fn prompt(
                 quarter = q;
             }
             Step::Saved => {
-                let files = shared.guide().as_ref().map(|g| g.files().clone());
-                if let Some(f) = files {
-                    say(&format!(
-                        "refit offline with: omnisurf calibrate --mode lateral --source replay:{} --targets {} --out FILE",
-                        f.recording.display(),
-                        f.targets.display()
-                    ));
+                if let Some(refit) = shared.guide().as_ref().map(Guide::refit_command) {
+                    say(&format!("refit offline with: {refit}"));
                 }
                 return Ok(());
             }
@@ -159,7 +166,9 @@ fn prompt(
                     command(shared, GuideCommand::Start)?;
                 }
             }
-            Err(mpsc::TryRecvError::Disconnected) if g.step == Step::Surface => {
+            Err(mpsc::TryRecvError::Disconnected)
+                if g.step == Step::Surface && g.method == GuideMethod::Lateral =>
+            {
                 return Err("stdin closed before step 1 was done".into())
             }
             Err(_) => {}

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use omnisurf_calib::calib_file::{write_background, CalibrationFile, Figures, SensorCalibration};
+use omnisurf_calib::calib_file::write_background;
 use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
 use omnisurf_calib::calibrate_surface::{calibrate_surface, SurfaceOptions};
 use omnisurf_frames::Frames;
@@ -26,10 +26,11 @@ pub struct Args {
     /// Targets CSV: frame_start,frame_end,u,v (not with --live).
     #[arg(long, required_unless_present = "live")]
     pub targets: Option<PathBuf>,
-    /// Guided calibration of a live source on the terminal (lateral): step 1
-    /// the fingertip over the surface, then each target held in turn; the
-    /// recording NAME-session/ and targets NAME-targets.csv are written
-    /// beside --out (docs/console.md).
+    /// Guided calibration of a live source on the terminal: step 1 the
+    /// fingertip over the surface (lateral) or the empty surface (surface,
+    /// --empty-frames of it), then each target held in turn; the recording
+    /// NAME-session/ and targets NAME-targets.csv are written beside --out
+    /// (docs/console.md).
     #[arg(long, conflicts_with = "targets")]
     pub live: bool,
     /// With --live: the targets' display coordinates, u,v;u,v;...
@@ -80,8 +81,12 @@ pub fn run(args: Args) -> Result<(), String> {
 
 /// `--live`: the console's guided calibration with terminal prompts.
 fn live(args: Args) -> Result<(), String> {
-    if args.mode != Method::Lateral {
-        return Err("--live calibrates the lateral method only (so far)".into());
+    if !matches!(args.model, SurfaceModelArg::Bspline) || args.max_rms != 1.5 {
+        return Err(
+            "--live fits the B-spline with E 1.5 mm, as the console does: \
+                    refit the saved session offline for --model or --max-rms"
+                .into(),
+        );
     }
     let [near, far] = spec::numbers::<2>(&args.depth_range, "depth range")?;
     let targets = args
@@ -93,6 +98,8 @@ fn live(args: Args) -> Result<(), String> {
             source: args.source,
             seed: args.seed,
             guide: omnisurf_console::guide::GuideOptions {
+                method: args.mode.into(),
+                empty_frames: args.empty_frames,
                 targets: omnisurf_console::guide::parse_targets(targets)?,
                 out: args.out,
                 dwell_frames: args.dwell_frames,
@@ -272,25 +279,9 @@ fn calibrate_surface_to(
     if let (Some(bg), Some(name)) = (&cal.background, &background_file) {
         write_background(out, name, bg)?;
     }
-    let sensor = SensorCalibration::from_surface_core(
-        0,
-        &cal.calib,
-        &cal.surface,
-        Figures {
-            fit_mm: (cal.report.fit_rms_mm as f32, cal.report.fit_max_mm as f32),
-            plane: cal.plane,
-            homography_rms_px: cal.report.homography_rms_px,
-            targets: cal.report.targets.0 as u32,
-        },
-        background_file,
-        &cal.mask,
-    );
-    CalibrationFile {
-        version: omnisurf_calib::calib_file::VERSION,
-        sensor: vec![sensor],
-    }
-    .save(out)
-    .map_err(|e| e.to_string())?;
+    omnisurf_calib::calib_file::CalibrationFile::of_surface(&cal, background_file)
+        .save(out)
+        .map_err(|e| e.to_string())?;
     println!("wrote {}", out.display());
     Ok(())
 }

@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use omnisurf_runtime::spec::{self, SourceSpec};
 
+use super::Method;
+
 #[derive(clap::Args)]
 pub struct Args {
     /// replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE or openni2:URI.
@@ -30,6 +32,12 @@ pub struct Args {
     /// a 3x3 grid at 10/50/90 % of the display and four at 30/70 %).
     #[arg(long)]
     pub targets_at: Option<String>,
+    /// Guided calibration: the detection method calibrated.
+    #[arg(long, value_enum, default_value = "lateral")]
+    pub mode: Method,
+    /// Guided calibration, surface: frames of the empty surface recorded in step 1.
+    #[arg(long, default_value_t = 30)]
+    pub empty_frames: usize,
     /// Still frames that make a hold.
     #[arg(long, default_value_t = 12)]
     pub dwell_frames: usize,
@@ -62,6 +70,8 @@ pub fn run(args: Args) -> Result<(), String> {
         seed,
         out,
         targets_at,
+        mode,
+        empty_frames,
         dwell_frames,
         depth_range,
         sim_user,
@@ -74,6 +84,8 @@ pub fn run(args: Args) -> Result<(), String> {
             return Err("--targets-at needs --out, the calibration file to write".into())
         }
         (Some(out), at) => Some(omnisurf_console::guide::GuideOptions {
+            method: mode.into(),
+            empty_frames,
             targets: match at {
                 Some(at) => omnisurf_console::guide::parse_targets(&at)?,
                 None => default_targets(display),

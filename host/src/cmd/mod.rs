@@ -19,6 +19,15 @@ pub enum Method {
     Surface,
 }
 
+impl From<Method> for omnisurf_console::guide::GuideMethod {
+    fn from(m: Method) -> Self {
+        match m {
+            Method::Lateral => Self::Lateral,
+            Method::Surface => Self::Surface,
+        }
+    }
+}
+
 /// The surface method's model of the empty surface.
 #[derive(Clone, Copy, clap::ValueEnum)]
 pub enum SurfaceModelArg {
