@@ -679,7 +679,7 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
     );
     assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
 
-    assert_refits_the_same(&out, work.path(), "wall");
+    assert_refits_the_same(&out, work.path(), "wall", "lateral");
 }
 
 /// How far (RMS, display pixels) the touches `omnisurf run` reports with
@@ -688,9 +688,68 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
 /// the display, TR-459 experiment 1).
 fn grid_rms(calib: &Path, work: &Path) -> f64 {
     let grid = omnisurf_runtime::scenarios::lateral("grid", 1, 20.0).unwrap();
+    touches_rms(calib, "sim:grid", &grid.targets, work)
+}
+
+/// Judges a surface calibration of [`SURFACE_SCENARIO`] as [`grid_rms`]
+/// does a lateral one: the 160-point grid held on the same rig (rendered to
+/// a recording first: `sim:` names only the lateral grid), the touches'
+/// RMS from where the finger touched. The surface method does not reach
+/// the 1 px of the lateral one on it: the offline calibration of the
+/// simulator's own recording of the scenario (its exact hold frames)
+/// measures about 3.8 px on the same grid, the fingertip seen from above
+/// being found a few mm off the contact as the hand's pose changes. So a
+/// guided calibration must reach 1 px or be within 5 % of that offline
+/// one; both figures are printed.
+fn assert_surface_grid(calib: &Path, work: &Path, how: &str) {
+    let rig =
+        omnisurf_sim::surface_rig(omnisurf_sim::SurfaceKind::Curved, omnisurf_sim::View::Above);
+    let grid = omnisurf_sim::grid_on(&rig, 1);
+    let dir = work.join("grid-curved");
+    omnisurf_sim::write_scenario(&grid, &dir).unwrap();
+    let targets = omnisurf_runtime::scenarios::from_sim("grid-curved", grid).targets;
+    let source = format!("replay:{}", dir.display());
+    let rms = touches_rms(calib, &source, &targets, work);
+
+    let own = work.join("own");
+    omnisurf_runtime::scenarios::write_surface(SURFACE_SCENARIO, 1, 20.0, &own).unwrap();
+    let offline = work.join("offline.toml");
+    let calibrate = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["calibrate", "--mode", "surface", "--source"])
+        .arg(format!("replay:{}", own.display()))
+        .arg("--targets")
+        .arg(own.join("targets.csv"))
+        .arg("--out")
+        .arg(&offline)
+        .output()
+        .unwrap();
+    assert!(
+        calibrate.status.success(),
+        "{}",
+        String::from_utf8_lossy(&calibrate.stderr)
+    );
+    let offline_rms = touches_rms(&offline, &source, &targets, work);
+    eprintln!(
+        "guided surface calibration, curved ({how}): touches on the grid {rms:.3} px RMS from \
+         the truth; the offline calibration of the simulator's own recording {offline_rms:.3} px"
+    );
+    assert!(
+        rms <= 1.0 || rms <= 1.05 * offline_rms,
+        "touches {rms:.3} px RMS from the truth, the offline calibration's {offline_rms:.3} px"
+    );
+}
+
+/// How far (RMS, display pixels) the touches `omnisurf run` reports on
+/// `source` with the calibration `calib` are from the targets held.
+fn touches_rms(
+    calib: &Path,
+    source: &str,
+    targets: &[omnisurf_replay::Target],
+    work: &Path,
+) -> f64 {
     let events = work.join("grid.jsonl");
     let run = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(["run", "--source", "sim:grid", "--calib"])
+        .args(["run", "--source", source, "--calib"])
         .arg(calib)
         .arg(format!("--sink=jsonl:{}", events.display()))
         .output()
@@ -707,7 +766,7 @@ fn grid_rms(calib: &Path, work: &Path) -> f64 {
         .filter(|e: &Value| e["kind"] == "touch")
         .collect();
     let mut sum = 0.0;
-    for t in &grid.targets {
+    for t in targets {
         let held: Vec<(f64, f64)> = touches
             .iter()
             .filter(|e| {
@@ -727,14 +786,15 @@ fn grid_rms(calib: &Path, work: &Path) -> f64 {
             .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
         sum += (u - f64::from(t.u)).powi(2) + (v - f64::from(t.v)).powi(2);
     }
-    (sum / grid.targets.len() as f64).sqrt()
+    (sum / targets.len() as f64).sqrt()
 }
 
-/// The offline refit of the saved recording and targets gives the same file.
-fn assert_refits_the_same(out: &Path, work: &Path, name: &str) {
+/// The offline refit (`omnisurf calibrate --mode MODE`) of the saved
+/// recording and targets gives the same file.
+fn assert_refits_the_same(out: &Path, work: &Path, name: &str, mode: &str) {
     let refit = work.join("refit.toml");
     let offline = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(["calibrate", "--mode", "lateral", "--source"])
+        .args(["calibrate", "--mode", mode, "--source"])
         .arg(format!(
             "replay:{}",
             work.join(format!("{name}-session")).display()
@@ -822,5 +882,161 @@ fn the_terminal_guides_a_lateral_calibration_played_by_a_simulated_user() {
         "guided lateral calibration (terminal): touches on the grid {rms:.3} px RMS from the truth"
     );
     assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
-    assert_refits_the_same(&out, work.path(), "desk");
+    assert_refits_the_same(&out, work.path(), "desk", "lateral");
+}
+
+/// The curved surface the simulated user calibrates by the surface method:
+/// 30 frames of it empty, then 9 targets held (a 3x3 grid at 15, 50 and
+/// 85 % of its 600x440 display).
+const SURFACE_SCENARIO: &str = "calibration-curved-above";
+
+/// [`SURFACE_SCENARIO`]'s targets as `--targets-at`, and its display.
+fn surface_user() -> (String, omnisurf_runtime::scenarios::DisplayInfo) {
+    let sim = omnisurf_runtime::scenarios::surface(SURFACE_SCENARIO, 1, 20.0).unwrap();
+    let scenario = omnisurf_runtime::scenarios::from_sim(SURFACE_SCENARIO, sim);
+    let at: Vec<String> = scenario
+        .targets
+        .iter()
+        .map(|t| format!("{},{}", t.u, t.v))
+        .collect();
+    (at.join(";"), scenario.display)
+}
+
+/// The guided calibration of a curved surface (surface method) through the
+/// real server and a real browser, the user played by the simulator: step
+/// 1 records the empty surface and its fit's error map is shown at once,
+/// then the targets as for the lateral method. Judged on a 160-point grid
+/// held on the same rig ([`assert_surface_grid`]), and the offline refit
+/// gives the same file.
+#[test]
+fn a_browser_guides_a_surface_calibration_of_a_curved_surface() {
+    let (targets_at, display) = surface_user();
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("curved.toml");
+    let c = console(&[
+        "--source",
+        &format!("sim:{SURFACE_SCENARIO}"),
+        "--sim-user",
+        "--mode",
+        "surface",
+        "--out",
+        out.to_str().unwrap(),
+        "--targets-at",
+        &targets_at,
+        "--display",
+        &format!("{}x{}", display.width_px, display.height_px),
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    let browser = Browser::start();
+    browser.call("POST", "/url", Some(json!({"url": c.url})));
+    browser.until(
+        "return window.omnisurf.state !== null && window.omnisurf.state.guide.step === 'idle' \
+         && window.omnisurf.state.guide.method === 'surface'",
+        "the page shows the surface guide",
+    );
+    let text = browser.script("return document.getElementById('guide-steps').innerText");
+    assert!(
+        text.as_str().unwrap().contains("30 frames of it empty"),
+        "{text}"
+    );
+    browser.click("#cal-start");
+    // Step 1 ends by itself after the empty frames, and the empty surface's
+    // fit is shown at once: its figures and its error map.
+    browser.until_within(
+        "const g = window.omnisurf.state.guide; return g.step === 'targets' && g.held === 0 \
+         && g.picture !== null && window.omnisurf.fitPicture === g.picture \
+         && document.getElementById('guide-fit-picture').width === 640",
+        "step 2 after the empty surface, its fit shown",
+        120,
+    );
+    let empty_fit = browser.script("return document.getElementById('guide-empty-fit').innerText");
+    assert!(
+        empty_fit
+            .as_str()
+            .unwrap()
+            .contains("empty surface fit: RMS"),
+        "{empty_fit}"
+    );
+    browser.screenshot(&screenshot_dir().join("calibration-surface-empty.png"));
+    browser.click("#cal-targets");
+    browser.until_within(
+        "return window.omnisurf.state.guide.step === 'fitted'",
+        "all targets held and fitted",
+        600,
+    );
+    browser.script("document.exitFullscreen(); return true");
+    let guide = browser.script("return window.omnisurf.state.guide");
+    let fit = &guide["fit"];
+    assert_eq!(fit["checks"].as_array().unwrap().len(), 9, "{guide}");
+    assert!(fit["homography_rms_px"].as_f64().unwrap() < 2.0, "{guide}");
+    browser.until(
+        "return document.fullscreenElement === null \
+         && document.querySelectorAll('#guide-checks tbody tr').length === 9",
+        "the residual of each target shown",
+    );
+    let figures = browser.script("return document.getElementById('guide-figures').innerText");
+    assert!(
+        figures.as_str().unwrap().contains("surface fit: RMS"),
+        "{figures}"
+    );
+    browser.screenshot(&screenshot_dir().join("calibration-surface-fit.png"));
+    browser.click("#cal-save");
+    browser.until(
+        "return window.omnisurf.state.guide.step === 'saved'",
+        "saved",
+    );
+    let saved = browser.script("return window.omnisurf.state.guide.saved");
+    assert_eq!(
+        saved,
+        json!(["curved.toml", "curved-session", "curved-targets.csv"]),
+        "only names reach the page"
+    );
+
+    assert_surface_grid(&out, work.path(), "browser");
+    assert_refits_the_same(&out, work.path(), "curved", "surface");
+}
+
+/// The same surface calibration in terminal mode: step 1 ends by itself,
+/// Enter saves.
+#[test]
+fn the_terminal_guides_a_surface_calibration_of_a_curved_surface() {
+    let (targets_at, _) = surface_user();
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("bowl.toml");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["calibrate", "--live", "--mode", "surface"])
+        .args(["--source", &format!("sim:{SURFACE_SCENARIO}"), "--sim-user"])
+        .args(["--targets-at", &targets_at, "--out"])
+        .arg(&out)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let child = Running(child);
+    let mut said = Vec::new();
+    for line in stdout.lines() {
+        let line = line.unwrap();
+        if line.starts_with("(press Enter to save") {
+            stdin.write_all(b"\n").unwrap();
+        }
+        said.push(line);
+    }
+    let said = said.join("\n");
+    let mut child = child;
+    assert!(child.0.wait().unwrap().success(), "{said}");
+    assert!(said.contains("step 1: keep the surface clear"), "{said}");
+    assert!(said.contains("  empty surface fit: RMS"), "{said}");
+    assert!(said.contains("all targets held"), "{said}");
+    assert!(said.contains("H residual"), "{said}");
+    assert!(said.contains("surface fit: RMS"), "{said}");
+    assert!(
+        said.contains("refit offline with: omnisurf calibrate --mode surface"),
+        "{said}"
+    );
+    assert_surface_grid(&out, work.path(), "terminal");
+    assert_refits_the_same(&out, work.path(), "bowl", "surface");
 }
