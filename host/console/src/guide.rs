@@ -18,8 +18,8 @@
 //! A hold is found from the depth alone (there is no calibration yet): a
 //! hand is down when enough pixels are nearer than the empty surface
 //! (the per-pixel median of step 1), and it dwells while the centre of
-//! those pixels and their mean height stay still. `dwell_frames` still
-//! frames in a row are a
+//! those pixels (surface method: and their mean height) stay still.
+//! `dwell_frames` still frames in a row are a
 //! hold; a hand that moves or lifts before is refused as too short. Whether
 //! the touch was on the target can only be judged once H is fitted: the
 //! fit's residual per target says it, and undo takes a bad one back.
@@ -40,8 +40,10 @@ const NEAR_MM: f32 = 40.0;
 const MIN_HAND_PIXELS: usize = 300;
 /// The hand's centre moving less than this (pixels a frame) is still...
 const STILL_PX: f32 = 1.0;
-/// ... and its mean height over the surface changing less than this (mm a
-/// frame): a hand coming down straight under the camera keeps its centre.
+/// ... and, surface method, its mean height over the surface changing less
+/// than this (mm a frame): a hand coming down straight under the camera
+/// keeps its centre. (A lateral camera looks along the surface: the
+/// hand's depth there is no height, and coming down moves its centre.)
 const STILL_MM: f32 = 2.0;
 /// A still run this long that ends before the dwell is said to be too short
 /// (shorter ones are a hand passing by).
@@ -507,9 +509,13 @@ impl Guide {
         if d.lift {
             return;
         }
-        let still_mm = STILL_MM / self.camera.depth_unit_mm;
+        let still_height = match self.options.method {
+            GuideMethod::Lateral => f32::INFINITY,
+            GuideMethod::Surface => STILL_MM / self.camera.depth_unit_mm,
+        };
         let still = d.centre.is_some_and(|c| {
-            (c.0 - centre.0).hypot(c.1 - centre.1) < STILL_PX && (c.2 - centre.2).abs() < still_mm
+            (c.0 - centre.0).hypot(c.1 - centre.1) < STILL_PX
+                && (c.2 - centre.2).abs() < still_height
         });
         d.centre = Some(centre);
         if !still {
