@@ -625,9 +625,12 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
         300,
     );
     browser.click("#cal-done");
-    browser.until(
+    // Done proposes L and τh from the whole recording so far: slow on a
+    // loaded machine.
+    browser.until_within(
         "return window.omnisurf.state.guide.step === 'targets'",
         "step 2",
+        120,
     );
     browser.click("#cal-targets");
     browser.until_within(
