@@ -696,8 +696,8 @@ fn grid_rms(calib: &Path, work: &Path) -> f64 {
 
 /// Judges a surface calibration of [`SURFACE_SCENARIO`] against the offline
 /// calibration of the simulator's own recording of the scenario (its exact
-/// hold frames): their H agree within 1 px RMS over the display's grid of
-/// 160 points, the surface frames within 0.5 mm. Both calibrations' touches
+/// hold frames): camera to display, they agree within 1 px RMS over the
+/// display's grid of 160 points. Both calibrations' touches
 /// on that grid (rendered to a recording first: `sim:` names only the
 /// lateral grid) are measured against where the finger touched and printed:
 /// the surface method does not reach the lateral one's 1 px there (3.5-3.8
@@ -733,23 +733,23 @@ fn assert_surface_grid(calib: &Path, work: &Path, how: &str) {
         String::from_utf8_lossy(&calibrate.stderr)
     );
     let offline_rms = touches_rms(&offline, &source, &targets, work);
-    let (h_rms, frame_mm) = homography_gap(calib, &offline, &targets);
+    let gap = homography_gap(calib, &offline, &targets);
     eprintln!(
-        "guided surface calibration, curved ({how}): H {h_rms:.3} px RMS from the offline \
-         calibration's over the grid, surface frames {frame_mm:.3} mm apart; touches on the \
-         grid {rms:.3} px RMS from the truth (the offline calibration's {offline_rms:.3} px)"
+        "guided surface calibration, curved ({how}): {gap:.3} px RMS from the offline \
+         calibration over the grid; touches on the grid {rms:.3} px RMS from the truth (the \
+         offline calibration's {offline_rms:.3} px)"
     );
     assert!(
-        h_rms <= 1.0 && frame_mm <= 0.5,
-        "H {h_rms:.3} px RMS from the offline calibration's, surface frames {frame_mm:.3} mm apart"
+        gap <= 1.0,
+        "{gap:.3} px RMS from the offline calibration over the grid"
     );
 }
 
-/// How far apart two surface calibrations' H put the `targets`' display
-/// points (RMS, px: each target taken back to the surface through `b`'s H
-/// and forward through `a`'s), and how far apart their surface frames put
-/// the camera's origin and a point 1 m in front of it (mm, the larger).
-fn homography_gap(a: &Path, b: &Path, targets: &[omnisurf_replay::Target]) -> (f64, f64) {
+/// How far apart two surface calibrations put the `targets`' display
+/// points, RMS px: each target taken back through `b`'s H to its surface
+/// and on to the camera, then forward through `a`'s surface frame and H
+/// (the two fit their surface frames to different empty frames).
+fn homography_gap(a: &Path, b: &Path, targets: &[omnisurf_replay::Target]) -> f64 {
     use nalgebra::{Matrix3, Vector3};
     let load = |p: &Path| {
         let file = omnisurf_calib::calib_file::CalibrationFile::load(p).unwrap();
@@ -759,24 +759,22 @@ fn homography_gap(a: &Path, b: &Path, targets: &[omnisurf_replay::Target]) -> (f
     let h = |s: &omnisurf_calib::calib_file::SensorCalibration| {
         Matrix3::from_fn(|r, c| f64::from(s.homography.matrix[r][c]))
     };
+    let frame = |s: &omnisurf_calib::calib_file::SensorCalibration| {
+        let r = Matrix3::from_fn(|i, j| f64::from(s.to_surface.rotation[i][j]));
+        let t = Vector3::from_fn(|i, _| f64::from(s.to_surface.translation[i]));
+        (r, t)
+    };
+    let ((ra, ta), (rb, tb)) = (frame(&a), frame(&b));
     let back = h(&b).try_inverse().unwrap();
     let mut sum = 0.0;
     for t in targets {
         let p = back * Vector3::new(f64::from(t.u), f64::from(t.v), 1.0);
-        let q = h(&a) * p;
-        let (u, v) = (q.x / q.z, q.y / q.z);
-        sum += (u - f64::from(t.u)).powi(2) + (v - f64::from(t.v)).powi(2);
+        let camera = rb.transpose() * (Vector3::new(p.x / p.z, p.y / p.z, 0.0) - tb);
+        let on_a = ra * camera + ta;
+        let q = h(&a) * Vector3::new(on_a.x, on_a.y, 1.0);
+        sum += (q.x / q.z - f64::from(t.u)).powi(2) + (q.y / q.z - f64::from(t.v)).powi(2);
     }
-    let frame = |s: &omnisurf_calib::calib_file::SensorCalibration, z: f64| {
-        let r = Matrix3::from_fn(|i, j| f64::from(s.to_surface.rotation[i][j]));
-        let t = Vector3::from_fn(|i, _| f64::from(s.to_surface.translation[i]));
-        r * Vector3::new(0.0, 0.0, z) + t
-    };
-    let apart = [0.0, 1000.0]
-        .iter()
-        .map(|&z| (frame(&a, z) - frame(&b, z)).norm())
-        .fold(0.0, f64::max);
-    ((sum / targets.len() as f64).sqrt(), apart)
+    (sum / targets.len() as f64).sqrt()
 }
 
 /// How far (RMS, display pixels) the touches `omnisurf run` reports on
