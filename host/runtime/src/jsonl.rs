@@ -49,12 +49,19 @@ pub struct LinkStatus {
 pub struct JsonlWriter<W: Write> {
     out: W,
     seq: u64,
+    /// The line being written with its newline: one write per line, so a
+    /// reader never sees half of one.
+    line: Vec<u8>,
 }
 
 impl<W: Write> JsonlWriter<W> {
     /// A writer over `out`.
     pub fn new(out: W) -> Self {
-        Self { out, seq: 0 }
+        Self {
+            out,
+            seq: 0,
+            line: Vec::with_capacity(320),
+        }
     }
 
     /// Lines written so far.
@@ -82,8 +89,10 @@ impl<W: Write> JsonlWriter<W> {
     }
 
     fn finish_line(&mut self, line: &str) -> std::io::Result<()> {
-        self.out.write_all(line.as_bytes())?;
-        self.out.write_all(b"\n")?;
+        self.line.clear();
+        self.line.extend_from_slice(line.as_bytes());
+        self.line.push(b'\n');
+        self.out.write_all(&self.line)?;
         self.seq += 1;
         Ok(())
     }
