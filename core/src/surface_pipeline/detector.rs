@@ -36,6 +36,21 @@ struct Hand {
     points: u16,
     lowest_mm: f32,
     sum_xy: Vector2<f32>,
+    /// Bounding box of the samples (surface xy, mm): lets a speck far from
+    /// every hand be told so without a scan of the hands' samples.
+    min_xy: Vector2<f32>,
+    max_xy: Vector2<f32>,
+}
+
+impl Hand {
+    /// Whether `xy` is within `reach` mm of the bounding box.
+    fn box_within(&self, xy: Vector2<f32>, reach: f32) -> bool {
+        let below = self.min_xy - xy;
+        let above = xy - self.max_xy;
+        let dx = below.x.max(above.x).max(0.0);
+        let dy = below.y.max(above.y).max(0.0);
+        dx * dx + dy * dy < reach * reach
+    }
 }
 
 /// One fingertip of the last frame, for inspection and pictures.
@@ -158,7 +173,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         self.finger_parts(&hands);
         ccl::label(&self.fingers, FINGER_MERGE_MM, &mut self.finger_labels);
         self.find_tips(frame, &hands, stats);
-        self.fragment_tips(frame, stats);
+        self.fragment_tips(frame, &hands, stats);
         self.touching_before.clear();
         let release = t.finger_thickness_mm + t.release_margin_mm;
         for tip in &self.tips {
@@ -220,6 +235,8 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 points: 0,
                 lowest_mm: f32::MAX,
                 sum_xy: Vector2::zeros(),
+                min_xy: Vector2::repeat(f32::MAX),
+                max_xy: Vector2::repeat(f32::MIN),
             };
             *n = hands.len() as u16;
             if hands.push(hand).is_err() {
@@ -237,6 +254,8 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 hand.points = hand.points.saturating_add(1);
                 hand.lowest_mm = hand.lowest_mm.min(h);
                 hand.sum_xy += p.surface.xy();
+                hand.min_xy = hand.min_xy.inf(&p.surface.xy());
+                hand.max_xy = hand.max_xy.sup(&p.surface.xy());
             }
         }
         stats.blobs_found = stats.blobs_found.saturating_add(self.labels.count());
@@ -356,16 +375,25 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     }
 
     /// Whether a sample of a hand lies within [`FRAGMENT_HAND_MM`] of `p`.
-    fn near_hand(&self, p: &ZonePoint) -> bool {
+    /// Only the samples of hands whose box is that near are looked at, so
+    /// a frame of noise specks far from every hand costs no scans.
+    fn near_hand(&self, p: &ZonePoint, hands: &[Hand]) -> bool {
+        let xy = p.surface.xy();
+        let near = |slot: u16| {
+            hands
+                .get(usize::from(slot))
+                .is_some_and(|h| h.box_within(xy, FRAGMENT_HAND_MM))
+        };
+        if !(0..hands.len() as u16).any(near) {
+            return false;
+        }
         let reach2 = FRAGMENT_HAND_MM * FRAGMENT_HAND_MM;
         self.points
             .iter()
             .zip(self.labels.as_slice())
             .any(|(q, &l)| {
-                self.slot_of
-                    .get(usize::from(l))
-                    .is_some_and(|&s| s != FRAGMENT && s != NO_HAND)
-                    && (q.surface.xy() - p.surface.xy()).norm_squared() < reach2
+                self.slot_of.get(usize::from(l)).is_some_and(|&s| near(s))
+                    && (q.surface.xy() - xy).norm_squared() < reach2
             })
     }
 
@@ -373,7 +401,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
     /// (a steep finger's tip cut off from its body by a depth jump, or
     /// peeping past the finger in front of it) that lie low in the band and
     /// whose samples sit on a patch of image pixels.
-    fn fragment_tips(&mut self, frame: &DepthFrame<'_>, stats: &mut FrameStats) {
+    fn fragment_tips(&mut self, frame: &DepthFrame<'_>, hands: &[Hand], stats: &mut FrameStats) {
         let band = self.calib.thresholds.finger_band_mm;
         let mut done: Vec<u16, MAX_FINGERTIPS> = Vec::new();
         for i in 0..self.points.len() {
@@ -392,7 +420,7 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
                 .touching_before
                 .iter()
                 .any(|c| (c - p.surface.xy()).norm() < HELD_FRAGMENT_MM);
-            if !held && !self.near_hand(&p) {
+            if !held && !self.near_hand(&p, hands) {
                 continue;
             }
             let need = if held {
