@@ -147,6 +147,17 @@ pub struct SurfaceReport {
     pub masked: (usize, usize),
     /// What was seen of each target's touch.
     pub touches: Vec<TargetTouch>,
+    /// How the surface frame was leaned to the display, if it was.
+    pub lean: Option<FrameLean>,
+}
+
+/// The surface frame leaned to the display ([`calibrate_surface`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameLean {
+    /// Angle between the plane fitted to the surface and the frame, °.
+    pub degrees: f32,
+    /// H's RMS error in the plane's frame, display pixels.
+    pub plain_rms_px: f32,
 }
 
 impl std::fmt::Display for SurfaceReport {
@@ -193,6 +204,14 @@ impl std::fmt::Display for SurfaceReport {
             self.homography_rms_px,
             self.workspace_vertices
         )?;
+        if let Some(lean) = self.lean {
+            write!(
+                f,
+                "\nsurface frame leaned {:.1} deg from the surface's plane to the display's (H RMS \
+                 {:.2} px in the plane's frame)",
+                lean.degrees, lean.plain_rms_px
+            )?;
+        }
         write!(f, "{}", TouchList(&self.touches))
     }
 }
@@ -320,6 +339,7 @@ fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
 /// console's guide fits it as soon as the empty surface is recorded, with
 /// no targets yet (the region is then the largest piece of the view), to
 /// show [`EmptySurface::error_picture`] before any target is touched.
+#[derive(Clone)]
 pub struct EmptySurface {
     camera: omnisurf_replay::CameraInfo,
     /// The empty frames.
@@ -333,11 +353,15 @@ pub struct EmptySurface {
     plane: fit::Plane,
     inliers: usize,
     to_surface: omnisurf_core::geometry::RigidTransform,
-    /// The region's samples in the surface frame, and their pixels.
+    /// The region's samples in camera coordinates and in the surface
+    /// frame, and their pixels.
+    points: Vec<Vector3<f64>>,
     samples: Vec<Vector3<f64>>,
     sample_pixels: Vec<(u16, u16)>,
     /// The B-spline fit.
     pub fitted: SurfaceFit,
+    /// σ(z) of the sensor over the region.
+    sensor_noise: DepthNoise,
     /// σ(z), the fit's RMS error included.
     pub noise: DepthNoise,
 }
@@ -447,49 +471,7 @@ pub fn fit_empty_surface(
     };
     let (plane, inliers) = fit::fit_plane_ransac(&points, &ransac)
         .map_err(|e| fail("surface plane")(e.to_string()))?;
-    let frame64 =
-        fit::surface_frame_f64(&plane).map_err(|e| fail("surface plane")(e.to_string()))?;
-    let to_surface = frame64
-        .to_core()
-        .map_err(|e| fail("surface plane")(e.to_string()))?;
-    let samples: Vec<Vector3<f64>> = points.iter().map(|p| frame64.apply(p)).collect();
-
-    // 3. The B-spline.
-    // E, unless the sensor itself is coarser: a fit cannot follow the
-    // surface closer than a fraction of the depth noise at its distance
-    // (disparity steps that 30 frames do not average away).
-    let mut depths: Vec<f32> = points.iter().map(|p| p.z as f32).collect();
-    let typical = median(&mut depths).unwrap_or(0.0);
-    let fit_options = FitOptions {
-        max_rms_mm: options
-            .fit
-            .max_rms_mm
-            .max(f64::from(FIT_NOISE_SHARE * noise.sigma_mm(typical))),
-        // A frame's noise bounds the pattern finer than any grid: the
-        // sensor's own, which the band's bottom clears (below).
-        max_fine_rms_mm: f64::from(noise.sigma_mm(typical)),
-        ..options.fit
-    };
-    let fitted: SurfaceFit =
-        fit_surface(&samples, &fit_options).map_err(|e| fail("surface fit")(e.to_string()))?;
-    // The band's bottom must clear the fit's own error as well as the noise.
-    let noise = DepthNoise {
-        a_mm: noise.a_mm + fitted.rms_mm as f32,
-        ..noise
-    };
-    let band = options.thresholds.band;
-    let bottom = band.low_mm.max(band.noise_sigmas * noise.sigma_mm(typical));
-    if bottom > MAX_BAND_BOTTOM_MM {
-        return Err(fail("depth noise")(format!(
-            "the depth noise at the surface ({:.1} mm, {:.2} m away, with the fit's {:.2} mm) \
-             puts the band's bottom {bottom:.0} mm above it, more than the {MAX_BAND_BOTTOM_MM:.0} mm \
-             of a thick fingertip: no touching fingertip would be seen in it. Move the camera \
-             nearer the surface, or use a sensor with less noise at this distance",
-            noise.sigma_mm(typical),
-            typical / 1000.0,
-            fitted.rms_mm
-        )));
-    }
+    let framed = Framed::new(&points, &plane, noise, options)?;
     Ok(EmptySurface {
         camera,
         empty,
@@ -499,12 +481,110 @@ pub fn fit_empty_surface(
         region,
         plane,
         inliers,
-        to_surface,
-        samples,
+        to_surface: framed.to_surface,
+        points,
+        samples: framed.samples,
         sample_pixels,
-        fitted,
-        noise,
+        fitted: framed.fitted,
+        sensor_noise: noise,
+        noise: framed.noise,
     })
+}
+
+/// The empty surface in a surface frame: the frame, the samples in it, the
+/// B-spline fitted to them and the noise with the fit's error.
+struct Framed {
+    to_surface: omnisurf_core::geometry::RigidTransform,
+    samples: Vec<Vector3<f64>>,
+    fitted: SurfaceFit,
+    noise: DepthNoise,
+}
+
+impl Framed {
+    /// Fits the region's `points` (camera coordinates) in the frame of
+    /// `plane`, with the sensor's `noise` over the region.
+    fn new(
+        points: &[Vector3<f64>],
+        plane: &fit::Plane,
+        noise: DepthNoise,
+        options: &SurfaceOptions,
+    ) -> Result<Self, CalibrateError> {
+        let frame64 =
+            fit::surface_frame_f64(plane).map_err(|e| fail("surface plane")(e.to_string()))?;
+        let to_surface = frame64
+            .to_core()
+            .map_err(|e| fail("surface plane")(e.to_string()))?;
+        let samples: Vec<Vector3<f64>> = points.iter().map(|p| frame64.apply(p)).collect();
+
+        // 3. The B-spline.
+        // E, unless the sensor itself is coarser: a fit cannot follow the
+        // surface closer than a fraction of the depth noise at its distance
+        // (disparity steps that 30 frames do not average away).
+        let mut depths: Vec<f32> = points.iter().map(|p| p.z as f32).collect();
+        let typical = median(&mut depths).unwrap_or(0.0);
+        let fit_options = FitOptions {
+            max_rms_mm: options
+                .fit
+                .max_rms_mm
+                .max(f64::from(FIT_NOISE_SHARE * noise.sigma_mm(typical))),
+            // A frame's noise bounds the pattern finer than any grid: the
+            // sensor's own, which the band's bottom clears (below).
+            max_fine_rms_mm: f64::from(noise.sigma_mm(typical)),
+            ..options.fit
+        };
+        let fitted: SurfaceFit =
+            fit_surface(&samples, &fit_options).map_err(|e| fail("surface fit")(e.to_string()))?;
+        // The band's bottom must clear the fit's own error as well as the noise.
+        let noise = DepthNoise {
+            a_mm: noise.a_mm + fitted.rms_mm as f32,
+            ..noise
+        };
+        let band = options.thresholds.band;
+        let bottom = band.low_mm.max(band.noise_sigmas * noise.sigma_mm(typical));
+        if bottom > MAX_BAND_BOTTOM_MM {
+            return Err(fail("depth noise")(format!(
+                "the depth noise at the surface ({:.1} mm, {:.2} m away, with the fit's {:.2} mm) \
+                 puts the band's bottom {bottom:.0} mm above it, more than the {MAX_BAND_BOTTOM_MM:.0} mm \
+                 of a thick fingertip: no touching fingertip would be seen in it. Move the camera \
+                 nearer the surface, or use a sensor with less noise at this distance",
+                noise.sigma_mm(typical),
+                typical / 1000.0,
+                fitted.rms_mm
+            )));
+        }
+        Ok(Self {
+            to_surface,
+            samples,
+            fitted,
+            noise,
+        })
+    }
+}
+
+impl EmptySurface {
+    /// The same surface in the frame whose z axis leans by `lean` (a, b)
+    /// from this one's (the direction (-a, -b, 1) of this frame), through
+    /// the samples' centroid: the frame in which the display is a function
+    /// of x and y alone (see [`fit::fit_leaned_homography`]).
+    fn leaned(&self, lean: Vector2<f64>, options: &SurfaceOptions) -> Result<Self, CalibrateError> {
+        let n = self.points.len().max(1) as f64;
+        let centroid = self.points.iter().fold(Vector3::zeros(), |s, p| s + p) / n;
+        let rotation = self.to_surface.rotation.cast::<f64>();
+        let normal = (rotation.transpose() * Vector3::new(-lean.x, -lean.y, 1.0)).normalize();
+        let plane = fit::Plane {
+            normal,
+            offset: -normal.dot(&centroid),
+        };
+        let framed = Framed::new(&self.points, &plane, self.sensor_noise, options)?;
+        Ok(Self {
+            plane,
+            to_surface: framed.to_surface,
+            samples: framed.samples,
+            fitted: framed.fitted,
+            noise: framed.noise,
+            ..self.clone()
+        })
+    }
 }
 
 /// |fit - surface| at which [`EmptySurface::error_picture`] is full colour,
@@ -561,8 +641,76 @@ impl EmptySurface {
 
 /// Calibrates a surface sensor from a recording whose first
 /// `options.empty_frames` frames show the empty surface and whose targets
-/// are touched later.
+/// are touched later. When the targets show that the display leans from
+/// the surface frame (a curved surface whose display is laid out on the
+/// plane it stands on, not on the plane fitted through what the camera
+/// sees of it), the surface is fitted again in the frame that takes the
+/// lean out, and that calibration is kept if its H fits better.
 pub fn calibrate_surface(
+    frames: &mut dyn Frames,
+    targets: &[Target],
+    options: &SurfaceOptions,
+) -> Result<SurfaceCalibrated, CalibrateError> {
+    let empty = fit_empty_surface(frames, targets, options)?;
+    let first = calibrate_in(&empty, frames, targets, options)?;
+    let Some(lean) = display_lean(&first) else {
+        return Ok(first);
+    };
+    match empty
+        .leaned(lean, options)
+        .and_then(|leaned| calibrate_in(&leaned, frames, targets, options))
+    {
+        Ok(mut second) if second.report.homography_rms_px < first.report.homography_rms_px => {
+            second.report.lean = Some(FrameLean {
+                degrees: lean.norm().atan().to_degrees() as f32,
+                plain_rms_px: first.report.homography_rms_px,
+            });
+            Ok(second)
+        }
+        _ => Ok(first),
+    }
+}
+
+/// Significance of [`display_lean`]'s F-test.
+const LEAN_SIGNIFICANCE: f64 = 0.01;
+
+/// The lean of the display from the surface frame that the kept target
+/// touches show ([`fit::fit_leaned_homography`] over their contacts and the
+/// surface's height there), if it explains them better than a plain H by
+/// more than its two parameters would by chance: an F-test at
+/// [`LEAN_SIGNIFICANCE`] (the F(2, d) quantile has a closed form).
+fn display_lean(calibrated: &SurfaceCalibrated) -> Option<Vector2<f64>> {
+    let s = &calibrated.surface;
+    let (src, dst): (Vec<Vector3<f64>>, Vec<Vector2<f64>>) = calibrated
+        .report
+        .touches
+        .iter()
+        .filter(|t| t.kept())
+        .filter_map(|t| {
+            let c = t.contact?;
+            let uv = s.guess(&c);
+            let z = s.point(uv.x, uv.y).z;
+            Some((Vector3::new(c.x, c.y, z).cast::<f64>(), t.uv()))
+        })
+        .unzip();
+    let xy: Vec<Vector2<f64>> = src.iter().map(|p| p.xy()).collect();
+    let (_, plain) = fit::fit_homography(&xy, &dst).ok()?;
+    let (lean, _, leaned) = fit::fit_leaned_homography(&src, &dst).ok()?;
+    let n = src.len() as f64;
+    let d = 2.0 * n - 10.0;
+    if d < 2.0 || lean.norm() == 0.0 {
+        return None;
+    }
+    let (ssr_plain, ssr_leaned) = (n * plain * plain, n * leaned * leaned);
+    let critical = d / 2.0 * (LEAN_SIGNIFICANCE.powf(-2.0 / d) - 1.0);
+    let f = (ssr_plain - ssr_leaned) / 2.0 / (ssr_leaned / d).max(f64::MIN_POSITIVE);
+    (f > critical).then_some(lean)
+}
+
+/// Calibrates in the frame of `surface`: the map, the targets' touches, τ,
+/// H and Q.
+fn calibrate_in(
+    surface: &EmptySurface,
     frames: &mut dyn Frames,
     targets: &[Target],
     options: &SurfaceOptions,
@@ -581,7 +729,7 @@ pub fn calibrate_surface(
         fitted,
         noise,
         ..
-    } = fit_empty_surface(frames, targets, options)?;
+    } = surface;
     let k = camera.intrinsics;
     let (w, h) = (k.width, k.height);
     let views: Vec<DepthFrame<'_>> = empty
@@ -593,7 +741,7 @@ pub fn calibrate_surface(
         Vector2::new(f64::MAX, f64::MAX),
         Vector2::new(f64::MIN, f64::MIN),
     );
-    for p in &samples {
+    for p in samples {
         lo = lo.inf(&p.xy());
         hi = hi.sup(&p.xy());
     }
@@ -629,12 +777,12 @@ pub fn calibrate_surface(
     };
     let provisional = SurfaceCalibration {
         intrinsics: k,
-        to_surface,
+        to_surface: *to_surface,
         homography: Homography::new_checked(Matrix3::identity())
             .map_err(|e| fail("targets")(e.to_string()))?,
         workspace: everywhere,
         model,
-        noise,
+        noise: *noise,
         stride: options.stride,
         depth_unit_mm: camera.depth_unit_mm,
         thresholds: options.thresholds,
@@ -648,9 +796,9 @@ pub fn calibrate_surface(
         grid,
         &unmasked.bands,
         &unmasked.depths,
-        &per_pixel,
+        per_pixel,
         w,
-        min_count,
+        *min_count,
         camera.depth_unit_mm,
     );
     let buffers =
@@ -746,14 +894,14 @@ pub fn calibrate_surface(
     // What `run` fills from the file must fill.
     MapBuffers::new(&calib, background.as_deref(), &mask).map_err(fail("check"))?;
     let report = SurfaceReport {
-        valid_pixels: valid,
+        valid_pixels: *valid,
         fit_rms_mm: fitted.rms_mm,
         fit_coarse_mm: fitted.coarse_rms_mm,
         fit_fine_mm: fitted.fine_rms_mm,
         fit_max_mm: fitted.max_mm,
         fit_grid: fitted.grid,
         fit_samples: (fitted.samples_used, fitted.samples_given),
-        noise,
+        noise: *noise,
         finger_thickness_mm: tau,
         touch_spread_mm: touch_spread,
         touch_margin_mm: touch_margin,
@@ -763,15 +911,16 @@ pub fn calibrate_surface(
         region: (region.len(), region.valid, region.pieces),
         masked: (mask.len(), grid.len()),
         touches: aimed.touches,
+        lean: None,
     };
     let plane = PlaneSection {
         normal: plane.normal.cast::<f32>().into(),
         offset_mm: plane.offset as f32,
-        inliers: inliers as u32,
+        inliers: *inliers as u32,
     };
     Ok(SurfaceCalibrated {
         calib,
-        surface: fitted.surface,
+        surface: fitted.surface.clone(),
         background,
         plane,
         report,

@@ -81,6 +81,12 @@ pub struct TargetTouch {
 }
 
 impl TargetTouch {
+    /// Whether H was fitted to this touch: seen, and neither an outlier
+    /// nor above the tips.
+    pub fn kept(&self) -> bool {
+        self.contact.is_some() && !self.outlier && !self.above_tips
+    }
+
     /// The place of one target's touch from the contacts of its held
     /// frames, one list per frame (contact, value). Contacts within
     /// [`SAME_PLACE_MM`] of a place in `fixed` (things seen while nothing
@@ -200,7 +206,7 @@ impl TargetTouch {
     }
 
     /// The target as a display point.
-    fn uv(&self) -> Vector2<f64> {
+    pub(crate) fn uv(&self) -> Vector2<f64> {
         Vector2::new(f64::from(self.target.u), f64::from(self.target.v))
     }
 }
@@ -315,9 +321,7 @@ pub struct TargetFit {
 impl TargetFit {
     /// The touches H was fitted to.
     pub fn kept(&self) -> impl Iterator<Item = &TargetTouch> + '_ {
-        self.touches
-            .iter()
-            .filter(|t| t.contact.is_some() && !t.outlier && !t.above_tips)
+        self.touches.iter().filter(|t| t.kept())
     }
 }
 

@@ -1,6 +1,6 @@
 //! The homography H from surface xy to display coordinates (normalised DLT).
 
-use nalgebra::{DMatrix, Matrix3, Vector2};
+use nalgebra::{DMatrix, Matrix3, Vector2, Vector3};
 use omnisurf_core::geometry::{GeometryError, Homography};
 
 use super::*;
@@ -244,4 +244,51 @@ pub(super) fn rms_reprojection_error(
 /// [`fit_homography`] judges it well conditioned.
 pub fn homography_to_core(h: &Matrix3<f64>) -> Result<Homography, GeometryError> {
     Homography::new_checked(h.cast::<f32>())
+}
+
+/// Largest lean [`fit_leaned_homography`] searches, per component: 45°.
+const MAX_LEAN: f64 = 1.0;
+/// Grid steps of the lean search, coarse then fine around the best.
+const LEAN_STEPS: [f64; 3] = [0.05, 0.005, 0.0005];
+
+/// H fitted to surface points with their heights, where the display's
+/// coordinates are constant along a direction that leans from the frame's
+/// z axis: `dst = H (x + a z, y + b z)`. A display that is a parallel
+/// projection onto a plane other than the frame's (the base a curved
+/// surface stands on, say) is this; a plain H over xy leaves residuals of
+/// the heights times the tilt between the two planes. Returns the lean
+/// (a, b), H and its RMS error; the lean is searched on a grid within
+/// ±[`MAX_LEAN`], coarse to fine. The smallest lean wins a tie (a flat
+/// surface: every lean fits alike).
+pub fn fit_leaned_homography(
+    src: &[Vector3<f64>],
+    dst: &[Vector2<f64>],
+) -> Result<(Vector2<f64>, Matrix3<f64>, f64), FitError> {
+    let fit = |lean: Vector2<f64>| {
+        let leaned: Vec<Vector2<f64>> = src.iter().map(|p| p.xy() + lean * p.z).collect();
+        fit_homography(&leaned, dst).map(|(h, rms)| (lean, h, rms))
+    };
+    let mut best = fit(Vector2::zeros())?;
+    let mut span = MAX_LEAN;
+    for step in LEAN_STEPS {
+        let centre = best.0;
+        let n = (span / step).round() as i32;
+        for i in -n..=n {
+            for j in -n..=n {
+                let lean = centre + Vector2::new(f64::from(i), f64::from(j)) * step;
+                if lean.amax() > MAX_LEAN {
+                    continue;
+                }
+                if let Ok(candidate) = fit(lean) {
+                    let better = candidate.2 < best.2
+                        || (candidate.2 == best.2 && candidate.0.norm() < best.0.norm());
+                    if better {
+                        best = candidate;
+                    }
+                }
+            }
+        }
+        span = 2.0 * step;
+    }
+    Ok(best)
 }

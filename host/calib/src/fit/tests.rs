@@ -559,3 +559,62 @@ proptest! {
         prop_assert!(points.iter().all(|p| contains(&grown, p)));
     }
 }
+
+/// Nine targets on a cylinder panel (heights up to 110 mm) whose display
+/// is a parallel projection along a direction leaning `lean` from the
+/// frame's z.
+fn cylinder_targets(
+    lean: Vector2<f64>,
+    rng: &mut SmallRng,
+) -> (Vec<Vector3<f64>>, Vec<Vector2<f64>>) {
+    let h = sample_h();
+    let mut src = Vec::new();
+    let mut dst = Vec::new();
+    for i in 0..3 {
+        for j in 0..3 {
+            let (x, y) = (-220.0 + 220.0 * f64::from(i), -170.0 + 140.0 * f64::from(j));
+            let z = 15.0 - 110.0 * (y + 170.0) / 280.0 + 20.0 * (x / 220.0).powi(2);
+            let p = Vector2::new(x, y) + lean * z;
+            let q = h * p.push(1.0);
+            let noise = v2(rng.gen_range(-0.3..0.3), rng.gen_range(-0.3..0.3));
+            src.push(Vector3::new(x, y, z));
+            dst.push(q.xy() / q.z + noise);
+        }
+    }
+    (src, dst)
+}
+
+#[test]
+fn a_display_leaning_from_the_frame_is_found_and_fitted() {
+    let mut rng = SmallRng::seed_from_u64(7);
+    let lean = v2(0.05, -0.36);
+    let (src, dst) = cylinder_targets(lean, &mut rng);
+    let xy: Vec<Vector2<f64>> = src.iter().map(|p| p.xy()).collect();
+    let (_, plain) = fit_homography(&xy, &dst).unwrap();
+    let (found, _, rms) = fit_leaned_homography(&src, &dst).unwrap();
+    assert!(
+        (found - lean).norm() < 0.01,
+        "lean {found:?}, true {lean:?}"
+    );
+    assert!(
+        rms < 0.5 && plain > 10.0 * rms,
+        "plain H {plain:.2}, leaned {rms:.2}"
+    );
+}
+
+#[test]
+fn a_flat_surface_has_no_lean() {
+    let h = sample_h();
+    let src: Vec<Vector3<f64>> = (0..9)
+        .map(|k| Vector3::new(f64::from(k % 3) * 200.0, f64::from(k / 3) * 150.0, 0.0))
+        .collect();
+    let dst: Vec<Vector2<f64>> = src
+        .iter()
+        .map(|p| {
+            let q = h * p.xy().push(1.0);
+            q.xy() / q.z
+        })
+        .collect();
+    let (lean, _, _) = fit_leaned_homography(&src, &dst).unwrap();
+    assert_eq!(lean, Vector2::zeros());
+}
