@@ -18,7 +18,8 @@ use crate::io::FrameInfo;
 use crate::stats::FrameStats;
 use crate::tracker::{Detection, Tracker};
 use crate::tuning::{
-    LIFT_FINGER_DEPTH_MM, LIFT_MIN_BEHIND, LIFT_PROBE_HEIGHTS_MM, LIFT_PROBE_RADIUS_PX,
+    LIFT_FINGER_DEPTH_MM, LIFT_HAND_DEPTH_MM, LIFT_HAND_HEIGHTS_MM, LIFT_MIN_BEHIND,
+    LIFT_PROBE_HEIGHTS_MM, LIFT_PROBE_RADIUS_PX,
 };
 use crate::zone::{self, SurfaceGeometry, Zone, ZonePoint};
 
@@ -178,11 +179,49 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
     /// What the camera sees where a touch was, at (x, y) on P (mm): a
     /// finger that left the zone upwards, or quicker than the zone could
     /// follow, leaves the background in view there; one hidden behind
-    /// another finger, or lost to dropout, does not.
+    /// another finger, or lost to dropout, does not. Where the sensor reads
+    /// nothing past the finger (nothing in range behind it, a surface at
+    /// grazing incidence) and nothing at the spot, the hand tells them
+    /// apart: a fingertip lost to dropout leaves its hand in view above it
+    /// ([`LIFT_HAND_HEIGHTS_MM`]), a lifted one takes it away.
     pub fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
+        let spot = self.probe(
+            frame,
+            x_mm,
+            y_mm,
+            &LIFT_PROBE_HEIGHTS_MM,
+            LIFT_FINGER_DEPTH_MM,
+        );
+        if spot.nearer == 0 && spot.at == 0 && spot.behind >= LIFT_MIN_BEHIND {
+            SpotView::Background
+        } else if spot.nearer > 0 {
+            SpotView::Hidden
+        } else if spot.behind == 0 && spot.at == 0 {
+            let hand = self.probe(frame, x_mm, y_mm, &LIFT_HAND_HEIGHTS_MM, LIFT_HAND_DEPTH_MM);
+            if hand.at == 0 && hand.nearer == 0 {
+                SpotView::Background
+            } else {
+                SpotView::Unclear
+            }
+        } else {
+            SpotView::Unclear
+        }
+    }
+
+    /// The readings within [`LIFT_PROBE_RADIUS_PX`] of the image of (x, y,
+    /// h) for each of `heights`, sorted by depth against the probe's: more
+    /// than `depth_mm` behind it, within it, or more than it nearer.
+    fn probe(
+        &self,
+        frame: &DepthFrame<'_>,
+        x_mm: f32,
+        y_mm: f32,
+        heights: &[f32],
+        depth_mm: f32,
+    ) -> Probe {
         let t = &self.calib.to_surface;
-        let (mut behind, mut at, mut nearer) = (0u16, 0u16, 0u16);
-        for h in LIFT_PROBE_HEIGHTS_MM {
+        let mut p = Probe::default();
+        for &h in heights {
             let camera = t.rotation.transpose() * (Vector3::new(x_mm, y_mm, h) - t.translation);
             let Some((u, v)) = self.calib.intrinsics.project(&camera) else {
                 continue;
@@ -196,24 +235,27 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
                     let Some(z) = frame.depth_mm(x, y) else {
                         continue;
                     };
-                    if z > camera.z + LIFT_FINGER_DEPTH_MM {
-                        behind += 1;
-                    } else if z < camera.z - LIFT_FINGER_DEPTH_MM {
-                        nearer += 1;
+                    let counter = if z > camera.z + depth_mm {
+                        &mut p.behind
+                    } else if z < camera.z - depth_mm {
+                        &mut p.nearer
                     } else {
-                        at += 1;
-                    }
+                        &mut p.at
+                    };
+                    *counter = counter.saturating_add(1);
                 }
             }
         }
-        if nearer == 0 && at == 0 && behind >= LIFT_MIN_BEHIND {
-            SpotView::Background
-        } else if nearer > 0 {
-            SpotView::Hidden
-        } else {
-            SpotView::Unclear
-        }
+        p
     }
+}
+
+/// Readings about a probed spot ([`LateralDetector::view_at`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Probe {
+    behind: u16,
+    at: u16,
+    nearer: u16,
 }
 
 /// What [`LateralDetector::view_at`] found.
@@ -227,24 +269,46 @@ pub enum SpotView {
     Unclear,
 }
 
+/// A detector that can tell what its camera sees where a touch was: a
+/// touch no detection is near either left (its place is clear) or is
+/// hidden or lost to dropout (it coasts).
+pub trait SpotViewer {
+    /// The sensor's number.
+    fn sensor(&self) -> u8;
+    /// How near a detection must be to a touch's place to be its finger
+    /// seen, mm.
+    fn seen_within_mm(&self) -> f32;
+    /// What the camera sees at (x, y), surface frame, mm.
+    fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView;
+}
+
+impl<const P: usize, const B: usize, const Q: usize> SpotViewer for LateralDetector<P, B, Q> {
+    fn sensor(&self) -> u8 {
+        self.sensor
+    }
+
+    fn seen_within_mm(&self) -> f32 {
+        self.calib.merge_distance_mm * 2.0
+    }
+
+    fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
+        LateralDetector::view_at(self, frame, x_mm, y_mm)
+    }
+}
+
 /// Appends lifted detections for the touches that are down but that no
 /// detection of this time step (`contacts`: with several sensors, every
-/// sensor's) is near, where this sensor sees the background: the finger
-/// left (a finger hidden or lost to dropout coasts instead). A touch one
-/// sensor still sees is not lifted by another that sees past it.
-pub fn lifted_from_view<
-    const T: usize,
-    const P: usize,
-    const B: usize,
-    const Q: usize,
-    const D: usize,
->(
-    detector: &LateralDetector<P, B, Q>,
+/// sensor's) is near, where this sensor sees their place clear
+/// ([`SpotView::Background`]): the finger left (a finger hidden or lost
+/// to dropout coasts instead). A touch one sensor still sees is not lifted
+/// by another that sees past it.
+pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
+    detector: &V,
     tracker: &Tracker<T>,
     frame: &DepthFrame<'_>,
     contacts: &mut Vec<Detection, D>,
 ) {
-    let near = detector.calib.merge_distance_mm * 2.0;
+    let near = detector.seen_within_mm();
     let mut lifted: Vec<Detection, T> = Vec::new();
     for d in tracker.down() {
         let seen = contacts.iter().any(|c| {
@@ -255,7 +319,7 @@ pub fn lifted_from_view<
             let _ = lifted.push(Detection {
                 touching: false,
                 lifted: true,
-                sensor: detector.sensor,
+                sensor: detector.sensor(),
                 ..*d
             });
         }

@@ -86,7 +86,7 @@ pub const MAX_SLOPE: f32 = 5.7;
 /// curved set does not turn a near hover into a touch.
 pub const DROP_SIGMAS: f32 = 2.0;
 
-// The lateral method: telling a lifted finger from a hidden one.
+// Telling a lifted finger from a hidden one (both methods).
 
 /// Heights above P at which [`crate::pipeline::LateralDetector::view_at`] looks for a
 /// finger, mm: within a resting fingertip (14–20 mm thick).
@@ -96,8 +96,21 @@ pub const LIFT_PROBE_RADIUS_PX: i32 = 2;
 /// Readings within this of the probe's depth are the finger itself (its
 /// front is up to its radius nearer), mm.
 pub const LIFT_FINGER_DEPTH_MM: f32 = 25.0;
-/// Readings beyond the probe that show the background, at least.
+/// Readings beyond the probe that show the background (lateral), or the
+/// surface itself (surface method), at least.
 pub const LIFT_MIN_BEHIND: u16 = 12;
+/// Heights above P at which [`crate::pipeline::LateralDetector::view_at`]
+/// looks for the hand of a fingertip it cannot read, mm: a finger's
+/// length above its tip.
+pub const LIFT_HAND_HEIGHTS_MM: [f32; 3] = [20.0, 35.0, 50.0];
+/// Readings within this of a hand probe's depth are the hand (a finger
+/// at 30-70 degrees puts its hand up to a finger's length behind or in
+/// front of its tip), mm.
+pub const LIFT_HAND_DEPTH_MM: f32 = 60.0;
+/// Grid samples either side of a surface touch's place that
+/// [`crate::surface_pipeline::SurfaceDetector::view_at`] reads (5 x 5: a
+/// fingertip's width and more at the default stride of 2 pixels).
+pub const LIFT_PROBE_RADIUS_SAMPLES: i32 = 2;
 
 // The tracker.
 

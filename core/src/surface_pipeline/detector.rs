@@ -11,12 +11,14 @@ use crate::config::{
     MAX_BLOBS, MAX_FINGERTIPS, MAX_FIRST_PASS_ROWS, MAX_POLYGON, MAX_SURFACE_POINTS, MAX_TIP_POINTS,
 };
 use crate::frame::{DepthFrame, FrameError};
+use crate::pipeline::{SpotView, SpotViewer};
 use crate::stats::FrameStats;
 use crate::surface::Grid;
 use crate::tracker::Detection;
 use crate::tuning::{
     FINGER_MERGE_MM, FRAGMENT_HAND_MM, HELD_FRAGMENT_MM, HELD_FRAGMENT_PIXELS,
-    HYSTERESIS_RADIUS_MM, MIN_FRAGMENT_PIXELS, SAME_FINGER_MM,
+    HYSTERESIS_RADIUS_MM, LIFT_MIN_BEHIND, LIFT_PROBE_RADIUS_SAMPLES, MIN_FRAGMENT_PIXELS,
+    SAME_FINGER_MM,
 };
 use crate::zone::ZonePoint;
 
@@ -374,6 +376,72 @@ impl<'a, const P: usize, const B: usize, const Q: usize> SurfaceDetector<'a, P, 
         }
     }
 
+    /// What the camera sees where a touch was, at its contact (x, y): the
+    /// surface itself (below the band) in [`LIFT_MIN_BEHIND`] of the grid
+    /// samples within [`LIFT_PROBE_RADIUS_SAMPLES`] of the spot and nothing
+    /// as low as a touching tip there is [`SpotView::Background`]: the
+    /// finger left, sideways or up out of the band faster than it was seen
+    /// going. Anything else (a tip there, the hand over it, no readings) is
+    /// [`SpotView::Unclear`]: the touch coasts.
+    pub fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
+        let xy = Vector2::new(x_mm, y_mm);
+        let z = match &self.calib.model {
+            SurfaceModel::BSpline(s) => {
+                let uv = s.guess(&xy);
+                s.point(uv.x, uv.y).z
+            }
+            SurfaceModel::Background => 0.0,
+        };
+        let t = &self.calib.to_surface;
+        let camera = t.rotation.transpose() * (Vector3::new(x_mm, y_mm, z) - t.translation);
+        let Some((u, v)) = self.calib.intrinsics.project(&camera) else {
+            return SpotView::Unclear;
+        };
+        let thresholds = &self.calib.thresholds;
+        let release = thresholds.finger_thickness_mm + thresholds.release_margin_mm;
+        let stride = f32::from(self.grid.stride.max(1));
+        let (col, row) = (
+            libm::roundf(u / stride) as i32,
+            libm::roundf(v / stride) as i32,
+        );
+        let (mut clear, mut low) = (0u16, 0u16);
+        let r = LIFT_PROBE_RADIUS_SAMPLES;
+        for dr in -r..=r {
+            for dc in -r..=r {
+                let (Ok(c), Ok(rw)) = (u16::try_from(col + dc), u16::try_from(row + dr)) else {
+                    continue;
+                };
+                if c >= self.grid.cols || rw >= self.grid.rows {
+                    continue;
+                }
+                let i = usize::from(rw) * usize::from(self.grid.cols) + usize::from(c);
+                let (Some(band), Some(surface)) = (self.map.bands.get(i), self.map.depths.get(i))
+                else {
+                    continue;
+                };
+                let (x, y) = self.grid.pixel(c, rw);
+                let raw = frame.raw(x, y);
+                if raw == 0 || band.span == 0 {
+                    continue;
+                }
+                if raw >= band.near.saturating_add(band.span) {
+                    clear += 1;
+                } else if band.contains(raw) {
+                    let depth = frame.depth_mm(x, y).unwrap_or(0.0);
+                    let height = (surface.depth_mm - depth) * surface.height_per_mm;
+                    if height <= release {
+                        low += 1;
+                    }
+                }
+            }
+        }
+        if low == 0 && clear >= LIFT_MIN_BEHIND {
+            SpotView::Background
+        } else {
+            SpotView::Unclear
+        }
+    }
+
     /// Whether a sample of a hand lies within [`FRAGMENT_HAND_MM`] of `p`.
     /// Only the samples of hands whose box is that near are looked at, so
     /// a frame of noise specks far from every hand costs no scans.
@@ -516,6 +584,20 @@ fn with_slots<'s>(
         let slot = slot_of.get(usize::from(l)).copied().unwrap_or(NO_HAND);
         (p, h, slot)
     })
+}
+
+impl<const P: usize, const B: usize, const Q: usize> SpotViewer for SurfaceDetector<'_, P, B, Q> {
+    fn sensor(&self) -> u8 {
+        self.sensor
+    }
+
+    fn seen_within_mm(&self) -> f32 {
+        HYSTERESIS_RADIUS_MM
+    }
+
+    fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
+        SurfaceDetector::view_at(self, frame, x_mm, y_mm)
+    }
 }
 
 #[cfg(test)]

@@ -29,7 +29,7 @@ use crate::config::{MAX_BLOBS, MAX_FINGERTIPS, MAX_POLYGON, MAX_SURFACE_POINTS, 
 use crate::event::TouchEvent;
 use crate::frame::{DepthFrame, FrameError};
 use crate::io::FrameInfo;
-use crate::pipeline::track_frame;
+use crate::pipeline::{lifted_from_view, track_frame};
 use crate::stats::FrameStats;
 use crate::tracker::{Detection, Tracker};
 
@@ -98,6 +98,7 @@ impl<const P: usize, const B: usize, const T: usize, const Q: usize> TouchPipeli
         let mut stats = FrameStats::default();
         let mut contacts: Vec<Detection, MAX_FINGERTIPS> = Vec::new();
         self.detector.detect(frame, &mut contacts, &mut stats)?;
+        lifted_from_view(&self.detector, &self.tracker, frame, &mut contacts);
         Ok(track_frame(
             &mut self.tracker,
             &contacts,

@@ -14,7 +14,7 @@ use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::{DepthFrame, FrameError};
 use omnisurf_core::fusion::{Fusion, FusionConfig, FusionStats, SensorGeometry};
 use omnisurf_core::io::FrameInfo;
-use omnisurf_core::pipeline::{lifted_from_view, LateralDetector};
+use omnisurf_core::pipeline::{lifted_from_view, LateralDetector, SpotViewer};
 use omnisurf_core::stats::FrameStats;
 use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceDetector, SurfaceMap};
 use omnisurf_core::tracker::{Detection, Tracker};
@@ -63,12 +63,16 @@ impl Detector<'_> {
         }
     }
 
-    /// A lateral sensor's lifted detections for the touches no detection
-    /// in `out` is near (the surface method sees its lifted fingers in its
-    /// band).
+    /// The lifted detections for the touches no detection in `out` is
+    /// near whose place this sensor sees clear.
     fn lifted(&self, tracker: &Tracker, frame: &DepthFrame<'_>, out: &mut StepDetections) {
-        if let Self::Lateral(d) = self {
-            lifted_from_view(d, tracker, frame, out);
+        lifted_from_view(self.viewer(), tracker, frame, out);
+    }
+
+    fn viewer(&self) -> &dyn SpotViewer {
+        match self {
+            Self::Lateral(d) => d.as_ref(),
+            Self::Surface(d) => d.as_ref(),
         }
     }
 
@@ -269,8 +273,9 @@ impl<'a> Sensors<'a> {
             }
         }
         for (k, mine) in detections {
+            // A surface sensor's lifted tips are seen, not inferred.
             let near = match self.detectors.get(*k) {
-                Some(Detector::Lateral(d)) => Some(d.calibration().merge_distance_mm * 2.0),
+                Some(Detector::Lateral(d)) => Some(d.seen_within_mm()),
                 Some(Detector::Surface(_)) => None,
                 None => continue,
             };
