@@ -9,8 +9,8 @@
 //! Each sensor is placed a little differently (height, pitch, roll, yaw), as
 //! people mount them, and is calibrated on its own.
 
-use crate::rig::{xtion_intrinsics, CameraPose, Display, Rig, SurfaceExtent};
-use crate::surface::Relief;
+use crate::relief::{Relief, SurfaceExtent};
+use crate::rig::{xtion_intrinsics, CameraPose, Display, Rig};
 
 /// Distance between neighbouring sensors, mm.
 pub const SPACING_MM: f32 = 1200.0;

@@ -42,6 +42,20 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+// Layers: each module uses only modules on the lines above it (tests aside),
+// so the modules form no cycle; `grep -n "crate::" src/*.rs` shows the arrows.
+//   math
+//   geom               solids: round cones, ellipsoids
+//   hand
+//   relief             the surface: its extent and its height field
+//   room
+//   rig
+//   render, visibility
+//   sensor, array
+//   scenario
+//   surface, gestures, write
+//   random
+
 pub mod array;
 pub use array::SensorArray;
 mod geom;
@@ -49,6 +63,7 @@ pub mod gestures;
 pub mod hand;
 mod math;
 pub mod random;
+pub mod relief;
 pub mod render;
 pub mod rig;
 pub mod room;
@@ -62,13 +77,14 @@ pub mod visibility;
 pub mod write;
 
 pub use hand::{FingerPose, Hand, HandShape, Scene, TOUCH_HEIGHT_MM};
+pub use relief::{Relief, SurfaceExtent};
 pub use render::{render, render_depth, Disparity, EdgeMix, Grazing, Noise, Scratch};
-pub use rig::{xtion_intrinsics, CameraPose, Display, Rig, SurfaceExtent, XTION_FOCAL_PX};
+pub use rig::{xtion_intrinsics, CameraPose, Display, Rig, XTION_FOCAL_PX};
 pub use scenario::{
     calibration, crossings, demo, episodes, fig4, frame_time_us, grid, grid_on, hover, multi2,
     multi3, sensitivity, sensitivity_on, ContactTruth, FrameTruth, Scenario, SimRecording,
     TargetSpan, FPS, SENSITIVITY_HEIGHTS_MM,
 };
-pub use surface::{surface_calibration, surface_rig, surface_session, Relief, SurfaceKind, View};
+pub use surface::{surface_calibration, surface_rig, surface_session, SurfaceKind, View};
 #[cfg(feature = "replay")]
 pub use write::{write_recording, write_scenario, write_scenario_with_progress};

@@ -20,12 +20,13 @@ use rand::{Rng, SeedableRng};
 
 use crate::hand::HandShape;
 use crate::math::mix64;
+use crate::relief::{Relief, SurfaceExtent};
 use crate::render::{Disparity, EdgeMix, Grazing, Noise};
-use crate::rig::{xtion_intrinsics, CameraPose, Display, Rig, SurfaceExtent};
+use crate::rig::{xtion_intrinsics, CameraPose, Display, Rig};
 use crate::room::{Object, Room};
 use crate::scenario::{Ease, Pose, Scenario, Script, FPS};
 use crate::sensor::SensorExtra;
-use crate::surface::{Relief, SurfaceKind};
+use crate::surface::SurfaceKind;
 
 /// Fingertip radii of the randomised hands, mm (fingertips 14–20 mm thick).
 pub const TIP_RADIUS_MM: core::ops::Range<f32> = 7.0..10.0;

@@ -151,10 +151,10 @@ struct Layer {
 struct StaticKey {
     intrinsics: omnisurf_core::camera::Intrinsics,
     pose: crate::rig::CameraPose,
-    surface: crate::rig::SurfaceExtent,
+    surface: crate::relief::SurfaceExtent,
     background: Option<f32>,
     grazing: Option<Grazing>,
-    relief: crate::surface::Relief,
+    relief: crate::relief::Relief,
     room: crate::room::Room,
 }
 
@@ -331,7 +331,7 @@ struct Prepared {
     background: Option<(f32, f32, f32)>,
     prims: Vec<Prim>,
     projector: Option<V3>,
-    relief: crate::surface::Relief,
+    relief: crate::relief::Relief,
     /// Floor, walls, table sides and objects (empty for the preset rigs).
     room: crate::room::PreparedRoom,
 }

@@ -10,8 +10,8 @@ use omnisurf_core::geometry::{GeometryError, Homography, RigidTransform};
 use omnisurf_core::nalgebra::{Matrix3, Vector3};
 
 use crate::math::V3;
+use crate::relief::{Relief, SurfaceExtent};
 use crate::room::Room;
-use crate::surface::Relief;
 
 /// Focal length (pixels) of an Asus Xtion / Kinect v1 depth camera at 640x480
 /// (58° horizontal field of view: 320 / tan 29° = 577; 570.3 is the usual
@@ -163,27 +163,6 @@ impl Display {
             let (x, y) = self.from_uv(u, v);
             [x, y]
         })
-    }
-}
-
-/// The physical extent of the flat surface (table top or wall): a rectangle
-/// in the world frame, mm.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SurfaceExtent {
-    /// Smallest x of the surface, mm.
-    pub x_min: f32,
-    /// Largest x of the surface, mm.
-    pub x_max: f32,
-    /// Smallest y of the surface, mm.
-    pub y_min: f32,
-    /// Largest y (the far edge of the table), mm.
-    pub y_max: f32,
-}
-
-impl SurfaceExtent {
-    /// Whether (x, y) lies on the surface.
-    pub fn contains(&self, x: f32, y: f32) -> bool {
-        x >= self.x_min && x <= self.x_max && y >= self.y_min && y <= self.y_max
     }
 }
 

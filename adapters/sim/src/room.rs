@@ -9,8 +9,7 @@
 
 use crate::geom::RoundCone;
 use crate::math::V3;
-use crate::rig::SurfaceExtent;
-use crate::surface::Relief;
+use crate::relief::{Relief, SurfaceExtent};
 
 /// An object lying on the surface.
 #[derive(Debug, Clone, PartialEq)]

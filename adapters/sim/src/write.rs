@@ -185,7 +185,7 @@ pub fn sim_toml(rig: &Rig, scenario: &str, seed: u64, frames: usize) -> String {
     let _ = writeln!(
         s,
         "scenario = \"{scenario}\"\nseed = {seed}\nframes = {frames}\nfps = {}",
-        crate::FPS
+        crate::scenario::FPS
     );
     let _ = writeln!(s, "touch_height_mm = {}", f(TOUCH_HEIGHT_MM));
     let _ = writeln!(s, "\n[rig]\nname = \"{}\"", rig.name);
