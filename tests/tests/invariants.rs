@@ -14,6 +14,7 @@
 use std::collections::BTreeSet;
 use std::sync::OnceLock;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::DepthFrame;
@@ -22,7 +23,6 @@ use omnisurf_core::nalgebra::Vector2;
 use omnisurf_core::pipeline::Pipeline;
 use omnisurf_frames::Frames;
 use omnisurf_frames::Sequential;
-use omnisurf_replay::CameraInfo;
 use omnisurf_runtime::jsonl::JsonlWriter;
 use omnisurf_runtime::outputs::Outputs;
 use omnisurf_runtime::run::{run, RunOptions};

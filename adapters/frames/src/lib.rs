@@ -10,8 +10,9 @@ mod stream;
 pub use live::{LiveSource, LiveStream};
 pub use stream::{Fault, Faulty, FrameStream, Next, Paced, Sequential};
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
-use omnisurf_replay::{CameraInfo, Fakenect, Recording};
+use omnisurf_replay::{Fakenect, Recording};
 
 /// Frames that can be read by index.
 pub trait Frames {

@@ -2,8 +2,8 @@
 //! a damaged frame is `Bad`; a device that goes away is `Lost`, and asking
 //! again tries to reopen it; a recording's end is `End`.
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::{DepthSource, SourceError};
-use omnisurf_replay::CameraInfo;
 
 use crate::stream::{FrameStream, Next};
 

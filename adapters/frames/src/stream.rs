@@ -7,8 +7,8 @@ use std::ops::RangeInclusive;
 use std::str::FromStr;
 use std::time::{Duration, Instant};
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
-use omnisurf_replay::CameraInfo;
 
 use crate::Frames;
 

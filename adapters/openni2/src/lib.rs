@@ -38,7 +38,7 @@ pub fn devices() -> Result<Vec<DeviceInfo>, OpenNi2Error> {
 
 /// Read in order by the run loop, and reopened when an OpenNI2 device or `.oni` recording goes away.
 impl omnisurf_frames::LiveSource for OpenNi2Source {
-    fn camera(&self) -> &omnisurf_replay::CameraInfo {
+    fn camera(&self) -> &omnisurf_camera::CameraInfo {
         OpenNi2Source::camera(self)
     }
     fn length(&self) -> Option<usize> {

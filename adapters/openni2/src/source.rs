@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::frame::{DepthFrame, FrameError};
 use omnisurf_core::io::{DepthSource, FrameInfo, SourceError};
-use omnisurf_replay::CameraInfo;
 
 use crate::error::OpenNi2Error;
 use crate::ffi::{property, Device, Recorder, Runtime, Stream, VideoMode, Wait};

@@ -1,4 +1,5 @@
-//! `camera.toml`: the intrinsics and depth unit of a recording.
+//! `camera.toml`: the intrinsics and depth unit of a recording, an
+//! [`omnisurf_camera::CameraInfo`].
 //!
 //! ```toml
 //! [camera]
@@ -23,22 +24,11 @@
 use std::fs;
 use std::path::Path;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::camera::{Distortion, Intrinsics};
-use omnisurf_core::frame::{DepthFrame, FrameError};
 use toml::{Table, Value};
 
 use crate::error::{ReplayError, ReplayErrorKind};
-
-/// The camera a recording was made with.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CameraInfo {
-    /// Pinhole intrinsics (and distortion) of the depth image.
-    pub intrinsics: Intrinsics,
-    /// Millimetres per depth count in the frames.
-    pub depth_unit_mm: f32,
-    /// A free-form name of the camera, if one was given.
-    pub name: Option<String>,
-}
 
 const KNOWN_KEYS: [&str; 13] = [
     "name",
@@ -56,160 +46,140 @@ const KNOWN_KEYS: [&str; 13] = [
     "k3",
 ];
 
-impl CameraInfo {
-    /// A frame of this camera over `pixels`: rows packed, no padding.
-    pub fn frame<'a>(&self, pixels: &'a [u16]) -> Result<DepthFrame<'a>, FrameError> {
-        let i = &self.intrinsics;
-        DepthFrame::new_checked(
-            pixels,
-            i.width,
-            i.height,
-            usize::from(i.width),
-            self.depth_unit_mm,
-        )
-    }
+/// Reads and validates a `camera.toml`.
+pub fn read_camera(path: &Path) -> Result<CameraInfo, ReplayError> {
+    let text = fs::read_to_string(path).map_err(|e| ReplayError::io(path, e))?;
+    parse(&text).map_err(|kind| ReplayError::new(path, kind))
+}
 
-    /// Reads and validates a `camera.toml`.
-    pub fn load(path: &Path) -> Result<Self, ReplayError> {
-        let text = fs::read_to_string(path).map_err(|e| ReplayError::io(path, e))?;
-        Self::parse(&text).map_err(|kind| ReplayError::new(path, kind))
-    }
+/// Writes a `camera.toml` that [`read_camera`] reads back exactly.
+///
+/// Refuses values `read_camera` would refuse, so that a bad camera is
+/// caught when the recording is made rather than when it is replayed.
+pub fn write_camera(camera: &CameraInfo, path: &Path) -> Result<(), ReplayError> {
+    let text = to_toml(camera).map_err(|kind| ReplayError::new(path, kind))?;
+    fs::write(path, text).map_err(|e| ReplayError::io(path, e))
+}
 
-    /// Writes a `camera.toml` that [`CameraInfo::load`] reads back exactly.
-    ///
-    /// Refuses values `load` would refuse, so that a bad camera is caught
-    /// when the recording is made rather than when it is replayed.
-    pub fn save(&self, path: &Path) -> Result<(), ReplayError> {
-        let text = self
-            .to_toml()
-            .map_err(|kind| ReplayError::new(path, kind))?;
-        fs::write(path, text).map_err(|e| ReplayError::io(path, e))
-    }
-
-    /// Checks the values that [`CameraInfo::load`] checks.
-    pub fn validate(&self) -> Result<(), ReplayErrorKind> {
-        self.intrinsics
-            .new_checked()
-            .map_err(ReplayErrorKind::Intrinsics)?;
-        if !(self.depth_unit_mm.is_finite() && self.depth_unit_mm > 0.0) {
-            return Err(bad(
-                "depth_unit_mm",
-                format!("must be positive, found {}", self.depth_unit_mm),
-            ));
-        }
-        Ok(())
-    }
-
-    /// Number of pixels in one frame.
-    pub fn pixel_count(&self) -> usize {
-        usize::from(self.intrinsics.width) * usize::from(self.intrinsics.height)
-    }
-
-    fn parse(text: &str) -> Result<Self, ReplayErrorKind> {
-        let root: Table = toml::from_str(text).map_err(|e| ReplayErrorKind::Toml {
-            line: e.span().map(|s| line_of(text, s.start)),
-            message: e.message().to_owned(),
-        })?;
-        let cam = match root.get("camera") {
-            None => return Err(ReplayErrorKind::MissingTable("camera")),
-            Some(Value::Table(t)) => t,
-            Some(v) => {
-                return Err(bad(
-                    "camera",
-                    format!("must be a table, found {}", v.type_str()),
-                ))
-            }
-        };
-        if let Some(key) = cam.keys().find(|k| !KNOWN_KEYS.contains(&k.as_str())) {
-            return Err(ReplayErrorKind::UnknownField(key.clone()));
-        }
-
-        let width = dimension(cam, "width")?;
-        let height = dimension(cam, "height")?;
-        let fx = positive(cam, "fx")?;
-        let fy = positive(cam, "fy")?;
-        let cx = required(cam, "cx")?;
-        let cy = required(cam, "cy")?;
-        let depth_unit_mm = positive(cam, "depth_unit_mm")?;
-        let name = match cam.get("name") {
-            None => None,
-            Some(Value::String(s)) => Some(s.clone()),
-            Some(v) => {
-                return Err(bad(
-                    "name",
-                    format!("must be a string, found {}", describe(v)),
-                ))
-            }
-        };
-
-        let coefficients = [
-            number(cam, "k1")?,
-            number(cam, "k2")?,
-            number(cam, "p1")?,
-            number(cam, "p2")?,
-            number(cam, "k3")?,
-        ];
-        let distortion = if coefficients.iter().any(Option::is_some) {
-            let [k1, k2, p1, p2, k3] = coefficients.map(|c| c.unwrap_or(0.0));
-            Some(Distortion { k1, k2, p1, p2, k3 })
-        } else {
-            None
-        };
-
-        let intrinsics = Intrinsics {
-            width,
-            height,
-            fx,
-            fy,
-            cx,
-            cy,
-            distortion,
-        }
+/// Checks the values that [`read_camera`] checks.
+pub fn validate_camera(camera: &CameraInfo) -> Result<(), ReplayErrorKind> {
+    camera
+        .intrinsics
         .new_checked()
         .map_err(ReplayErrorKind::Intrinsics)?;
-        Ok(Self {
-            intrinsics,
-            depth_unit_mm,
-            name,
-        })
+    if !(camera.depth_unit_mm.is_finite() && camera.depth_unit_mm > 0.0) {
+        return Err(bad(
+            "depth_unit_mm",
+            format!("must be positive, found {}", camera.depth_unit_mm),
+        ));
+    }
+    Ok(())
+}
+
+fn parse(text: &str) -> Result<CameraInfo, ReplayErrorKind> {
+    let root: Table = toml::from_str(text).map_err(|e| ReplayErrorKind::Toml {
+        line: e.span().map(|s| line_of(text, s.start)),
+        message: e.message().to_owned(),
+    })?;
+    let cam = match root.get("camera") {
+        None => return Err(ReplayErrorKind::MissingTable("camera")),
+        Some(Value::Table(t)) => t,
+        Some(v) => {
+            return Err(bad(
+                "camera",
+                format!("must be a table, found {}", v.type_str()),
+            ))
+        }
+    };
+    if let Some(key) = cam.keys().find(|k| !KNOWN_KEYS.contains(&k.as_str())) {
+        return Err(ReplayErrorKind::UnknownField(key.clone()));
     }
 
-    fn to_toml(&self) -> Result<String, ReplayErrorKind> {
-        self.validate()?;
-        let i = &self.intrinsics;
-        let mut out = String::from("[camera]\n");
-        if let Some(name) = &self.name {
-            // Value's Display quotes and escapes the string as TOML needs.
-            out.push_str(&format!("name = {}\n", Value::String(name.clone())));
+    let width = dimension(cam, "width")?;
+    let height = dimension(cam, "height")?;
+    let fx = positive(cam, "fx")?;
+    let fy = positive(cam, "fy")?;
+    let cx = required(cam, "cx")?;
+    let cy = required(cam, "cy")?;
+    let depth_unit_mm = positive(cam, "depth_unit_mm")?;
+    let name = match cam.get("name") {
+        None => None,
+        Some(Value::String(s)) => Some(s.clone()),
+        Some(v) => {
+            return Err(bad(
+                "name",
+                format!("must be a string, found {}", describe(v)),
+            ))
         }
-        out.push_str(&format!("width = {}\nheight = {}\n", i.width, i.height));
+    };
+
+    let coefficients = [
+        number(cam, "k1")?,
+        number(cam, "k2")?,
+        number(cam, "p1")?,
+        number(cam, "p2")?,
+        number(cam, "k3")?,
+    ];
+    let distortion = if coefficients.iter().any(Option::is_some) {
+        let [k1, k2, p1, p2, k3] = coefficients.map(|c| c.unwrap_or(0.0));
+        Some(Distortion { k1, k2, p1, p2, k3 })
+    } else {
+        None
+    };
+
+    let intrinsics = Intrinsics {
+        width,
+        height,
+        fx,
+        fy,
+        cx,
+        cy,
+        distortion,
+    }
+    .new_checked()
+    .map_err(ReplayErrorKind::Intrinsics)?;
+    Ok(CameraInfo {
+        intrinsics,
+        depth_unit_mm,
+        name,
+    })
+}
+
+fn to_toml(camera: &CameraInfo) -> Result<String, ReplayErrorKind> {
+    validate_camera(camera)?;
+    let i = &camera.intrinsics;
+    let mut out = String::from("[camera]\n");
+    if let Some(name) = &camera.name {
+        // Value's Display quotes and escapes the string as TOML needs.
+        out.push_str(&format!("name = {}\n", Value::String(name.clone())));
+    }
+    out.push_str(&format!("width = {}\nheight = {}\n", i.width, i.height));
+    for (key, value) in [
+        ("fx", i.fx),
+        ("fy", i.fy),
+        ("cx", i.cx),
+        ("cy", i.cy),
+        ("depth_unit_mm", camera.depth_unit_mm),
+    ] {
+        out.push_str(&format!("{key} = {}\n", toml_float(value)));
+    }
+    if let Some(d) = i.distortion {
         for (key, value) in [
-            ("fx", i.fx),
-            ("fy", i.fy),
-            ("cx", i.cx),
-            ("cy", i.cy),
-            ("depth_unit_mm", self.depth_unit_mm),
+            ("k1", d.k1),
+            ("k2", d.k2),
+            ("p1", d.p1),
+            ("p2", d.p2),
+            ("k3", d.k3),
         ] {
             out.push_str(&format!("{key} = {}\n", toml_float(value)));
         }
-        if let Some(d) = i.distortion {
-            for (key, value) in [
-                ("k1", d.k1),
-                ("k2", d.k2),
-                ("p1", d.p1),
-                ("p2", d.p2),
-                ("k3", d.k3),
-            ] {
-                out.push_str(&format!("{key} = {}\n", toml_float(value)));
-            }
-        }
-        Ok(out)
     }
+    Ok(out)
 }
 
 /// `{:?}` of an f32 is its shortest round-trip form and always has a `.` or
 /// an exponent (`1.0`, `594.21`, `1e-7`), which is what a TOML float needs.
-/// Callers pass finite values only (checked by `validate`).
+/// Callers pass finite values only (checked by `validate_camera`).
 fn toml_float(x: f32) -> String {
     format!("{x:?}")
 }
@@ -285,15 +255,12 @@ mod tests {
                          cx = 319.5\ncy = 239.5\ndepth_unit_mm = 1.0\n";
 
     fn err(text: &str) -> String {
-        CameraInfo::parse(text)
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default()
+        parse(text).err().map(|e| e.to_string()).unwrap_or_default()
     }
 
     #[test]
     fn parses_without_distortion() {
-        let cam = CameraInfo::parse(XTION).unwrap();
+        let cam = parse(XTION).unwrap();
         assert_eq!(
             cam.intrinsics,
             Intrinsics::pinhole(640, 480, 570.3, 570.3, 319.5, 239.5)
@@ -304,13 +271,13 @@ mod tests {
 
     #[test]
     fn integers_are_numbers() {
-        let cam = CameraInfo::parse(&XTION.replace("fx = 570.3", "fx = 570")).unwrap();
+        let cam = parse(&XTION.replace("fx = 570.3", "fx = 570")).unwrap();
         assert_eq!(cam.intrinsics.fx, 570.0);
     }
 
     #[test]
     fn one_coefficient_means_distortion_with_zeros() {
-        let cam = CameraInfo::parse(&format!("{XTION}k2 = -0.25\n")).unwrap();
+        let cam = parse(&format!("{XTION}k2 = -0.25\n")).unwrap();
         let d = Distortion {
             k2: -0.25,
             ..Distortion::default()
@@ -368,7 +335,7 @@ mod tests {
 
     #[test]
     fn saved_text_reads_back_exactly() {
-        let mut cam = CameraInfo::parse(XTION).unwrap();
+        let mut cam = parse(XTION).unwrap();
         cam.name = Some("desk \"A\"".to_owned());
         cam.depth_unit_mm = 0.125;
         cam.intrinsics.distortion = Some(Distortion {
@@ -378,17 +345,17 @@ mod tests {
             p2: -0.002,
             k3: 0.05,
         });
-        let text = cam.to_toml().unwrap();
-        assert_eq!(CameraInfo::parse(&text).unwrap(), cam);
+        let text = to_toml(&cam).unwrap();
+        assert_eq!(parse(&text).unwrap(), cam);
     }
 
     #[test]
     fn save_refuses_what_load_would_refuse() {
-        let mut cam = CameraInfo::parse(XTION).unwrap();
+        let mut cam = parse(XTION).unwrap();
         cam.depth_unit_mm = f32::NAN;
-        assert!(cam.to_toml().is_err());
+        assert!(to_toml(&cam).is_err());
         cam.depth_unit_mm = 1.0;
         cam.intrinsics.fx = 0.0;
-        assert!(cam.to_toml().is_err());
+        assert!(to_toml(&cam).is_err());
     }
 }

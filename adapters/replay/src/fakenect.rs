@@ -17,9 +17,10 @@ use std::fs::{self, File};
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::camera::Intrinsics;
 
-use crate::camera::CameraInfo;
+use crate::camera::read_camera;
 use crate::error::{ReplayError, ReplayErrorKind};
 
 /// The raw disparity value that means "no reading".
@@ -239,7 +240,7 @@ impl std::fmt::Debug for Fakenect {
 }
 
 fn load_camera(path: &Path) -> Result<CameraInfo, ReplayError> {
-    let camera = match CameraInfo::load(path) {
+    let camera = match read_camera(path) {
         Ok(camera) => camera,
         Err(ReplayError {
             kind: ReplayErrorKind::NotFound,

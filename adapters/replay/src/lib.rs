@@ -43,7 +43,7 @@ mod targets;
 mod truth;
 mod writer;
 
-pub use camera::CameraInfo;
+pub use camera::{read_camera, validate_camera, write_camera};
 pub use error::{ReplayError, ReplayErrorKind};
 pub use fakenect::{disparity_to_mm, kinect_v1_camera, Fakenect, KINECT_NO_READING};
 pub use png16::write_png16;

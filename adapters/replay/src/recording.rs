@@ -11,7 +11,9 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use crate::camera::CameraInfo;
+use omnisurf_camera::CameraInfo;
+
+use crate::camera::read_camera;
 use crate::csv;
 use crate::error::{ReplayError, ReplayErrorKind};
 use crate::png16::read_png16;
@@ -42,7 +44,7 @@ impl Recording {
     /// Opens `dir`. A missing `frames/` or one without PNG files is an error
     /// naming the directory.
     pub fn open(dir: &Path) -> Result<Self, ReplayError> {
-        let camera = CameraInfo::load(&dir.join("camera.toml"))?;
+        let camera = read_camera(&dir.join("camera.toml"))?;
         let frames = list_frames(dir)?;
         let csv_path = dir.join("frames.csv");
         let t_us = match fs::read_to_string(&csv_path) {

@@ -1,9 +1,9 @@
 //! [`ReplaySource`]: a [`DepthSource`] over a recording or a fakenect dump.
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::{DepthSource, FrameInfo, SourceError};
 
-use crate::camera::CameraInfo;
 use crate::error::{ReplayError, ReplayErrorKind};
 use crate::fakenect::Fakenect;
 use crate::recording::Recording;

@@ -7,7 +7,9 @@ use std::fs::{self, File};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::camera::CameraInfo;
+use omnisurf_camera::CameraInfo;
+
+use crate::camera::write_camera;
 use crate::error::{ReplayError, ReplayErrorKind};
 use crate::png16::PngScratch;
 use crate::truth::TruthFrame;
@@ -57,7 +59,7 @@ impl RecordingWriter {
                 ));
             }
         }
-        camera.save(&dir.join("camera.toml"))?;
+        write_camera(camera, &dir.join("camera.toml"))?;
 
         let truth_path = dir.join("truth.jsonl");
         match fs::remove_file(&truth_path) {

@@ -4,8 +4,9 @@
 use std::fs;
 use std::path::Path;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::{DepthSource, SourceError};
-use omnisurf_replay::{disparity_to_mm, kinect_v1_camera, CameraInfo, Fakenect, ReplaySource};
+use omnisurf_replay::{disparity_to_mm, kinect_v1_camera, write_camera, Fakenect, ReplaySource};
 
 const W: usize = 640;
 const H: usize = 480;
@@ -104,12 +105,12 @@ fn camera_toml_overrides_the_defaults() {
     let mut cam = kinect_v1_camera();
     cam.intrinsics.fx = 580.0;
     cam.name = None;
-    cam.save(&dir.path().join("camera.toml")).unwrap();
+    write_camera(&cam, &dir.path().join("camera.toml")).unwrap();
     assert_eq!(Fakenect::open(dir.path()).unwrap().camera(), &cam);
 
     cam.depth_unit_mm = 0.5;
     let path = dir.path().join("camera.toml");
-    cam.save(&path).unwrap();
+    write_camera(&cam, &path).unwrap();
     let e = Fakenect::open(dir.path()).err().unwrap();
     assert!(
         e.to_string().starts_with(&format!(

@@ -5,11 +5,13 @@
 use std::fs;
 use std::path::Path;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::camera::{Distortion, Intrinsics};
 use omnisurf_core::frame::FrameError;
 use omnisurf_core::io::{DepthSource, SourceError};
 use omnisurf_replay::{
-    CameraInfo, Recording, RecordingWriter, ReplayErrorKind, ReplaySource, TruthContact, TruthFrame,
+    read_camera, write_camera, Recording, RecordingWriter, ReplayErrorKind, ReplaySource,
+    TruthContact, TruthFrame,
 };
 
 fn camera(width: u16, height: u16) -> CameraInfo {
@@ -85,8 +87,8 @@ fn camera_round_trips_with_and_without_distortion() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("camera.toml");
     let mut cam = camera(640, 480);
-    cam.save(&path).unwrap();
-    assert_eq!(CameraInfo::load(&path).unwrap(), cam);
+    write_camera(&cam, &path).unwrap();
+    assert_eq!(read_camera(&path).unwrap(), cam);
     cam.intrinsics.distortion = Some(Distortion {
         k1: 0.1,
         k2: -0.05,
@@ -95,8 +97,8 @@ fn camera_round_trips_with_and_without_distortion() {
         k3: 0.01,
     });
     cam.name = None;
-    cam.save(&path).unwrap();
-    assert_eq!(CameraInfo::load(&path).unwrap(), cam);
+    write_camera(&cam, &path).unwrap();
+    assert_eq!(read_camera(&path).unwrap(), cam);
 }
 
 #[test]
@@ -205,7 +207,7 @@ fn bad_camera_toml_names_the_field() {
 #[test]
 fn directory_without_frames() {
     let dir = tempfile::tempdir().unwrap();
-    camera(8, 6).save(&dir.path().join("camera.toml")).unwrap();
+    write_camera(&camera(8, 6), &dir.path().join("camera.toml")).unwrap();
     let e = Recording::open(dir.path()).err().unwrap();
     assert_eq!(what(&e, dir.path()), "no frames/ directory");
     assert!(matches!(e.kind, ReplayErrorKind::NoFramesDir));

@@ -15,8 +15,9 @@ use std::fs;
 use std::path::Path;
 use std::sync::mpsc;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_replay::{
-    write_targets, CameraInfo, RecordingWriter, ReplayError, Target, TruthContact, TruthFrame,
+    write_targets, RecordingWriter, ReplayError, Target, TruthContact, TruthFrame,
 };
 
 use crate::hand::TOUCH_HEIGHT_MM;

@@ -22,7 +22,7 @@ pub use spec::{DepthFormat, V4l2Options, MAX_BUFFERS};
 
 /// Read in order by the run loop, and reopened when a V4L2 camera goes away.
 impl omnisurf_frames::LiveSource for V4l2Source {
-    fn camera(&self) -> &omnisurf_replay::CameraInfo {
+    fn camera(&self) -> &omnisurf_camera::CameraInfo {
         V4l2Source::camera(self)
     }
     fn length(&self) -> Option<usize> {

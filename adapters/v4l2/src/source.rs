@@ -4,10 +4,10 @@
 use std::io;
 use std::time::Duration;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::camera::Intrinsics;
 use omnisurf_core::frame::{DepthFrame, FrameError};
 use omnisurf_core::io::{DepthSource, FrameInfo, SourceError};
-use omnisurf_replay::CameraInfo;
 use v4l::buffer::{Flags, Type};
 use v4l::io::mmap::Stream;
 use v4l::io::traits::CaptureStream;

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use omnisurf_replay::CameraInfo;
+use omnisurf_camera::CameraInfo;
 
 /// The 16-bit depth layouts: little-endian u16 per pixel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -77,7 +77,12 @@ impl V4l2Options {
     }
 
     /// Parses the compact form (see the module); errors name the option.
-    pub fn from_spec(spec: &str) -> Result<Self, String> {
+    /// `read_camera` reads the file of `camera=FILE` (the format is
+    /// `omnisurf-replay`'s `camera.toml`; its error is passed on as it is).
+    pub fn from_spec(
+        spec: &str,
+        read_camera: impl Fn(&Path) -> Result<CameraInfo, String>,
+    ) -> Result<Self, String> {
         let mut parts = split_options(spec).into_iter();
         let device = parts.next().filter(|d| !d.is_empty()).ok_or_else(|| {
             format!("v4l2 source `{spec}`: expected DEVICE[,format=Z16|Y16][,size=WxH][,fps=N][,buffers=N][,unit=MM][,fov=H,V][,camera=FILE]")
@@ -143,7 +148,7 @@ impl V4l2Options {
                 }
                 "camera" => {
                     options.camera = Some(
-                        CameraInfo::load(Path::new(value)).map_err(|e| e.to_string())?,
+                        read_camera(Path::new(value))?,
                     )
                 }
                 _ => {
@@ -179,10 +184,15 @@ fn split_options(spec: &str) -> Vec<String> {
 mod tests {
     use super::*;
 
+    fn no_file(path: &Path) -> Result<CameraInfo, String> {
+        Err(format!("{}: no such file", path.display()))
+    }
+
     #[test]
     fn specs_parse_and_bad_options_are_named() {
         let o = V4l2Options::from_spec(
             "/dev/video2,format=y16,size=640x480,fps=30,buffers=6,unit=0.1,fov=87,58",
+            no_file,
         )
         .unwrap();
         assert_eq!(o.device, PathBuf::from("/dev/video2"));
@@ -192,7 +202,7 @@ mod tests {
         assert_eq!(o.buffers, 6);
         assert_eq!(o.depth_unit_mm, Some(0.1));
         assert_eq!(o.fov_deg, Some((87.0, 58.0)));
-        let plain = V4l2Options::from_spec("/dev/video0").unwrap();
+        let plain = V4l2Options::from_spec("/dev/video0", no_file).unwrap();
         assert_eq!(plain, V4l2Options::new("/dev/video0"));
         for (spec, named) in [
             ("/dev/video0,format=RGB3", "format=RGB3"),
@@ -207,7 +217,7 @@ mod tests {
             ),
             ("", "expected DEVICE"),
         ] {
-            let err = V4l2Options::from_spec(spec).unwrap_err();
+            let err = V4l2Options::from_spec(spec, no_file).unwrap_err();
             assert!(err.contains(named), "{spec}: {err}");
         }
     }

@@ -321,7 +321,7 @@ fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
 /// no targets yet (the region is then the largest piece of the view), to
 /// show [`EmptySurface::error_picture`] before any target is touched.
 pub struct EmptySurface {
-    camera: omnisurf_replay::CameraInfo,
+    camera: omnisurf_camera::CameraInfo,
     /// The empty frames.
     empty: Vec<Vec<u16>>,
     per_pixel: Vec<BackgroundPixel>,

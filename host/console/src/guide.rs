@@ -32,7 +32,8 @@ use omnisurf_calib::calib_file::CalibrationFile;
 use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
 use omnisurf_calib::calibrate_surface::{calibrate_surface, fit_empty_surface, SurfaceOptions};
 use omnisurf_calib::targets::{TargetTouch, TouchList};
-use omnisurf_replay::{CameraInfo, Recording, RecordingWriter, Target};
+use omnisurf_camera::CameraInfo;
+use omnisurf_replay::{Recording, RecordingWriter, Target};
 
 /// A hand is this much nearer than the empty surface (mm) where it is.
 const NEAR_MM: f32 = 40.0;

@@ -124,7 +124,7 @@ impl Opened {
         Ok(Self::Recorded(Sequential::new(frames)))
     }
 
-    fn camera(&self) -> &omnisurf_replay::CameraInfo {
+    fn camera(&self) -> &omnisurf_camera::CameraInfo {
         match self {
             Self::Recorded(s) => s.camera(),
             Self::Live(s) => s.camera(),

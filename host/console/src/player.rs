@@ -6,7 +6,7 @@
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use omnisurf_replay::CameraInfo;
+use omnisurf_camera::CameraInfo;
 
 use super::guide::Guide;
 use super::message::Control;

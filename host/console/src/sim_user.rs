@@ -12,8 +12,9 @@
 
 use std::sync::Arc;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_frames::{FrameStream, Frames, Next};
-use omnisurf_replay::{CameraInfo, Target};
+use omnisurf_replay::Target;
 
 use crate::guide::Step;
 use crate::player::Shared;

@@ -8,12 +8,13 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::Pipeline;
-use omnisurf_replay::{CameraInfo, Recording, RecordingWriter};
+use omnisurf_replay::{Recording, RecordingWriter};
 
 use omnisurf_frames::Frames;
 use omnisurf_frames::Sequential;

@@ -9,12 +9,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::TouchEvent;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::Pipeline;
 use omnisurf_core::wire::{decode_frame, Message};
-use omnisurf_replay::CameraInfo;
 use omnisurf_serial::SerialConfig;
 use omnisurf_sinks::Output;
 use serialport::SerialPort;

@@ -28,7 +28,9 @@ pub fn open(spec: &SourceSpec) -> Result<LiveStream, String> {
         #[cfg(feature = "v4l2")]
         SourceSpec::V4l2(spec) => {
             let spec = spec.display().to_string();
-            let options = omnisurf_v4l2::V4l2Options::from_spec(&spec)?;
+            let options = omnisurf_v4l2::V4l2Options::from_spec(&spec, |path| {
+                omnisurf_replay::read_camera(path).map_err(|e| e.to_string())
+            })?;
             let source = omnisurf_v4l2::V4l2Source::open(options).map_err(|e| e.to_string())?;
             if source.intrinsics_from() == omnisurf_v4l2::IntrinsicsFrom::NominalFov {
                 let (h, v) = omnisurf_v4l2::NOMINAL_FOV_DEG;

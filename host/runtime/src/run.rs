@@ -10,12 +10,12 @@
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, TryRecvError};
 use std::time::{Duration, Instant};
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::config::MAX_SENSORS;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::wire::Health;
-use omnisurf_replay::CameraInfo;
 use omnisurf_sinks::Output;
 
 use crate::jsonl::Status;

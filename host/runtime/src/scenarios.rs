@@ -4,8 +4,9 @@
 
 use std::path::Path;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
-use omnisurf_replay::{CameraInfo, Target, TruthFrame};
+use omnisurf_replay::{Target, TruthFrame};
 use omnisurf_sim::rig::Rig;
 use omnisurf_sim::scenario as sim;
 use omnisurf_sim::{surface_calibration, surface_rig, surface_session, SurfaceKind, View};

@@ -18,7 +18,8 @@ use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
 use omnisurf_core::nalgebra::{Matrix3, Vector2, Vector3};
 use omnisurf_core::zone::ZoneSpec;
 use omnisurf_fuzz::{flag, level, mode, FrameHead, Header, Writer};
-use omnisurf_replay::{write_png16, write_targets, CameraInfo};
+use omnisurf_camera::CameraInfo;
+use omnisurf_replay::{write_camera, write_png16, write_targets};
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
 
@@ -259,7 +260,7 @@ fn main() -> Result<()> {
     bytes.extend(fs::read(tmp.join("f.png"))?);
     put(&rec, "png-frame", &bytes)?;
 
-    CameraInfo::save(&camera, &tmp.join("camera.toml"))?;
+    write_camera(&camera, &tmp.join("camera.toml"))?;
     let mut bytes = vec![1u8, 0b0010_0011];
     bytes.extend(fs::read(tmp.join("camera.toml"))?);
     put(&rec, "camera-toml", &bytes)?;

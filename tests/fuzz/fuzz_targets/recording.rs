@@ -16,7 +16,8 @@ use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
 use omnisurf_replay::{
-    read_targets, read_truth, write_png16, CameraInfo, Fakenect, Recording, ReplaySource,
+    read_camera, read_targets, read_truth, validate_camera, write_camera, write_png16, Fakenect,
+    Recording, ReplaySource,
 };
 
 /// The file an input is, by its first byte (modulo the count).
@@ -133,15 +134,15 @@ fuzz_target!(|data: &[u8]| {
             let (w, h) = (u32::from(options % 8 + 1), u32::from(options / 32 + 1));
             let px: Vec<u16> = (0..w * h).map(|i| i as u16 * 100).collect();
             write_png16(&png_path, w, h, &px).expect("write png");
-            if let Ok(camera) = CameraInfo::load(&dir.join("camera.toml")) {
+            if let Ok(camera) = read_camera(&dir.join("camera.toml")) {
                 assert!(
-                    camera.validate().is_ok(),
+                    validate_camera(&camera).is_ok(),
                     "a loaded camera does not validate"
                 );
                 let again = dir.join("again.toml");
-                camera.save(&again).expect("save a loaded camera");
+                write_camera(&camera, &again).expect("save a loaded camera");
                 assert_eq!(
-                    CameraInfo::load(&again).ok(),
+                    read_camera(&again).ok(),
                     Some(camera),
                     "camera round trip"
                 );

@@ -70,7 +70,9 @@ fn check() -> Result<(), String> {
         "{},format=Y16,size=640x480,buffers=4,unit=1.0,fov=60,45",
         node.path
     );
-    let options = V4l2Options::from_spec(&spec)?;
+    let options = V4l2Options::from_spec(&spec, |path| {
+        Err(format!("{}: no camera file is read here", path.display()))
+    })?;
     let mut source = V4l2Source::open(options).map_err(|e| e.to_string())?;
     let n = source.negotiated();
     println!("negotiated {n:?}");

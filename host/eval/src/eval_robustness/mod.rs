@@ -25,10 +25,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::event::{Phase, TouchEvent};
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::Pipeline;
-use omnisurf_replay::{CameraInfo, RecordingWriter, Target};
+use omnisurf_replay::{RecordingWriter, Target};
 use omnisurf_sim::random::{
     random_lateral_calibration, random_lateral_rig, random_session, random_surface_calibration,
     random_surface_rig, PartKind, RandomRig, SessionPart,
