@@ -1,5 +1,6 @@
 //! Random access to the frames of a recording, whatever stores them: a
-//! recording directory, a fakenect dump, or a simulation in memory.
+//! recording directory or a fakenect dump (`omnisurf-replay` implements
+//! [`Frames`] for both), or a simulation in memory ([`MemoryFrames`]).
 //! Calibration reads a recording twice; `run` reads it once, in order, as
 //! a [`FrameStream`]; a live camera is a [`LiveSource`], reopened by its
 //! [`LiveStream`] when it goes away.
@@ -12,7 +13,6 @@ pub use stream::{Fault, Faulty, FrameStream, Next, Paced, Sequential};
 
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
-use omnisurf_replay::{Fakenect, Recording};
 
 /// Frames that can be read by index.
 pub trait Frames {
@@ -49,38 +49,6 @@ impl<F: Frames + ?Sized> Frames for Box<F> {
     }
     fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
         (**self).read(index, buf)
-    }
-}
-
-impl Frames for Recording {
-    fn camera(&self) -> &CameraInfo {
-        Recording::camera(self)
-    }
-    fn len(&self) -> usize {
-        Recording::len(self)
-    }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        self.read_frame(index, buf).map_err(|e| e.to_string())?;
-        Ok(FrameInfo {
-            index: index as u32,
-            t_us: self.t_us(index),
-        })
-    }
-}
-
-impl Frames for Fakenect {
-    fn camera(&self) -> &CameraInfo {
-        Fakenect::camera(self)
-    }
-    fn len(&self) -> usize {
-        Fakenect::len(self)
-    }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        self.read_frame(index, buf).map_err(|e| e.to_string())?;
-        Ok(FrameInfo {
-            index: index as u32,
-            t_us: self.t_us(index),
-        })
     }
 }
 

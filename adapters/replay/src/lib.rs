@@ -4,7 +4,8 @@
 //! ([`read_truth`]) and calibration targets ([`read_targets`]).
 //!
 //! [`ReplaySource`] turns either kind of recording into an
-//! [`omnisurf_core::io::DepthSource`].
+//! [`omnisurf_core::io::DepthSource`]; both are [`omnisurf_frames::Frames`]
+//! too, read by index.
 //!
 //! Every error is a [`ReplayError`] that names the file and says what is
 //! wrong with it (`rec/camera.toml: field `fx` is missing`), because the
@@ -36,6 +37,7 @@ mod camera;
 mod csv;
 mod error;
 mod fakenect;
+mod frames;
 mod png16;
 mod recording;
 mod source;
