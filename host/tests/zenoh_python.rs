@@ -12,7 +12,10 @@ use std::process::Command;
 use serde_json::Value;
 
 mod common;
-use common::{calibrate, free_port, multi2, read_jsonl, root, run_replay, Client};
+#[path = "../../tests/clients/harness.rs"]
+mod harness;
+use common::{calibrate, free_port, multi2, read_jsonl, run_replay};
+use harness::{root, Client};
 
 /// An object without its `seq` (the Zenoh stream numbers its own records).
 fn without_seq(v: &Value) -> Value {
@@ -33,7 +36,8 @@ fn run_to(
 ) -> (Value, Vec<Value>) {
     let jsonl = dir.join("events.jsonl");
     run_replay(rec, calib, &[sink, format!("jsonl:{}", jsonl.display())]);
-    let got = client.finish();
+    let (got, ok) = client.finish();
+    assert!(ok, "the client failed");
     assert_eq!(got["timed_out"], false, "the liveliness token never went");
     (got, read_jsonl(&jsonl))
 }

@@ -1,5 +1,5 @@
-//! Shared by the real-client tests of the adapters (included with
-//! `#[path]`): finding the clients, pty pairs made by socat, and client
+//! Shared by the real-client tests of the adapters and of the program
+//! (included with `#[path]`): finding the clients, pty pairs made by socat, and client
 //! scripts that print `READY` and then one JSON document. A missing client
 //! is a test failure, never a skip: run `tests/clients/run.sh` to install.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -9,12 +9,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The workspace root.
+/// The workspace root: the nearest directory above the including crate
+/// that holds `tests/clients`.
 pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
         .canonicalize()
         .unwrap()
+        .ancestors()
+        .find(|d| d.join("tests/clients/harness.rs").is_file())
+        .expect("the crate lies inside the workspace")
+        .to_path_buf()
 }
 
 /// The venv's python (or `OMNISURF_PYTHON`), which must exist.
@@ -24,7 +28,7 @@ pub fn python() -> PathBuf {
         .unwrap_or_else(|| root().join("tests/clients/.venv/bin/python"));
     assert!(
         p.exists(),
-        "client python {} is missing: run tests/clients/run.sh (it installs python-can, cantools, pyserial, python-osc)",
+        "client python {} is missing: run tests/clients/run.sh (it installs the clients' Python modules)",
         p.display()
     );
     p

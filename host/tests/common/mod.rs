@@ -1,20 +1,14 @@
 //! What the program's end-to-end tests share: running the program, reading
-//! its output, a calibrated simulated wall, free ports and the Python
-//! clients of tests/clients.
+//! its output, a calibrated simulated wall and free ports (the Python
+//! clients have their own harness, tests/clients/harness.rs).
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::ffi::OsStr;
 use std::fmt::Debug;
-use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdout, Command, Output, Stdio};
+use std::process::{Command, Output};
 
 use serde_json::Value;
-
-/// The repository's root.
-pub fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 /// Runs the program.
 pub fn omnisurf<S: AsRef<OsStr> + Debug>(args: &[S]) -> Output {
@@ -137,45 +131,4 @@ pub fn free_port() -> u16 {
         .local_addr()
         .unwrap()
         .port()
-}
-
-/// A client script of tests/clients, run by their venv's python, that has
-/// said `READY`.
-pub struct Client {
-    child: Child,
-    out: BufReader<ChildStdout>,
-}
-
-impl Client {
-    /// Starts `script` with `args` and waits for its `READY`.
-    pub fn start(script: &str, args: &[&str]) -> Self {
-        let clients = root().join("tests/clients");
-        let python = clients.join(".venv/bin/python");
-        assert!(
-            python.exists(),
-            "{} is missing: run tests/clients/run.sh (it installs eclipse-zenoh)",
-            python.display()
-        );
-        let mut child = Command::new(&python)
-            .arg(clients.join(script))
-            .args(args)
-            .current_dir(&clients)
-            .stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut out = BufReader::new(child.stdout.take().unwrap());
-        let mut line = String::new();
-        out.read_line(&mut line).unwrap();
-        assert!(line.starts_with("READY"), "{script} said {line:?}");
-        Self { child, out }
-    }
-
-    /// Its one JSON document, once it has succeeded.
-    pub fn finish(mut self) -> Value {
-        let mut rest = String::new();
-        self.out.read_to_string(&mut rest).unwrap();
-        assert!(self.child.wait().unwrap().success());
-        serde_json::from_str(rest.trim()).unwrap()
-    }
 }
