@@ -4,7 +4,8 @@
 //! ([`read_truth`]) and calibration targets ([`read_targets`]).
 //!
 //! [`ReplaySource`] turns either kind of recording into an
-//! [`omnisurf_core::io::DepthSource`].
+//! [`omnisurf_core::io::DepthSource`]; both are [`omnisurf_frames::Frames`]
+//! too, read by index.
 //!
 //! Every error is a [`ReplayError`] that names the file and says what is
 //! wrong with it (`rec/camera.toml: field `fx` is missing`), because the
@@ -36,6 +37,7 @@ mod camera;
 mod csv;
 mod error;
 mod fakenect;
+mod frames;
 mod png16;
 mod recording;
 mod source;
@@ -43,7 +45,7 @@ mod targets;
 mod truth;
 mod writer;
 
-pub use camera::CameraInfo;
+pub use camera::{read_camera, validate_camera, write_camera};
 pub use error::{ReplayError, ReplayErrorKind};
 pub use fakenect::{disparity_to_mm, kinect_v1_camera, Fakenect, KINECT_NO_READING};
 pub use png16::write_png16;

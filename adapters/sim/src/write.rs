@@ -15,8 +15,9 @@ use std::fs;
 use std::path::Path;
 use std::sync::mpsc;
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_replay::{
-    write_targets, CameraInfo, RecordingWriter, ReplayError, Target, TruthContact, TruthFrame,
+    write_targets, RecordingWriter, ReplayError, Target, TruthContact, TruthFrame,
 };
 
 use crate::hand::TOUCH_HEIGHT_MM;
@@ -185,7 +186,7 @@ pub fn sim_toml(rig: &Rig, scenario: &str, seed: u64, frames: usize) -> String {
     let _ = writeln!(
         s,
         "scenario = \"{scenario}\"\nseed = {seed}\nframes = {frames}\nfps = {}",
-        crate::FPS
+        crate::scenario::FPS
     );
     let _ = writeln!(s, "touch_height_mm = {}", f(TOUCH_HEIGHT_MM));
     let _ = writeln!(s, "\n[rig]\nname = \"{}\"", rig.name);

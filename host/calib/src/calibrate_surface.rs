@@ -341,7 +341,7 @@ fn noise_model(pairs: &[(f64, f64)]) -> DepthNoise {
 /// show [`EmptySurface::error_picture`] before any target is touched.
 #[derive(Clone)]
 pub struct EmptySurface {
-    camera: omnisurf_replay::CameraInfo,
+    camera: omnisurf_camera::CameraInfo,
     /// The empty frames.
     empty: Vec<Vec<u16>>,
     per_pixel: Vec<BackgroundPixel>,
