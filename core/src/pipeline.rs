@@ -541,7 +541,7 @@ mod tests {
     }
 
     #[test]
-    fn a_touching_fingertip_starts_after_the_dwell_and_ends_after_the_coast() {
+    fn a_touching_fingertip_starts_after_the_dwell_and_ends_when_it_is_gone() {
         let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
         let finger = frame_with(&[(28..36, 1000)]);
         let empty = frame_with(&[]);
@@ -564,6 +564,38 @@ mod tests {
             ends += events.iter().filter(|e| e.phase == Phase::End).count();
         }
         assert_eq!(ends, 1);
+    }
+
+    /// Where nothing is read past the finger (no background in range), a
+    /// touch whose spot and the hand above it read nothing has left: it
+    /// ends on the next frame; one whose hand is still above it (its tip
+    /// lost to dropout) coasts.
+    #[test]
+    fn with_nothing_read_past_it_a_finger_gone_with_its_hand_ends_and_one_under_its_hand_coasts() {
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        let finger = frame_with(&[(28..36, 1000)]);
+        let mut hand = frame_with(&[]);
+        for row in 0..17usize {
+            for col in 28..36usize {
+                hand[row * usize::from(W) + col] = 1000;
+            }
+        }
+        let empty = frame_with(&[]);
+        let mut index = 0;
+        let mut phases = |p: &mut Pipeline, px: &[u16], n: u32| {
+            let mut out: Vec<Phase, 16> = Vec::new();
+            for _ in 0..n {
+                let (_, events) = run(p, px, index);
+                index += 1;
+                out.extend(events.iter().map(|e| e.phase));
+            }
+            out
+        };
+        let dwell = u32::from(crate::config::DWELL_FRAMES);
+        assert_eq!(phases(&mut p, &finger, dwell)[..], [Phase::Start]);
+        assert_eq!(phases(&mut p, &hand, 3)[..], [Phase::Move; 3]);
+        assert_eq!(phases(&mut p, &finger, 1)[..], [Phase::Move]);
+        assert_eq!(phases(&mut p, &empty, 3)[..], [Phase::Move, Phase::End]);
     }
 
     /// A thing that lay in the zone at calibration is masked there: it is

@@ -162,4 +162,42 @@ mod tests {
         // Hovering at the leave margin, after no touch: nothing starts.
         assert_eq!(run(21, 30), []);
     }
+
+    /// A touch whose place shows the surface again (the hand moved away
+    /// faster than it was seen lifting) ends on the next frame; one whose
+    /// place and hand read nothing (dropout) coasts.
+    #[test]
+    fn a_touch_whose_place_shows_the_surface_ends_and_one_lost_to_dropout_coasts() {
+        let m = Mapped::new();
+        let mut p: SurfacePipeline<'_, 1024, 8, 4, 4> =
+            SurfacePipeline::new(m.calib.clone(), m.map(), 0).unwrap();
+        let mut index = 0;
+        let mut run = |px: &[u16; N], frames: u32| {
+            let f = DepthFrame::new_checked(px, W, H, usize::from(W), 1.0).unwrap();
+            let mut all: Vec<Phase, 64> = Vec::new();
+            for _ in 0..frames {
+                let info = FrameInfo {
+                    index,
+                    t_us: u64::from(index) * 33_333,
+                };
+                index += 1;
+                let mut events: Vec<TouchEvent, 8> = Vec::new();
+                p.process(&f, info, &mut events).unwrap();
+                all.extend(events.iter().map(|e| e.phase));
+            }
+            all
+        };
+        let down = frame(15);
+        assert_eq!(run(&down, 10)[0], Phase::Start);
+        let mut dropout = down;
+        for (i, d) in dropout.iter_mut().enumerate() {
+            let (x, y) = (i % usize::from(W), i / usize::from(W));
+            if (8..48).contains(&y) && (12..52).contains(&x) {
+                *d = 0;
+            }
+        }
+        assert_eq!(run(&dropout, 3)[..], [Phase::Move; 3]);
+        assert_eq!(run(&down, 1)[..], [Phase::Move]);
+        assert_eq!(run(&[1000; N], 3)[..], [Phase::Move, Phase::End]);
+    }
 }
