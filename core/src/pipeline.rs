@@ -18,8 +18,8 @@ use crate::io::FrameInfo;
 use crate::stats::FrameStats;
 use crate::tracker::{Detection, Tracker};
 use crate::tuning::{
-    LIFT_FINGER_DEPTH_MM, LIFT_HAND_DEPTH_MM, LIFT_HAND_HEIGHTS_MM, LIFT_MIN_BEHIND,
-    LIFT_PROBE_HEIGHTS_MM, LIFT_PROBE_RADIUS_PX,
+    LIFT_BODY_HEIGHT_MM, LIFT_FINGER_DEPTH_MM, LIFT_MIN_BEHIND, LIFT_PROBE_HEIGHTS_MM,
+    LIFT_PROBE_RADIUS_PX,
 };
 use crate::zone::{self, SurfaceGeometry, Zone, ZonePoint};
 
@@ -181,9 +181,10 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
     /// follow, leaves the background in view there; one hidden behind
     /// another finger, or lost to dropout, does not. Where the sensor reads
     /// nothing past the finger (nothing in range behind it, a surface at
-    /// grazing incidence) and nothing at the spot, the hand tells them
-    /// apart: a fingertip lost to dropout leaves its hand in view above it
-    /// ([`LIFT_HAND_HEIGHTS_MM`]), a lifted one takes it away.
+    /// grazing incidence) and nothing at the spot, the finger's body tells
+    /// them apart: a fingertip lost to dropout leaves the rest of the
+    /// finger in view just above it ([`LIFT_BODY_HEIGHT_MM`]), one lifted
+    /// above that does not.
     pub fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
         let spot = self.probe(
             frame,
@@ -197,8 +198,14 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         } else if spot.nearer > 0 {
             SpotView::Hidden
         } else if spot.behind == 0 && spot.at == 0 {
-            let hand = self.probe(frame, x_mm, y_mm, &LIFT_HAND_HEIGHTS_MM, LIFT_HAND_DEPTH_MM);
-            if hand.at == 0 && hand.nearer == 0 {
+            let body = self.probe(
+                frame,
+                x_mm,
+                y_mm,
+                &[LIFT_BODY_HEIGHT_MM],
+                LIFT_FINGER_DEPTH_MM,
+            );
+            if body.at == 0 && body.nearer == 0 {
                 SpotView::Background
             } else {
                 SpotView::Unclear
@@ -567,17 +574,17 @@ mod tests {
     }
 
     /// Where nothing is read past the finger (no background in range), a
-    /// touch whose spot and the hand above it read nothing has left: it
-    /// ends on the next frame; one whose hand is still above it (its tip
-    /// lost to dropout) coasts.
+    /// touch whose spot and the finger's body just above it read nothing
+    /// has left: it ends on the next frame; one whose body is still there
+    /// (its tip lost to dropout) coasts.
     #[test]
-    fn with_nothing_read_past_it_a_finger_gone_with_its_hand_ends_and_one_under_its_hand_coasts() {
+    fn with_nothing_read_past_it_a_finger_gone_ends_and_one_whose_tip_dropped_out_coasts() {
         let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
         let finger = frame_with(&[(28..36, 1000)]);
-        let mut hand = frame_with(&[]);
+        let mut body = frame_with(&[]);
         for row in 0..17usize {
             for col in 28..36usize {
-                hand[row * usize::from(W) + col] = 1000;
+                body[row * usize::from(W) + col] = 1000;
             }
         }
         let empty = frame_with(&[]);
@@ -593,7 +600,7 @@ mod tests {
         };
         let dwell = u32::from(crate::config::DWELL_FRAMES);
         assert_eq!(phases(&mut p, &finger, dwell)[..], [Phase::Start]);
-        assert_eq!(phases(&mut p, &hand, 3)[..], [Phase::Move; 3]);
+        assert_eq!(phases(&mut p, &body, 3)[..], [Phase::Move; 3]);
         assert_eq!(phases(&mut p, &finger, 1)[..], [Phase::Move]);
         assert_eq!(phases(&mut p, &empty, 3)[..], [Phase::Move, Phase::End]);
     }

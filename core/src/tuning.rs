@@ -99,14 +99,11 @@ pub const LIFT_FINGER_DEPTH_MM: f32 = 25.0;
 /// Readings beyond the probe that show the background (lateral), or the
 /// surface itself (surface method), at least.
 pub const LIFT_MIN_BEHIND: u16 = 12;
-/// Heights above P at which [`crate::pipeline::LateralDetector::view_at`]
-/// looks for the hand of a fingertip it cannot read, mm: a finger's
-/// length above its tip.
-pub const LIFT_HAND_HEIGHTS_MM: [f32; 3] = [20.0, 35.0, 50.0];
-/// Readings within this of a hand probe's depth are the hand (a finger
-/// at 30-70 degrees puts its hand up to a finger's length behind or in
-/// front of its tip), mm.
-pub const LIFT_HAND_DEPTH_MM: f32 = 60.0;
+/// Height above P at which [`crate::pipeline::LateralDetector::view_at`]
+/// looks for the body of a touching finger whose tip it cannot read, mm:
+/// above the probes' reach and within the thinnest fingertip (14 mm). A
+/// finger hovering higher than this leaves it empty.
+pub const LIFT_BODY_HEIGHT_MM: f32 = 12.0;
 /// Grid samples either side of a surface touch's place that
 /// [`crate::surface_pipeline::SurfaceDetector::view_at`] reads (5 x 5: a
 /// fingertip's width and more at the default stride of 2 pixels).

@@ -90,8 +90,28 @@ pub struct GuideOptions {
     pub depth_range_mm: (f32, f32),
 }
 
-/// Parses `--targets-at`: display points `u,v;u,v;...`.
+/// Parses `--targets-at`: display points `u,v;u,v;...`, or `@FILE`, a
+/// file of them (one or more per line, `;` between; `#` starts a comment),
+/// for the marks of a robot cell measured once.
 pub fn parse_targets(s: &str) -> Result<Vec<(f32, f32)>, String> {
+    let Some(path) = s.strip_prefix('@') else {
+        return points(s).map_err(|e| format!("--targets-at: {e}"));
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("--targets-at: cannot read {path}: {e}"))?;
+    let mut all = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("");
+        all.extend(points(line).map_err(|e| format!("{path}:{}: {e}", i + 1))?);
+    }
+    if all.is_empty() {
+        return Err(format!("{path}: no targets (u,v per line)"));
+    }
+    Ok(all)
+}
+
+/// `u,v;u,v;...`: display points.
+fn points(s: &str) -> Result<Vec<(f32, f32)>, String> {
     s.split(';')
         .map(str::trim)
         .filter(|p| !p.is_empty())
@@ -101,11 +121,11 @@ pub fn parse_targets(s: &str) -> Result<Vec<(f32, f32)>, String> {
                     .parse::<f32>()
                     .ok()
                     .filter(|x| x.is_finite())
-                    .ok_or_else(|| format!("--targets-at: `{p}` is not u,v (display pixels)"))
+                    .ok_or_else(|| format!("`{p}` is not u,v (display pixels)"))
             };
             match p.split(',').collect::<Vec<_>>().as_slice() {
                 [u, v] => Ok((number(u)?, number(v)?)),
-                _ => Err(format!("--targets-at: `{p}` is not u,v (display pixels)")),
+                _ => Err(format!("`{p}` is not u,v (display pixels)")),
             }
         })
         .collect()
@@ -1089,6 +1109,28 @@ mod tests {
             let e = parse_targets(bad).unwrap_err();
             assert!(e.contains(bad), "{e}");
         }
+    }
+
+    #[test]
+    fn targets_come_from_a_file_and_a_bad_line_is_named() {
+        let dir = std::env::temp_dir().join(format!("omnisurf-targets-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("marks.txt");
+        std::fs::write(&good, "# cell marks, mm\n100,200\n300,200; 500,200\n\n").unwrap();
+        let at = format!("@{}", good.display());
+        assert_eq!(
+            parse_targets(&at).unwrap(),
+            vec![(100.0, 200.0), (300.0, 200.0), (500.0, 200.0)]
+        );
+        let bad = dir.join("bad.txt");
+        std::fs::write(&bad, "100,200\n300;200\n").unwrap();
+        let e = parse_targets(&format!("@{}", bad.display())).unwrap_err();
+        assert!(e.contains("bad.txt:2") && e.contains("`300`"), "{e}");
+        let e = parse_targets(&format!("@{}", dir.join("none.txt").display())).unwrap_err();
+        assert!(e.contains("none.txt"), "{e}");
+        std::fs::write(&bad, "# nothing\n").unwrap();
+        assert!(parse_targets(&format!("@{}", bad.display())).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

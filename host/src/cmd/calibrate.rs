@@ -33,7 +33,8 @@ pub struct Args {
     /// (docs/console.md).
     #[arg(long, conflicts_with = "targets")]
     pub live: bool,
-    /// With --live: the targets' display coordinates, u,v;u,v;...
+    /// With --live: the targets' display coordinates, u,v;u,v;... or @FILE
+    /// (one u,v per line).
     #[arg(long, requires = "live")]
     pub targets_at: Option<String>,
     /// With --live: still frames that make a hold.

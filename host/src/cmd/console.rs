@@ -28,8 +28,9 @@ pub struct Args {
     /// recording NAME-session/ and targets CSV NAME-targets.csv go beside it).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// The targets' display coordinates, u,v;u,v;... (default: 13 targets,
-    /// a 3x3 grid at 10/50/90 % of the display and four at 30/70 %).
+    /// The targets' display coordinates, u,v;u,v;... or @FILE (one u,v per
+    /// line; default: 13 targets, a 3x3 grid at 10/50/90 % of the display
+    /// and four at 30/70 %).
     #[arg(long)]
     pub targets_at: Option<String>,
     /// Guided calibration: the detection method calibrated.
