@@ -125,42 +125,60 @@ mod tests {
     use crate::event::Phase;
     use crate::surface_pipeline::fixtures::*;
 
-    #[test]
-    fn a_touch_ends_when_its_finger_lifts_and_a_hovering_finger_starts_none() {
-        let m = Mapped::new();
-        let mut p: SurfacePipeline<'_, 1024, 8, 4, 4> =
-            SurfacePipeline::new(m.calib.clone(), m.map(), 0).unwrap();
-        let mut index = 0;
-        let mut run = |finger_mm: u16, frames: u32| {
-            let px = frame(finger_mm);
-            let f = DepthFrame::new_checked(&px, W, H, usize::from(W), 1.0).unwrap();
+    /// A pipeline over the fixture's map and the frames it has run.
+    struct Run<'a> {
+        p: SurfacePipeline<'a, 1024, 8, 4, 4>,
+        index: u32,
+    }
+
+    impl<'a> Run<'a> {
+        fn new(m: &'a Mapped) -> Self {
+            Self {
+                p: SurfacePipeline::new(m.calib.clone(), m.map(), 0).unwrap(),
+                index: 0,
+            }
+        }
+
+        /// `frames` frames of `px`: their events.
+        fn frames(&mut self, px: &[u16; N], frames: u32) -> Vec<TouchEvent, 64> {
+            let f = DepthFrame::new_checked(px, W, H, usize::from(W), 1.0).unwrap();
             let mut all: Vec<TouchEvent, 64> = Vec::new();
             for _ in 0..frames {
                 let info = FrameInfo {
-                    index,
-                    t_us: u64::from(index) * 33_333,
+                    index: self.index,
+                    t_us: u64::from(self.index) * 33_333,
                 };
-                index += 1;
+                self.index += 1;
                 let mut events: Vec<TouchEvent, 8> = Vec::new();
-                p.process(&f, info, &mut events).unwrap();
+                self.p.process(&f, info, &mut events).unwrap();
                 for e in &events {
                     all.push(*e).unwrap();
                 }
             }
             all
-        };
-        let down = run(15, 10);
+        }
+
+        fn phases(&mut self, px: &[u16; N], frames: u32) -> Vec<Phase, 64> {
+            self.frames(px, frames).iter().map(|e| e.phase).collect()
+        }
+    }
+
+    #[test]
+    fn a_touch_ends_when_its_finger_lifts_and_a_hovering_finger_starts_none() {
+        let m = Mapped::new();
+        let mut run = Run::new(&m);
+        let down = run.frames(&frame(15), 10);
         assert_eq!(down[0].phase, Phase::Start, "{down:?}");
         assert!(down.iter().skip(1).all(|e| e.phase == Phase::Move));
         // Lifted 25 mm: the touch ends on the next frame (one lost from
         // sight would coast); it does not follow the hovering finger.
-        let lifted = run(40, 30);
+        let lifted = run.frames(&frame(40), 30);
         let end = lifted.iter().position(|e| e.phase == Phase::End);
         assert_eq!(end, Some(1), "{lifted:?}");
         assert_eq!(lifted.iter().filter(|e| e.phase == Phase::End).count(), 1);
         assert!(lifted.iter().all(|e| e.height_mm < 7.0), "{lifted:?}");
         // Hovering at the leave margin, after no touch: nothing starts.
-        assert_eq!(run(21, 30), []);
+        assert_eq!(run.frames(&frame(21), 30), []);
     }
 
     /// A touch whose place shows the surface again (the hand moved away
@@ -169,26 +187,9 @@ mod tests {
     #[test]
     fn a_touch_whose_place_shows_the_surface_ends_and_one_lost_to_dropout_coasts() {
         let m = Mapped::new();
-        let mut p: SurfacePipeline<'_, 1024, 8, 4, 4> =
-            SurfacePipeline::new(m.calib.clone(), m.map(), 0).unwrap();
-        let mut index = 0;
-        let mut run = |px: &[u16; N], frames: u32| {
-            let f = DepthFrame::new_checked(px, W, H, usize::from(W), 1.0).unwrap();
-            let mut all: Vec<Phase, 64> = Vec::new();
-            for _ in 0..frames {
-                let info = FrameInfo {
-                    index,
-                    t_us: u64::from(index) * 33_333,
-                };
-                index += 1;
-                let mut events: Vec<TouchEvent, 8> = Vec::new();
-                p.process(&f, info, &mut events).unwrap();
-                all.extend(events.iter().map(|e| e.phase));
-            }
-            all
-        };
+        let mut run = Run::new(&m);
         let down = frame(15);
-        assert_eq!(run(&down, 10)[0], Phase::Start);
+        assert_eq!(run.phases(&down, 10)[0], Phase::Start);
         let mut dropout = down;
         for (i, d) in dropout.iter_mut().enumerate() {
             let (x, y) = (i % usize::from(W), i / usize::from(W));
@@ -196,8 +197,8 @@ mod tests {
                 *d = 0;
             }
         }
-        assert_eq!(run(&dropout, 3)[..], [Phase::Move; 3]);
-        assert_eq!(run(&down, 1)[..], [Phase::Move]);
-        assert_eq!(run(&[1000; N], 3)[..], [Phase::Move, Phase::End]);
+        assert_eq!(run.phases(&dropout, 3)[..], [Phase::Move; 3]);
+        assert_eq!(run.phases(&down, 1)[..], [Phase::Move]);
+        assert_eq!(run.phases(&[1000; N], 3)[..], [Phase::Move, Phase::End]);
     }
 }
