@@ -560,6 +560,89 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
     assert!(ids >= 2, "the demo's touches were shown: {ids}");
 }
 
+/// CPU time of a process so far, user and system, s (Linux's
+/// /proc/PID/stat, in USER_HZ ticks of 1/100 s).
+fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let tick = |i: usize| fields.get(i)?.parse::<f64>().ok();
+    Some((tick(11)? + tick(12)?) / 100.0)
+}
+
+/// A measurement, not a check (run it by name with `--ignored`; its figure
+/// is in the README): the console's CPU beyond `run`'s on the same
+/// recording (the demo's, 640x480, 150 frames at 30 fps), both paced as a
+/// camera would deliver it, the console with a browser watching its live
+/// view; and that the console's detector took every frame. Each process
+/// from its start to the recording's end, as a share of one core over the
+/// recording's 5 s.
+#[test]
+#[ignore = "a measurement: cargo test --release -p omnisurf --test console -- --ignored --nocapture console_cpu"]
+fn console_cpu_beyond_run() {
+    let work = tempfile::tempdir().unwrap();
+    let demo = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["demo", "--out"])
+        .arg(work.path())
+        .output()
+        .unwrap();
+    assert!(demo.status.success());
+    let source = format!("replay:{}", work.path().join("demo").display());
+    let calib = work.path().join("calib.toml");
+    let seconds = 150.0 / 30.0;
+
+    let mut run = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args([
+            "run",
+            "--realtime",
+            "--sink",
+            "jsonl:/dev/null",
+            "--source",
+            &source,
+        ])
+        .arg("--calib")
+        .arg(&calib)
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut run_cpu = 0.0;
+    while run.try_wait().unwrap().is_none() {
+        run_cpu = cpu_seconds(run.id()).unwrap_or(run_cpu);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+
+    let c = console(&["--source", &source, "--calib", calib.to_str().unwrap()]);
+    assert_eq!(
+        status_of(
+            c.addr,
+            "POST",
+            "/api/control",
+            &[JSON],
+            r#"{"cmd":"pause"}"#
+        ),
+        200
+    );
+    let browser = Browser::start();
+    browser.call("POST", "/url", Some(json!({"url": c.url})));
+    browser.until(
+        "return window.omnisurf.state !== null && window.omnisurf.state.paused",
+        "the page shows the recording paused",
+    );
+    browser.click("#play");
+    browser.until("return window.omnisurf.state.ended", "the recording ends");
+    let console_cpu = cpu_seconds(c._child.0.id()).unwrap();
+    let state = browser.script("return window.omnisurf.state");
+    assert_eq!(state["detected"], state["frames"], "{state}");
+    let shown = browser.script("return window.omnisurf.picturesShown");
+    println!(
+        "console_cpu: run {:.1} %, console with a browser watching {:.1} % of one core; \
+         beyond run {:.1} %; {} frames, all detected; {shown} pictures shown",
+        100.0 * run_cpu / seconds,
+        100.0 * console_cpu / seconds,
+        100.0 * (console_cpu - run_cpu) / seconds,
+        state["frames"]
+    );
+}
+
 /// The whole guided calibration through the real server and a real
 /// browser, the user played by the simulator: the console shows each
 /// target, the simulated finger touches the surface point the simulator's
