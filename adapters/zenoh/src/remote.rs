@@ -2,7 +2,8 @@
 //! a subscriber of `KEY/detections` and of the liveliness token
 //! `KEY/alive`, both feeding one channel the run loop reads. Sources with
 //! the same endpoints share one session (so two sources can name one
-//! `listen=` port).
+//! `listen=` port). [`Listener`]: everything below a key, for the
+//! subscriber process of `omnisurf bench`.
 
 use std::sync::mpsc::Sender;
 
@@ -82,5 +83,44 @@ impl Drop for Subscriptions {
         for (_, session) in self.sessions.drain(..) {
             let _ = session.close().wait();
         }
+    }
+}
+
+/// A subscriber of everything published below a key (`KEY/**`), on a
+/// session of its own; dropping it closes the session.
+pub struct Listener {
+    session: Session,
+    _subscriber: Subscriber<()>,
+}
+
+impl Listener {
+    /// Subscribes to `KEY/**` of `spec`; each sample's key and payload go
+    /// to `on_sample`, on Zenoh's thread, as it arrives.
+    pub fn open(
+        spec: &ZenohSpec,
+        on_sample: impl Fn(&str, Vec<u8>) + Send + Sync + 'static,
+    ) -> Result<Self, Error> {
+        let session = session::open(session::zenoh_config(spec)?)?;
+        let key = spec.below("**");
+        let subscriber = session
+            .declare_subscriber(key.as_str())
+            .callback(move |sample| {
+                on_sample(
+                    sample.key_expr().as_str(),
+                    sample.payload().to_bytes().into_owned(),
+                );
+            })
+            .wait()
+            .map_err(|e| Error::Open(format!("{key}: {e}")))?;
+        Ok(Self {
+            session,
+            _subscriber: subscriber,
+        })
+    }
+}
+
+impl Drop for Listener {
+    fn drop(&mut self) {
+        let _ = self.session.close().wait();
     }
 }

@@ -208,5 +208,31 @@ pub fn command(batches: usize) -> Result<(), String> {
         "frame arrival to its touch events' bytes read from a serial pty, at 30 fps: median {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} events)",
         l.median_us, l.p99_us, l.max_us, l.events
     );
+    zenoh(&pipeline, &frames, &camera)
+}
+
+/// The Zenoh figures: this program is the subscriber process.
+#[cfg(feature = "zenoh")]
+fn zenoh(pipeline: &Pipeline, frames: &[Vec<u16>], camera: &CameraInfo) -> Result<(), String> {
+    let program = std::env::current_exe().map_err(|e| format!("this program's path: {e}"))?;
+    let z = crate::bench_zenoh::zenoh_latency(&program, pipeline, frames, camera)?;
+    let (t, d) = (z.touches, z.detections);
+    println!(
+        "frame arrival at a sensor node to its touch events received by a subscriber process over Zenoh on loopback, at 30 fps: median {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} events)",
+        t.median_us, t.p99_us, t.max_us, t.events
+    );
+    println!(
+        "to its detection message received: median {:.0} µs, p99 {:.0} µs, max {:.0} µs; {:.1} bytes per frame (largest {} B, {:.2} detections per frame; the frame itself {} B)",
+        d.median_us, d.p99_us, d.max_us, z.bytes_per_frame, z.max_bytes, z.detections_per_frame,
+        frames.first().map_or(0, |f| f.len() * 2)
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn zenoh(_: &Pipeline, _: &[Vec<u16>], _: &CameraInfo) -> Result<(), String> {
+    println!(
+        "Zenoh latency: not in this build (cargo build --release -p omnisurf --features zenoh)"
+    );
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! wire encoding and the write, through a pseudo-terminal pair (which adds
 //! no baud-rate delay: on a real UART add 10 bits per byte at its rate).
 //! Frames come at 30 fps, as from a camera, so the queue is not flooded.
+//! The pacing and the percentiles are shared with `bench_zenoh`.
 
 use std::io::Read;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -19,10 +20,10 @@ use omnisurf_serial::SerialConfig;
 use omnisurf_sinks::Output;
 use serialport::SerialPort;
 
-/// Frame-to-serial latency of touch events, µs.
+/// Latency of touch events (or messages) from their frame's arrival, µs.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct SerialLatency {
-    /// Touch events measured.
+pub struct Latency {
+    /// Events measured.
     pub events: usize,
     /// Median.
     pub median_us: f64,
@@ -32,13 +33,54 @@ pub struct SerialLatency {
     pub max_us: f64,
 }
 
+impl Latency {
+    /// Of these samples, µs; none if there are none.
+    pub(crate) fn of(mut samples: Vec<f64>) -> Option<Self> {
+        if samples.is_empty() {
+            return None;
+        }
+        samples.sort_by(f64::total_cmp);
+        let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+        Some(Self {
+            events: samples.len(),
+            median_us: at(0.5),
+            p99_us: at(0.99),
+            max_us: at(1.0),
+        })
+    }
+}
+
+/// A camera's frame period at 30 fps, µs.
+pub(crate) const FRAME_US: u64 = 33_333;
+
+/// Calls `frame` with each of `frames` when it is due at 30 fps, as a
+/// camera delivers them (the `i`-th: index `i`, time stamp `i` periods).
+pub(crate) fn at_camera_rate<T>(
+    frames: &[T],
+    mut frame: impl FnMut(&T, FrameInfo) -> Result<(), String>,
+) -> Result<(), String> {
+    let start = Instant::now();
+    for (i, f) in frames.iter().enumerate() {
+        let due = start + Duration::from_micros(i as u64 * FRAME_US);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        let info = FrameInfo {
+            index: i as u32,
+            t_us: i as u64 * FRAME_US,
+        };
+        frame(f, info)?;
+    }
+    Ok(())
+}
+
 /// Runs `frames` through `pipeline` at 30 fps into a serial sink on a pty
 /// and times each touch event from its frame's arrival to its bytes read.
 pub fn serial_latency(
     pipeline: &Pipeline,
     frames: &[Vec<u16>],
     camera: &CameraInfo,
-) -> Result<SerialLatency, String> {
+) -> Result<Latency, String> {
     let (mut far, near) =
         serialport::TTYPort::pair().map_err(|e| format!("making a pty pair: {e}"))?;
     let path = near.name().ok_or("the pty has no name")?;
@@ -79,19 +121,10 @@ pub fn serial_latency(
     let mut sent: Vec<Instant> = Vec::new();
     // Give the sink's thread time to open the port.
     std::thread::sleep(Duration::from_millis(300));
-    let start = Instant::now();
-    for (i, f) in frames.iter().enumerate() {
-        let due = start + Duration::from_micros(i as u64 * 33_333);
-        if let Some(wait) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(wait);
-        }
+    at_camera_rate(frames, |f, info| {
         let arrival = Instant::now();
         let frame = camera.frame(f).map_err(|e| e.to_string())?;
         events.clear();
-        let info = FrameInfo {
-            index: i as u32,
-            t_us: i as u64 * 33_333,
-        };
         let stats = p
             .process(&frame, info, &mut events)
             .map_err(|e| e.to_string())?;
@@ -106,7 +139,8 @@ pub fn serial_latency(
             frame: info.index,
             t_us: info.t_us,
         });
-    }
+        Ok(())
+    })?;
     let mut latencies = Vec::with_capacity(sent.len());
     for at in &sent {
         let Ok(got) = arrivals.recv_timeout(Duration::from_secs(2)) else {
@@ -118,19 +152,12 @@ pub fn serial_latency(
     let _ = reader.join();
     let stats = sink.close(Duration::from_secs(1));
     drop(near);
-    if latencies.len() != sent.len() || latencies.is_empty() {
-        return Err(format!(
-            "{} of {} touch events arrived on the pty (sink: {stats:?})",
-            latencies.len(),
+    let measured = latencies.len();
+    match Latency::of(latencies) {
+        Some(l) if measured == sent.len() => Ok(l),
+        _ => Err(format!(
+            "{measured} of {} touch events arrived on the pty (sink: {stats:?})",
             sent.len()
-        ));
+        )),
     }
-    latencies.sort_by(f64::total_cmp);
-    let at = |q: f64| latencies[((latencies.len() - 1) as f64 * q).round() as usize];
-    Ok(SerialLatency {
-        events: latencies.len(),
-        median_us: at(0.5),
-        p99_us: at(0.99),
-        max_us: at(1.0),
-    })
 }

@@ -3,6 +3,8 @@
 pub mod bench;
 pub mod bench_serial;
 pub mod bench_surface;
+#[cfg(feature = "zenoh")]
+pub mod bench_zenoh;
 pub mod demo;
 pub mod eval;
 pub mod eval_fusion;

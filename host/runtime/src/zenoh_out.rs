@@ -33,6 +33,11 @@ impl ZenohOutputs {
         Ok(())
     }
 
+    /// Whether every link is up (open and, given `connect=`, connected).
+    pub fn up(&self) -> bool {
+        self.sinks.iter().all(|(_, state)| state.up())
+    }
+
     /// Queues a touch event.
     pub fn touch(&mut self, e: &TouchEvent, fingers: u16) {
         let json = touch_json(self.seq, e, fingers);

@@ -10,10 +10,21 @@ pub struct Args {
     /// Only this method's rows (default: both).
     #[arg(long, value_enum)]
     pub method: Option<Method>,
+    /// The Zenoh latency's subscriber process, which the bench starts
+    /// (KEY,listen=ENDPOINT; feature zenoh).
+    #[arg(long, hide = true)]
+    pub zenoh_subscriber: Option<String>,
 }
 
 pub fn run(args: Args) -> Result<(), String> {
-    let Args { batches, method } = args;
+    let Args {
+        batches,
+        method,
+        zenoh_subscriber,
+    } = args;
+    if let Some(text) = zenoh_subscriber {
+        return subscriber(&text);
+    }
 
     if method != Some(Method::Surface) {
         omnisurf_eval::bench::command(batches)?;
@@ -22,4 +33,14 @@ pub fn run(args: Args) -> Result<(), String> {
         omnisurf_eval::bench_surface::command(batches)?;
     }
     Ok(())
+}
+
+#[cfg(feature = "zenoh")]
+fn subscriber(text: &str) -> Result<(), String> {
+    omnisurf_eval::bench_zenoh::subscriber(text)
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn subscriber(_: &str) -> Result<(), String> {
+    Err("--zenoh-subscriber: this build has no Zenoh (build with --features zenoh)".into())
 }
