@@ -3,7 +3,9 @@
 //! recordings and one fusing node (`--source zenoh:...` twice) give the
 //! touches one process gives from the same recordings; a sensor node
 //! killed mid-touch is `lost`, its touches cancelled, within 200 ms, and
-//! `ok` again once restarted.
+//! `ok` again once restarted; a sensor node and a fusing node that reach
+//! each other through a router (eclipse-zenoh's, in Python) go on by
+//! themselves when the router is killed and started again.
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -21,7 +23,7 @@ use omnisurf_sim::SensorArray;
 use serde_json::Value;
 
 mod common;
-use common::{free_port, ok};
+use common::{free_port, ok, root};
 
 /// Calibrates each sensor of the two-sensor array from its own session (as
 /// `omnisurf eval fusion` does) and records `n` hand-overs as each sees
@@ -248,4 +250,179 @@ fn a_sensor_node_killed_mid_touch_is_lost_within_200_ms_and_back_when_restarted(
     }
     let _ = fusing.kill();
     let _ = fusing.wait();
+}
+
+/// eclipse-zenoh's router (tests/clients/zenoh_router.py, the venv of
+/// tests/clients/run.sh) on `port`, killed when dropped; what it prints of
+/// the samples below `key` comes on `samples`.
+struct Router {
+    child: Child,
+    samples: mpsc::Receiver<Value>,
+}
+
+impl Router {
+    fn start(port: u16, key: &str) -> Self {
+        let clients = root().join("tests/clients");
+        let python = clients.join(".venv/bin/python");
+        assert!(
+            python.exists(),
+            "{} is missing: run tests/clients/run.sh (it installs eclipse-zenoh)",
+            python.display()
+        );
+        let mut child = Command::new(&python)
+            .arg(clients.join("zenoh_router.py"))
+            .arg(port.to_string())
+            .arg(key)
+            .current_dir(&clients)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut out = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        out.read_line(&mut line).unwrap();
+        assert!(line.starts_with("READY"), "the router said {line:?}");
+        let (tx, samples) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in out.lines() {
+                let Ok(line) = line else { break };
+                if tx.send(serde_json::from_str(&line).unwrap()).is_err() {
+                    break;
+                }
+            }
+        });
+        Self { child, samples }
+    }
+}
+
+impl Drop for Router {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn nodes_go_on_by_themselves_when_their_router_is_killed_and_started_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, _, recs) = wall(dir.path(), 3);
+    let port = free_port();
+    let router = Router::start(port, "test/router/fused");
+    // Both nodes are clients of the router: everything between them goes
+    // through it.
+    let via = format!("connect=tcp/127.0.0.1:{port},mode=client");
+    let mut fusing = omnisurf()
+        .arg("run")
+        .arg("--source")
+        .arg(format!("zenoh:test/router/sensor/left,{via}"))
+        .arg("--calib")
+        .arg(&files[0])
+        .args(["--sink", "jsonl:-", "--sink"])
+        .arg(format!("zenoh:test/router/fused,{via}"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, lines) = mpsc::channel();
+    let stdout = fusing.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            let v: Value = serde_json::from_str(&line).unwrap();
+            if tx.send((Instant::now(), v)).is_err() {
+                break;
+            }
+        }
+    });
+    let sensor = omnisurf()
+        .arg("run")
+        .arg("--source")
+        .arg(format!("replay:{}", recs[0].display()))
+        .arg("--calib")
+        .arg(&files[0])
+        .arg("--realtime")
+        .arg("--publish")
+        .arg(format!("zenoh:test/router/sensor/left,{via},wait=10000"))
+        .args(["--sink", "jsonl:/dev/null"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The next line `want`s, said after `after`, before `until`.
+    let t0 = Instant::now();
+    let next = |what: &str, after: Instant, until: Instant, want: &dyn Fn(&Value) -> bool| loop {
+        let left = until.saturating_duration_since(Instant::now());
+        match lines.recv_timeout(left) {
+            Ok((at, v)) => {
+                if at >= after && want(&v) {
+                    return at;
+                }
+            }
+            Err(e) => panic!("no {what}: {e}"),
+        }
+    };
+    let start = |v: &Value| v["kind"] == "touch" && v["phase"] == "start";
+    let health = |h: &'static str| move |v: &Value| v["kind"] == "status" && v["health"] == h;
+    next("first touch", t0, t0 + Duration::from_secs(60), &start);
+
+    // The router dies: the fusing node loses the sensor.
+    let killed = Instant::now();
+    drop(router);
+    let lost = next(
+        "lost",
+        killed,
+        killed + Duration::from_secs(5),
+        &health("lost"),
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    let router = Router::start(port, "test/router/fused");
+    let restarted = Instant::now();
+    // Neither node restarted: the sensor is back and new touches flow.
+    let until = restarted + Duration::from_secs(30);
+    let back = next("ok again", restarted, until, &health("ok"));
+    next("a touch after", back, until, &start);
+    eprintln!(
+        "lost {:?} after the kill; the router restarted {:?} after it, ok again {:?} after that",
+        lost - killed,
+        restarted - killed,
+        back - restarted
+    );
+    // The fusing node's Zenoh status, as the new router sees it: its link
+    // is up again and counted the router's going.
+    loop {
+        let v = router
+            .samples
+            .recv_timeout(Duration::from_secs(30))
+            .expect("the fusing node's status through the new router");
+        let p = &v["payload"];
+        if p["kind"] == "status" && p["link_up"] == true {
+            assert!(p["link_failures"].as_u64().unwrap() >= 1, "{p}");
+            break;
+        }
+    }
+
+    let out = sensor.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "sensor node: {err}");
+    // Its link counted the router's going and is up again.
+    let publish = err
+        .lines()
+        .find(|l| l.starts_with("publish:"))
+        .unwrap_or_else(|| panic!("no publish summary in {err}"));
+    let failures: u64 = publish
+        .split(", ")
+        .find_map(|p| p.strip_suffix(" failures"))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no failures in {publish}"));
+    assert!(publish.contains("link up true"), "{publish}");
+    assert!(failures >= 1, "the loss is counted: {publish}");
+    let out = fusing.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "fusing node: {err}");
+    let lost: u64 = err
+        .split(", ")
+        .find_map(|p| p.split_once(" sensors lost"))
+        .and_then(|(n, _)| n.parse().ok())
+        .unwrap_or_else(|| panic!("no sensors lost in {err}"));
+    assert!(lost >= 1, "{err}");
 }
