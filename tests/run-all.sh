@@ -49,7 +49,7 @@ bash boards/qemu-mps2/run-test.sh
 step "robot-controller outputs against real clients (python-can, cantools, pyserial, python-osc over socat; eclipse-zenoh on loopback)"
 bash tests/clients/run.sh
 
-step "remote sensors over Zenoh on loopback: two sensor-node processes and a fusing node give the one-process touches; a killed node is lost within 200 ms and back when restarted"
+step "remote sensors over Zenoh on loopback: two sensor-node processes and a fusing node give the one-process touches; a killed node is lost within 200 ms and back when restarted; nodes go on through a router killed and restarted (eclipse-zenoh)"
 cargo test --release -p omnisurf --features zenoh --test remote_fusion
 
 step "kernel tests in a QEMU VM with Debian's kernel: SocketCAN on vcan0, the uinput touchscreen read back from evdev"

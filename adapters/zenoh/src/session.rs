@@ -131,4 +131,55 @@ mod tests {
         assert!(err.contains("/nonexistent/zenoh.json5"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    #[test]
+    fn the_tls_and_access_control_examples_of_the_docs_load() {
+        let doc =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/zenoh.md"))
+                .unwrap();
+        let examples: Vec<&str> = doc
+            .split("```json5\n")
+            .skip(1)
+            .map(|rest| rest.split("```").next().unwrap())
+            .collect();
+        assert_eq!(examples.len(), 2, "the fusing node's and a sensor node's");
+        let dir = std::env::temp_dir().join(format!("omnisurf-zenoh-docs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (k, text) in examples.iter().enumerate() {
+            let file = dir.join(format!("example-{k}.json5"));
+            std::fs::write(&file, text).unwrap();
+            let spec =
+                ZenohSpec::parse(&format!("omnisurf/wall,config={}", file.display())).unwrap();
+            let config = zenoh_config(&spec).unwrap_or_else(|e| panic!("example {k}: {e}"));
+            assert_eq!(
+                config.get_json("scouting/multicast/enabled").unwrap(),
+                "false"
+            );
+            let tls = config
+                .get_json("transport/link/tls/root_ca_certificate")
+                .unwrap();
+            assert_eq!(tls, "\"/etc/omnisurf/ca.pem\"");
+        }
+        let fusing = dir.join("example-0.json5");
+        let spec = ZenohSpec::parse(&format!("a,config={}", fusing.display())).unwrap();
+        let config = zenoh_config(&spec).unwrap();
+        assert_eq!(config.get_json("access_control/enabled").unwrap(), "true");
+        assert_eq!(
+            config
+                .get_json("access_control/default_permission")
+                .unwrap(),
+            "\"deny\""
+        );
+        // A field Zenoh does not know is refused, naming the file.
+        let bad = dir.join("bad.json5");
+        std::fs::write(
+            &bad,
+            r#"{ access_control: { enabled: true, default: "deny" } }"#,
+        )
+        .unwrap();
+        let spec = ZenohSpec::parse(&format!("a,config={}", bad.display())).unwrap();
+        let err = zenoh_config(&spec).unwrap_err().to_string();
+        assert!(err.contains("bad.json5"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
