@@ -5,7 +5,8 @@
 //! killed mid-touch is `lost`, its touches cancelled, within 200 ms, and
 //! `ok` again once restarted; a sensor node and a fusing node that reach
 //! each other through a router (eclipse-zenoh's, in Python) go on by
-//! themselves when the router is killed and started again.
+//! themselves when the router is killed and started again; and `omnisurf
+//! bench`'s Zenoh latency runs.
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -425,4 +426,39 @@ fn nodes_go_on_by_themselves_when_their_router_is_killed_and_started_again() {
         .and_then(|(n, _)| n.parse().ok())
         .unwrap_or_else(|| panic!("no sensors lost in {err}"));
     assert!(lost >= 1, "{err}");
+}
+
+/// The numbers after `label` in `line`, in order (`median 391 µs, p99 ...`).
+fn numbers_after(line: &str, label: &str) -> Vec<f64> {
+    let (_, rest) = line
+        .split_once(label)
+        .unwrap_or_else(|| panic!("no `{label}` in {line}"));
+    rest.split_whitespace()
+        .filter_map(|w| w.trim_matches(['(', ')', ',', ';']).parse().ok())
+        .collect()
+}
+
+/// `omnisurf bench` runs its Zenoh latency (a subscriber process of its
+/// own) and prints figures that hang together; no time is asserted.
+#[test]
+fn the_bench_measures_zenoh_to_a_subscriber_process() {
+    let out = ok(&["bench", "--method", "lateral", "--batches", "1"]);
+    let touches = out
+        .lines()
+        .find(|l| l.contains("received by a subscriber process over Zenoh"))
+        .unwrap_or_else(|| panic!("no Zenoh latency in {out}"));
+    let t = numbers_after(touches, "at 30 fps: ");
+    let [median, p99, max, events] = t[..] else {
+        panic!("{touches}")
+    };
+    assert!(0.0 < median && median <= p99 && p99 <= max, "{touches}");
+    assert!(events >= 300.0, "three fingers over 120 frames: {touches}");
+    let detections = out
+        .lines()
+        .find(|l| l.starts_with("to its detection message received"))
+        .unwrap_or_else(|| panic!("no detection message figures in {out}"));
+    let d = numbers_after(detections, "bytes per frame");
+    // 27 bytes, the name `bench` and 21 bytes per detection: three fingers.
+    assert!(detections.contains(" 95.0 bytes per frame"), "{detections}");
+    assert_eq!(d[1], 3.0, "detections per frame: {detections}");
 }
