@@ -462,3 +462,47 @@ fn the_bench_measures_zenoh_to_a_subscriber_process() {
     assert!(detections.contains(" 95.0 bytes per frame"), "{detections}");
     assert_eq!(d[1], 3.0, "detections per frame: {detections}");
 }
+
+/// `--zenoh-config FILE` goes to every Zenoh session of the run: a file
+/// Zenoh's loader refuses is an error at start (exit code 2) naming the
+/// file and the field; the TLS example of docs/zenoh.md loads, and its
+/// `tls/` endpoint is refused at start as well, saying why (this build
+/// carries Zenoh's TCP transport only).
+#[test]
+fn a_zenoh_config_file_is_taken_at_start_and_what_zenoh_refuses_is_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.json5");
+    std::fs::write(
+        &bad,
+        r#"{ mode: "peer", listen: { endpoint: ["tcp/127.0.0.1:0"] } }"#,
+    )
+    .unwrap();
+    let doc = std::fs::read_to_string(root().join("docs/zenoh.md")).unwrap();
+    let fusing = dir.path().join("fusing.json5");
+    let example = doc.split("```json5\n").nth(1).unwrap();
+    std::fs::write(&fusing, example.split("```").next().unwrap()).unwrap();
+    for (file, said) in [
+        (&bad, "unknown field `endpoint`"),
+        (&fusing, "not supported for tls"),
+    ] {
+        let out = omnisurf()
+            .args([
+                "run",
+                "--source",
+                "zenoh:test/config/sensor/left",
+                "--calib",
+            ])
+            .arg(root().join("host/tests/data/wall.toml"))
+            .arg("--zenoh-config")
+            .arg(file)
+            .args(["--sink", "jsonl:/dev/null"])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(said), "{err}");
+        if file == &bad {
+            assert!(err.contains("bad.json5"), "{err}");
+        }
+    }
+}
