@@ -303,6 +303,29 @@ impl Drop for Router {
     }
 }
 
+/// A node's process, killed if the test ends (or fails) before it does.
+struct Node(Option<Child>);
+
+impl Node {
+    fn spawn(cmd: &mut Command) -> Self {
+        Self(Some(cmd.spawn().unwrap()))
+    }
+
+    /// Waits for it to end by itself.
+    fn output(mut self) -> std::process::Output {
+        self.0.take().unwrap().wait_with_output().unwrap()
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        if let Some(child) = self.0.as_mut() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
 #[test]
 fn nodes_go_on_by_themselves_when_their_router_is_killed_and_started_again() {
     let dir = tempfile::tempdir().unwrap();
@@ -312,20 +335,20 @@ fn nodes_go_on_by_themselves_when_their_router_is_killed_and_started_again() {
     // Both nodes are clients of the router: everything between them goes
     // through it.
     let via = format!("connect=tcp/127.0.0.1:{port},mode=client");
-    let mut fusing = omnisurf()
-        .arg("run")
-        .arg("--source")
-        .arg(format!("zenoh:test/router/sensor/left,{via}"))
-        .arg("--calib")
-        .arg(&files[0])
-        .args(["--sink", "jsonl:-", "--sink"])
-        .arg(format!("zenoh:test/router/fused,{via}"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut fusing = Node::spawn(
+        omnisurf()
+            .arg("run")
+            .arg("--source")
+            .arg(format!("zenoh:test/router/sensor/left,{via}"))
+            .arg("--calib")
+            .arg(&files[0])
+            .args(["--sink", "jsonl:-", "--sink"])
+            .arg(format!("zenoh:test/router/fused,{via}"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped()),
+    );
     let (tx, lines) = mpsc::channel();
-    let stdout = fusing.stdout.take().unwrap();
+    let stdout = fusing.0.as_mut().unwrap().stdout.take().unwrap();
     std::thread::spawn(move || {
         for line in BufReader::new(stdout).lines() {
             let Ok(line) = line else { break };
@@ -335,20 +358,20 @@ fn nodes_go_on_by_themselves_when_their_router_is_killed_and_started_again() {
             }
         }
     });
-    let sensor = omnisurf()
-        .arg("run")
-        .arg("--source")
-        .arg(format!("replay:{}", recs[0].display()))
-        .arg("--calib")
-        .arg(&files[0])
-        .arg("--realtime")
-        .arg("--publish")
-        .arg(format!("zenoh:test/router/sensor/left,{via},wait=10000"))
-        .args(["--sink", "jsonl:/dev/null"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let sensor = Node::spawn(
+        omnisurf()
+            .arg("run")
+            .arg("--source")
+            .arg(format!("replay:{}", recs[0].display()))
+            .arg("--calib")
+            .arg(&files[0])
+            .arg("--realtime")
+            .arg("--publish")
+            .arg(format!("zenoh:test/router/sensor/left,{via},wait=10000"))
+            .args(["--sink", "jsonl:/dev/null"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped()),
+    );
     // The next line `want`s, said after `after`, before `until`.
     let t0 = Instant::now();
     let next = |what: &str, after: Instant, until: Instant, want: &dyn Fn(&Value) -> bool| loop {
@@ -402,7 +425,7 @@ fn nodes_go_on_by_themselves_when_their_router_is_killed_and_started_again() {
         }
     }
 
-    let out = sensor.wait_with_output().unwrap();
+    let out = sensor.output();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "sensor node: {err}");
     // Its link counted the router's going and is up again.
@@ -417,7 +440,7 @@ fn nodes_go_on_by_themselves_when_their_router_is_killed_and_started_again() {
         .unwrap_or_else(|| panic!("no failures in {publish}"));
     assert!(publish.contains("link up true"), "{publish}");
     assert!(failures >= 1, "the loss is counted: {publish}");
-    let out = fusing.wait_with_output().unwrap();
+    let out = fusing.output();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "fusing node: {err}");
     let lost: u64 = err
