@@ -24,7 +24,10 @@ use omnisurf_sim::SensorArray;
 use serde_json::Value;
 
 mod common;
-use common::{free_port, ok, root};
+#[path = "../../tests/clients/harness.rs"]
+mod harness;
+use common::{free_port, ok};
+use harness::{python, root};
 
 /// Calibrates each sensor of the two-sensor array from its own session (as
 /// `omnisurf eval fusion` does) and records `n` hand-overs as each sees
@@ -264,13 +267,7 @@ struct Router {
 impl Router {
     fn start(port: u16, key: &str) -> Self {
         let clients = root().join("tests/clients");
-        let python = clients.join(".venv/bin/python");
-        assert!(
-            python.exists(),
-            "{} is missing: run tests/clients/run.sh (it installs eclipse-zenoh)",
-            python.display()
-        );
-        let mut child = Command::new(&python)
+        let mut child = Command::new(python())
             .arg(clients.join("zenoh_router.py"))
             .arg(port.to_string())
             .arg(key)

@@ -17,9 +17,9 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::pipeline::Pipeline;
 use omnisurf_core::wire::Health;
-use omnisurf_replay::CameraInfo;
 use omnisurf_runtime::remote::SensorPublisher;
 use omnisurf_runtime::sensors::Sensors;
 use omnisurf_runtime::zenoh_out::ZenohOutputs;
