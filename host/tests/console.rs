@@ -433,13 +433,12 @@ fn screenshot_dir() -> PathBuf {
     dir
 }
 
-#[test]
-fn a_browser_shows_the_live_view_and_steps_a_recording() {
-    // A recording with touches and its calibration, as the demo makes them.
-    let work = tempfile::tempdir().unwrap();
+/// The demo's recording (640x480, 150 frames with touches) and its
+/// calibration, made in `work`: its `--source` and calibration file.
+fn demo_recording(work: &Path) -> (String, PathBuf) {
     let demo = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["demo", "--out"])
-        .arg(work.path())
+        .arg(work)
         .output()
         .unwrap();
     assert!(
@@ -447,17 +446,23 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
         "{}",
         String::from_utf8_lossy(&demo.stderr)
     );
-    let source = format!("replay:{}", work.path().join("demo").display());
-    let calib = work.path().join("calib.toml");
+    (
+        format!("replay:{}", work.join("demo").display()),
+        work.join("calib.toml"),
+    )
+}
+
+/// A console on `source`, held at once so that the browser, started
+/// next, sees the recording from its start.
+fn paused_in_a_browser(source: &str, calib: &Path) -> (Console, Browser) {
     let c = console(&[
         "--source",
-        &source,
+        source,
         "--calib",
         calib.to_str().unwrap(),
         "--listen",
         "127.0.0.1:0",
     ]);
-    // Held at once, so the browser sees the recording from its start.
     assert_eq!(
         status_of(
             c.addr,
@@ -468,13 +473,20 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
         ),
         200
     );
-
     let browser = Browser::start();
     browser.call("POST", "/url", Some(json!({"url": c.url})));
     browser.until(
         "return window.omnisurf.state !== null && window.omnisurf.state.paused",
         "the page shows the recording paused",
     );
+    (c, browser)
+}
+
+#[test]
+fn a_browser_shows_the_live_view_and_steps_a_recording() {
+    let work = tempfile::tempdir().unwrap();
+    let (source, calib) = demo_recording(work.path());
+    let (_console, browser) = paused_in_a_browser(&source, &calib);
     // Step by step to a touch with a trail: each step is exactly one frame
     // on, drawn, and still paused.
     // (Counted by frames read: the first step may read frame 0.)
@@ -580,14 +592,7 @@ fn cpu_seconds(pid: u32) -> Option<f64> {
 #[ignore = "a measurement: cargo test --release -p omnisurf --test console -- --ignored --nocapture console_cpu"]
 fn console_cpu_beyond_run() {
     let work = tempfile::tempdir().unwrap();
-    let demo = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(["demo", "--out"])
-        .arg(work.path())
-        .output()
-        .unwrap();
-    assert!(demo.status.success());
-    let source = format!("replay:{}", work.path().join("demo").display());
-    let calib = work.path().join("calib.toml");
+    let (source, calib) = demo_recording(work.path());
     let seconds = 150.0 / 30.0;
 
     let mut run = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
@@ -610,23 +615,7 @@ fn console_cpu_beyond_run() {
         std::thread::sleep(Duration::from_millis(10));
     }
 
-    let c = console(&["--source", &source, "--calib", calib.to_str().unwrap()]);
-    assert_eq!(
-        status_of(
-            c.addr,
-            "POST",
-            "/api/control",
-            &[JSON],
-            r#"{"cmd":"pause"}"#
-        ),
-        200
-    );
-    let browser = Browser::start();
-    browser.call("POST", "/url", Some(json!({"url": c.url})));
-    browser.until(
-        "return window.omnisurf.state !== null && window.omnisurf.state.paused",
-        "the page shows the recording paused",
-    );
+    let (c, browser) = paused_in_a_browser(&source, &calib);
     browser.click("#play");
     browser.until("return window.omnisurf.state.ended", "the recording ends");
     let console_cpu = cpu_seconds(c._child.0.id()).unwrap();

@@ -477,10 +477,15 @@ fn the_bench_measures_zenoh_to_a_subscriber_process() {
         .lines()
         .find(|l| l.starts_with("to its detection message received"))
         .unwrap_or_else(|| panic!("no detection message figures in {out}"));
-    let d = numbers_after(detections, "bytes per frame");
-    // 27 bytes, the name `bench` and 21 bytes per detection: three fingers.
-    assert!(detections.contains(" 95.0 bytes per frame"), "{detections}");
-    assert_eq!(d[1], 3.0, "detections per frame: {detections}");
+    let bytes = numbers_after(detections, "; ")[0];
+    let per_frame = numbers_after(detections, "bytes per frame")[1];
+    // 27 bytes, the name `bench` and 21 bytes per detection: three fingers
+    // down, and a lifted one now and then as they leave.
+    assert!((3.0..3.5).contains(&per_frame), "{detections}");
+    assert!(
+        (bytes - (27.0 + 5.0 + 21.0 * per_frame)).abs() < 0.6,
+        "bytes per frame follow the detections: {detections}"
+    );
 }
 
 /// `--zenoh-config FILE` goes to every Zenoh session of the run: a file
