@@ -18,8 +18,7 @@ use crate::io::FrameInfo;
 use crate::stats::FrameStats;
 use crate::tracker::{Detection, Tracker};
 use crate::tuning::{
-    LIFT_BODY_HEIGHT_MM, LIFT_FINGER_DEPTH_MM, LIFT_MIN_BEHIND, LIFT_PROBE_HEIGHTS_MM,
-    LIFT_PROBE_RADIUS_PX,
+    LIFT_FINGER_DEPTH_MM, LIFT_MIN_BEHIND, LIFT_PROBE_HEIGHTS_MM, LIFT_PROBE_RADIUS_PX,
 };
 use crate::zone::{self, SurfaceGeometry, Zone, ZonePoint};
 
@@ -179,12 +178,10 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
     /// What the camera sees where a touch was, at (x, y) on P (mm): a
     /// finger that left the zone upwards, or quicker than the zone could
     /// follow, leaves the background in view there; one hidden behind
-    /// another finger, or lost to dropout, does not. Where the sensor reads
-    /// nothing past the finger (nothing in range behind it, a surface at
-    /// grazing incidence) and nothing at the spot, the finger's body tells
-    /// them apart: a fingertip lost to dropout leaves the rest of the
-    /// finger in view just above it ([`LIFT_BODY_HEIGHT_MM`]), one lifted
-    /// above that does not.
+    /// another finger, or lost to dropout, does not. Where nothing is read
+    /// at the spot the touch coasts: a probe of the finger's body above it
+    /// (tried) split touches where the surface returns nothing at grazing
+    /// angles.
     pub fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
         let spot = self.probe(
             frame,
@@ -197,19 +194,6 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
             SpotView::Background
         } else if spot.nearer > 0 {
             SpotView::Hidden
-        } else if spot.behind == 0 && spot.at == 0 {
-            let body = self.probe(
-                frame,
-                x_mm,
-                y_mm,
-                &[LIFT_BODY_HEIGHT_MM],
-                LIFT_FINGER_DEPTH_MM,
-            );
-            if body.at == 0 && body.nearer == 0 {
-                SpotView::Background
-            } else {
-                SpotView::Unclear
-            }
         } else {
             SpotView::Unclear
         }
@@ -571,38 +555,6 @@ mod tests {
             ends += events.iter().filter(|e| e.phase == Phase::End).count();
         }
         assert_eq!(ends, 1);
-    }
-
-    /// Where nothing is read past the finger (no background in range), a
-    /// touch whose spot and the finger's body just above it read nothing
-    /// has left: it ends on the next frame; one whose body is still there
-    /// (its tip lost to dropout) coasts.
-    #[test]
-    fn with_nothing_read_past_it_a_finger_gone_ends_and_one_whose_tip_dropped_out_coasts() {
-        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
-        let finger = frame_with(&[(28..36, 1000)]);
-        let mut body = frame_with(&[]);
-        for row in 0..17usize {
-            for col in 28..36usize {
-                body[row * usize::from(W) + col] = 1000;
-            }
-        }
-        let empty = frame_with(&[]);
-        let mut index = 0;
-        let mut phases = |p: &mut Pipeline, px: &[u16], n: u32| {
-            let mut out: Vec<Phase, 16> = Vec::new();
-            for _ in 0..n {
-                let (_, events) = run(p, px, index);
-                index += 1;
-                out.extend(events.iter().map(|e| e.phase));
-            }
-            out
-        };
-        let dwell = u32::from(crate::config::DWELL_FRAMES);
-        assert_eq!(phases(&mut p, &finger, dwell)[..], [Phase::Start]);
-        assert_eq!(phases(&mut p, &body, 3)[..], [Phase::Move; 3]);
-        assert_eq!(phases(&mut p, &finger, 1)[..], [Phase::Move]);
-        assert_eq!(phases(&mut p, &empty, 3)[..], [Phase::Move, Phase::End]);
     }
 
     /// A thing that lay in the zone at calibration is masked there: it is

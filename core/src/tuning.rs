@@ -99,11 +99,6 @@ pub const LIFT_FINGER_DEPTH_MM: f32 = 25.0;
 /// Readings beyond the probe that show the background (lateral), or the
 /// surface itself (surface method), at least.
 pub const LIFT_MIN_BEHIND: u16 = 12;
-/// Height above P at which [`crate::pipeline::LateralDetector::view_at`]
-/// looks for the body of a touching finger whose tip it cannot read, mm:
-/// above the probes' reach and within the thinnest fingertip (14 mm). A
-/// finger hovering higher than this leaves it empty.
-pub const LIFT_BODY_HEIGHT_MM: f32 = 12.0;
 /// Grid samples either side of a surface touch's place that
 /// [`crate::surface_pipeline::SurfaceDetector::view_at`] reads (5 x 5: a
 /// fingertip's width and more at the default stride of 2 pixels).
