@@ -18,7 +18,8 @@ use crate::io::FrameInfo;
 use crate::stats::FrameStats;
 use crate::tracker::{Detection, Tracker};
 use crate::tuning::{
-    LIFT_FINGER_DEPTH_MM, LIFT_MIN_BEHIND, LIFT_PROBE_HEIGHTS_MM, LIFT_PROBE_RADIUS_PX,
+    LIFT_FINGER_DEPTH_MM, LIFT_LOOK_UP_STEP_MM, LIFT_LOOK_UP_TO_MM, LIFT_MIN_BEHIND,
+    LIFT_PATH_STEPS, LIFT_PATH_STEP_MM, LIFT_PROBE_HEIGHTS_MM, LIFT_PROBE_RADIUS_PX,
 };
 use crate::zone::{self, SurfaceGeometry, Zone, ZonePoint};
 
@@ -178,63 +179,64 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
     /// What the camera sees where a touch was, at (x, y) on P (mm): a
     /// finger that left the zone upwards, or quicker than the zone could
     /// follow, leaves the background in view there; one hidden behind
-    /// another finger, or lost to dropout, does not. Where nothing is read
-    /// at the spot the touch coasts: a probe of the finger's body above it
-    /// (tried) split touches where the surface returns nothing at grazing
-    /// angles.
+    /// another finger, or lost to dropout, does not. Where the fingertip's
+    /// place reads nothing at all, the probe looks on up the same spot
+    /// until it meets something: the background past the place (the
+    /// finger left), the finger or hand above it, or something in front;
+    /// reading nothing up to [`LIFT_LOOK_UP_TO_MM`] coasts. (Taking no
+    /// reading at all for a lift, tried, split touches where the surface
+    /// returns nothing at grazing angles.)
     pub fn view_at(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32) -> SpotView {
-        let spot = self.probe(
-            frame,
-            x_mm,
-            y_mm,
-            &LIFT_PROBE_HEIGHTS_MM,
-            LIFT_FINGER_DEPTH_MM,
-        );
-        if spot.nearer == 0 && spot.at == 0 && spot.behind >= LIFT_MIN_BEHIND {
-            SpotView::Background
-        } else if spot.nearer > 0 {
-            SpotView::Hidden
-        } else {
-            SpotView::Unclear
+        let mut spot = Probe::default();
+        for &h in &LIFT_PROBE_HEIGHTS_MM {
+            spot.add(self.probe(frame, x_mm, y_mm, h));
+        }
+        let mut h = LIFT_PROBE_HEIGHTS_MM[LIFT_PROBE_HEIGHTS_MM.len() - 1];
+        loop {
+            if spot.nearer > 0 {
+                return SpotView::Hidden;
+            }
+            if spot.at > 0 {
+                return SpotView::Unclear;
+            }
+            if spot.behind >= LIFT_MIN_BEHIND {
+                return SpotView::Background;
+            }
+            h += LIFT_LOOK_UP_STEP_MM;
+            if h > LIFT_LOOK_UP_TO_MM {
+                return SpotView::Unclear;
+            }
+            spot.add(self.probe(frame, x_mm, y_mm, h));
         }
     }
 
     /// The readings within [`LIFT_PROBE_RADIUS_PX`] of the image of (x, y,
-    /// h) for each of `heights`, sorted by depth against the probe's: more
-    /// than `depth_mm` behind it, within it, or more than it nearer.
-    fn probe(
-        &self,
-        frame: &DepthFrame<'_>,
-        x_mm: f32,
-        y_mm: f32,
-        heights: &[f32],
-        depth_mm: f32,
-    ) -> Probe {
+    /// h), sorted by depth against the probe's: more than
+    /// [`LIFT_FINGER_DEPTH_MM`] behind it, within it, or more than it nearer.
+    fn probe(&self, frame: &DepthFrame<'_>, x_mm: f32, y_mm: f32, h: f32) -> Probe {
         let t = &self.calib.to_surface;
         let mut p = Probe::default();
-        for &h in heights {
-            let camera = t.rotation.transpose() * (Vector3::new(x_mm, y_mm, h) - t.translation);
-            let Some((u, v)) = self.calib.intrinsics.project(&camera) else {
-                continue;
-            };
-            let (u, v) = (libm::roundf(u) as i32, libm::roundf(v) as i32);
-            for dv in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
-                for du in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
-                    let (Ok(x), Ok(y)) = (u16::try_from(u + du), u16::try_from(v + dv)) else {
-                        continue;
-                    };
-                    let Some(z) = frame.depth_mm(x, y) else {
-                        continue;
-                    };
-                    let counter = if z > camera.z + depth_mm {
-                        &mut p.behind
-                    } else if z < camera.z - depth_mm {
-                        &mut p.nearer
-                    } else {
-                        &mut p.at
-                    };
-                    *counter = counter.saturating_add(1);
-                }
+        let camera = t.rotation.transpose() * (Vector3::new(x_mm, y_mm, h) - t.translation);
+        let Some((u, v)) = self.calib.intrinsics.project(&camera) else {
+            return p;
+        };
+        let (u, v) = (libm::roundf(u) as i32, libm::roundf(v) as i32);
+        for dv in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
+            for du in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
+                let (Ok(x), Ok(y)) = (u16::try_from(u + du), u16::try_from(v + dv)) else {
+                    continue;
+                };
+                let Some(z) = frame.depth_mm(x, y) else {
+                    continue;
+                };
+                let counter = if z > camera.z + LIFT_FINGER_DEPTH_MM {
+                    &mut p.behind
+                } else if z < camera.z - LIFT_FINGER_DEPTH_MM {
+                    &mut p.nearer
+                } else {
+                    &mut p.at
+                };
+                *counter = counter.saturating_add(1);
             }
         }
         p
@@ -247,6 +249,14 @@ struct Probe {
     behind: u16,
     at: u16,
     nearer: u16,
+}
+
+impl Probe {
+    fn add(&mut self, other: Probe) {
+        self.behind = self.behind.saturating_add(other.behind);
+        self.at = self.at.saturating_add(other.at);
+        self.nearer = self.nearer.saturating_add(other.nearer);
+    }
 }
 
 /// What [`LateralDetector::view_at`] found.
@@ -291,8 +301,11 @@ impl<const P: usize, const B: usize, const Q: usize> SpotViewer for LateralDetec
 /// detection of this time step (`contacts`: with several sensors, every
 /// sensor's) is near, where this sensor sees their place clear
 /// ([`SpotView::Background`]): the finger left (a finger hidden or lost
-/// to dropout coasts instead). A touch one sensor still sees is not lifted
-/// by another that sees past it.
+/// to dropout coasts instead). A moving touch's place is the way from its
+/// last detection to where its pace takes it by this frame, every
+/// [`LIFT_PATH_STEP_MM`] of it clear: a finger missed for a frame while it
+/// swipes is still on that way, and its touch coasts. A touch one sensor
+/// still sees is not lifted by another that sees past it.
 pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
     detector: &V,
     tracker: &Tracker<T>,
@@ -301,12 +314,22 @@ pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
 ) {
     let near = detector.seen_within_mm();
     let mut lifted: Vec<Detection, T> = Vec::new();
-    for d in tracker.down() {
-        let seen = contacts.iter().any(|c| {
-            let (dx, dy) = (c.x_mm - d.x_mm, c.y_mm - d.y_mm);
-            dx * dx + dy * dy <= near * near
+    for (d, moving) in tracker.down() {
+        let from = Vector2::new(d.x_mm, d.y_mm);
+        let seen = contacts
+            .iter()
+            .any(|c| distance_to_way(Vector2::new(c.x_mm, c.y_mm), from, moving) <= near);
+        let length = moving.norm();
+        let steps = if length.is_finite() {
+            libm::ceilf(length / LIFT_PATH_STEP_MM).clamp(0.0, f32::from(LIFT_PATH_STEPS)) as u8
+        } else {
+            0
+        };
+        let clear = (0..=steps).all(|k| {
+            let at = from + moving * (f32::from(k) / f32::from(steps.max(1)));
+            detector.view_at(frame, at.x, at.y) == SpotView::Background
         });
-        if !seen && detector.view_at(frame, d.x_mm, d.y_mm) == SpotView::Background {
+        if !seen && clear {
             let _ = lifted.push(Detection {
                 touching: false,
                 lifted: true,
@@ -319,6 +342,17 @@ pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
         // Full: the touch coasts as before, nothing is lost.
         let _ = contacts.push(d);
     }
+}
+
+/// Distance from `p` to the way from `from` along `moving`, mm.
+fn distance_to_way(p: Vector2<f32>, from: Vector2<f32>, moving: Vector2<f32>) -> f32 {
+    let length2 = moving.norm_squared();
+    let t = if length2 > 0.0 {
+        ((p - from).dot(&moving) / length2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (from + moving * t)).norm()
 }
 
 /// One sensor and its tracker: frames in, touch events out.
@@ -642,6 +676,72 @@ mod tests {
             1
         );
         assert_eq!(stats.touches_down, 0);
+    }
+
+    /// A scene whose surface returns nothing at its grazing angle: past a
+    /// lifted finger only the background above the camera's height shows.
+    /// The touch ends on the second frame (the tracker's one frame to come
+    /// back); a frame that reads nothing at all, or the finger hovering
+    /// just above its place, coasts; a finger missed for a frame while it
+    /// moves on is still on its way and coasts too.
+    #[test]
+    fn a_lift_in_a_scene_that_reads_nothing_at_the_surface_ends_the_touch() {
+        let dwell = u32::from(crate::config::DWELL_FRAMES);
+        let touch = |p: &mut Pipeline| {
+            for i in 0..=dwell {
+                run(p, &frame_with(&[(28..36, 1000)]), i);
+            }
+        };
+        let ends = |p: &mut Pipeline, frames: &[[u16; PIXELS]]| -> Vec<u32, 8> {
+            let mut at = Vec::new();
+            for (k, px) in frames.iter().enumerate() {
+                let index = dwell + 1 + k as u32;
+                let (_, events) = run(p, px, index);
+                if events.iter().any(|e| e.phase == Phase::End) {
+                    at.push(k as u32).unwrap();
+                }
+            }
+            at
+        };
+        // Rows 0..=17 (about 12 mm and up at 1 m) show a wall at 3 m.
+        let mut lifted = [0u16; PIXELS];
+        lifted[..18 * usize::from(W)].fill(3000);
+        let nothing = [0u16; PIXELS];
+        let mut hovering = lifted;
+        for row in 10..=17usize {
+            lifted[row * usize::from(W)..][28..36].fill(3000);
+            hovering[row * usize::from(W)..][28..36].fill(1000);
+        }
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        touch(&mut p);
+        assert_eq!(ends(&mut p, &[lifted, lifted]), [1]);
+        assert_eq!(
+            dwell, 3,
+            "the moving finger below starts on its third frame"
+        );
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        touch(&mut p);
+        assert_eq!(ends(&mut p, &[nothing, nothing, hovering, hovering]), []);
+        // Moving right 15 mm a frame (9 columns at 1 m), missed by the zone
+        // for two frames (there above it): its last place is clear by then,
+        // its way is not.
+        let mut p: Pipeline = Pipeline::new(calibration(), 0).unwrap();
+        let mut moving = [[0u16; PIXELS]; 6];
+        for (k, px) in moving.iter_mut().enumerate() {
+            let c = 8 + 9 * k;
+            if k == 3 || k == 4 {
+                *px = lifted;
+                for row in 10..=17usize {
+                    px[row * usize::from(W)..][c..c + 8].fill(1000);
+                }
+            } else {
+                *px = frame_with(&[(c as u16..c as u16 + 8, 1000)]);
+            }
+        }
+        for (i, px) in moving[..3].iter().enumerate() {
+            run(&mut p, px, i as u32);
+        }
+        assert_eq!(ends(&mut p, &moving[3..]), []);
     }
 
     #[test]

@@ -210,6 +210,9 @@ struct Track {
     /// What events report: (u, v) is the last estimate, always finite; the
     /// surface values are those of the last paired detection.
     last: Detection,
+    /// How far the finger moved on the surface per frame between its last
+    /// two paired detections, mm.
+    pace_mm: Vector2<f32>,
 }
 
 /// Frame and time, shared by all events of a call.
@@ -226,6 +229,7 @@ impl Track {
             filter,
             status: Status::Tentative { seen: 1 },
             last: d,
+            pace_mm: Vector2::zeros(),
         })
     }
 
@@ -233,6 +237,14 @@ impl Track {
         match self.status {
             Status::Down { id, .. } => Some(id),
             _ => None,
+        }
+    }
+
+    /// Frames coasted since the last paired detection.
+    fn missed(&self) -> u8 {
+        match self.status {
+            Status::Down { missed, .. } => missed,
+            _ => 0,
         }
     }
 
@@ -245,6 +257,13 @@ impl Track {
     }
 
     fn correct(&mut self, d: Detection) {
+        let frames = f32::from(self.missed()) + 1.0;
+        let pace = Vector2::new(d.x_mm - self.last.x_mm, d.y_mm - self.last.y_mm) / frames;
+        self.pace_mm = if pace.x.is_finite() && pace.y.is_finite() {
+            pace
+        } else {
+            Vector2::zeros()
+        };
         if self.filter.update(d.uv()).is_err() {
             let _ = self.filter.reset(d.uv());
         }
@@ -409,13 +428,15 @@ impl<const N: usize> Tracker<N> {
         &self.config
     }
 
-    /// The last detection (with the estimated display position) of every
-    /// touch that is down.
-    pub fn down(&self) -> impl Iterator<Item = &Detection> + '_ {
+    /// Every touch that is down: its last detection (with the estimated
+    /// display position), and how far on the surface (mm) its finger will
+    /// have moved since by the coming frame if it keeps the pace of its last
+    /// two detections.
+    pub fn down(&self) -> impl Iterator<Item = (&Detection, Vector2<f32>)> + '_ {
         self.tracks
             .iter()
             .filter(|t| t.id().is_some())
-            .map(|t| &t.last)
+            .map(|t| (&t.last, t.pace_mm * (f32::from(t.missed()) + 1.0)))
     }
 
     /// Touches currently down (reported by a start and not yet ended).

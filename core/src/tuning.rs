@@ -91,6 +91,14 @@ pub const DROP_SIGMAS: f32 = 2.0;
 /// Heights above P at which [`crate::pipeline::LateralDetector::view_at`] looks for a
 /// finger, mm: within a resting fingertip (14–20 mm thick).
 pub const LIFT_PROBE_HEIGHTS_MM: [f32; 2] = [4.0, 9.0];
+/// Where the fingertip's place reads nothing at all (the surface returns
+/// nothing at a grazing angle), the probe goes on up in these steps until
+/// it meets something, mm: past a lifted finger the background shows only
+/// above the camera's own height over the surface.
+pub const LIFT_LOOK_UP_STEP_MM: f32 = 5.0;
+/// The highest the probe goes, mm: above a lateral camera mounted up to
+/// 60 mm over the surface.
+pub const LIFT_LOOK_UP_TO_MM: f32 = 70.0;
 /// Pixels either side of each probe.
 pub const LIFT_PROBE_RADIUS_PX: i32 = 2;
 /// Readings within this of the probe's depth are the finger itself (its
@@ -99,6 +107,12 @@ pub const LIFT_FINGER_DEPTH_MM: f32 = 25.0;
 /// Readings beyond the probe that show the background (lateral), or the
 /// surface itself (surface method), at least.
 pub const LIFT_MIN_BEHIND: u16 = 12;
+/// Spacing of the places probed along a moving touch's way, mm: well under
+/// a fingertip's width.
+pub const LIFT_PATH_STEP_MM: f32 = 8.0;
+/// At most this many steps along the way (a way longer than this many
+/// [`LIFT_PATH_STEP_MM`] is probed more sparsely).
+pub const LIFT_PATH_STEPS: u8 = 8;
 /// Grid samples either side of a surface touch's place that
 /// [`crate::surface_pipeline::SurfaceDetector::view_at`] reads (5 x 5: a
 /// fingertip's width and more at the default stride of 2 pixels).
