@@ -28,9 +28,12 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use omnisurf_calib::bspline_fit::FitOptions;
 use omnisurf_calib::calib_file::CalibrationFile;
 use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
-use omnisurf_calib::calibrate_surface::{calibrate_surface, fit_empty_surface, SurfaceOptions};
+use omnisurf_calib::calibrate_surface::{
+    calibrate_surface, fit_empty_surface, ModelChoice, SurfaceOptions,
+};
 use omnisurf_calib::targets::{TargetTouch, TouchList};
 use omnisurf_camera::CameraInfo;
 use omnisurf_replay::{Recording, RecordingWriter, Target};
@@ -88,6 +91,11 @@ pub struct GuideOptions {
     pub dwell_frames: usize,
     /// τa, τc: usable depth range, mm (as `calibrate --depth-range`).
     pub depth_range_mm: (f32, f32),
+    /// Surface: E, the RMS error the B-spline fit must reach, mm (as
+    /// `calibrate --max-rms`).
+    pub max_rms_mm: f64,
+    /// Surface: the model kept (as `calibrate --model`).
+    pub model: ModelChoice,
 }
 
 /// Parses `--targets-at`: display points `u,v;u,v;...`, or `@FILE`, a
@@ -423,9 +431,20 @@ impl Guide {
     /// The offline command that refits the saved session to the same file.
     pub fn refit_command(&self) -> String {
         let f = &self.files;
-        let empty = match self.options.method {
+        let o = &self.options;
+        let empty = match o.method {
             GuideMethod::Lateral => String::new(),
-            GuideMethod::Surface => format!(" --empty-frames {}", self.options.empty_frames),
+            GuideMethod::Surface => {
+                let defaults = SurfaceOptions::default();
+                let mut s = format!(" --empty-frames {}", o.empty_frames);
+                if o.max_rms_mm != defaults.fit.max_rms_mm {
+                    s += &format!(" --max-rms {}", o.max_rms_mm);
+                }
+                if o.model == ModelChoice::Background {
+                    s += " --model background";
+                }
+                s
+            }
         };
         let [near, far] = [self.options.depth_range_mm.0, self.options.depth_range_mm.1];
         let range = match self.options.method {
@@ -673,6 +692,8 @@ impl Guide {
             targets: self.holds.clone(),
             depth_range_mm: self.options.depth_range_mm,
             empty_frames: self.options.empty_frames,
+            max_rms_mm: self.options.max_rms_mm,
+            model: self.options.model,
         };
         if matches!(self.empty_fit, EmptyFitState::Wanted) {
             return Some(job(FitKind::EmptySurface));
@@ -778,6 +799,8 @@ pub struct FitJob {
     targets: Vec<Target>,
     depth_range_mm: (f32, f32),
     empty_frames: usize,
+    max_rms_mm: f64,
+    model: ModelChoice,
 }
 
 impl FitJob {
@@ -802,6 +825,11 @@ impl FitJob {
     fn surface_options(&self) -> SurfaceOptions {
         SurfaceOptions {
             empty_frames: self.empty_frames,
+            fit: FitOptions {
+                max_rms_mm: self.max_rms_mm,
+                ..FitOptions::default()
+            },
+            model: self.model,
             ..SurfaceOptions::default()
         }
     }
@@ -985,6 +1013,8 @@ mod tests {
             out: dir.join("calib.toml"),
             dwell_frames: 5,
             depth_range_mm: (500.0, 2000.0),
+            max_rms_mm: 1.5,
+            model: ModelChoice::BSpline,
         };
         Guide::new(options, &camera()).unwrap()
     }
@@ -1133,6 +1163,28 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// The fit the guide makes is the one it tells to refit with.
+    #[test]
+    fn a_surface_guide_fits_and_says_the_model_and_e_it_was_given() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut g = guide_of(dir.path(), GuideMethod::Surface);
+        g.options.max_rms_mm = 2.5;
+        g.options.model = ModelChoice::Background;
+        assert!(
+            g.refit_command()
+                .ends_with("--empty-frames 30 --max-rms 2.5 --model background --out FILE"),
+            "{}",
+            g.refit_command()
+        );
+        g.empty_fit = EmptyFitState::Wanted;
+        let job = g.fit_job().unwrap();
+        let options = job.surface_options();
+        assert_eq!(
+            (options.fit.max_rms_mm, options.model),
+            (2.5, ModelChoice::Background)
+        );
+    }
+
     #[test]
     fn fewer_than_five_targets_are_refused() {
         let options = GuideOptions {
@@ -1142,6 +1194,8 @@ mod tests {
             out: "c.toml".into(),
             dwell_frames: 5,
             depth_range_mm: (500.0, 2000.0),
+            max_rms_mm: 1.5,
+            model: ModelChoice::BSpline,
         };
         assert!(Guide::new(options, &camera()).is_err());
     }

@@ -82,13 +82,6 @@ pub fn run(args: Args) -> Result<(), String> {
 
 /// `--live`: the console's guided calibration with terminal prompts.
 fn live(args: Args) -> Result<(), String> {
-    if !matches!(args.model, SurfaceModelArg::Bspline) || args.max_rms != 1.5 {
-        return Err(
-            "--live fits the B-spline with E 1.5 mm, as the console does: \
-                    refit the saved session offline for --model or --max-rms"
-                .into(),
-        );
-    }
     let [near, far] = spec::numbers::<2>(&args.depth_range, "depth range")?;
     let targets = args
         .targets_at
@@ -105,6 +98,8 @@ fn live(args: Args) -> Result<(), String> {
                 out: args.out,
                 dwell_frames: args.dwell_frames,
                 depth_range_mm: (near, far),
+                max_rms_mm: args.max_rms,
+                model: args.model.into(),
             },
             sim_user: args.sim_user,
         })?;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use omnisurf_runtime::spec::{self, SourceSpec};
 
-use super::Method;
+use super::{Method, SurfaceModelArg};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -39,6 +39,12 @@ pub struct Args {
     /// Guided calibration, surface: frames of the empty surface recorded in step 1.
     #[arg(long, default_value_t = 30)]
     pub empty_frames: usize,
+    /// Guided calibration, surface: E, the RMS error the B-spline fit must reach, mm.
+    #[arg(long, default_value_t = 1.5)]
+    pub max_rms: f64,
+    /// Guided calibration, surface: the surface model.
+    #[arg(long, value_enum, default_value = "bspline")]
+    pub model: SurfaceModelArg,
     /// Still frames that make a hold.
     #[arg(long, default_value_t = 12)]
     pub dwell_frames: usize,
@@ -73,6 +79,8 @@ pub fn run(args: Args) -> Result<(), String> {
         targets_at,
         mode,
         empty_frames,
+        max_rms,
+        model,
         dwell_frames,
         depth_range,
         sim_user,
@@ -94,6 +102,8 @@ pub fn run(args: Args) -> Result<(), String> {
             out,
             dwell_frames,
             depth_range_mm: (near, far),
+            max_rms_mm: max_rms,
+            model: model.into(),
         }),
     };
 
