@@ -191,7 +191,7 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         for &h in &LIFT_PROBE_HEIGHTS_MM {
             spot.add(self.probe(frame, x_mm, y_mm, h));
         }
-        let mut h = LIFT_PROBE_HEIGHTS_MM[LIFT_PROBE_HEIGHTS_MM.len() - 1];
+        let mut h = LIFT_PROBE_HEIGHTS_MM.iter().copied().fold(0.0, f32::max);
         loop {
             if spot.nearer > 0 {
                 return SpotView::Hidden;
