@@ -940,9 +940,9 @@ pub fn load(
     String,
 > {
     let here = |e: String| format!("{}: {e}", path.display());
-    let calib = sensor.to_surface_core().map_err(here)?;
-    let background = sensor.load_background(path)?;
-    let mask = sensor.sample_mask().map_err(here)?;
+    let calib = sensor.to_surface_core().map_err(|e| here(e.to_string()))?;
+    let background = sensor.load_background(path).map_err(|e| e.to_string())?;
+    let mask = sensor.sample_mask().map_err(|e| here(e.to_string()))?;
     let maps = MapBuffers::new(&calib, background.as_deref(), &mask).map_err(here)?;
     Ok((calib, maps))
 }

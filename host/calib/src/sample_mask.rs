@@ -12,6 +12,30 @@ use omnisurf_core::surface::{BackgroundPixel, Band, Grid, SurfaceDepth};
 /// flying pixels) are masked too.
 const GROW: usize = 2;
 
+/// A run of a sample mask that does not lie within its grid.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MaskError {
+    /// Which run (0-based).
+    pub index: usize,
+    /// The run, `[row, first column, last column]`.
+    pub run: [u16; 3],
+    /// The grid's (columns, rows).
+    pub grid: (u16, u16),
+}
+
+impl std::fmt::Display for MaskError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [r, a, b] = self.run;
+        write!(
+            f,
+            "run {} [{r}, {a}, {b}] is not within the {}x{} sample grid",
+            self.index, self.grid.0, self.grid.1
+        )
+    }
+}
+
+impl std::error::Error for MaskError {}
+
 /// Masked samples as runs along grid rows: `[row, first column, last
 /// column]`, rows ascending, as the calibration file keeps them.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -21,13 +45,14 @@ pub struct SampleMask {
 
 impl SampleMask {
     /// The runs, checked against `grid` (the error names what is wrong).
-    pub fn from_runs(runs: Vec<[u16; 3]>, grid: Grid) -> Result<Self, String> {
+    pub fn from_runs(runs: Vec<[u16; 3]>, grid: Grid) -> Result<Self, MaskError> {
         for (i, &[r, a, b]) in runs.iter().enumerate() {
             if r >= grid.rows || a > b || b >= grid.cols {
-                return Err(format!(
-                    "run {i} [{r}, {a}, {b}] is not within the {}x{} sample grid",
-                    grid.cols, grid.rows
-                ));
+                return Err(MaskError {
+                    index: i,
+                    run: [r, a, b],
+                    grid: (grid.cols, grid.rows),
+                });
             }
         }
         Ok(Self { runs })
@@ -199,7 +224,9 @@ mod tests {
         assert!(applied[4 * 20 + 10].is_empty() && applied[2 * 20 + 8].is_empty());
         assert!(!applied[2 * 20 + 2].is_empty() && !applied[4 * 20 + 14].is_empty());
         assert_eq!(SampleMask::from_runs(mask.runs().to_vec(), grid), Ok(mask));
-        let err = SampleMask::from_runs(vec![[3, 5, 20]], grid).unwrap_err();
+        let err = SampleMask::from_runs(vec![[3, 5, 20]], grid)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("run 0 [3, 5, 20]"), "{err}");
     }
 }

@@ -383,7 +383,10 @@ pub fn load_calibrations(paths: &[PathBuf]) -> Result<Vec<(u8, Loaded)>, String>
                     let (core, maps) = calibrate_surface::load(sensor, path)?;
                     (sensor.id, Loaded::Surface(core, maps))
                 }
-                Mode::Lateral => (sensor.id, Loaded::Lateral(sensor.to_core().map_err(here)?)),
+                Mode::Lateral => (
+                    sensor.id,
+                    Loaded::Lateral(sensor.to_lateral_core().map_err(|e| here(e.to_string()))?),
+                ),
             });
         }
     }

@@ -1,10 +1,94 @@
 //! Parsing of the command line's compact forms (`replay:DIR`, `u1,v1,u2,v2`),
 //! each with an error that names the accepted forms.
 
+use std::fmt;
 use std::path::PathBuf;
 
 use omnisurf_frames::Frames;
-use omnisurf_replay::{Fakenect, Recording};
+use omnisurf_replay::{Fakenect, Recording, ReplayError};
+
+/// A compact form of the command line that does not parse; displays the
+/// text found and the forms accepted.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SpecError {
+    /// Not one of [`SOURCE_FORMS`].
+    Source(String),
+    /// Neither one of [`SOURCE_FORMS`] nor `zenoh:`.
+    RunSource(String),
+    /// Not one of [`SINK_FORMS`].
+    Sink(String),
+    /// Not `WIDTHxHEIGHT`.
+    Size(String),
+    /// Not `count` comma-separated finite numbers.
+    Numbers {
+        /// What the numbers are (`horizon`, `depth range`...).
+        what: String,
+        /// The text found.
+        text: String,
+        /// How many numbers are expected.
+        count: usize,
+    },
+    /// A workspace of fewer than three vertices.
+    Polygon(String),
+}
+
+impl fmt::Display for SpecError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Source(s) => write!(f, "unknown source `{s}`: expected {SOURCE_FORMS}"),
+            Self::RunSource(s) => write!(
+                f,
+                "unknown source `{s}`: expected {SOURCE_FORMS} or zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client]"
+            ),
+            Self::Sink(s) => write!(f, "unknown sink `{s}`: expected {SINK_FORMS}"),
+            Self::Size(s) => write!(
+                f,
+                "display size `{s}`: expected WIDTHxHEIGHT, e.g. 1024x768"
+            ),
+            Self::Numbers { what, text, count } => {
+                write!(f, "{what} `{text}`: expected {count} comma-separated numbers")
+            }
+            Self::Polygon(s) => write!(
+                f,
+                "workspace `{s}`: expected at least three vertices u,v;u,v;u,v"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SpecError {}
+
+/// A source that [`open_frames`] cannot open.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum OpenFramesError {
+    /// The recording or fakenect dump is refused.
+    Replay(ReplayError),
+    /// The simulated scenario cannot be made.
+    Scenario(String),
+    /// A live source, which is read in order only.
+    Live,
+}
+
+impl fmt::Display for OpenFramesError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Replay(e) => write!(f, "{e}"),
+            Self::Scenario(e) => f.write_str(e),
+            Self::Live => f.write_str("live sources are read in order by `omnisurf run` only"),
+        }
+    }
+}
+
+impl std::error::Error for OpenFramesError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Replay(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// Where frames come from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -25,15 +109,15 @@ pub enum SourceSpec {
 pub const SOURCE_FORMS: &str = "replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE or openni2:URI";
 
 impl std::str::FromStr for SourceSpec {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = SpecError;
+    fn from_str(s: &str) -> Result<Self, SpecError> {
         match s.split_once(':') {
             Some(("replay", dir)) if !dir.is_empty() => Ok(Self::Replay(dir.into())),
             Some(("fakenect", dir)) if !dir.is_empty() => Ok(Self::Fakenect(dir.into())),
             Some(("sim", name)) if !name.is_empty() => Ok(Self::Sim(name.into())),
             Some(("v4l2", dev)) if !dev.is_empty() => Ok(Self::V4l2(dev.into())),
             Some(("openni2", uri)) if !uri.is_empty() => Ok(Self::OpenNi2(uri.into())),
-            _ => Err(format!("unknown source `{s}`: expected {SOURCE_FORMS}")),
+            _ => Err(SpecError::Source(s.into())),
         }
     }
 }
@@ -49,13 +133,15 @@ pub enum RunSource {
 }
 
 impl std::str::FromStr for RunSource {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = SpecError;
+    fn from_str(s: &str) -> Result<Self, SpecError> {
         match s.split_once(':') {
             Some(("zenoh", rest)) if !rest.is_empty() => Ok(Self::Zenoh(rest.into())),
-            _ => s.parse().map(Self::Frames).map_err(|_| {
-                format!("unknown source `{s}`: expected {SOURCE_FORMS} or zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client]")
-            }),
+            // The run's error names every form, the frame sources' too.
+            _ => s
+                .parse()
+                .map(Self::Frames)
+                .map_err(|_: SpecError| SpecError::RunSource(s.into())),
         }
     }
 }
@@ -88,8 +174,8 @@ can:slcan:PATH[@BITRATE], can:socketcan:IFACE, tuio:[HOST:PORT], uinput[:NAME], 
 or ros2:/NAMESPACE[,domain=N][,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]";
 
 impl std::str::FromStr for SinkSpec {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = SpecError;
+    fn from_str(s: &str) -> Result<Self, SpecError> {
         match s.split_once(':') {
             _ if s == "stdout" => Ok(Self::Stdout),
             _ if s == "tuio" => Ok(Self::Tuio(String::new())),
@@ -104,23 +190,27 @@ impl std::str::FromStr for SinkSpec {
             Some(("uinput", name)) => Ok(Self::Uinput(name.into())),
             Some(("zenoh", rest)) if !rest.is_empty() => Ok(Self::Zenoh(rest.into())),
             Some(("ros2", rest)) if !rest.is_empty() => Ok(Self::Ros2(rest.into())),
-            _ => Err(format!("unknown sink `{s}`: expected {SINK_FORMS}")),
+            _ => Err(SpecError::Sink(s.into())),
         }
     }
 }
 
 /// Parses `WxH` (a display size in pixels).
-pub fn size(s: &str) -> Result<(u32, u32), String> {
+pub fn size(s: &str) -> Result<(u32, u32), SpecError> {
     s.split_once('x')
         .and_then(|(w, h)| Some((w.trim().parse().ok()?, h.trim().parse().ok()?)))
         .filter(|&(w, h): &(u32, u32)| w > 0 && h > 0)
-        .ok_or_else(|| format!("display size `{s}`: expected WIDTHxHEIGHT, e.g. 1024x768"))
+        .ok_or_else(|| SpecError::Size(s.into()))
 }
 
 /// Parses `a,b,c,...` into exactly `N` finite numbers.
-pub fn numbers<const N: usize>(s: &str, what: &str) -> Result<[f32; N], String> {
+pub fn numbers<const N: usize>(s: &str, what: &str) -> Result<[f32; N], SpecError> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    let bad = || format!("{what} `{s}`: expected {N} comma-separated numbers");
+    let bad = || SpecError::Numbers {
+        what: what.into(),
+        text: s.into(),
+        count: N,
+    };
     if parts.len() != N {
         return Err(bad());
     }
@@ -136,29 +226,34 @@ pub fn numbers<const N: usize>(s: &str, what: &str) -> Result<[f32; N], String> 
 }
 
 /// Parses a polygon `u,v;u,v;u,v...` (at least three vertices).
-pub fn polygon(s: &str) -> Result<Vec<(f32, f32)>, String> {
+pub fn polygon(s: &str) -> Result<Vec<(f32, f32)>, SpecError> {
     let vertices = s
         .split(';')
         .map(|p| numbers::<2>(p, "workspace vertex").map(|[u, v]| (u, v)))
         .collect::<Result<Vec<_>, _>>()?;
     if vertices.len() < 3 {
-        return Err(format!(
-            "workspace `{s}`: expected at least three vertices u,v;u,v;u,v"
-        ));
+        return Err(SpecError::Polygon(s.into()));
     }
     Ok(vertices)
 }
 
 /// Opens a recorded or simulated source for random access (a sim: source
 /// rendered with `seed`); live sources are read in order only.
-pub fn open_frames(source: &SourceSpec, seed: u64) -> Result<Box<dyn Frames + Send>, String> {
+pub fn open_frames(
+    source: &SourceSpec,
+    seed: u64,
+) -> Result<Box<dyn Frames + Send>, OpenFramesError> {
     Ok(match source {
-        SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(|e| e.to_string())?),
-        SourceSpec::Fakenect(dir) => Box::new(Fakenect::open(dir).map_err(|e| e.to_string())?),
-        SourceSpec::Sim(name) => crate::scenarios::lateral(name, seed, 20.0)?.frames,
-        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
-            return Err("live sources are read in order by `omnisurf run` only".into())
+        SourceSpec::Replay(dir) => Box::new(Recording::open(dir).map_err(OpenFramesError::Replay)?),
+        SourceSpec::Fakenect(dir) => {
+            Box::new(Fakenect::open(dir).map_err(OpenFramesError::Replay)?)
         }
+        SourceSpec::Sim(name) => {
+            crate::scenarios::lateral(name, seed, 20.0)
+                .map_err(OpenFramesError::Scenario)?
+                .frames
+        }
+        SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => return Err(OpenFramesError::Live),
     })
 }
 
@@ -187,8 +282,12 @@ mod tests {
         assert!("zenoh:"
             .parse::<RunSource>()
             .unwrap_err()
+            .to_string()
             .contains("zenoh:KEYEXPR"));
-        let err = "kinect:/dev/video0".parse::<SourceSpec>().unwrap_err();
+        let err = "kinect:/dev/video0"
+            .parse::<SourceSpec>()
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("replay:DIR"), "{err}");
         assert_eq!("jsonl:-".parse::<SinkSpec>(), Ok(SinkSpec::Jsonl(None)));
         assert_eq!(
@@ -220,6 +319,7 @@ mod tests {
         assert!("tcp:1"
             .parse::<SinkSpec>()
             .unwrap_err()
+            .to_string()
             .contains("jsonl:PATH"));
     }
 

@@ -89,7 +89,8 @@ fn live(args: Args) -> Result<(), String> {
                 .into(),
         );
     }
-    let [near, far] = spec::numbers::<2>(&args.depth_range, "depth range")?;
+    let [near, far] =
+        spec::numbers::<2>(&args.depth_range, "depth range").map_err(|e| e.to_string())?;
     let targets = args
         .targets_at
         .as_deref()
@@ -128,7 +129,7 @@ fn surface(args: Args) -> Result<(), String> {
         SourceSpec::Sim(_) => {
             return Err("calibrate reads recordings: expected replay:DIR or fakenect:DIR".into())
         }
-        s => spec::open_frames(&s, 0)?,
+        s => spec::open_frames(&s, 0).map_err(|e| e.to_string())?,
     };
     let targets = read_targets(targets)?;
     let options = omnisurf_calib::calibrate_surface::SurfaceOptions {
@@ -138,7 +139,11 @@ fn surface(args: Args) -> Result<(), String> {
             ..Default::default()
         },
         model: model.into(),
-        workspace_uv: workspace.as_deref().map(spec::polygon).transpose()?,
+        workspace_uv: workspace
+            .as_deref()
+            .map(spec::polygon)
+            .transpose()
+            .map_err(|e| e.to_string())?,
         ..Default::default()
     };
     calibrate_surface_to(frames.as_mut(), &targets, &options, &out)
@@ -156,11 +161,12 @@ fn lateral(args: Args) -> Result<(), String> {
         ..
     } = args;
 
-    let [near, far] = spec::numbers::<2>(&depth_range, "depth range")?;
+    let [near, far] = spec::numbers::<2>(&depth_range, "depth range").map_err(|e| e.to_string())?;
     let horizon = horizon
         .as_deref()
         .map(|h| spec::numbers::<4>(h, "horizon"))
-        .transpose()?;
+        .transpose()
+        .map_err(|e| e.to_string())?;
     let mut frames = match source {
         SourceSpec::Sim(_) | SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
             return Err(
@@ -169,7 +175,7 @@ fn lateral(args: Args) -> Result<(), String> {
                     .into(),
             )
         }
-        s => spec::open_frames(&s, 0)?,
+        s => spec::open_frames(&s, 0).map_err(|e| e.to_string())?,
     };
     let (line, zone_rows) = match horizon {
         Some([u1, v1, u2, v2]) => ([(u1, v1), (u2, v2)], zone_rows.unwrap_or(24)),
@@ -188,7 +194,11 @@ fn lateral(args: Args) -> Result<(), String> {
         horizon: line,
         zone_rows,
         depth_range_mm: (near, far),
-        workspace_uv: workspace.as_deref().map(spec::polygon).transpose()?,
+        workspace_uv: workspace
+            .as_deref()
+            .map(spec::polygon)
+            .transpose()
+            .map_err(|e| e.to_string())?,
         ..LateralOptions::default()
     };
     let unit = frames.camera().depth_unit_mm;
@@ -278,7 +288,7 @@ fn calibrate_surface_to(
         format!("{stem}.background")
     });
     if let (Some(bg), Some(name)) = (&cal.background, &background_file) {
-        write_background(out, name, bg)?;
+        write_background(out, name, bg).map_err(|e| e.to_string())?;
     }
     omnisurf_calib::calib_file::CalibrationFile::of_surface(&cal, background_file)
         .save(out)

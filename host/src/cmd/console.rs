@@ -77,8 +77,8 @@ pub fn run(args: Args) -> Result<(), String> {
         depth_range,
         sim_user,
     } = args;
-    let display = spec::size(&display)?;
-    let [near, far] = spec::numbers::<2>(&depth_range, "depth range")?;
+    let display = spec::size(&display).map_err(|e| e.to_string())?;
+    let [near, far] = spec::numbers::<2>(&depth_range, "depth range").map_err(|e| e.to_string())?;
     let guide = match (out, targets_at) {
         (None, None) => None,
         (None, Some(_)) => {

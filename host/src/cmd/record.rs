@@ -35,7 +35,8 @@ pub fn run(args: Args) -> Result<(), String> {
         if matches!(source, SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_)) {
             (Box::new(omnisurf_runtime::live::open(&source)?), None)
         } else {
-            let stream = Sequential::new(spec::open_frames(&source, seed)?);
+            let stream =
+                Sequential::new(spec::open_frames(&source, seed).map_err(|e| e.to_string())?);
             let len = stream.len();
             (Box::new(stream), Some(len))
         };

@@ -123,7 +123,7 @@ pub fn run(args: Args) -> Result<(), String> {
         .collect();
     let publish = publish.map(with_config);
     let display = match (display, &board) {
-        (Some(d), _) => spec::size(&d)?,
+        (Some(d), _) => spec::size(&d).map_err(|e| e.to_string())?,
         (None, Some(b)) => b.display,
         (None, None) => (1024, 768),
     };
@@ -196,7 +196,7 @@ pub fn run(args: Args) -> Result<(), String> {
             });
             continue;
         }
-        let frames = Sequential::new(spec::open_frames(spec, seed)?);
+        let frames = Sequential::new(spec::open_frames(spec, seed).map_err(|e| e.to_string())?);
         total = total.max(frames.len());
         streams.push(match (realtime, fault.is_empty()) {
             (false, true) => Box::new(frames),

@@ -11,14 +11,18 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 use omnisurf_core::blob::BlobThresholds;
 use omnisurf_core::calib::{LateralCalibration, MaskedPlace};
 use omnisurf_core::camera::{Distortion, Intrinsics};
-use omnisurf_core::config::MAX_MASKED_PLACES;
-use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
+use omnisurf_core::geometry::{GeometryError, Homography, Polygon, RigidTransform};
 use omnisurf_core::tracker::TrackerConfig;
 use omnisurf_core::zone::ZoneSpec;
 use serde::{Deserialize, Serialize};
 
+mod error;
 mod surface;
 
+pub use error::{
+    BackgroundError, BackgroundFileError, CalibFileError, CalibFileErrorKind, SensorError,
+    SensorErrorKind,
+};
 pub use surface::{write_background, Figures, ModelKind, SurfaceSection};
 
 /// The version this program writes and reads.
@@ -172,23 +176,6 @@ pub struct TrackerSection {
     pub measurement_noise: f32,
 }
 
-/// A calibration file that could not be used.
-#[derive(Debug)]
-pub struct CalibFileError {
-    /// The file.
-    pub path: std::path::PathBuf,
-    /// What is wrong, naming the field.
-    pub message: String,
-}
-
-impl std::fmt::Display for CalibFileError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.path.display(), self.message)
-    }
-}
-
-impl std::error::Error for CalibFileError {}
-
 fn rows3(m: &Matrix3<f32>) -> [[f32; 3]; 3] {
     [0, 1, 2].map(|r| [m[(r, 0)], m[(r, 1)], m[(r, 2)]])
 }
@@ -289,30 +276,41 @@ impl WorkspaceSection {
 
 impl SensorCalibration {
     /// The sensor's camera, checked.
-    pub(crate) fn checked_intrinsics(&self) -> Result<Intrinsics, String> {
+    pub(crate) fn checked_intrinsics(&self) -> Result<Intrinsics, SensorError> {
         self.camera
             .intrinsics()
             .new_checked()
-            .map_err(|e| format!("sensor {}: camera: {e}", self.id))
+            .map_err(|e| self.error(SensorErrorKind::Camera(e)))
+    }
+
+    /// The error of this sensor.
+    pub(crate) fn error(&self, kind: SensorErrorKind) -> SensorError {
+        SensorError::new(self.id, kind)
+    }
+
+    /// For `map_err`: field `field`'s transform, homography or polygon
+    /// was refused.
+    fn geometry(&self, field: &'static str) -> impl FnOnce(GeometryError) -> SensorError + '_ {
+        move |error| self.error(SensorErrorKind::Geometry { field, error })
     }
 
     /// {R, t}, H and Q, checked; the error names the field.
-    pub(crate) fn placement(&self) -> Result<Placement, String> {
+    pub(crate) fn placement(&self) -> Result<Placement, SensorError> {
         let to_surface = RigidTransform::new_checked(
             matrix3(&self.to_surface.rotation),
             Vector3::from(self.to_surface.translation),
         )
-        .map_err(|e| format!("sensor {}: to_surface: {e}", self.id))?;
+        .map_err(self.geometry("to_surface"))?;
         let homography = Homography::new_checked(matrix3(&self.homography.matrix))
-            .map_err(|e| format!("sensor {}: homography.matrix: {e}", self.id))?;
+            .map_err(self.geometry("homography.matrix"))?;
         let vertices: Vec<Vector2<f32>> = self
             .workspace
             .polygon_mm
             .iter()
             .map(|&[x, y]| Vector2::new(x, y))
             .collect();
-        let workspace = Polygon::new_checked(&vertices)
-            .map_err(|e| format!("sensor {}: workspace.polygon_mm: {e}", self.id))?;
+        let workspace =
+            Polygon::new_checked(&vertices).map_err(self.geometry("workspace.polygon_mm"))?;
         Ok(Placement {
             to_surface,
             homography,
@@ -320,19 +318,24 @@ impl SensorCalibration {
         })
     }
 
-    /// The core's runtime calibration, checked; the error names the field.
+    /// The core's runtime calibration, checked; the error's text, for
+    /// callers that carry messages as `String` (see
+    /// [`SensorCalibration::to_lateral_core`]).
     pub fn to_core(&self) -> Result<LateralCalibration, String> {
+        self.to_lateral_core().map_err(|e| e.to_string())
+    }
+
+    /// The core's runtime calibration of a lateral sensor, checked; the
+    /// error names the field.
+    pub fn to_lateral_core(&self) -> Result<LateralCalibration, SensorError> {
         if self.mode != Mode::Lateral {
-            return Err(format!(
-                "sensor {}: field `mode`: not a lateral sensor",
-                self.id
-            ));
+            return Err(self.error(SensorErrorKind::NotMode("lateral")));
         }
-        let missing = |f: &str| {
-            format!(
-                "sensor {}: missing field `{f}` (a lateral sensor needs it)",
-                self.id
-            )
+        let missing = |field: &'static str| {
+            self.error(SensorErrorKind::MissingField {
+                field,
+                needed_by: "a lateral sensor",
+            })
         };
         let z = self.zone.as_ref().ok_or_else(|| missing("zone"))?;
         let t = self
@@ -362,11 +365,9 @@ impl SensorCalibration {
                     radius_mm,
                 })
                 .map_err(|_| {
-                    format!(
-                        "sensor {}: zone.masked holds {} places, at most {MAX_MASKED_PLACES}",
-                        self.id,
-                        z.masked.len()
-                    )
+                    self.error(SensorErrorKind::TooManyMasked {
+                        found: z.masked.len(),
+                    })
                 })?;
         }
         let calib = LateralCalibration {
@@ -390,7 +391,7 @@ impl SensorCalibration {
         calib
             .clone()
             .new_checked()
-            .map_err(|e| format!("sensor {}: {e}", self.id))?;
+            .map_err(|e| self.error(SensorErrorKind::Lateral(e)))?;
         Ok(calib)
     }
 
@@ -495,35 +496,29 @@ impl CalibrationFile {
 
     /// Reads and checks a calibration file.
     pub fn load(path: &Path) -> Result<Self, CalibFileError> {
-        let text = std::fs::read_to_string(path).map_err(|e| CalibFileError {
-            path: path.to_path_buf(),
-            message: format!("cannot read: {e}"),
-        })?;
-        Self::from_str(&text).map_err(|message| CalibFileError {
-            path: path.to_path_buf(),
-            message,
-        })
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CalibFileError::new(path, CalibFileErrorKind::Read(e)))?;
+        Self::from_str(&text).map_err(|kind| CalibFileError::new(path, kind))
     }
 
     /// Parses and checks a calibration file's text: every field what `run`
     /// accepts (a surface sensor's background sidecar is read by
     /// [`SensorCalibration::load_background`]).
     #[allow(clippy::should_implement_trait)]
-    pub fn from_str(text: &str) -> Result<Self, String> {
-        let file: Self =
-            toml::from_str(text).map_err(|e| e.to_string().trim_end().replace('\n', " "))?;
+    pub fn from_str(text: &str) -> Result<Self, CalibFileErrorKind> {
+        let file: Self = toml::from_str(text)
+            .map_err(|e| CalibFileErrorKind::Toml(e.to_string().trim_end().replace('\n', " ")))?;
         if file.version != VERSION {
-            return Err(format!(
-                "field `version`: this program reads version {VERSION}, found {}",
-                file.version
-            ));
+            return Err(CalibFileErrorKind::Version {
+                found: file.version,
+            });
         }
         if file.sensor.is_empty() {
-            return Err("field `sensor`: no sensor calibrated".into());
+            return Err(CalibFileErrorKind::NoSensor);
         }
         for s in &file.sensor {
             match s.mode {
-                Mode::Lateral => s.to_core().map(drop),
+                Mode::Lateral => s.to_lateral_core().map(drop),
                 Mode::Surface => s.to_surface_core().map(drop),
             }?;
         }
@@ -534,16 +529,13 @@ impl CalibrationFile {
     /// after reading its text back as `load` will: a file `run` would
     /// refuse is never written.
     pub fn save(&self, path: &Path) -> Result<(), CalibFileError> {
-        let err = |message: String| CalibFileError {
-            path: path.to_path_buf(),
-            message,
-        };
-        let text = toml::to_string(self).map_err(|e| err(e.to_string()))?;
-        Self::from_str(&text)
-            .map_err(|e| err(format!("not written: it would not load again: {e}")))?;
+        let err = |kind| CalibFileError::new(path, kind);
+        let text =
+            toml::to_string(self).map_err(|e| err(CalibFileErrorKind::Serialize(e.to_string())))?;
+        Self::from_str(&text).map_err(|e| err(CalibFileErrorKind::WouldNotLoad(Box::new(e))))?;
         let tmp = path.with_extension("toml.tmp");
-        std::fs::write(&tmp, text).map_err(|e| err(format!("cannot write: {e}")))?;
-        std::fs::rename(&tmp, path).map_err(|e| err(format!("cannot write: {e}")))
+        std::fs::write(&tmp, text).map_err(|e| err(CalibFileErrorKind::Write(e)))?;
+        std::fs::rename(&tmp, path).map_err(|e| err(CalibFileErrorKind::Write(e)))
     }
 }
 

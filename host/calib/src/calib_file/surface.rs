@@ -13,8 +13,9 @@ use serde::{Deserialize, Serialize};
 use crate::sample_mask::SampleMask;
 
 use super::{
-    CameraSection, HomographySection, Mode, Placement, PlaneSection, SensorCalibration,
-    TrackerSection, TransformSection, WorkspaceSection,
+    BackgroundError, BackgroundFileError, CameraSection, HomographySection, Mode, Placement,
+    PlaneSection, SensorCalibration, SensorError, SensorErrorKind, TrackerSection,
+    TransformSection, WorkspaceSection,
 };
 
 /// Which model decides the distance to the surface.
@@ -140,7 +141,7 @@ impl SensorCalibration {
     }
 
     /// The fitted B-spline of a surface sensor; the error names the field.
-    pub fn bspline(&self) -> Result<BSplineSurface, String> {
+    pub fn bspline(&self) -> Result<BSplineSurface, SensorError> {
         let s = self.surface_section()?;
         let control: Vec<Vector3<f32>> = s.control.iter().map(|&c| Vector3::from(c)).collect();
         BSplineSurface::new_checked(
@@ -150,40 +151,33 @@ impl SensorCalibration {
             (s.grid[0], s.grid[1]),
             &control,
         )
-        .map_err(|e| format!("sensor {}: surface: {e}", self.id))
+        .map_err(|e| self.error(SensorErrorKind::Spline(e)))
     }
 
-    fn surface_section(&self) -> Result<&SurfaceSection, String> {
+    fn surface_section(&self) -> Result<&SurfaceSection, SensorError> {
         if self.mode != Mode::Surface {
-            return Err(format!(
-                "sensor {}: field `mode`: not a surface sensor",
-                self.id
-            ));
+            return Err(self.error(SensorErrorKind::NotMode("surface")));
         }
         self.surface.as_ref().ok_or_else(|| {
-            format!(
-                "sensor {}: missing field `surface` (a surface sensor needs it)",
-                self.id
-            )
+            self.error(SensorErrorKind::MissingField {
+                field: "surface",
+                needed_by: "a surface sensor",
+            })
         })
     }
 
     /// Where a surface sensor detects nothing, checked against its grid;
     /// the error names the field.
-    pub fn sample_mask(&self) -> Result<SampleMask, String> {
+    pub fn sample_mask(&self) -> Result<SampleMask, SensorError> {
         let s = self.surface_section()?;
-        let grid = Grid::new(self.camera.width, self.camera.height, s.stride).ok_or_else(|| {
-            format!(
-                "sensor {}: field `surface.stride`: must be positive",
-                self.id
-            )
-        })?;
+        let grid = Grid::new(self.camera.width, self.camera.height, s.stride)
+            .ok_or_else(|| self.error(SensorErrorKind::Stride))?;
         SampleMask::from_runs(s.masked.clone(), grid)
-            .map_err(|e| format!("sensor {}: field `surface.masked`: {e}", self.id))
+            .map_err(|e| self.error(SensorErrorKind::Masked(e)))
     }
 
     /// The core's surface calibration, checked; the error names the field.
-    pub fn to_surface_core(&self) -> Result<SurfaceCalibration, String> {
+    pub fn to_surface_core(&self) -> Result<SurfaceCalibration, SensorError> {
         let s = self.surface_section()?;
         let surface = self.bspline()?;
         self.sample_mask()?;
@@ -228,12 +222,12 @@ impl SensorCalibration {
         calib
             .clone()
             .new_checked()
-            .map_err(|e| format!("sensor {}: surface.{e}", self.id))?;
+            .map_err(|e| self.error(SensorErrorKind::Surface(e)))?;
         if s.model == ModelKind::Background && s.background_file.is_none() {
-            return Err(format!(
-                "sensor {}: missing field `surface.background_file` (the background model needs it)",
-                self.id
-            ));
+            return Err(self.error(SensorErrorKind::MissingField {
+                field: "surface.background_file",
+                needed_by: "the background model",
+            }));
         }
         Ok(calib)
     }
@@ -243,7 +237,7 @@ impl SensorCalibration {
     pub fn load_background(
         &self,
         calib_path: &Path,
-    ) -> Result<Option<Vec<BackgroundPixel>>, String> {
+    ) -> Result<Option<Vec<BackgroundPixel>>, BackgroundError> {
         let s = self.surface_section()?;
         let Some(name) = (s.model == ModelKind::Background)
             .then_some(())
@@ -253,7 +247,9 @@ impl SensorCalibration {
         };
         let path = sidecar(calib_path, name);
         let calib = self.to_surface_core()?;
-        let grid = calib.grid().ok_or("surface.stride must be positive")?;
+        let grid = calib
+            .grid()
+            .ok_or_else(|| self.error(SensorErrorKind::Stride))?;
         read_background(&path, grid.len()).map(Some)
     }
 }
@@ -272,7 +268,7 @@ pub fn write_background(
     calib_path: &Path,
     name: &str,
     pixels: &[BackgroundPixel],
-) -> Result<(), String> {
+) -> Result<(), BackgroundError> {
     let path = sidecar(calib_path, name);
     let mut out = Vec::with_capacity(12 + pixels.len() * 10);
     out.extend_from_slice(MAGIC);
@@ -283,24 +279,32 @@ pub fn write_background(
         out.extend_from_slice(&p.spread_mm.to_le_bytes());
         out.extend_from_slice(&p.count.to_le_bytes());
     }
-    std::fs::write(&path, out).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    std::fs::write(&path, out).map_err(|e| file_error(&path, BackgroundFileError::Write(e)))
 }
 
-fn read_background(path: &Path, samples: usize) -> Result<Vec<BackgroundPixel>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let bad = |what: &str| format!("{}: {what}", path.display());
+fn file_error(path: &Path, kind: BackgroundFileError) -> BackgroundError {
+    BackgroundError::File {
+        path: path.to_path_buf(),
+        kind,
+    }
+}
+
+fn read_background(path: &Path, samples: usize) -> Result<Vec<BackgroundPixel>, BackgroundError> {
+    let bytes = std::fs::read(path).map_err(|e| file_error(path, BackgroundFileError::Read(e)))?;
+    let bad = |kind| file_error(path, kind);
     if bytes.len() < 12 || &bytes[..4] != MAGIC {
-        return Err(bad("not an omnisurf background file"));
+        return Err(bad(BackgroundFileError::NotBackground));
     }
     let word = |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
     if word(4) != 1 {
-        return Err(bad("field `version`: this program reads version 1"));
+        return Err(bad(BackgroundFileError::Version));
     }
     let n = word(8) as usize;
     if n != samples || bytes.len() != 12 + 10 * n {
-        return Err(bad(&format!(
-            "field `samples`: {n}, the calibration's grid has {samples}"
-        )));
+        return Err(bad(BackgroundFileError::Samples {
+            found: n,
+            grid: samples,
+        }));
     }
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
@@ -308,9 +312,7 @@ fn read_background(path: &Path, samples: usize) -> Result<Vec<BackgroundPixel>, 
         let mean = f32::from_bits(word(i));
         let spread = f32::from_bits(word(i + 4));
         if !(mean.is_finite() && spread.is_finite() && mean >= 0.0 && spread >= 0.0) {
-            return Err(bad(&format!(
-                "sample {k}: mean or spread is not a finite depth"
-            )));
+            return Err(bad(BackgroundFileError::BadSample(k)));
         }
         out.push(BackgroundPixel {
             mean_mm: mean,
