@@ -29,8 +29,8 @@ use std::io::Read;
 use std::time::Duration;
 
 use omnisurf_core::wire::can::{
-    CanConfig, CanDrops, CanFrame, CanGesture, CanHeartbeat, CanMessage, CanTouch, CanTouchSurface,
-    Encoder, DEFAULT_BASE_ID,
+    CanConfig, CanDrops, CanError, CanFrame, CanGesture, CanHeartbeat, CanMessage, CanTouch,
+    CanTouchSurface, Encoder, DEFAULT_BASE_ID,
 };
 use omnisurf_serial::Reopening;
 use omnisurf_sinks::{split_rate, Context, Delivery, Link, Output, Sink, DEFAULT_CAPACITY};
@@ -69,17 +69,89 @@ pub struct CanSinkConfig {
     pub capacity: usize,
 }
 
-fn parse_id(s: &str) -> Result<u32, String> {
+/// A `--sink can:...` that does not parse, or a CAN sink that does not start.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum CanSpecError {
+    /// `base=` is not a number (decimal or `0x` hex).
+    BadId {
+        /// The text found.
+        text: String,
+        /// Why it did not parse.
+        error: std::num::ParseIntError,
+    },
+    /// `tty=` is not a number.
+    BadTty {
+        /// The text found.
+        text: String,
+        /// Why it did not parse.
+        error: std::num::ParseIntError,
+    },
+    /// An option this sink does not have.
+    UnknownOption(String),
+    /// `PATH[@BITRATE]` does not parse (the sinks' message).
+    Rate(String),
+    /// `slcan:` with no device path; the whole spec.
+    NoPath(String),
+    /// A bit rate SLCAN has no command for.
+    NoBitrate(u32),
+    /// Neither `slcan:` nor `socketcan:`; the device part found.
+    Device(String),
+    /// The base identifier does not fit the identifier width.
+    Ids(CanError),
+    /// The sink could not start; the whole spec.
+    Spawn {
+        /// The spec after `can:`.
+        spec: String,
+        /// Why.
+        error: std::io::Error,
+    },
+}
+
+impl std::fmt::Display for CanSpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::BadId { text, .. } => write!(f, "bad identifier {text:?}"),
+            Self::BadTty { text, .. } => write!(f, "bad tty rate {text:?}"),
+            Self::UnknownOption(opt) => write!(f, "unknown CAN option {opt:?}"),
+            Self::Rate(e) => f.write_str(e),
+            Self::NoPath(spec) => write!(f, "no device path in {spec:?}"),
+            Self::NoBitrate(bitrate) => write!(f, "SLCAN has no bit rate {bitrate}"),
+            Self::Device(dev) => write!(
+                f,
+                "CAN sink must be slcan:PATH[@BITRATE] or socketcan:IFACE, not {dev:?}"
+            ),
+            Self::Ids(e) => write!(f, "{e}"),
+            Self::Spawn { spec, error } => write!(f, "can:{spec}: {error}"),
+        }
+    }
+}
+
+impl std::error::Error for CanSpecError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::BadId { error, .. } | Self::BadTty { error, .. } => Some(error),
+            Self::Ids(e) => Some(e),
+            Self::Spawn { error, .. } => Some(error),
+            _ => None,
+        }
+    }
+}
+
+fn parse_id(s: &str) -> Result<u32, CanSpecError> {
     let r = match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
         Some(h) => u32::from_str_radix(h, 16),
         None => s.parse(),
     };
-    r.map_err(|_| format!("bad identifier {s:?}"))
+    r.map_err(|error| CanSpecError::BadId {
+        text: s.into(),
+        error,
+    })
 }
 
 impl CanSinkConfig {
     /// Parses the part of `--sink can:...` after `can:`.
-    pub fn from_spec(spec: &str) -> Result<Self, String> {
+    pub fn from_spec(spec: &str) -> Result<Self, CanSpecError> {
         let mut parts = spec.split(',');
         let dev = parts.next().unwrap_or("");
         let (mut base, mut extended, mut surface, mut tty, mut init) =
@@ -87,20 +159,25 @@ impl CanSinkConfig {
         for opt in parts {
             match opt.split_once('=') {
                 Some(("base", v)) => base = parse_id(v)?,
-                Some(("tty", v)) => tty = v.parse().map_err(|_| format!("bad tty rate {v:?}"))?,
+                Some(("tty", v)) => {
+                    tty = v.parse().map_err(|error| CanSpecError::BadTty {
+                        text: v.into(),
+                        error,
+                    })?
+                }
                 None if opt == "extended" => extended = true,
                 None if opt == "surface" => surface = true,
                 None if opt == "noinit" => init = false,
-                _ => return Err(format!("unknown CAN option {opt:?}")),
+                _ => return Err(CanSpecError::UnknownOption(opt.into())),
             }
         }
         let device = if let Some(rest) = dev.strip_prefix("slcan:") {
-            let (path, bitrate) = split_rate(rest, 500_000)?;
+            let (path, bitrate) = split_rate(rest, 500_000).map_err(CanSpecError::Rate)?;
             if path.is_empty() {
-                return Err(format!("no device path in {spec:?}"));
+                return Err(CanSpecError::NoPath(spec.into()));
             }
             if slcan::bitrate_command(bitrate).is_none() {
-                return Err(format!("SLCAN has no bit rate {bitrate}"));
+                return Err(CanSpecError::NoBitrate(bitrate));
             }
             Device::Slcan {
                 path: path.to_owned(),
@@ -113,11 +190,9 @@ impl CanSinkConfig {
                 iface: iface.to_owned(),
             }
         } else {
-            return Err(format!(
-                "CAN sink must be slcan:PATH[@BITRATE] or socketcan:IFACE, not {dev:?}"
-            ));
+            return Err(CanSpecError::Device(dev.into()));
         };
-        let ids = CanConfig::new_checked(base, extended).map_err(|e| e.to_string())?;
+        let ids = CanConfig::new_checked(base, extended).map_err(CanSpecError::Ids)?;
         Ok(Self {
             device,
             ids,
@@ -301,7 +376,10 @@ pub fn spawn(cfg: CanSinkConfig) -> std::io::Result<Sink> {
 }
 
 /// Parses a spec and starts the sink.
-pub fn spawn_spec(spec: &str) -> Result<Sink, String> {
+pub fn spawn_spec(spec: &str) -> Result<Sink, CanSpecError> {
     let cfg = CanSinkConfig::from_spec(spec)?;
-    spawn(cfg).map_err(|e| format!("can:{spec}: {e}"))
+    spawn(cfg).map_err(|error| CanSpecError::Spawn {
+        spec: spec.into(),
+        error,
+    })
 }

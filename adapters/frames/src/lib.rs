@@ -9,7 +9,7 @@ mod live;
 mod stream;
 
 pub use live::{LiveSource, LiveStream};
-pub use stream::{Fault, Faulty, FrameStream, Next, Paced, Sequential};
+pub use stream::{Fault, FaultError, Faulty, FrameStream, Next, Paced, Sequential};
 
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;

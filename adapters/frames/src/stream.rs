@@ -131,18 +131,45 @@ pub enum Fault {
     Back(RangeInclusive<u32>),
 }
 
-impl FromStr for Fault {
-    type Err = String;
+/// A `--fault` that does not parse (the message names the accepted forms).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FaultError {
+    /// The text found.
+    pub text: String,
+    /// Why a frame index did not parse, when that was the fault.
+    pub index: Option<std::num::ParseIntError>,
+}
 
-    fn from_str(s: &str) -> Result<Self, String> {
-        let usage = || {
-            format!("fault `{s}`: expected lost:A[-B], stall:A[-B], short:A[-B] or back:A[-B] (frame indices)")
+impl std::fmt::Display for FaultError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "fault `{}`: expected lost:A[-B], stall:A[-B], short:A[-B] or back:A[-B] (frame indices)",
+            self.text
+        )
+    }
+}
+
+impl std::error::Error for FaultError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.index.as_ref().map(|e| e as _)
+    }
+}
+
+impl FromStr for Fault {
+    type Err = FaultError;
+
+    fn from_str(s: &str) -> Result<Self, FaultError> {
+        let bad = |index| FaultError {
+            text: s.into(),
+            index,
         };
+        let usage = || bad(None);
         let (kind, span) = s.split_once(':').ok_or_else(usage)?;
         let (a, b) = span.split_once('-').unwrap_or((span, span));
         let (a, b): (u32, u32) = (
-            a.trim().parse().map_err(|_| usage())?,
-            b.trim().parse().map_err(|_| usage())?,
+            a.trim().parse().map_err(|e| bad(Some(e)))?,
+            b.trim().parse().map_err(|e| bad(Some(e)))?,
         );
         if b < a {
             return Err(usage());

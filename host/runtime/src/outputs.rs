@@ -210,7 +210,9 @@ impl Outputs {
                             .map_err(|e| format!("serial:{rest}: {e}"))?,
                     );
                 }
-                SinkSpec::Can(rest) => out.sinks.add(omnisurf_can::spawn_spec(rest)?),
+                SinkSpec::Can(rest) => out
+                    .sinks
+                    .add(omnisurf_can::spawn_spec(rest).map_err(|e| e.to_string())?),
                 SinkSpec::Tuio(rest) => {
                     let config =
                         omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)?;

@@ -27,7 +27,8 @@ use omnisurf_zenoh::{LinkState, Record, Topic, ZenohSpec};
 
 use crate::outputs::Outputs;
 use crate::run::{
-    one_per_sensor, Core, RunOptions, RunSummary, STALL_TIMEOUT, STATUS_INTERVAL_US, STEP_WINDOW_US,
+    one_per_sensor, Core, RunError, RunOptions, RunSummary, STALL_TIMEOUT, STATUS_INTERVAL_US,
+    STEP_WINDOW_US,
 };
 use crate::sensors::Sensors;
 
@@ -142,10 +143,10 @@ pub fn run_remote(
     out: &mut Outputs,
     options: RunOptions,
     mut on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-) -> Result<RemoteSummary, String> {
+) -> Result<RemoteSummary, RunError> {
     one_per_sensor(specs.len(), sensors)?;
     let (tx, rx) = mpsc::channel();
-    let _subscriptions = Subscriptions::open(specs, &tx).map_err(|e| e.to_string())?;
+    let _subscriptions = Subscriptions::open(specs, &tx).map_err(RunError::Subscribe)?;
     drop(tx);
     let started = Instant::now();
     let mut fusing = Fusing {
@@ -199,7 +200,7 @@ struct Fusing<'a, 's> {
 
 impl Fusing<'_, '_> {
     /// One piece of news from source `k`.
-    fn take(&mut self, k: usize, news: Remote) -> Result<(), String> {
+    fn take(&mut self, k: usize, news: Remote) -> Result<(), RunError> {
         let (Some(r), Some(st)) = (self.remotes.get_mut(k), self.core.standings.get_mut(k)) else {
             return Ok(());
         };
@@ -235,7 +236,7 @@ impl Fusing<'_, '_> {
 
     /// Clock duties: sensors silent too long are lost; heartbeats go on
     /// with the clock while no step is made.
-    fn watch(&mut self, started: Instant) -> Result<(), String> {
+    fn watch(&mut self, started: Instant) -> Result<(), RunError> {
         let now = Instant::now();
         for k in 0..self.remotes.len() {
             let silent = match (self.remotes.get(k), self.core.standings.get(k)) {
@@ -263,7 +264,7 @@ impl Fusing<'_, '_> {
     fn step(
         &mut self,
         on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-    ) -> Result<bool, String> {
+    ) -> Result<bool, RunError> {
         // A sensor's last message ends it, in its turn.
         for k in 0..self.remotes.len() {
             let ended = match (self.remotes.get_mut(k), self.core.standings.get_mut(k)) {
@@ -359,7 +360,7 @@ impl Fusing<'_, '_> {
     }
 
     /// Source `k` is lost: its queue is dropped, its touches cancelled.
-    fn lost(&mut self, k: usize) -> Result<(), String> {
+    fn lost(&mut self, k: usize) -> Result<(), RunError> {
         if let Some(r) = self.remotes.get_mut(k) {
             r.queue.clear();
         }

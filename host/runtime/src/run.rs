@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::config::MAX_SENSORS;
 use omnisurf_core::event::{Phase, TouchEvent};
-use omnisurf_core::frame::DepthFrame;
+use omnisurf_core::frame::{DepthFrame, FrameError};
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::wire::Health;
 use omnisurf_sinks::Output;
@@ -103,13 +103,27 @@ impl Source {
 /// every source has ended, writing events to `out` and handing each step's
 /// events to `on_step`. At the end, touches still down are cancelled and a
 /// last heartbeat per sensor says so.
+///
+/// The error is [`try_run`]'s, as text: for the callers that still carry
+/// messages as `String` (the console's player, the evaluations).
 pub fn run(
     sources: Vec<Box<dyn FrameStream + '_>>,
     sensors: &mut Sensors<'_>,
     out: &mut Outputs,
     options: RunOptions,
-    mut on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
+    on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
 ) -> Result<RunSummary, String> {
+    try_run(sources, sensors, out, options, on_step).map_err(|e| e.to_string())
+}
+
+/// [`run`], with the error that stopped it.
+pub fn try_run(
+    sources: Vec<Box<dyn FrameStream + '_>>,
+    sensors: &mut Sensors<'_>,
+    out: &mut Outputs,
+    options: RunOptions,
+    mut on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
+) -> Result<RunSummary, RunError> {
     one_per_sensor(sources.len(), sensors)?;
     std::thread::scope(|scope| {
         let mut streams = Vec::new();
@@ -145,14 +159,14 @@ pub fn run(
 }
 
 /// The sources must be the calibrated sensors, in order.
-pub(crate) fn one_per_sensor(sources: usize, sensors: &Sensors<'_>) -> Result<(), String> {
+pub(crate) fn one_per_sensor(sources: usize, sensors: &Sensors<'_>) -> Result<(), RunError> {
     if sources == sensors.len() {
         return Ok(());
     }
-    Err(format!(
-        "{sources} sources for {} calibrated sensors: give one --source per sensor, in order",
-        sensors.len()
-    ))
+    Err(RunError::Sources {
+        sources,
+        sensors: sensors.len(),
+    })
 }
 
 /// A source's health and times, as heartbeats and status lines tell them.
@@ -186,8 +200,84 @@ pub(crate) struct Core<'a, 's> {
     heartbeat_wall: Instant,
 }
 
-fn io(e: std::io::Error) -> String {
-    format!("writing events: {e}")
+fn io(e: std::io::Error) -> RunError {
+    RunError::Write(e)
+}
+
+/// Why a run stopped before its sources ended.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The sources are not one per calibrated sensor.
+    Sources {
+        /// Sources given.
+        sources: usize,
+        /// Sensors calibrated.
+        sensors: usize,
+    },
+    /// Writing events, heartbeats or status lines failed.
+    Write(std::io::Error),
+    /// A source could not read a frame (strict runs only); the source's
+    /// own message.
+    Source(String),
+    /// A frame does not fit its sensor's camera (strict runs only).
+    Frame {
+        /// The sensor.
+        sensor: u8,
+        /// The frame's index.
+        index: u32,
+        /// Why.
+        error: FrameError,
+    },
+    /// A detector refused a frame (strict runs only).
+    Refused {
+        /// The source (0-based).
+        source: usize,
+        /// The frame's index.
+        index: u32,
+        /// Why.
+        error: FrameError,
+    },
+    /// The fusing node could not subscribe to its sensor nodes.
+    #[cfg(feature = "zenoh")]
+    Subscribe(omnisurf_zenoh::Error),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Sources { sources, sensors } => write!(
+                f,
+                "{sources} sources for {sensors} calibrated sensors: give one --source per sensor, in order"
+            ),
+            Self::Write(e) => write!(f, "writing events: {e}"),
+            Self::Source(e) => f.write_str(e),
+            #[cfg(feature = "zenoh")]
+            Self::Subscribe(e) => write!(f, "{e}"),
+            Self::Frame {
+                sensor,
+                index,
+                error,
+            } => write!(f, "sensor {sensor} frame {index}: {error}"),
+            Self::Refused {
+                source,
+                index,
+                error,
+            } => write!(f, "source {source} frame {index}: {error}"),
+        }
+    }
+}
+
+impl std::error::Error for RunError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Write(e) => Some(e),
+            Self::Frame { error, .. } | Self::Refused { error, .. } => Some(error),
+            #[cfg(feature = "zenoh")]
+            Self::Subscribe(e) => Some(e),
+            Self::Sources { .. } | Self::Source(_) => None,
+        }
+    }
 }
 
 impl<'a, 's> Core<'a, 's> {
@@ -226,7 +316,7 @@ impl<'a, 's> Core<'a, 's> {
     }
 
     /// Source `k` is lost: its touches are cancelled and its health said at once.
-    pub(crate) fn lost(&mut self, k: usize) -> Result<(), String> {
+    pub(crate) fn lost(&mut self, k: usize) -> Result<(), RunError> {
         let Some(s) = self.standings.get_mut(k) else {
             return Ok(());
         };
@@ -247,7 +337,7 @@ impl<'a, 's> Core<'a, 's> {
     }
 
     /// Source `k` gave a usable frame at `info`: if it was lost, it is back.
-    pub(crate) fn back(&mut self, k: usize, info: FrameInfo) -> Result<(), String> {
+    pub(crate) fn back(&mut self, k: usize, info: FrameInfo) -> Result<(), RunError> {
         match self.standings.get_mut(k) {
             Some(s) if s.health == Health::Lost => s.health = Health::Ok,
             _ => return Ok(()),
@@ -256,7 +346,7 @@ impl<'a, 's> Core<'a, 's> {
     }
 
     /// Source `k`'s health, said at once.
-    pub(crate) fn health_changed(&mut self, k: usize, at: FrameInfo) -> Result<(), String> {
+    pub(crate) fn health_changed(&mut self, k: usize, at: FrameInfo) -> Result<(), RunError> {
         let Some(s) = self.standings.get(k) else {
             return Ok(());
         };
@@ -305,7 +395,7 @@ impl<'a, 's> Core<'a, 's> {
     }
 
     /// A JSONL status line per source.
-    pub(crate) fn statuses(&mut self, info: FrameInfo, fps: f32) -> Result<(), String> {
+    pub(crate) fn statuses(&mut self, info: FrameInfo, fps: f32) -> Result<(), RunError> {
         for s in &self.standings {
             let status = self.status_of(s, info, fps);
             self.out.status(&status).map_err(io)?;
@@ -329,7 +419,7 @@ impl<'a, 's> Core<'a, 's> {
     }
 
     /// The step's events to every output, and to the gesture recogniser.
-    pub(crate) fn emit(&mut self, info: FrameInfo, touches_down: u16) -> Result<(), String> {
+    pub(crate) fn emit(&mut self, info: FrameInfo, touches_down: u16) -> Result<(), RunError> {
         self.summary.events += self.events.len() as u64;
         self.summary.touches += self
             .events
@@ -355,7 +445,7 @@ impl<'a, 's> Core<'a, 's> {
     pub(crate) fn finish(
         &mut self,
         on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-    ) -> Result<(), String> {
+    ) -> Result<(), RunError> {
         let last = self.last;
         self.events.clear();
         let down = self.sensors.all_lost(last, &mut self.events);
@@ -394,7 +484,7 @@ impl Loop<'_, '_> {
     fn run(
         mut self,
         on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-    ) -> Result<RunSummary, String> {
+    ) -> Result<RunSummary, RunError> {
         let live = self.sources.iter().any(|s| s.live);
         loop {
             if live {
@@ -469,7 +559,7 @@ impl Loop<'_, '_> {
 
     /// Clock-driven duties with live sources: stalls, and heartbeats while
     /// frames do not come.
-    fn watch_live(&mut self) -> Result<(), String> {
+    fn watch_live(&mut self) -> Result<(), RunError> {
         let now = Instant::now();
         for k in 0..self.sources.len() {
             let stalled = self
@@ -488,7 +578,7 @@ impl Loop<'_, '_> {
     }
 
     /// Handles heads that are not frames. Returns whether there were any.
-    fn settle(&mut self) -> Result<bool, String> {
+    fn settle(&mut self) -> Result<bool, RunError> {
         let mut news = false;
         for k in 0..self.sources.len() {
             let Some(s) = self.sources.get_mut(k) else {
@@ -505,7 +595,7 @@ impl Loop<'_, '_> {
             match head {
                 Next::Bad(e) => {
                     if self.core.options.strict {
-                        return Err(e);
+                        return Err(RunError::Source(e));
                     }
                     self.core.summary.frames_dropped += 1;
                 }
@@ -527,7 +617,7 @@ impl Loop<'_, '_> {
     fn step(
         &mut self,
         on_step: &mut impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-    ) -> Result<(), String> {
+    ) -> Result<(), RunError> {
         let Some(t0) = self.sources.iter().filter_map(Source::frame_t).min() else {
             return Ok(());
         };
@@ -565,8 +655,12 @@ impl Loop<'_, '_> {
                     let _ = frames.push((*k, f));
                     let _ = usable.push(*k);
                 }
-                Err(e) if core.options.strict => {
-                    return Err(format!("sensor {} frame {}: {e}", st.sensor, info.index))
+                Err(error) if core.options.strict => {
+                    return Err(RunError::Frame {
+                        sensor: st.sensor,
+                        index: info.index,
+                        error,
+                    })
                 }
                 Err(_) => core.summary.frames_dropped += 1,
             }
@@ -581,19 +675,27 @@ impl Loop<'_, '_> {
         drop(frames);
         let stats = match outcome {
             Ok(stats) => stats,
-            Err((k, e)) => {
+            Err((source, error)) => {
                 // No frame of this step was usable: the tracker did not advance.
                 if core.options.strict {
-                    return Err(format!("source {k} frame {}: {e}", info.index));
+                    return Err(RunError::Refused {
+                        source,
+                        index: info.index,
+                        error,
+                    });
                 }
                 core.summary.frames_dropped += 1;
                 recycle(&self.sources, taken);
                 return Ok(());
             }
         };
-        if let Some((k, e)) = stats.refused.first() {
+        if let Some(&(source, error)) = stats.refused.first() {
             if core.options.strict {
-                return Err(format!("source {k} frame {}: {e}", info.index));
+                return Err(RunError::Refused {
+                    source,
+                    index: info.index,
+                    error,
+                });
             }
         }
         core.summary.frames_dropped += stats.refused.len() as u64;

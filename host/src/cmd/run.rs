@@ -316,7 +316,8 @@ fn fusing(
 ) -> Result<(), String> {
     let specs = omnisurf_runtime::remote::specs(texts)?;
     let summary =
-        omnisurf_runtime::remote::run_remote(&specs, sensors, &mut outputs, options, |_, _, _| {})?;
+        omnisurf_runtime::remote::run_remote(&specs, sensors, &mut outputs, options, |_, _, _| {})
+            .map_err(|e| e.to_string())?;
     for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
         eprintln!("sink {name}: {stats:?}");
     }

@@ -107,9 +107,10 @@ fn test() -> Result<String, String> {
 
     let tapped = Arc::new(Mutex::new(Vec::new()));
     let mut outputs = Outputs::default();
-    outputs.sinks.add(omnisurf_can::spawn_spec(&format!(
-        "socketcan:{IFACE},surface"
-    ))?);
+    outputs.sinks.add(
+        omnisurf_can::spawn_spec(&format!("socketcan:{IFACE},surface"))
+            .map_err(|e| e.to_string())?,
+    );
     outputs
         .sinks
         .add(Sink::spawn("tap", Tap(Arc::clone(&tapped)), 4096).map_err(|e| e.to_string())?);
