@@ -182,29 +182,161 @@ struct File {
     binding: Vec<FileBinding>,
 }
 
+/// A gesture mapping file that cannot be used.
+///
+/// Displays as `<file>: <field>: <what>`, e.g.
+/// `robot.toml: binding[0].fingers: 6 is not a finger count from 1 to 5`.
+#[derive(Debug)]
+pub struct GestureMapError {
+    /// The file (or the name the text was given as).
+    pub origin: String,
+    /// What is wrong, naming the field.
+    pub kind: GestureMapErrorKind,
+}
+
+/// What is wrong with a gesture mapping file.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum GestureMapErrorKind {
+    /// The file could not be read.
+    Read(std::io::Error),
+    /// The text is not valid TOML or does not fit the format.
+    Toml(toml::de::Error),
+    /// `region.NAME.polygon` has fewer than three vertices.
+    FewVertices {
+        /// The region.
+        region: String,
+        /// Vertices found.
+        found: usize,
+    },
+    /// A vertex of `region.NAME.polygon` is not finite.
+    NotFinite {
+        /// The region.
+        region: String,
+        /// The vertex (0-based).
+        vertex: usize,
+    },
+    /// `region.NAME.polygon` encloses no area.
+    NoArea {
+        /// The region.
+        region: String,
+    },
+    /// `binding[i].gesture` is not a gesture's name.
+    UnknownGesture {
+        /// The binding (0-based).
+        binding: usize,
+        /// The name found.
+        name: String,
+    },
+    /// `binding[i].fingers` is not a finger count.
+    Fingers {
+        /// The binding (0-based).
+        binding: usize,
+        /// The count found.
+        found: i64,
+    },
+    /// `binding[i].region` names no region of the file.
+    NoRegion {
+        /// The binding (0-based).
+        binding: usize,
+        /// The name found.
+        name: String,
+    },
+    /// `binding[i].command` is not a command code.
+    Command {
+        /// The binding (0-based).
+        binding: usize,
+        /// The code found.
+        found: i64,
+        /// Why it does not fit.
+        error: std::num::TryFromIntError,
+    },
+}
+
+impl std::fmt::Display for GestureMapError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.origin, self.kind)
+    }
+}
+
+impl std::error::Error for GestureMapError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            GestureMapErrorKind::Read(e) => Some(e),
+            GestureMapErrorKind::Toml(e) => Some(e),
+            GestureMapErrorKind::Command { error, .. } => Some(error),
+            _ => None,
+        }
+    }
+}
+
+impl std::fmt::Display for GestureMapErrorKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Read(e) => write!(f, "{e}"),
+            Self::Toml(e) => write!(f, "{e}"),
+            Self::FewVertices { region, found } => write!(
+                f,
+                "region.{region}.polygon: needs at least 3 vertices, has {found}"
+            ),
+            Self::NotFinite { region, vertex } => {
+                write!(f, "region.{region}.polygon[{vertex}]: not a finite [u, v]")
+            }
+            Self::NoArea { region } => write!(f, "region.{region}.polygon: has no area"),
+            Self::UnknownGesture { binding, name } => write!(
+                f,
+                "binding[{binding}].gesture: unknown gesture `{name}` (expected one of {})",
+                GestureMatch::NAMES
+            ),
+            Self::Fingers { binding, found } => write!(
+                f,
+                "binding[{binding}].fingers: {found} is not a finger count from 1 to {MAX_FINGERS}"
+            ),
+            Self::NoRegion { binding, name } => write!(
+                f,
+                "binding[{binding}].region: no region `{name}` (define it as [region.{name}])"
+            ),
+            Self::Command { binding, found, .. } => write!(
+                f,
+                "binding[{binding}].command: {found} is not a command code from 0 to 65535"
+            ),
+        }
+    }
+}
+
 impl GestureMap {
     /// Reads and checks a mapping file; errors name the file and the field.
-    pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<Self, GestureMapError> {
+        let text = std::fs::read_to_string(path).map_err(|e| GestureMapError {
+            origin: path.display().to_string(),
+            kind: GestureMapErrorKind::Read(e),
+        })?;
         Self::parse(&text, &path.display().to_string())
     }
 
     /// Parses mapping-file text; `origin` names it in errors.
-    pub fn parse(text: &str, origin: &str) -> Result<Self, String> {
-        let file: File = toml::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
+    pub fn parse(text: &str, origin: &str) -> Result<Self, GestureMapError> {
+        let fail = |kind| GestureMapError {
+            origin: origin.into(),
+            kind,
+        };
+        let file: File = toml::from_str(text).map_err(|e| fail(GestureMapErrorKind::Toml(e)))?;
         let mut regions = Vec::new();
         for (name, r) in &file.region {
-            let at = format!("{origin}: region.{name}.polygon");
+            let region = || name.clone();
             if r.polygon.len() < 3 {
-                return Err(format!(
-                    "{at}: needs at least 3 vertices, has {}",
-                    r.polygon.len()
-                ));
+                return Err(fail(GestureMapErrorKind::FewVertices {
+                    region: region(),
+                    found: r.polygon.len(),
+                }));
             }
             let mut polygon = Vec::with_capacity(r.polygon.len());
             for (i, p) in r.polygon.iter().enumerate() {
                 if !p.iter().all(|c| c.is_finite()) {
-                    return Err(format!("{at}[{i}]: not a finite [u, v]"));
+                    return Err(fail(GestureMapErrorKind::NotFinite {
+                        region: region(),
+                        vertex: i,
+                    }));
                 }
                 polygon.push([p[0] as f32, p[1] as f32]);
             }
@@ -216,7 +348,7 @@ impl GestureMap {
                 })
                 .sum();
             if twice_area.abs() < 1e-3 {
-                return Err(format!("{at}: has no area"));
+                return Err(fail(GestureMapErrorKind::NoArea { region: region() }));
             }
             regions.push(Region {
                 name: name.clone(),
@@ -225,42 +357,39 @@ impl GestureMap {
         }
         let mut bindings = Vec::new();
         for (i, b) in file.binding.iter().enumerate() {
-            let at = |field: &str| format!("{origin}: binding[{i}].{field}");
             let gesture = GestureMatch::from_name(&b.gesture).ok_or_else(|| {
-                format!(
-                    "{}: unknown gesture `{}` (expected one of {})",
-                    at("gesture"),
-                    b.gesture,
-                    GestureMatch::NAMES
-                )
+                fail(GestureMapErrorKind::UnknownGesture {
+                    binding: i,
+                    name: b.gesture.clone(),
+                })
             })?;
             let fingers = match b.fingers {
                 None => None,
                 Some(n) if (1..=MAX_FINGERS as i64).contains(&n) => Some(n as u8),
                 Some(n) => {
-                    return Err(format!(
-                        "{}: {n} is not a finger count from 1 to {MAX_FINGERS}",
-                        at("fingers")
-                    ))
+                    return Err(fail(GestureMapErrorKind::Fingers {
+                        binding: i,
+                        found: n,
+                    }))
                 }
             };
             let region = match &b.region {
                 None => None,
                 Some(name) => Some(regions.iter().position(|r| &r.name == name).ok_or_else(
                     || {
-                        format!(
-                            "{}: no region `{name}` (define it as [region.{name}])",
-                            at("region")
-                        )
+                        fail(GestureMapErrorKind::NoRegion {
+                            binding: i,
+                            name: name.clone(),
+                        })
                     },
                 )?),
             };
-            let command = u16::try_from(b.command).map_err(|_| {
-                format!(
-                    "{}: {} is not a command code from 0 to 65535",
-                    at("command"),
-                    b.command
-                )
+            let command = u16::try_from(b.command).map_err(|error| {
+                fail(GestureMapErrorKind::Command {
+                    binding: i,
+                    found: b.command,
+                    error,
+                })
             })?;
             bindings.push(Binding {
                 gesture,
@@ -563,7 +692,11 @@ command = 30
 
     #[test]
     fn errors_name_the_file_and_the_field() {
-        let err = |text: &str| GestureMap::parse(text, "robot.toml").unwrap_err();
+        let err = |text: &str| {
+            GestureMap::parse(text, "robot.toml")
+                .unwrap_err()
+                .to_string()
+        };
         let e = err("[[binding]]\ngesture = \"wave\"\ncommand = 1\n");
         assert!(
             e.starts_with("robot.toml: binding[0].gesture: unknown gesture `wave`"),
@@ -583,7 +716,9 @@ command = 30
         assert!(e.starts_with("robot.toml:") && e.contains("command"), "{e}");
         let e = err("[[binding]]\ngesture = \"tap\"\ncommand = 1\ncolour = 3\n");
         assert!(e.contains("colour"), "{e}");
-        let e = GestureMap::load(Path::new("/nonexistent/map.toml")).unwrap_err();
+        let e = GestureMap::load(Path::new("/nonexistent/map.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("/nonexistent/map.toml:"), "{e}");
     }
 

@@ -147,7 +147,8 @@ pub fn run(args: Args) -> Result<(), String> {
         let map = gesture_map
             .as_deref()
             .map(omnisurf_runtime::gestures::GestureMap::load)
-            .transpose()?
+            .transpose()
+            .map_err(|e| e.to_string())?
             .unwrap_or_default();
         outputs.gestures = Some(Gestures::new(map));
     }
