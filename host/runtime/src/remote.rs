@@ -118,11 +118,37 @@ struct Remote1 {
     heard_once: bool,
 }
 
+/// A `--source zenoh:` text that does not parse.
+#[derive(Debug)]
+pub struct SourceSpecError {
+    /// What follows `zenoh:`.
+    pub text: String,
+    /// Why it does not parse.
+    pub error: omnisurf_zenoh::Error,
+}
+
+impl std::fmt::Display for SourceSpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "--source zenoh:{}: {}", self.text, self.error)
+    }
+}
+
+impl std::error::Error for SourceSpecError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.error)
+    }
+}
+
 /// The `--source zenoh:` texts (what follows `zenoh:`), parsed.
-pub fn specs(texts: &[&String]) -> Result<Vec<ZenohSpec>, String> {
+pub fn specs(texts: &[&String]) -> Result<Vec<ZenohSpec>, SourceSpecError> {
     texts
         .iter()
-        .map(|t| ZenohSpec::parse(t).map_err(|e| format!("--source zenoh:{t}: {e}")))
+        .map(|t| {
+            ZenohSpec::parse(t).map_err(|error| SourceSpecError {
+                text: t.to_string(),
+                error,
+            })
+        })
         .collect()
 }
 

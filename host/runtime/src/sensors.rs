@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use omnisurf_calib::calib_file::{CalibrationFile, Mode};
+use omnisurf_calib::calib_file::{CalibFileError, CalibrationFile, Mode, SensorError};
 use omnisurf_calib::calibrate_surface::{self, MapBuffers};
 use omnisurf_core::calib::LateralCalibration;
 use omnisurf_core::config::{MAX_BLOBS, MAX_SENSORS};
@@ -370,22 +370,65 @@ impl Loaded {
     }
 }
 
+/// A calibration file that [`load_calibrations`] cannot use.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum LoadError {
+    /// The file cannot be read, or is refused as a whole.
+    File(CalibFileError),
+    /// A lateral sensor's entry is refused; displays as `<path>: <error>`.
+    Sensor {
+        /// The file.
+        path: PathBuf,
+        /// The sensor's error.
+        error: SensorError,
+    },
+    /// A surface sensor's calibration or background is refused
+    /// (`calibrate_surface::load`'s message, which names the file).
+    Surface(String),
+}
+
+impl std::fmt::Display for LoadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::File(e) => write!(f, "{e}"),
+            Self::Sensor { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Surface(e) => f.write_str(e),
+        }
+    }
+}
+
+impl std::error::Error for LoadError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::File(e) => Some(e),
+            Self::Sensor { error, .. } => Some(error),
+            Self::Surface(_) => None,
+        }
+    }
+}
+
 /// Every sensor of every file, in order, with its id; the error names the
 /// file and field.
-pub fn load_calibrations(paths: &[PathBuf]) -> Result<Vec<(u8, Loaded)>, String> {
+pub fn load_calibrations(paths: &[PathBuf]) -> Result<Vec<(u8, Loaded)>, LoadError> {
     let mut loaded = Vec::new();
     for path in paths {
-        let file = CalibrationFile::load(path).map_err(|e| e.to_string())?;
+        let file = CalibrationFile::load(path).map_err(LoadError::File)?;
         for sensor in &file.sensor {
-            let here = |e: String| format!("{}: {e}", path.display());
             loaded.push(match sensor.mode {
                 Mode::Surface => {
-                    let (core, maps) = calibrate_surface::load(sensor, path)?;
+                    let (core, maps) =
+                        calibrate_surface::load(sensor, path).map_err(LoadError::Surface)?;
                     (sensor.id, Loaded::Surface(core, maps))
                 }
                 Mode::Lateral => (
                     sensor.id,
-                    Loaded::Lateral(sensor.to_lateral_core().map_err(|e| here(e.to_string()))?),
+                    Loaded::Lateral(sensor.to_lateral_core().map_err(|error| {
+                        LoadError::Sensor {
+                            path: path.clone(),
+                            error,
+                        }
+                    })?),
                 ),
             });
         }

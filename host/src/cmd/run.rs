@@ -129,7 +129,7 @@ pub fn run(args: Args) -> Result<(), String> {
     };
     // Every file's sensors in order; a surface sensor's map is kept here,
     // borrowed by its detector.
-    let loaded = load_calibrations(&calibs)?;
+    let loaded = load_calibrations(&calibs).map_err(|e| e.to_string())?;
     if loaded.len() != sources.len() {
         return Err(format!(
             "{} sources for {} calibrated sensors: give one --source per sensor, in order",
@@ -315,7 +315,7 @@ fn fusing(
     mut outputs: Outputs,
     options: RunOptions,
 ) -> Result<(), String> {
-    let specs = omnisurf_runtime::remote::specs(texts)?;
+    let specs = omnisurf_runtime::remote::specs(texts).map_err(|e| e.to_string())?;
     let summary =
         omnisurf_runtime::remote::run_remote(&specs, sensors, &mut outputs, options, |_, _, _| {})
             .map_err(|e| e.to_string())?;
