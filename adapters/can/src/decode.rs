@@ -9,6 +9,38 @@ use omnisurf_core::wire::can::{AliveCheck, CanConfig, CanError, CanFrame, CanMes
 
 use crate::{candump, slcan};
 
+/// Why a line of a capture is not a good frame of ours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum LineError {
+    /// The SLCAN line does not parse.
+    Slcan(slcan::SlcanError),
+    /// The candump line does not parse.
+    Candump(candump::CandumpError),
+    /// The frame is refused by the check (identifier, CRC, alive counter).
+    Check(CanError),
+}
+
+impl std::fmt::Display for LineError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Slcan(e) => write!(f, "{e}"),
+            Self::Candump(e) => write!(f, "{e}"),
+            Self::Check(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for LineError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(match self {
+            Self::Slcan(e) => e,
+            Self::Candump(e) => e,
+            Self::Check(e) => e,
+        })
+    }
+}
+
 /// One decoded line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decoded {
@@ -19,7 +51,7 @@ pub struct Decoded {
     /// The frame, if the line held one.
     pub frame: Option<CanFrame>,
     /// The check's verdict, or why the line is not a good frame.
-    pub result: Result<(CanMessage, AliveCheck), String>,
+    pub result: Result<(CanMessage, AliveCheck), LineError>,
     /// Seconds since the previous heartbeat, when that is more than twice
     /// its announced interval.
     pub stale_s: Option<f64>,
@@ -64,7 +96,7 @@ impl Staleness {
 
 fn decode_lines<'a, F>(text: &'a str, cfg: CanConfig, split: &[char], parse: F) -> Vec<Decoded>
 where
-    F: Fn(&'a str) -> Option<Result<(Option<f64>, CanFrame), String>>,
+    F: Fn(&'a str) -> Option<Result<(Option<f64>, CanFrame), LineError>>,
 {
     let mut checker = Checker::new(cfg);
     let mut stale = Staleness::default();
@@ -80,7 +112,7 @@ where
                 stale_s: None,
             },
             Ok((t_s, frame)) => {
-                let result = checker.check(&frame).map_err(|e| e.to_string());
+                let result = checker.check(&frame).map_err(LineError::Check);
                 let stale_s = match &result {
                     Ok((m, _)) => stale.check(t_s, m),
                     Err(_) => None,
@@ -110,7 +142,7 @@ pub fn decode_slcan(text: &str, cfg: CanConfig) -> Vec<Decoded> {
         Some(
             slcan::parse_line(l)
                 .map(|f| (None, f))
-                .map_err(|e| e.to_string()),
+                .map_err(LineError::Slcan),
         )
     })
 }
@@ -120,7 +152,7 @@ pub fn decode_slcan(text: &str, cfg: CanConfig) -> Vec<Decoded> {
 pub fn decode_candump(text: &str, cfg: CanConfig) -> Vec<Decoded> {
     decode_lines(text, cfg, &['\n'], |line| match candump::parse_line(line) {
         Err(candump::CandumpError::Empty) => None,
-        Err(e) => Some(Err(e.to_string())),
+        Err(e) => Some(Err(LineError::Candump(e))),
         Ok(l) => Some(Ok((l.t_s, l.frame))),
     })
 }
@@ -140,7 +172,7 @@ pub fn summarize(lines: &[Decoded]) -> Summary {
             }
             Err(e) => {
                 s.bad += 1;
-                if *e == CanError::BadCrc.to_string() {
+                if *e == LineError::Check(CanError::BadCrc) {
                     s.bad_crc += 1;
                 }
             }
