@@ -123,13 +123,13 @@ pub fn run(args: Args) -> Result<(), String> {
         .collect();
     let publish = publish.map(with_config);
     let display = match (display, &board) {
-        (Some(d), _) => spec::size(&d)?,
+        (Some(d), _) => spec::size(&d).map_err(|e| e.to_string())?,
         (None, Some(b)) => b.display,
         (None, None) => (1024, 768),
     };
     // Every file's sensors in order; a surface sensor's map is kept here,
     // borrowed by its detector.
-    let loaded = load_calibrations(&calibs)?;
+    let loaded = load_calibrations(&calibs).map_err(|e| e.to_string())?;
     if loaded.len() != sources.len() {
         return Err(format!(
             "{} sources for {} calibrated sensors: give one --source per sensor, in order",
@@ -147,7 +147,8 @@ pub fn run(args: Args) -> Result<(), String> {
         let map = gesture_map
             .as_deref()
             .map(omnisurf_runtime::gestures::GestureMap::load)
-            .transpose()?
+            .transpose()
+            .map_err(|e| e.to_string())?
             .unwrap_or_default();
         outputs.gestures = Some(Gestures::new(map));
     }
@@ -196,7 +197,7 @@ pub fn run(args: Args) -> Result<(), String> {
             });
             continue;
         }
-        let frames = Sequential::new(spec::open_frames(spec, seed)?);
+        let frames = Sequential::new(spec::open_frames(spec, seed).map_err(|e| e.to_string())?);
         total = total.max(frames.len());
         streams.push(match (realtime, fault.is_empty()) {
             (false, true) => Box::new(frames),
@@ -314,9 +315,10 @@ fn fusing(
     mut outputs: Outputs,
     options: RunOptions,
 ) -> Result<(), String> {
-    let specs = omnisurf_runtime::remote::specs(texts)?;
+    let specs = omnisurf_runtime::remote::specs(texts).map_err(|e| e.to_string())?;
     let summary =
-        omnisurf_runtime::remote::run_remote(&specs, sensors, &mut outputs, options, |_, _, _| {})?;
+        omnisurf_runtime::remote::run_remote(&specs, sensors, &mut outputs, options, |_, _, _| {})
+            .map_err(|e| e.to_string())?;
     for (name, stats) in outputs.sinks.close(std::time::Duration::from_secs(2)) {
         eprintln!("sink {name}: {stats:?}");
     }
