@@ -220,10 +220,17 @@ impl<const P: usize, const B: usize, const Q: usize> LateralDetector<P, B, Q> {
         let Some((u, v)) = self.calib.intrinsics.project(&camera) else {
             return p;
         };
+        if !(u.is_finite() && v.is_finite()) {
+            return p;
+        }
+        // Saturating: a place far out of view projects to any size.
         let (u, v) = (libm::roundf(u) as i32, libm::roundf(v) as i32);
         for dv in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
             for du in -LIFT_PROBE_RADIUS_PX..=LIFT_PROBE_RADIUS_PX {
-                let (Ok(x), Ok(y)) = (u16::try_from(u + du), u16::try_from(v + dv)) else {
+                let (Ok(x), Ok(y)) = (
+                    u16::try_from(u.saturating_add(du)),
+                    u16::try_from(v.saturating_add(dv)),
+                ) else {
                     continue;
                 };
                 let Some(z) = frame.depth_mm(x, y) else {
@@ -316,6 +323,11 @@ pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
     let mut lifted: Vec<Detection, T> = Vec::new();
     for (d, moving) in tracker.down() {
         let from = Vector2::new(d.x_mm, d.y_mm);
+        let moving = if moving.x.is_finite() && moving.y.is_finite() {
+            moving
+        } else {
+            Vector2::zeros()
+        };
         let seen = contacts
             .iter()
             .any(|c| distance_to_way(Vector2::new(c.x_mm, c.y_mm), from, moving) <= near);
@@ -323,7 +335,7 @@ pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
         let steps = if length.is_finite() {
             libm::ceilf(length / LIFT_PATH_STEP_MM).clamp(0.0, f32::from(LIFT_PATH_STEPS)) as u8
         } else {
-            0
+            LIFT_PATH_STEPS
         };
         let clear = (0..=steps).all(|k| {
             let at = from + moving * (f32::from(k) / f32::from(steps.max(1)));
