@@ -331,6 +331,10 @@ pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
         let seen = contacts
             .iter()
             .any(|c| distance_to_way(Vector2::new(c.x_mm, c.y_mm), from, moving) <= near);
+        if seen {
+            // Seen on its way: the tracker pairs it; no probe needed.
+            continue;
+        }
         let length = moving.norm();
         let steps = if length.is_finite() {
             libm::ceilf(length / LIFT_PATH_STEP_MM).clamp(0.0, f32::from(LIFT_PATH_STEPS)) as u8
@@ -341,7 +345,7 @@ pub fn lifted_from_view<V: SpotViewer + ?Sized, const T: usize, const D: usize>(
             let at = from + moving * (f32::from(k) / f32::from(steps.max(1)));
             detector.view_at(frame, at.x, at.y) == SpotView::Background
         });
-        if !seen && clear {
+        if clear {
             let _ = lifted.push(Detection {
                 touching: false,
                 lifted: true,
