@@ -75,6 +75,23 @@ pub const LOW_POINTS: usize = 16;
 /// crescent a steep finger shows of it that the grid skips.
 pub const REFINE_SAMPLES: u16 = 4;
 
+/// Where the band's bottom is at least this far above the surface (a
+/// noisy sensor far away), a touching tip's top can lie under it, mm:
+/// the tip is then followed below the band ([`GROW_SHARE`]).
+pub const GROW_FROM_MM: f32 = 8.0;
+/// Pixels down to this share of the band's bottom that touch a tip's
+/// pixels are part of its finger: two thirds of the bottom is 2 noise σ,
+/// which one surface pixel in forty passes by chance, and only those next
+/// to the finger join it (half the bottom let the surface beside a
+/// hovering finger pull its tip down: more hovers called touches).
+pub const GROW_SHARE: f32 = 0.67;
+/// Pixels either side of a tip's end the finger is followed in (the
+/// window of [`REFINE_SAMPLES`] on the default grid, and at most this on
+/// a coarser one).
+pub const GROW_REACH_PX: u16 = 8;
+/// Sweeps of that window that grow the finger (each pass forward or back).
+pub const GROW_SWEEPS: usize = 4;
+
 /// Steepest height slope along a finger that the lowest part follows to
 /// its tip: tan 80°, a finger standing nearly upright. A slope fitted to a
 /// few noisy pixels may be steeper; the cap keeps it from lowering a tip

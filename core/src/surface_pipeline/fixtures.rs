@@ -91,7 +91,11 @@ pub(super) struct Mapped {
 
 impl Mapped {
     pub(super) fn new() -> Self {
-        let calib = calibration();
+        Self::with(calibration())
+    }
+
+    /// The map of `calib`.
+    pub(super) fn with(calib: SurfaceCalibration<4>) -> Self {
         let mut bands = [Band::EMPTY; S];
         let mut depths = [SurfaceDepth::default(); S];
         let seen = fill_map(&calib, None, &mut bands, &mut depths).unwrap();

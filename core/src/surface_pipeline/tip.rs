@@ -7,9 +7,10 @@ use heapless::Vec;
 use nalgebra::{Vector2, Vector3};
 
 use crate::frame::DepthFrame;
-use crate::surface::Grid;
+use crate::surface::{Band, Grid, SurfaceDepth};
 use crate::tuning::{
-    DROP_SIGMAS, FRAGMENT_DEPTH_MM, FRAGMENT_REACH, LOW_POINTS, MAX_SLOPE, REFINE_SAMPLES,
+    DROP_SIGMAS, FRAGMENT_DEPTH_MM, FRAGMENT_REACH, GROW_FROM_MM, GROW_REACH_PX, GROW_SHARE,
+    GROW_SWEEPS, LOW_POINTS, MAX_SLOPE, REFINE_SAMPLES,
 };
 use crate::zone::ZonePoint;
 
@@ -57,22 +58,22 @@ impl<const P: usize, const B: usize, const Q: usize> SurfaceDetector<'_, P, B, Q
         let merge = self.calib.thresholds.merge_distance_mm;
         let merge2 = merge * merge;
         let unit = frame.depth_unit_mm();
-        let mut lowest: Vec<(f32, Vector3<f32>), LOW_POINTS> = Vec::new();
-        // The highest pixel kept (index, height): once the list is full only
-        // a lower one enters, so the others are not deprojected.
-        let mut highest = (0, f32::MIN);
+        let mut lowest = Lowest::default();
         let centre = g.pixel(end.col, end.level);
+        let mut grown = Grown::new(centre, self.bottom_mm(end, unit));
         for_window(g, frame, centre, reach, |x, y, d, i| {
             let (Some(band), Some(s)) = (self.map.bands.get(i), self.map.depths.get(i)) else {
                 return;
             };
             if !band.contains(d) {
+                if grown.is_active() && below_band(band, s, d, unit) {
+                    grown.mark_low(x, y);
+                }
                 return;
             }
             let depth_mm = f32::from(d) * unit;
             let height = (s.depth_mm - depth_mm) * s.height_per_mm;
-            let full = lowest.len() == LOW_POINTS;
-            if full && highest.1 <= height {
+            if !lowest.takes(height) && !grown.is_active() {
                 return;
             }
             let cam = self
@@ -84,22 +85,34 @@ impl<const P: usize, const B: usize, const Q: usize> SurfaceDetector<'_, P, B, Q
             if !near_tip {
                 return;
             }
-            if full {
-                if let Some(slot) = lowest.get_mut(highest.0) {
-                    *slot = (height, point);
-                }
-                highest = lowest
-                    .iter()
-                    .enumerate()
-                    .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
-                    .map_or((0, f32::MIN), |(k, p)| (k, p.0));
-            } else {
-                if height >= highest.1 {
-                    highest = (lowest.len(), height);
-                }
-                let _ = lowest.push((height, point));
-            }
+            grown.mark_seed(x, y);
+            lowest.offer(height, point);
         });
+        // The finger below the band's bottom: where the noise puts the band
+        // high above the surface, a touching tip's top lies under it; the
+        // pixels between half the bottom and the bottom that touch the
+        // tip's own pixels are the rest of it.
+        if grown.grow() {
+            for_window(g, frame, centre, GROW_REACH_PX, |x, y, d, i| {
+                let Some(s) = self.map.depths.get(i) else {
+                    return;
+                };
+                if !grown.is_grown(x, y) {
+                    return;
+                }
+                let depth_mm = f32::from(d) * unit;
+                let height = (s.depth_mm - depth_mm) * s.height_per_mm;
+                if !lowest.takes(height) {
+                    return;
+                }
+                let cam = self
+                    .calib
+                    .intrinsics
+                    .deproject(f32::from(x), f32::from(y), depth_mm);
+                lowest.offer(height, self.calib.to_surface.apply(&cam));
+            });
+        }
+        let lowest = lowest.points;
         if lowest.is_empty() {
             // Cannot happen (the end sample is its own neighbour); the end
             // sample stands in.
@@ -122,6 +135,15 @@ impl<const P: usize, const B: usize, const Q: usize> SurfaceDetector<'_, P, B, Q
         }
     }
 
+    /// Height of the band's bottom above the surface at sample `p`, mm.
+    fn bottom_mm(&self, p: &ZonePoint, unit: f32) -> f32 {
+        let i = usize::from(p.level) * usize::from(self.grid.cols) + usize::from(p.col);
+        match (self.map.bands.get(i), self.map.depths.get(i)) {
+            (Some(band), Some(s)) => band_bottom_mm(band, s, unit),
+            _ => 0.0,
+        }
+    }
+
     /// Height of a candidate above the surface map along its ray's normal.
     fn height_of(&self, p: &ZonePoint) -> f32 {
         let i = usize::from(p.level) * usize::from(self.grid.cols) + usize::from(p.col);
@@ -130,6 +152,173 @@ impl<const P: usize, const B: usize, const Q: usize> SurfaceDetector<'_, P, B, Q
             .get(i)
             .map_or(0.0, |s| (s.depth_mm - p.depth_mm) * s.height_per_mm)
     }
+}
+
+/// Height above the surface of the far end of `band` (its bottom), mm.
+fn band_bottom_mm(band: &Band, s: &SurfaceDepth, unit: f32) -> f32 {
+    if band.is_empty() {
+        return 0.0;
+    }
+    let far = f32::from(band.near.saturating_add(band.span - 1)) * unit;
+    (s.depth_mm - far) * s.height_per_mm
+}
+
+/// Whether raw depth `d` lies under `band` but no lower than
+/// [`GROW_SHARE`] of its bottom, where that bottom is at least
+/// [`GROW_FROM_MM`] above the surface: low enough to be the part of a
+/// finger the band leaves out, not the surface's own noise.
+fn below_band(band: &Band, s: &SurfaceDepth, d: u16, unit: f32) -> bool {
+    if d == 0 || band.is_empty() || d < band.near.saturating_add(band.span) {
+        return false;
+    }
+    let bottom = band_bottom_mm(band, s, unit);
+    let height = (s.depth_mm - f32::from(d) * unit) * s.height_per_mm;
+    bottom >= GROW_FROM_MM && height >= GROW_SHARE * bottom
+}
+
+/// The [`LOW_POINTS`] lowest pixels offered, as (height, point).
+#[derive(Debug, Default)]
+struct Lowest {
+    points: Vec<(f32, Vector3<f32>), LOW_POINTS>,
+    /// The highest kept (index, height): once full only a lower one
+    /// enters, so the others need not be deprojected.
+    highest: Option<(usize, f32)>,
+}
+
+impl Lowest {
+    /// Whether a pixel this high would be kept.
+    fn takes(&self, height: f32) -> bool {
+        self.points.len() < LOW_POINTS || self.highest.is_some_and(|(_, h)| height < h)
+    }
+
+    fn offer(&mut self, height: f32, point: Vector3<f32>) {
+        if !self.takes(height) {
+            return;
+        }
+        if self.points.len() == LOW_POINTS {
+            if let Some(slot) = self.highest.and_then(|(k, _)| self.points.get_mut(k)) {
+                *slot = (height, point);
+            }
+        } else {
+            let _ = self.points.push((height, point));
+        }
+        self.highest = self
+            .points
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+            .map(|(k, p)| (k, p.0));
+    }
+}
+
+/// Side of the square window a finger is followed below the band in.
+const GROW_SIDE: usize = 2 * GROW_REACH_PX as usize + 1;
+const GROW_WORDS: usize = (GROW_SIDE * GROW_SIDE).div_ceil(64);
+
+/// The pixels around a tip's end that follow its finger below the band:
+/// its own pixels (seeds), those just under the band (low), and the low
+/// ones 8-connected to the seeds through others (grown).
+struct Grown {
+    origin: (u16, u16),
+    active: bool,
+    seed: [u64; GROW_WORDS],
+    low: [u64; GROW_WORDS],
+    grown: [u64; GROW_WORDS],
+}
+
+impl Grown {
+    /// Around pixel `centre`, where the band's bottom is `bottom_mm` up:
+    /// inactive where it is low enough to show a touching tip.
+    fn new((cx, cy): (u16, u16), bottom_mm: f32) -> Self {
+        Self {
+            origin: (
+                cx.saturating_sub(GROW_REACH_PX),
+                cy.saturating_sub(GROW_REACH_PX),
+            ),
+            active: bottom_mm >= GROW_FROM_MM,
+            seed: [0; GROW_WORDS],
+            low: [0; GROW_WORDS],
+            grown: [0; GROW_WORDS],
+        }
+    }
+
+    fn is_active(&self) -> bool {
+        self.active
+    }
+
+    fn at(&self, x: u16, y: u16) -> Option<usize> {
+        let dx = usize::from(x.checked_sub(self.origin.0)?);
+        let dy = usize::from(y.checked_sub(self.origin.1)?);
+        (dx < GROW_SIDE && dy < GROW_SIDE).then_some(dy * GROW_SIDE + dx)
+    }
+
+    fn mark_seed(&mut self, x: u16, y: u16) {
+        if let Some(k) = self.at(x, y) {
+            set(&mut self.seed, k);
+        }
+    }
+
+    fn mark_low(&mut self, x: u16, y: u16) {
+        if let Some(k) = self.at(x, y) {
+            set(&mut self.low, k);
+        }
+    }
+
+    fn is_grown(&self, x: u16, y: u16) -> bool {
+        self.at(x, y).is_some_and(|k| get(&self.grown, k))
+    }
+
+    /// Grows the seeds into the low pixels, sweeping the window forwards
+    /// and backwards up to [`GROW_SWEEPS`] times; whether any grew.
+    fn grow(&mut self) -> bool {
+        if !self.active {
+            return false;
+        }
+        let mut any = false;
+        for sweep in 0..GROW_SWEEPS {
+            let mut changed = false;
+            for n in 0..GROW_SIDE * GROW_SIDE {
+                let k = if sweep % 2 == 0 {
+                    n
+                } else {
+                    GROW_SIDE * GROW_SIDE - 1 - n
+                };
+                if !get(&self.low, k) || get(&self.grown, k) {
+                    continue;
+                }
+                let (x, y) = ((k % GROW_SIDE) as i32, (k / GROW_SIDE) as i32);
+                let touches = (-1..=1).any(|dy| {
+                    (-1..=1).any(|dx| {
+                        let (nx, ny) = (x + dx, y + dy);
+                        let side = GROW_SIDE as i32;
+                        (0..side).contains(&nx) && (0..side).contains(&ny) && {
+                            let j = (ny * side + nx) as usize;
+                            get(&self.seed, j) || get(&self.grown, j)
+                        }
+                    })
+                });
+                if touches {
+                    set(&mut self.grown, k);
+                    changed = true;
+                }
+            }
+            any |= changed;
+            if !changed {
+                break;
+            }
+        }
+        any
+    }
+}
+
+fn set(bits: &mut [u64], k: usize) {
+    if let Some(w) = bits.get_mut(k / 64) {
+        *w |= 1 << (k % 64);
+    }
+}
+
+fn get(bits: &[u64], k: usize) -> bool {
+    bits.get(k / 64).is_some_and(|w| w & (1 << (k % 64)) != 0)
 }
 
 /// How much lower than their mean height the pixels `lowest` (height,
@@ -219,6 +408,8 @@ fn for_window(
 #[allow(clippy::unwrap_used, clippy::indexing_slicing)]
 mod tests {
     use super::*;
+    use crate::surface::DepthNoise;
+    use crate::surface_pipeline::fixtures::*;
 
     #[test]
     fn the_drop_to_a_tip_is_its_slope_when_its_pixels_lie_on_a_line_and_none_when_they_scatter() {
@@ -243,5 +434,36 @@ mod tests {
             .collect();
         let (h, q) = mean(&scatter);
         assert_eq!(drop_to_end(&scatter, h, q, dir), 0.0);
+    }
+
+    #[test]
+    fn a_tip_under_a_noisy_bands_bottom_is_followed_down_its_finger() {
+        // σ 4 mm: the band starts 12 mm up, above a touching tip's top.
+        let mut calib = calibration();
+        calib.noise = DepthNoise {
+            a_mm: 4.0,
+            b_per_mm: 0.0,
+        };
+        let m = Mapped::with(calib);
+        let mut d = m.detector();
+        // The finger's tip 4 mm up, rising 3.6 mm a row: rows 8-10 lie
+        // under the band (4, 7.6 and 11.1 mm), row 10 above 2/3 of its
+        // bottom.
+        let tip_of = |d: &mut SurfaceDetector<'_, 1024, 8, 4>, px: &[u16; N]| {
+            detect_frame(d, px);
+            assert_eq!(d.fingertips().len(), 1);
+            d.fingertips()[0]
+        };
+        let tip = tip_of(&mut d, &frame(4));
+        assert!(tip.distance_mm < 12.0, "{tip:?}");
+        // Surface readings next to the finger but below 2/3 of the bottom
+        // (7 mm) do not join it: the tip's height is unchanged.
+        let mut px = frame(4);
+        fill(&mut px, 4..9, 20..44, 993);
+        let beside = tip_of(&mut d, &px);
+        assert!(
+            (beside.distance_mm - tip.distance_mm).abs() < 0.5,
+            "{beside:?} {tip:?}"
+        );
     }
 }

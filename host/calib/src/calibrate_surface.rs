@@ -861,10 +861,21 @@ fn calibrate_in(
     // thickness from the surface (from straight above, at its side); more
     // means the touches seen were not fingers on the surface.
     if !(MIN_TAU_MM..=MAX_TAU_MM).contains(&tau) {
+        // Far above: what was seen over the targets is the hand, its
+        // fingertips hidden under it (the camera looks at the hand's back).
+        let why = if tau > MAX_TAU_MM {
+            "the camera saw the hands over the targets but not their fingertips: they were \
+             hidden under the hand, as when the finger points away from the camera. Touch \
+             with the finger pointing across the view or towards the camera, or mount the \
+             camera more nearly above the surface; or the empty surface at the start of the \
+             recording (--empty-frames) is not the surface the targets are on"
+        } else {
+            "is the empty surface at the start of the recording, --empty-frames, the same \
+             surface the targets are on?"
+        };
         return Err(fail("finger thickness")(format!(
             "the touching fingertips were seen {tau:.1} mm from the surface, outside the \
-             {MIN_TAU_MM}-{MAX_TAU_MM} mm of a fingertip resting on it (is the empty surface at \
-             the start of the recording, --empty-frames, the same surface the targets are on?):{}",
+             {MIN_TAU_MM}-{MAX_TAU_MM} mm of a fingertip resting on it ({why}):{}",
             TouchList(&aimed.touches)
         )));
     }
