@@ -76,9 +76,12 @@ pub const LOW_POINTS: usize = 16;
 pub const REFINE_SAMPLES: u16 = 4;
 
 /// Where the band's bottom is at least this far above the surface (a
-/// noisy sensor far away), a touching tip's top can lie under it, mm:
-/// the tip is then followed below the band ([`GROW_SHARE`]).
-pub const GROW_FROM_MM: f32 = 8.0;
+/// noisy sensor far away), a thin touching tip's top (14 mm) can lie under
+/// it, with the noise, mm: the tip is then followed below the band
+/// ([`GROW_SHARE`]). Lower, the tip's top is in the band, and following it
+/// lower lets the surface's noise beside a hovering tip pull it down
+/// (`eval surface` from 8 mm on: 0.04 -> 0.10 % of hovers called touches).
+pub const GROW_FROM_MM: f32 = 12.0;
 /// Pixels down to this share of the band's bottom that touch a tip's
 /// pixels are part of its finger: two thirds of the bottom is 2 noise σ,
 /// which one surface pixel in forty passes by chance, and only those next

@@ -438,16 +438,16 @@ mod tests {
 
     #[test]
     fn a_tip_under_a_noisy_bands_bottom_is_followed_down_its_finger() {
-        // σ 4 mm: the band starts 12 mm up, above a touching tip's top.
+        // σ 5 mm: the band starts 15 mm up, above a touching tip's top.
         let mut calib = calibration();
         calib.noise = DepthNoise {
-            a_mm: 4.0,
+            a_mm: 5.0,
             b_per_mm: 0.0,
         };
         let m = Mapped::with(calib);
         let mut d = m.detector();
-        // The finger's tip 4 mm up, rising 3.6 mm a row: rows 8-10 lie
-        // under the band (4, 7.6 and 11.1 mm), row 10 above 2/3 of its
+        // The finger's tip 4 mm up, rising 3.6 mm a row: rows 8-11 lie
+        // under the band (4 to 14.7 mm), rows 10 and 11 above 2/3 of its
         // bottom.
         let tip_of = |d: &mut SurfaceDetector<'_, 1024, 8, 4>, px: &[u16; N]| {
             detect_frame(d, px);
@@ -455,7 +455,7 @@ mod tests {
             d.fingertips()[0]
         };
         let tip = tip_of(&mut d, &frame(4));
-        assert!(tip.distance_mm < 12.0, "{tip:?}");
+        assert!(tip.distance_mm < 15.0, "{tip:?}");
         // Surface readings next to the finger but below 2/3 of the bottom
         // (7 mm) do not join it: the tip's height is unchanged.
         let mut px = frame(4);
