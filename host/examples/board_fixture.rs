@@ -110,7 +110,10 @@ fn write_all(board: &Path) -> Result<(), String> {
     let mut last_info: Option<FrameInfo> = None;
     let w = usize::from(width);
     for i in 0..scenario.frames.len() {
-        let info = scenario.frames.read(i, &mut buf)?;
+        let info = scenario
+            .frames
+            .read(i, &mut buf)
+            .map_err(|e| e.to_string())?;
         // The fixture: this frame's zone rows, deflated.
         let zone_rows = buf
             .get(usize::from(first) * w..(usize::from(last) + 1) * w)

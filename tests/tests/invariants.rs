@@ -21,8 +21,8 @@ use omnisurf_core::frame::DepthFrame;
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::nalgebra::Vector2;
 use omnisurf_core::pipeline::Pipeline;
-use omnisurf_frames::Frames;
 use omnisurf_frames::Sequential;
+use omnisurf_frames::{Frames, ReadError};
 use omnisurf_runtime::jsonl::JsonlWriter;
 use omnisurf_runtime::outputs::Outputs;
 use omnisurf_runtime::run::{run, RunOptions};
@@ -128,7 +128,10 @@ fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), Stri
         Ok::<_, String>(())
     };
     for i in 0..scenario.frames.len().min(FRAMES) {
-        let mut info = scenario.frames.read(i, &mut buf)?;
+        let mut info = scenario
+            .frames
+            .read(i, &mut buf)
+            .map_err(|e| e.to_string())?;
         let here: Vec<Fault> = faults
             .iter()
             .filter(|(at, _)| *at == i)
@@ -235,9 +238,9 @@ impl Frames for Faulty {
     fn len(&self) -> usize {
         self.inner.len().min(self.limit)
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
         if self.bad.contains(&index) {
-            return Err(format!("frame {index}: corrupt"));
+            return Err(ReadError::Store(format!("frame {index}: corrupt").into()));
         }
         let info = self.inner.read(index, buf)?;
         if self.short.contains(&index) {

@@ -14,6 +14,44 @@ pub use stream::{Fault, FaultError, Faulty, FrameStream, Next, Paced, Sequential
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
 
+/// Why a frame could not be read.
+#[derive(Debug)]
+pub enum ReadError {
+    /// There is no frame of that index.
+    NoFrame {
+        /// The index asked for.
+        index: usize,
+    },
+    /// The store could not give it (the error names the file and what is
+    /// wrong with it).
+    Store(Box<dyn std::error::Error + Send + Sync>),
+}
+
+impl ReadError {
+    /// The store's own error.
+    pub fn store(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self::Store(Box::new(e))
+    }
+}
+
+impl std::fmt::Display for ReadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoFrame { index } => write!(f, "frame {index} does not exist"),
+            Self::Store(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for ReadError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NoFrame { .. } => None,
+            Self::Store(e) => Some(e.as_ref()),
+        }
+    }
+}
+
 /// Frames that can be read by index.
 pub trait Frames {
     /// The camera that took them.
@@ -25,7 +63,7 @@ pub trait Frames {
         self.len() == 0
     }
     /// Reads frame `index` into `buf`; the error names the file and what is wrong.
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String>;
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError>;
 }
 
 impl<F: Frames + ?Sized> Frames for &mut F {
@@ -35,7 +73,7 @@ impl<F: Frames + ?Sized> Frames for &mut F {
     fn len(&self) -> usize {
         (**self).len()
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
         (**self).read(index, buf)
     }
 }
@@ -47,7 +85,7 @@ impl<F: Frames + ?Sized> Frames for Box<F> {
     fn len(&self) -> usize {
         (**self).len()
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
         (**self).read(index, buf)
     }
 }
@@ -70,11 +108,8 @@ impl Frames for MemoryFrames {
     fn len(&self) -> usize {
         self.frames.len()
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        let frame = self
-            .frames
-            .get(index)
-            .ok_or_else(|| format!("frame {index} does not exist"))?;
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
+        let frame = self.frames.get(index).ok_or(ReadError::NoFrame { index })?;
         buf.clear();
         buf.extend_from_slice(frame);
         Ok(FrameInfo {

@@ -74,7 +74,7 @@ impl<F: Frames + Send> FrameStream for Sequential<F> {
         self.index += 1;
         match self.frames.read(i, buf) {
             Ok(info) => Next::Frame(info),
-            Err(e) => Next::Bad(e),
+            Err(e) => Next::Bad(e.to_string()),
         }
     }
 }

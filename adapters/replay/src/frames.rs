@@ -2,7 +2,7 @@
 
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
-use omnisurf_frames::Frames;
+use omnisurf_frames::{Frames, ReadError};
 
 use crate::fakenect::Fakenect;
 use crate::recording::Recording;
@@ -14,8 +14,8 @@ impl Frames for Recording {
     fn len(&self) -> usize {
         Recording::len(self)
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        self.read_frame(index, buf).map_err(|e| e.to_string())?;
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
+        self.read_frame(index, buf).map_err(ReadError::store)?;
         Ok(FrameInfo {
             index: index as u32,
             t_us: self.t_us(index),
@@ -30,8 +30,8 @@ impl Frames for Fakenect {
     fn len(&self) -> usize {
         Fakenect::len(self)
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        self.read_frame(index, buf).map_err(|e| e.to_string())?;
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
+        self.read_frame(index, buf).map_err(ReadError::store)?;
         Ok(FrameInfo {
             index: index as u32,
             t_us: self.t_us(index),

@@ -396,9 +396,9 @@ pub fn fit_empty_surface(
         .filter_map(|px| camera.frame(px).ok())
         .collect();
     if views.len() != n {
-        return Err(fail("empty frames")("a frame has the wrong size".into()));
+        return Err(fail("empty frames")("a frame has the wrong size"));
     }
-    let full = Grid::new(w, h, 1).ok_or_else(|| fail("empty frames")("empty image".into()))?;
+    let full = Grid::new(w, h, 1).ok_or_else(|| fail("empty frames")("empty image"))?;
     let mut per_pixel = vec![BackgroundPixel::default(); full.len()];
     surface::fit_background(&views, full, &mut per_pixel);
     let min_count = (n as u16).div_ceil(2);
@@ -758,7 +758,7 @@ fn calibrate_in(
         Polygon::new_checked(&domain).map_err(|e| fail("surface fit")(e.to_string()))?;
 
     let grid = Grid::new(w, h, options.stride)
-        .ok_or_else(|| fail("options")("stride must be positive".into()))?;
+        .ok_or_else(|| fail("options")("stride must be positive"))?;
     let background = match options.model {
         ModelChoice::BSpline => None,
         ModelChoice::Background => Some(
@@ -852,8 +852,7 @@ fn calibrate_in(
     let homography = Homography::new_checked(aimed.homography.cast::<f32>())
         .map_err(|e| fail("homography")(e.to_string()))?;
     let mut distances: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
-    let tau =
-        median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen".into()))?;
+    let tau = median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen"))?;
     let touch_spread = touch_spread_mm(&kept, tau);
     let touch_margin = touch_margin_mm(touch_spread, options.thresholds.touch_margin_mm);
 

@@ -17,7 +17,10 @@ impl std::fmt::Display for CalibrateError {
 
 impl std::error::Error for CalibrateError {}
 
-/// Makes the error of `step` from a reason.
-pub(crate) fn fail(step: &'static str) -> impl Fn(String) -> CalibrateError {
-    move |reason| CalibrateError { step, reason }
+/// Makes the error of `step` from a reason (any error's message).
+pub(crate) fn fail<E: std::fmt::Display>(step: &'static str) -> impl Fn(E) -> CalibrateError {
+    move |reason| CalibrateError {
+        step,
+        reason: reason.to_string(),
+    }
 }

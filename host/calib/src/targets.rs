@@ -507,11 +507,11 @@ pub(crate) fn workspace_polygon(
         Some(uv) => {
             let inverse = homography
                 .inverse()
-                .ok_or_else(|| fail("workspace")("homography has no inverse".into()))?;
+                .ok_or_else(|| fail("workspace")("homography has no inverse"))?;
             uv.iter()
                 .map(|&(u, v)| inverse.apply(&Vector2::new(u, v)).map(|p| p.cast::<f64>()))
                 .collect::<Option<_>>()
-                .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity".into()))?
+                .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity"))?
         }
         None => {
             let hull = fit::convex_hull(touches).map_err(|e| fail("workspace")(e.to_string()))?;

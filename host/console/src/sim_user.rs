@@ -154,7 +154,7 @@ impl FrameStream for SimUser {
                 info.t_us = t_us;
                 Next::Frame(info)
             }
-            Err(e) => Next::Bad(e),
+            Err(e) => Next::Bad(e.to_string()),
         }
     }
 }

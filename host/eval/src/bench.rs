@@ -162,7 +162,7 @@ pub fn command(batches: usize) -> Result<(), String> {
             .get(i)
             .map_or(0, |t| t.contacts.iter().filter(|c| c.touching).count());
         if touching == 3 {
-            scene.frames.read(i, &mut buf)?;
+            scene.frames.read(i, &mut buf).map_err(|e| e.to_string())?;
             frames.push(buf.clone());
         }
         if frames.len() == 120 {

@@ -122,7 +122,9 @@ pub fn demo(out: &Path) -> Result<(), String> {
 
     println!("5. drawing demo.png (depth, zone, blobs, tracks)");
     let (_, snap) = best.ok_or("the demo recording has no frames")?;
-    recording.read(snap.index, &mut buf)?;
+    recording
+        .read(snap.index, &mut buf)
+        .map_err(|e| e.to_string())?;
     let camera = recording.camera().clone();
     let (w, h) = (
         u32::from(camera.intrinsics.width),

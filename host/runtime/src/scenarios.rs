@@ -12,7 +12,7 @@ use omnisurf_sim::scenario as sim;
 use omnisurf_sim::{surface_calibration, surface_rig, surface_session, SurfaceKind, View};
 
 use omnisurf_calib::calibrate::LateralOptions;
-use omnisurf_frames::Frames;
+use omnisurf_frames::{Frames, ReadError};
 
 /// The names `lateral` accepts.
 pub const NAMES: &str =
@@ -80,11 +80,11 @@ impl Frames for Rendered {
     fn len(&self) -> usize {
         self.scenario.len() as usize
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        let i = u32::try_from(index).map_err(|_| format!("frame {index} does not exist"))?;
-        if i >= self.scenario.len() {
-            return Err(format!("frame {index} does not exist"));
-        }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
+        let i = u32::try_from(index)
+            .ok()
+            .filter(|&i| i < self.scenario.len())
+            .ok_or(ReadError::NoFrame { index })?;
         buf.resize(self.scenario.frame_len(), 0);
         self.scenario.render_frame(i, buf);
         Ok(FrameInfo {

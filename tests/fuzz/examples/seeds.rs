@@ -340,7 +340,7 @@ impl omnisurf_frames::Frames for Truncated {
         &mut self,
         index: usize,
         buf: &mut Vec<u16>,
-    ) -> std::result::Result<omnisurf_core::io::FrameInfo, String> {
+    ) -> std::result::Result<omnisurf_core::io::FrameInfo, omnisurf_frames::ReadError> {
         self.0.read(index, buf)
     }
 }

@@ -42,7 +42,7 @@ use crate::eval::{episodes, events_of, localisation, sensitivity, tracks};
 use crate::eval_surface::score_session;
 use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
 use omnisurf_calib::calibrate_surface::{calibrate_surface, SurfaceCalibrated, SurfaceOptions};
-use omnisurf_frames::Frames;
+use omnisurf_frames::{Frames, ReadError};
 use omnisurf_picture::depth_image;
 use omnisurf_runtime::scenarios::from_sim;
 
@@ -205,11 +205,11 @@ impl Frames for Rendered<'_> {
     fn len(&self) -> usize {
         self.scenario.len() as usize
     }
-    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, String> {
-        let i = u32::try_from(index).map_err(|_| format!("frame {index} does not exist"))?;
-        if i >= self.scenario.len() {
-            return Err(format!("frame {index} does not exist"));
-        }
+    fn read(&mut self, index: usize, buf: &mut Vec<u16>) -> Result<FrameInfo, ReadError> {
+        let i = u32::try_from(index)
+            .ok()
+            .filter(|&i| i < self.scenario.len())
+            .ok_or(ReadError::NoFrame { index })?;
         buf.resize(self.scenario.frame_len(), 0);
         self.scenario.render_frame_with(i, buf, &mut self.scratch);
         Ok(FrameInfo {
