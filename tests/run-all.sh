@@ -4,7 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-step() { printf '\n==> %s\n' "$*"; }
+# Each step says when it starts, minutes:seconds since the script did, so a
+# CI log shows where the time goes.
+step() { printf '\n==> [%02d:%02d] %s\n' $((SECONDS / 60)) $((SECONDS % 60)) "$*"; }
 
 step "toolchain: rustfmt, clippy, thumbv7em-none-eabihf, aarch64-unknown-linux-gnu"
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
@@ -30,6 +32,15 @@ if [ ${#browser_need[@]} -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${browser_need[@]}" >/dev/null
 fi
 
+step "system packages of the aarch64 sensor node: qemu-user-static (user-mode emulation), gcc-aarch64-linux-gnu and libc6-dev-arm64-cross (cross linker and C library, .cargo/config.toml)"
+cross_need=()
+for p in qemu-user-static gcc-aarch64-linux-gnu libc6-dev-arm64-cross; do dpkg -s "$p" >/dev/null 2>&1 || cross_need+=("$p"); done
+if [ ${#cross_need[@]} -gt 0 ]; then
+    [ "$(id -u)" = 0 ] || { echo "missing ${cross_need[*]}: apt-get install ${cross_need[*]}" >&2; exit 1; }
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${cross_need[@]}" >/dev/null
+fi
+
 step "format"
 cargo fmt --all -- --check
 
@@ -40,8 +51,9 @@ step "core builds for a microcontroller (no std, no alloc)"
 cargo build -p omnisurf-core --release --target thumbv7em-none-eabihf
 (cd boards/link-check && cargo build --release)
 
-step "the host program checks for the boards' aarch64 target"
-cargo check --release --target aarch64-unknown-linux-gnu -p omnisurf
+step "the program with Zenoh built for the boards' aarch64 target (profile cross-node), to run as a sensor node under qemu-user below"
+cargo build --profile cross-node --target aarch64-unknown-linux-gnu -p omnisurf --features zenoh
+export OMNISURF_AARCH64_BIN="${CARGO_TARGET_DIR:-$PWD/target}/aarch64-unknown-linux-gnu/cross-node/omnisurf"
 
 step "firmware: the core on Cortex-M4F and M7 under QEMU, events equal to the host's, budgets kept"
 bash boards/qemu-mps2/run-test.sh
@@ -49,7 +61,7 @@ bash boards/qemu-mps2/run-test.sh
 step "robot-controller outputs against real clients (python-can, cantools, pyserial, python-osc over socat; eclipse-zenoh on loopback)"
 bash tests/clients/run.sh
 
-step "remote sensors over Zenoh on loopback: two sensor-node processes and a fusing node give the one-process touches; a killed node is lost within 200 ms and back when restarted; nodes go on through a router killed and restarted (eclipse-zenoh)"
+step "remote sensors over Zenoh on loopback: two sensor-node processes, one of them the aarch64 build under qemu-user, and a fusing node give the one-process touches; a killed node is lost within 200 ms and back when restarted; nodes go on through a router killed and restarted (eclipse-zenoh)"
 cargo test --release -p omnisurf --features zenoh --test remote_fusion
 
 step "kernel tests in a QEMU VM with Debian's kernel: SocketCAN on vcan0, the uinput touchscreen read back from evdev"

@@ -1,7 +1,9 @@
 //! Remote sensors on loopback, real processes and real Zenoh sessions: two
 //! sensor nodes (`--publish zenoh:...`) replaying the two-sensor array's
 //! recordings and one fusing node (`--source zenoh:...` twice) give the
-//! touches one process gives from the same recordings; a sensor node
+//! touches one process gives from the same recordings, one of the sensor
+//! nodes being the aarch64 build (a Raspberry Pi's) run under qemu-user
+//! (`OMNISURF_AARCH64_BIN`, which tests/run-all.sh builds); a sensor node
 //! killed mid-touch is `lost`, its touches cancelled, within 200 ms, and
 //! `ok` again once restarted; a sensor node and a fusing node that reach
 //! each other through a router (eclipse-zenoh's, in Python) go on by
@@ -10,7 +12,7 @@
 #![cfg(feature = "zenoh")]
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
@@ -101,9 +103,49 @@ fn fusing_node(wall: &Path, port: u16) -> Child {
         .unwrap()
 }
 
-/// A sensor node replaying `rec` at its own pace, publishing to `port`.
-fn sensor_node(rec: &Path, calib: &Path, name: &str, port: u16) -> Child {
-    omnisurf()
+/// How to get the aarch64 build, said when it is missing.
+const AARCH64_HOW: &str = "build it as tests/run-all.sh does (apt-get install qemu-user-static \
+gcc-aarch64-linux-gnu libc6-dev-arm64-cross; rustup target add aarch64-unknown-linux-gnu; \
+cargo build --profile cross-node --target aarch64-unknown-linux-gnu -p omnisurf --features zenoh) \
+and set OMNISURF_AARCH64_BIN to CARGO_TARGET_DIR (target/ by default)/aarch64-unknown-linux-gnu/cross-node/omnisurf";
+
+/// The aarch64 build of the program (`OMNISURF_AARCH64_BIN`), run under
+/// qemu-user as on a Raspberry Pi, so the small computer's build is run,
+/// not only compiled. Missing, it fails the test saying how to build it: a
+/// skipped test would hide that the aarch64 node was never run.
+fn aarch64_omnisurf() -> Command {
+    let Some(bin) = std::env::var_os("OMNISURF_AARCH64_BIN") else {
+        panic!(
+            "OMNISURF_AARCH64_BIN is not set: one sensor node is the aarch64 build; {AARCH64_HOW}"
+        );
+    };
+    // Relative to the workspace, as the test runs in host/.
+    let bin = root().join(bin);
+    let mut head = [0; 20];
+    std::fs::File::open(&bin)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .unwrap_or_else(|e| panic!("OMNISURF_AARCH64_BIN {}: {e}; {AARCH64_HOW}", bin.display()));
+    // ELF, e_machine 183 (EM_AARCH64): not the host's build by mistake.
+    assert!(
+        head.starts_with(b"\x7fELF") && head[18..20] == [183, 0],
+        "OMNISURF_AARCH64_BIN {} is not an aarch64 program; {AARCH64_HOW}",
+        bin.display()
+    );
+    if let Err(e) = Command::new("qemu-aarch64-static")
+        .arg("--version")
+        .output()
+    {
+        panic!("qemu-aarch64-static: {e}; {AARCH64_HOW}");
+    }
+    let mut cmd = Command::new("qemu-aarch64-static");
+    cmd.arg("-L").arg("/usr/aarch64-linux-gnu").arg(bin);
+    cmd
+}
+
+/// A sensor node (`program`) replaying `rec` at its own pace, publishing
+/// to `port`.
+fn sensor_node(mut program: Command, rec: &Path, calib: &Path, name: &str, port: u16) -> Child {
+    program
         .arg("run")
         .arg("--source")
         .arg(format!("replay:{}", rec.display()))
@@ -135,6 +177,8 @@ fn count(events: &[Value], phase: &str) -> usize {
 
 #[test]
 fn two_sensor_nodes_and_a_fusing_node_give_the_touches_of_one_process() {
+    // First, so a missing aarch64 build fails at once.
+    let aarch64 = aarch64_omnisurf();
     let dir = tempfile::tempdir().unwrap();
     let (files, both, recs) = wall(dir.path(), 3);
     let one = dir.path().join("one.jsonl");
@@ -154,16 +198,33 @@ fn two_sensor_nodes_and_a_fusing_node_give_the_touches_of_one_process() {
 
     let port = free_port();
     let fusing = fusing_node(&both, port);
-    let left = sensor_node(&recs[0], &files[0], "left", port);
-    let right = sensor_node(&recs[1], &files[1], "right", port);
-    for node in [left, right] {
-        let out = node.wait_with_output().unwrap();
-        assert!(
-            out.status.success(),
-            "sensor node: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
+    let started = Instant::now();
+    let left = sensor_node(aarch64, &recs[0], &files[0], "left", port);
+    let right = sensor_node(omnisurf(), &recs[1], &files[1], "right", port);
+    // Each node waited for on its own thread, so each one's end is its own.
+    let waits = [("aarch64 (qemu-user)", left), ("x86-64", right)].map(|(what, node)| {
+        std::thread::spawn(move || {
+            let out = node.wait_with_output().unwrap();
+            (what, started.elapsed(), out)
+        })
+    });
+    let ends: Vec<_> = waits
+        .into_iter()
+        .map(|wait| {
+            let (what, took, out) = wait.join().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(out.status.success(), "{what} sensor node: {err}");
+            assert!(err.contains(" (0 dropped)"), "{what} sensor node: {err}");
+            eprintln!("{what} sensor node ended after {took:?}");
+            took
+        })
+        .collect();
+    // The emulated node kept the recording's pace: it ended about when the
+    // native one did (a replay behind its pace waits, it does not drop).
+    assert!(
+        ends[0] <= ends[1] + Duration::from_secs(2),
+        "the aarch64 node fell behind: {ends:?}"
+    );
     let out = fusing.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "fusing node: {stderr}");
@@ -207,8 +268,8 @@ fn a_sensor_node_killed_mid_touch_is_lost_within_200_ms_and_back_when_restarted(
         }
     });
     let mut nodes = vec![
-        sensor_node(&recs[0], &files[0], "left", port),
-        sensor_node(&recs[1], &files[1], "right", port),
+        sensor_node(omnisurf(), &recs[0], &files[0], "left", port),
+        sensor_node(omnisurf(), &recs[1], &files[1], "right", port),
     ];
     // The first touch's sensor node is killed while the touch is down.
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -240,7 +301,13 @@ fn a_sensor_node_killed_mid_touch_is_lost_within_200_ms_and_back_when_restarted(
     }
     // Restarted, the node's first message brings its sensor back.
     let name = ["left", "right"][sensor];
-    nodes.push(sensor_node(&recs[sensor], &files[sensor], name, port));
+    nodes.push(sensor_node(
+        omnisurf(),
+        &recs[sensor],
+        &files[sensor],
+        name,
+        port,
+    ));
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let (_, v) = lines.recv_timeout(deadline - Instant::now()).unwrap();
