@@ -90,8 +90,8 @@ impl<const P: usize, const B: usize, const Q: usize> SurfaceDetector<'_, P, B, Q
         });
         // The finger below the band's bottom: where the noise puts the band
         // high above the surface, a touching tip's top lies under it; the
-        // pixels between half the bottom and the bottom that touch the
-        // tip's own pixels are the rest of it.
+        // pixels between `GROW_SHARE` of the bottom and the bottom that
+        // touch the tip's own pixels are the rest of it.
         if grown.grow() {
             for_window(g, frame, centre, GROW_REACH_PX, |x, y, d, i| {
                 let Some(s) = self.map.depths.get(i) else {
