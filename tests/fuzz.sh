@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
-# Short fuzz runs of every target in tests/fuzz (issue 8): installs what it
-# needs on a fresh machine (nightly, cargo-fuzz), builds the targets once,
-# runs each for FUZZ_SECONDS (default 20) from its checked-in seeds, and
-# fails on any crash. Crashing inputs are left in tests/fuzz/artifacts/<target>/.
+# Short fuzz runs of every target in tests/fuzz/fuzz: installs what it needs
+# on a fresh machine (nightly, cargo-fuzz), builds the targets once, runs
+# each for FUZZ_SECONDS (default 20) from its checked-in seeds and saved
+# crashes (tests/fuzz/seeds/<target>, tests/fuzz/regressions/<target>: run
+# first, with AddressSanitizer and overflow checks), and fails on any crash.
+# Crashing inputs are left in tests/fuzz/fuzz/artifacts/<target>/.
 #
 # Usage: bash tests/fuzz.sh [target...]        (default: every target)
 #        FUZZ_SECONDS=600 bash tests/fuzz.sh pipeline   (a longer campaign)
 set -euo pipefail
-cd "$(dirname "$0")/fuzz"
+cd "$(dirname "$0")/fuzz/fuzz"
 
 seconds=${FUZZ_SECONDS:-20}
 step() { printf '\n==> %s\n' "$*"; }
@@ -24,14 +26,15 @@ for t in "${targets[@]}"; do
     step "fuzz $t for ${seconds}s"
     mkdir -p "corpus/$t"
     seeds=()
-    [ -d "seeds/$t" ] && seeds=("seeds/$t")
-    # The working corpus (corpus/, not checked in) grows; seeds/ only seeds.
+    for d in "../seeds/$t" "../regressions/$t"; do [ -d "$d" ] && seeds+=("$d"); done
+    # The working corpus (corpus/, not checked in) grows; the checked-in
+    # seeds and regressions are only read.
     # -rss_limit_mb: a target that allocates without bound is a finding too.
     if ! cargo +nightly fuzz run "$t" "corpus/$t" "${seeds[@]}" -- \
         -max_total_time="$seconds" -rss_limit_mb=2048 -print_final_stats=1 \
         2>"corpus/$t.log"; then
         tail -n 40 "corpus/$t.log"
-        echo "fuzz target $t failed: crashing input in tests/fuzz/artifacts/$t/" >&2
+        echo "fuzz target $t failed: crashing input in tests/fuzz/fuzz/artifacts/$t/" >&2
         exit 1
     fi
     grep -E '^(stat::number_of_executed_units|Done)' "corpus/$t.log" || true

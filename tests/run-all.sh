@@ -44,8 +44,13 @@ fi
 step "format"
 cargo fmt --all -- --check
 
-step "clippy (workspace, all targets, the program with Zenoh, warnings are errors)"
-cargo clippy --workspace --all-targets --release --features omnisurf/zenoh -- -D warnings
+# Every cargo step on the host builds with the same packages and features,
+# so one build serves them all (a different feature set rebuilds the
+# dependencies it changes: Zenoh alone is minutes).
+features="omnisurf/zenoh,omnisurf/openni2,omnisurf/v4l2,omnisurf/usb"
+
+step "clippy (workspace, all targets, the program with Zenoh and every live source, warnings are errors)"
+cargo clippy --workspace --all-targets --release --features "$features" -- -D warnings
 
 step "core builds for a microcontroller (no std, no alloc)"
 cargo build -p omnisurf-core --release --target thumbv7em-none-eabihf
@@ -58,30 +63,28 @@ export OMNISURF_AARCH64_BIN="${CARGO_TARGET_DIR:-$PWD/target}/aarch64-unknown-li
 step "firmware: the core on Cortex-M4F and M7 under QEMU, events equal to the host's, budgets kept"
 bash boards/qemu-mps2/run-test.sh
 
-step "robot-controller outputs against real clients (python-can, cantools, pyserial, python-osc over socat; eclipse-zenoh on loopback)"
-bash tests/clients/run.sh
-
-step "remote sensors over Zenoh on loopback: two sensor-node processes, one of them the aarch64 build under qemu-user, and a fusing node give the one-process touches; a killed node is lost within 200 ms and back when restarted; nodes go on through a router killed and restarted (eclipse-zenoh)"
-cargo test --release -p omnisurf --features zenoh --test remote_fusion
+step "the real clients the output tests talk to: socat, and a venv with python-can, cantools, pyserial, python-osc, eclipse-zenoh, zenoh-ros2-sdk"
+bash tests/clients/setup.sh
 
 step "kernel tests in a QEMU VM with Debian's kernel: SocketCAN on vcan0, the uinput touchscreen read back from evdev"
 bash tests/vm/kernel-tests.sh
 
-step "tests (unit, property, integration, end to end)"
-cargo test --workspace --release
-
-step "live sources in the host (features openni2, v4l2, usb): clippy, run on an OpenNI2 recording, devices"
-cargo clippy -p omnisurf --all-targets --release --features openni2,v4l2,usb -- -D warnings
-cargo test -p omnisurf --release --features openni2,v4l2,usb --test live_openni2
+# Among them: the serial, CAN, TUIO, Zenoh and ROS 2 outputs against the
+# real clients; remote sensors over Zenoh on loopback (two sensor-node
+# processes, one the aarch64 build under qemu-user, and a fusing node give
+# the one-process touches; a killed node is lost within 200 ms and back when
+# restarted; nodes go on through a router killed and restarted); the live
+# sources on an OpenNI2 recording; the fuzz targets' seeds and regressions.
+step "tests (unit, property, integration, end to end, real clients, remote sensors, live sources)"
+cargo test --workspace --release --features "$features"
 
 step "live sources in the kernel test rig: vivid Y16 through the v4l2 source; USB enumeration and hot-plug with QEMU's xHCI (about 1 min with the VM cached)"
 bash tests/vm/run.sh --module vivid --module xhci_pci \
     --bin omnisurf-v4l2:vm-v4l2-vivid --bin omnisurf-usb:vm-usb-hotplug \
     --qemu -device --qemu qemu-xhci,id=xhci --qemu -device --qemu usb-kbd,bus=xhci.0
 
-step "fuzzing: every fuzz target for a short fixed time, and the seeds and regressions replayed"
+step "fuzzing: every fuzz target for a short fixed time from its seeds and regressions"
 bash tests/fuzz.sh
-cargo test --release --manifest-path tests/fuzz/Cargo.toml
 
 step "demo runs"
 demo_dir=$(mktemp -d)

@@ -324,7 +324,7 @@ fn a_sensor_node_killed_mid_touch_is_lost_within_200_ms_and_back_when_restarted(
 }
 
 /// eclipse-zenoh's router (tests/clients/zenoh_router.py, the venv of
-/// tests/clients/run.sh) on `port`, killed when dropped; what it prints of
+/// tests/clients/setup.sh) on `port`, killed when dropped; what it prints of
 /// the samples below `key` comes on `samples`.
 struct Router {
     child: Child,

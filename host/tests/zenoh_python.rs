@@ -1,5 +1,5 @@
 //! The `zenoh:` sink against the real Python client (`eclipse-zenoh`,
-//! installed by tests/clients/run.sh): a Python peer listens on a free
+//! installed by tests/clients/setup.sh): a Python peer listens on a free
 //! loopback port, `omnisurf run` replays a simulated recording with
 //! `--sink zenoh:...,connect=...` and `--sink jsonl:FILE`, and every touch
 //! event must arrive in order, equal to the JSONL stream of the same run.

@@ -1,7 +1,7 @@
 //! Shared by the real-client tests of the adapters and of the program
 //! (included with `#[path]`): finding the clients, pty pairs made by socat, and client
 //! scripts that print `READY` and then one JSON document. A missing client
-//! is a test failure, never a skip: run `tests/clients/run.sh` to install.
+//! is a test failure, never a skip: run `tests/clients/setup.sh` to install.
 #![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::io::{BufRead, BufReader, Read};
@@ -28,7 +28,7 @@ pub fn python() -> PathBuf {
         .unwrap_or_else(|| root().join("tests/clients/.venv/bin/python"));
     assert!(
         p.exists(),
-        "client python {} is missing: run tests/clients/run.sh (it installs the clients' Python modules)",
+        "client python {} is missing: run tests/clients/setup.sh (it installs the clients' Python modules)",
         p.display()
     );
     p
@@ -59,7 +59,7 @@ impl PtyPair {
             .stdin(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
-            .unwrap_or_else(|e| panic!("socat is missing ({e}): run tests/clients/run.sh"));
+            .unwrap_or_else(|e| panic!("socat is missing ({e}): run tests/clients/setup.sh"));
         let t0 = Instant::now();
         while !(a.exists() && b.exists()) {
             assert!(t0.elapsed() < Duration::from_secs(5), "socat made no ptys");
@@ -117,7 +117,7 @@ impl Client {
         out.read_line(&mut line).unwrap();
         assert!(
             line.starts_with("READY"),
-            "{script} did not start (said {line:?}); are its modules installed? run tests/clients/run.sh"
+            "{script} did not start (said {line:?}); are its modules installed? run tests/clients/setup.sh"
         );
         let ready_args = line.trim_start_matches("READY").trim().to_owned();
         Self {

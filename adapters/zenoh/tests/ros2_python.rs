@@ -1,7 +1,7 @@
 //! The `ros2:` sink against a ROS 2 client that is not ours:
 //! tests/clients/ros2_sub.py, zenoh-ros2-sdk (rmw_zenoh's conventions, its
 //! own RIHS01 hashes from the .msg files) with rosbags' CDR decoder,
-//! installed by tests/clients/run.sh. A scripted run of touches, gestures
+//! installed by tests/clients/setup.sh. A scripted run of touches, gestures
 //! and heartbeats goes through the sink; every field the client decoded
 //! must equal what was sent, every sample must carry rmw_zenoh's
 //! attachment, and the node and its publishers must be in the ROS graph.

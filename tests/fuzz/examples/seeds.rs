@@ -1,9 +1,9 @@
 //! Writes the checked-in seed corpora (`seeds/<target>/`) from real runs:
 //! the simulator's wall rig calibrated as `omnisurf calibrate` does, its
-//! frames, its recording files. Run from `tests/fuzz`:
+//! frames, its recording files:
 //!
 //! ```text
-//! cargo +nightly run --release --example seeds
+//! cargo run --release -p omnisurf-fuzz --example seeds
 //! ```
 //!
 //! Seeds are kept small (a few kB to a few tens of kB each).
@@ -12,13 +12,13 @@ use std::fs;
 use std::path::Path;
 
 use omnisurf_calib::calib_file::{CalibrationFile, PlaneSection, SensorCalibration};
+use omnisurf_camera::CameraInfo;
 use omnisurf_core::calib::LateralCalibration;
 use omnisurf_core::camera::Intrinsics;
 use omnisurf_core::geometry::{Homography, Polygon, RigidTransform};
 use omnisurf_core::nalgebra::{Matrix3, Vector2, Vector3};
 use omnisurf_core::zone::ZoneSpec;
 use omnisurf_fuzz::{flag, level, mode, FrameHead, Header, Writer};
-use omnisurf_camera::CameraInfo;
 use omnisurf_replay::{write_camera, write_png16, write_targets};
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
@@ -291,7 +291,7 @@ fn main() -> Result<()> {
     let mut sim = omnisurf_runtime::scenarios::lateral("fig4", 1, 0.0)?;
     let out = tmp.join("rec");
     sim.frames = Box::new(Truncated(sim.frames, 4));
-    omnisurf_runtime::scenarios::write(&mut sim, &out)?;
+    omnisurf_runtime::scenarios::write(&sim, &out)?;
     let csv = fs::read_to_string(out.join("frames.csv"))?;
     put(
         &rec,

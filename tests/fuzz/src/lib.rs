@@ -404,6 +404,7 @@ impl FrameHead {
 }
 
 /// Checks every event; a broken invariant is the fuzz finding (a panic).
+#[allow(clippy::panic)]
 fn check_all(check: &mut Invariants, events: &[TouchEvent]) {
     for e in events {
         if let Err(e) = check.event(e) {

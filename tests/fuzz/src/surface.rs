@@ -43,7 +43,7 @@ pub fn surface_case(data: &[u8]) {
     let knots = |r: &mut Reader<'_>, d: usize, n: usize| -> std::vec::Vec<f32> {
         let len = (n + d + 1).min(40);
         let inner = n.saturating_sub(d).max(1);
-        let perturb = r.u8() % 4 == 0;
+        let perturb = r.u8().is_multiple_of(4);
         (0..len)
             .map(|i| {
                 let base = (i.saturating_sub(d) as f32 / inner as f32).clamp(0.0, 1.0);

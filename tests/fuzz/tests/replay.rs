@@ -1,8 +1,9 @@
 //! Replays the checked-in seeds and every saved crash (`regressions/`)
-//! through the `pipeline` case without libFuzzer, on stable:
-//! `cargo test --manifest-path tests/fuzz/Cargo.toml`. A crash found by
-//! fuzzing is saved as `regressions/<target>/<name>` and stays here as a
-//! regression test once fixed.
+//! through the `pipeline` case without libFuzzer, on stable, in the
+//! workspace's tests. A crash found by fuzzing is saved as
+//! `regressions/<target>/<name>` and stays here as a regression test once
+//! fixed; `tests/fuzz.sh` also runs it under the fuzz build, where overflow
+//! checks and AddressSanitizer are on.
 
 use std::path::Path;
 
