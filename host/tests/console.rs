@@ -806,6 +806,9 @@ fn assert_surface_grid(calib: &Path, work: &Path, how: &str) {
     );
     let offline_rms = touches_rms(&offline, &source, &targets, work);
     let gap = homography_gap(calib, &offline, &targets);
+    let truth = h_from_truth(calib, &rig, &targets);
+    let offline_truth = h_from_truth(&offline, &rig, &targets);
+    eprintln!("H from the truth over the grid: {truth:.3} px RMS (offline {offline_truth:.3} px)");
     eprintln!(
         "guided surface calibration, curved ({how}): {gap:.3} px RMS from the offline \
          calibration over the grid; touches on the grid {rms:.3} px RMS from the truth (the \
@@ -815,6 +818,32 @@ fn assert_surface_grid(calib: &Path, work: &Path, how: &str) {
         gap <= 1.0,
         "{gap:.3} px RMS from the offline calibration over the grid"
     );
+}
+
+/// How far from the simulator's truth a surface calibration maps the
+/// surface under each target, RMS display px: the true surface point of
+/// each display point (the rig's display mapping and relief), seen by the
+/// camera, through the calibration's surface frame and H. The surface
+/// frame's xy stands for the fitted surface's nearest point (the point
+/// lies on the surface, within the fit's error of the fitted one).
+fn h_from_truth(calib: &Path, rig: &omnisurf_sim::Rig, targets: &[omnisurf_replay::Target]) -> f64 {
+    use nalgebra::{Matrix3, Vector3};
+    let file = omnisurf_calib::calib_file::CalibrationFile::load(calib).unwrap();
+    let s = file.sensor.into_iter().next().unwrap();
+    let h = Matrix3::from_fn(|r, c| f64::from(s.homography.matrix[r][c]));
+    let r = Matrix3::from_fn(|i, j| f64::from(s.to_surface.rotation[i][j]));
+    let t = Vector3::from_fn(|i, _| f64::from(s.to_surface.translation[i]));
+    let mut sum = 0.0;
+    for target in targets {
+        let (x, y) = rig.display.from_uv(target.u, target.v);
+        let world = nalgebra::Vector3::new(x, y, rig.relief.height(x, y));
+        let camera = rig.pose.world_to_camera(&world).cast::<f64>();
+        let on = r * camera + t;
+        let q = h * Vector3::new(on.x, on.y, 1.0);
+        sum +=
+            (q.x / q.z - f64::from(target.u)).powi(2) + (q.y / q.z - f64::from(target.v)).powi(2);
+    }
+    (sum / targets.len() as f64).sqrt()
 }
 
 /// How far apart two surface calibrations put the `targets`' display
