@@ -8,7 +8,7 @@
 mod live;
 mod stream;
 
-pub use live::{LiveSource, LiveStream};
+pub use live::{LiveSource, LiveStream, ReopenError};
 pub use stream::{Fault, FaultError, Faulty, FrameStream, Next, Paced, Sequential};
 
 use omnisurf_camera::CameraInfo;

@@ -14,7 +14,38 @@ pub trait LiveSource: DepthSource + Send {
     /// Frames in a recording; `None` for a device.
     fn length(&self) -> Option<usize>;
     /// Opens the device again after it was lost.
-    fn reopen(&mut self) -> Result<(), String>;
+    fn reopen(&mut self) -> Result<(), ReopenError>;
+}
+
+/// Why a lost [`LiveSource`] could not be opened again.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ReopenError {
+    /// The device's driver refused (its own error, which says why).
+    Device(Box<dyn std::error::Error + Send + Sync>),
+}
+
+impl ReopenError {
+    /// The driver's own error.
+    pub fn device(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        Self::Device(Box::new(e))
+    }
+}
+
+impl std::fmt::Display for ReopenError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Device(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for ReopenError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Device(e) => Some(e.as_ref()),
+        }
+    }
 }
 
 /// A [`LiveSource`] read in order as a [`FrameStream`].
@@ -121,10 +152,10 @@ mod tests {
         fn length(&self) -> Option<usize> {
             None
         }
-        fn reopen(&mut self) -> Result<(), String> {
+        fn reopen(&mut self) -> Result<(), ReopenError> {
             if self.refusals > 0 {
                 self.refusals -= 1;
-                return Err("not back".into());
+                return Err(ReopenError::Device("not back".into()));
             }
             Ok(())
         }

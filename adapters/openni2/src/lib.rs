@@ -44,7 +44,7 @@ impl omnisurf_frames::LiveSource for OpenNi2Source {
     fn length(&self) -> Option<usize> {
         self.len().map(|n| n as usize)
     }
-    fn reopen(&mut self) -> Result<(), String> {
-        OpenNi2Source::reopen(self).map_err(|e| e.to_string())
+    fn reopen(&mut self) -> Result<(), omnisurf_frames::ReopenError> {
+        OpenNi2Source::reopen(self).map_err(omnisurf_frames::ReopenError::device)
     }
 }

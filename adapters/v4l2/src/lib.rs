@@ -28,7 +28,7 @@ impl omnisurf_frames::LiveSource for V4l2Source {
     fn length(&self) -> Option<usize> {
         None
     }
-    fn reopen(&mut self) -> Result<(), String> {
-        V4l2Source::reopen(self).map_err(|e| e.to_string())
+    fn reopen(&mut self) -> Result<(), omnisurf_frames::ReopenError> {
+        V4l2Source::reopen(self).map_err(omnisurf_frames::ReopenError::device)
     }
 }
