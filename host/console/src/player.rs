@@ -243,6 +243,7 @@ pub fn play<S: FrameStream>(stream: S, sensors: Option<&mut Sensors<'_>>, shared
                 },
             )
             .map(|_| ())
+            .map_err(|e| e.to_string())
         }
         None => {
             let mut buf = Vec::new();

@@ -134,7 +134,8 @@ pub fn bench(
         &mut out,
         RunOptions::default(),
         |_, _, _| {},
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     let end_to_end_fps = summary.frames as f64 / start.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
 

@@ -97,7 +97,8 @@ pub fn demo(out: &Path) -> Result<(), String> {
                 ));
             }
         },
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     for e in all
         .iter()
         .filter(|e| e.phase != omnisurf_core::event::Phase::Move)

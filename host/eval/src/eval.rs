@@ -175,7 +175,8 @@ pub(crate) fn events_of(
         &mut Outputs::default(),
         RunOptions::default(),
         |_, _, events| all.extend_from_slice(events),
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(all)
 }
 

@@ -126,7 +126,8 @@ pub fn fused_events(
         &mut Outputs::default(),
         RunOptions::default(),
         |_, _, events| all.extend_from_slice(events),
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok((all, summary.merged))
 }
 

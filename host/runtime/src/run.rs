@@ -102,22 +102,8 @@ impl Source {
 /// Runs every source through `sensors` (source k is the sensors' k-th) until
 /// every source has ended, writing events to `out` and handing each step's
 /// events to `on_step`. At the end, touches still down are cancelled and a
-/// last heartbeat per sensor says so.
-///
-/// The error is [`try_run`]'s, as text: for the callers that still carry
-/// messages as `String` (the console's player, the evaluations).
+/// last heartbeat per sensor says so. The error is what stopped it early.
 pub fn run(
-    sources: Vec<Box<dyn FrameStream + '_>>,
-    sensors: &mut Sensors<'_>,
-    out: &mut Outputs,
-    options: RunOptions,
-    on_step: impl FnMut(&Sensors<'_>, FrameInfo, &[TouchEvent]),
-) -> Result<RunSummary, String> {
-    try_run(sources, sensors, out, options, on_step).map_err(|e| e.to_string())
-}
-
-/// [`run`], with the error that stopped it.
-pub fn try_run(
     sources: Vec<Box<dyn FrameStream + '_>>,
     sensors: &mut Sensors<'_>,
     out: &mut Outputs,

@@ -221,7 +221,8 @@ pub fn run(args: Args) -> Result<(), String> {
             }
             last = Some(info);
         },
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     if let Some(bar) = outputs.progress.take() {
         bar.finish_and_clear();
     }

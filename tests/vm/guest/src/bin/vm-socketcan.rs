@@ -120,7 +120,8 @@ fn test() -> Result<String, String> {
         &mut outputs,
         RunOptions::default(),
         |_, _, _| {},
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     for (name, st) in outputs.sinks.close(Duration::from_secs(5)) {
         if st.dropped() != 0 || st.pushed == 0 {
             return Err(format!("sink {name}: {st:?}"));
