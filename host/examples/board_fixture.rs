@@ -91,7 +91,7 @@ fn write_all(board: &Path) -> Result<(), String> {
     }
     let rows = last - first + 1;
 
-    let mut scenario = scenarios::lateral(SCENARIO, SEED, 0.0)?;
+    let mut scenario = scenarios::lateral(SCENARIO, SEED, 0.0).map_err(|e| e.to_string())?;
     let camera = scenario.frames.camera().clone();
     if (camera.intrinsics.width, camera.intrinsics.height) != (width, height) {
         return Err("the scenario's camera differs from the calibration's".into());

@@ -109,7 +109,8 @@ fn fault() -> impl Strategy<Value = Fault> {
 /// Runs `frames` frames of a scenario through a fresh copy of the
 /// calibrated pipeline with `faults`, checking every event and the JSONL.
 fn run_case(name: &str, seed: u64, faults: &[(usize, Fault)]) -> Result<(), String> {
-    let mut scenario = omnisurf_runtime::scenarios::lateral(name, seed, 6.0)?;
+    let mut scenario =
+        omnisurf_runtime::scenarios::lateral(name, seed, 6.0).map_err(|e| e.to_string())?;
     let mut pipeline = Box::new(calibrated().clone());
     let mut check = Invariants::new(pipeline.detector().calibration().workspace.vertices());
     let camera = scenario.frames.camera().clone();

@@ -118,7 +118,8 @@ impl Opened {
             }
             SourceSpec::Sim(name) => sim_scenario(name, seed)?.frames,
             SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
-                return Ok(Self::Live(omnisurf_runtime::live::open(spec)?))
+                let live = omnisurf_runtime::live::open(spec).map_err(|e| e.to_string())?;
+                return Ok(Self::Live(live));
             }
         };
         Ok(Self::Recorded(Sequential::new(frames)))
@@ -233,11 +234,13 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
     };
     let mut sensors = match &loaded {
         None => None,
-        Some(Loaded::Lateral(id, c)) => Some(Sensors::single(c.clone(), *id)?),
-        Some(Loaded::Surface(id, c, maps)) => Some(Sensors::single(
-            Calibration::Surface(c.clone(), maps.map()),
-            *id,
-        )?),
+        Some(Loaded::Lateral(id, c)) => {
+            Some(Sensors::single(c.clone(), *id).map_err(|e| e.to_string())?)
+        }
+        Some(Loaded::Surface(id, c, maps)) => Some(
+            Sensors::single(Calibration::Surface(c.clone(), maps.map()), *id)
+                .map_err(|e| e.to_string())?,
+        ),
     };
     let token = match security::open_without_token(options.listen.ip()) {
         true => None,

@@ -122,7 +122,8 @@ pub fn bench(
     }
     writer.finish().map_err(|e| e.to_string())?;
     let recording = Recording::open(&dir).map_err(|e| e.to_string())?;
-    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
+    let mut sensors =
+        Sensors::single(pipeline.detector().calibration().clone(), 0).map_err(|e| e.to_string())?;
     let mut out = Outputs {
         jsonl: Some(JsonlWriter::new(Box::new(std::io::sink()))),
         ..Outputs::default()
@@ -153,7 +154,8 @@ pub fn bench(
 /// times three fingers moving on it.
 pub fn command(batches: usize) -> Result<(), String> {
     let (pipeline, _) = crate::eval::calibrated("wall", 1)?;
-    let mut scene = omnisurf_runtime::scenarios::lateral("multi3", 2, 0.0)?;
+    let mut scene =
+        omnisurf_runtime::scenarios::lateral("multi3", 2, 0.0).map_err(|e| e.to_string())?;
     // The frames where all three fingers touch, up to 120 of them.
     let mut frames = Vec::new();
     let mut buf = Vec::new();

@@ -146,9 +146,13 @@ pub fn zenoh_latency(
 
     let to = format!("connect=tcp/127.0.0.1:{port},wait=5000");
     let mut touches = ZenohOutputs::default();
-    touches.add(&format!("{key},{to}"))?;
-    let mut publisher = SensorPublisher::open(&format!("{key}/sensor/bench,{to}"), 0)?;
-    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
+    touches
+        .add(&format!("{key},{to}"))
+        .map_err(|e| e.to_string())?;
+    let mut publisher =
+        SensorPublisher::open(&format!("{key}/sensor/bench,{to}"), 0).map_err(|e| e.to_string())?;
+    let mut sensors =
+        Sensors::single(pipeline.detector().calibration().clone(), 0).map_err(|e| e.to_string())?;
     // Both links connected before the first frame, so the sessions'
     // opening is not timed.
     let deadline = Instant::now() + Duration::from_secs(10);

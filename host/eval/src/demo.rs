@@ -27,11 +27,11 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let seed = 7;
 
     println!("1. simulating a calibration session (wall rig, fingertip traced, 9 targets touched)");
-    let session = scenarios::lateral("calibration-wall", seed, 0.0)?;
+    let session = scenarios::lateral("calibration-wall", seed, 0.0).map_err(|e| e.to_string())?;
     let options = session.calibration_options();
     let calib_dir = out.join("calibration");
     let _ = std::fs::remove_dir_all(&calib_dir);
-    scenarios::write(&session, &calib_dir)?;
+    scenarios::write(&session, &calib_dir).map_err(|e| e.to_string())?;
 
     println!("2. calibrating from {}", calib_dir.display());
     let mut recording = Recording::open(&calib_dir).map_err(|e| e.to_string())?;
@@ -51,14 +51,14 @@ pub fn demo(out: &Path) -> Result<(), String> {
     let calib = loaded.sensor[0].to_core()?;
 
     println!("3. simulating a session of one to three fingers touching, moving and lifting");
-    let scene = scenarios::lateral("demo", seed + 1, 0.0)?;
+    let scene = scenarios::lateral("demo", seed + 1, 0.0).map_err(|e| e.to_string())?;
     let demo_dir = out.join("demo");
     let _ = std::fs::remove_dir_all(&demo_dir);
-    scenarios::write(&scene, &demo_dir)?;
+    scenarios::write(&scene, &demo_dir).map_err(|e| e.to_string())?;
 
     println!("4. running it; events (also in events.jsonl):");
     let mut recording = Recording::open(&demo_dir).map_err(|e| e.to_string())?;
-    let mut sensors = Sensors::single(calib, 0)?;
+    let mut sensors = Sensors::single(calib, 0).map_err(|e| e.to_string())?;
     let events_path = out.join("events.jsonl");
     let file = std::fs::File::create(&events_path)
         .map_err(|e| format!("{}: {e}", events_path.display()))?;

@@ -167,7 +167,8 @@ pub(crate) fn events_of(
     scenario: &mut Scenario,
     pipeline: &Pipeline,
 ) -> Result<Vec<TouchEvent>, String> {
-    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
+    let mut sensors =
+        Sensors::single(pipeline.detector().calibration().clone(), 0).map_err(|e| e.to_string())?;
     let mut all = Vec::new();
     run(
         vec![Box::new(Sequential::new(scenario.frames.as_mut()))],
@@ -182,7 +183,8 @@ pub(crate) fn events_of(
 
 /// Calibrates a rig from its simulated calibration session.
 pub fn calibrated(rig: &str, seed: u64) -> Result<(Pipeline, LateralReport), String> {
-    let mut session = scenarios::lateral(&format!("calibration-{rig}"), seed, 0.0)?;
+    let mut session =
+        scenarios::lateral(&format!("calibration-{rig}"), seed, 0.0).map_err(|e| e.to_string())?;
     let options = session.calibration_options();
     let (calib, _, report) = calibrate_lateral(session.frames.as_mut(), &session.targets, &options)
         .map_err(|e| e.to_string())?;
@@ -489,21 +491,22 @@ pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, 
     let (bench, bench_report) = calibrated("bench", seed)?;
     let session = seed.wrapping_add(1000);
 
-    let mut grid = scenarios::lateral("grid", session, 0.0)?;
+    let mut grid = scenarios::lateral("grid", session, 0.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut grid, &wall)?;
     let localisation = localisation(&mut grid, &events, pictures)?;
 
-    let mut sens = scenarios::lateral("sensitivity", session, 0.0)?;
+    let mut sens = scenarios::lateral("sensitivity", session, 0.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut sens, &bench)?;
     let sensitivity = sensitivity(&sens, &events);
 
     let match_px = |s: &Scenario| 40.0 / s.display.mm_per_px;
-    let mut ep = scenarios::lateral("episodes", session, minutes * 60.0)?;
+    let mut ep =
+        scenarios::lateral("episodes", session, minutes * 60.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut ep, &wall)?;
     let episodes_figures = episodes(&ep, &events, match_px(&ep));
     tracks_picture(&ep, &events).save(&pictures.join("eval-episodes.png"))?;
 
-    let mut hv = scenarios::lateral("hover", session, minutes * 60.0)?;
+    let mut hv = scenarios::lateral("hover", session, minutes * 60.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut hv, &wall)?;
     let false_touches = tracks(&events).len();
     let hover_minutes = hv.truth.len() as f64 / 30.0 / 60.0;
@@ -513,11 +516,11 @@ pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, 
         per_minute: false_touches as f64 / hover_minutes.max(1e-9),
     };
 
-    let mut m2 = scenarios::lateral("multi2", session, 20.0)?;
+    let mut m2 = scenarios::lateral("multi2", session, 20.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut m2, &wall)?;
     let two_fingers = episodes(&m2, &events, match_px(&m2) * 0.6);
     tracks_picture(&m2, &events).save(&pictures.join("eval-multi2.png"))?;
-    let mut m3 = scenarios::lateral("multi3", session, 20.0)?;
+    let mut m3 = scenarios::lateral("multi3", session, 20.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut m3, &wall)?;
     let three_fingers = episodes(&m3, &events, match_px(&m3) * 0.6);
     tracks_picture(&m3, &events).save(&pictures.join("eval-multi3.png"))?;

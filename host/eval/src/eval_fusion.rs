@@ -98,7 +98,7 @@ pub fn calibrated(
         figures.push(CalibrationFigures::from(&report));
     }
     Ok((
-        Sensors::new(calibrations, FusionConfig::default())?,
+        Sensors::new(calibrations, FusionConfig::default()).map_err(|e| e.to_string())?,
         figures,
     ))
 }

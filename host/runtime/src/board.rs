@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::spec::{self, SinkSpec, SourceSpec};
+use crate::spec::{self, SinkSpec, SourceSpec, SpecError};
 
 /// A board profile.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -55,6 +55,63 @@ fn default_display() -> String {
     "1024x768".into()
 }
 
+/// A board profile that cannot be used; displays as `<path>: <why>`.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum BoardError {
+    /// The file cannot be read.
+    Read {
+        /// The profile.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// The file is not a profile (TOML syntax, a field missing or unknown);
+    /// the parser's message on one line.
+    Parse {
+        /// The profile.
+        path: PathBuf,
+        /// Why.
+        error: toml::de::Error,
+    },
+    /// A field does not parse; displays as ``<path>: field `<field>`: <why>``.
+    Field {
+        /// The profile.
+        path: PathBuf,
+        /// The field: `source`, `sinks` or `display`.
+        field: &'static str,
+        /// Why.
+        error: SpecError,
+    },
+}
+
+impl std::fmt::Display for BoardError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Read { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Parse { path, error } => write!(
+                f,
+                "{}: {}",
+                path.display(),
+                error.to_string().trim_end().replace('\n', " ")
+            ),
+            Self::Field { path, field, error } => {
+                write!(f, "{}: field `{field}`: {error}", path.display())
+            }
+        }
+    }
+}
+
+impl std::error::Error for BoardError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Read { error, .. } => Some(error),
+            Self::Parse { error, .. } => Some(error),
+            Self::Field { error, .. } => Some(error),
+        }
+    }
+}
+
 /// A profile, checked: every source and sink parses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Checked {
@@ -72,22 +129,29 @@ pub struct Checked {
 
 impl Board {
     /// Reads and checks a profile; the error names the file and the field.
-    pub fn load(path: &Path) -> Result<Checked, String> {
-        let err = |m: String| format!("{}: {m}", path.display());
-        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-        let board: Board =
-            toml::from_str(&text).map_err(|e| err(e.to_string().trim_end().replace('\n', " ")))?;
-        let source = board
-            .source
-            .parse()
-            .map_err(|e| err(format!("field `source`: {e}")))?;
+    pub fn load(path: &Path) -> Result<Checked, BoardError> {
+        let text = std::fs::read_to_string(path).map_err(|error| BoardError::Read {
+            path: path.into(),
+            error,
+        })?;
+        let board: Board = toml::from_str(&text).map_err(|error| BoardError::Parse {
+            path: path.into(),
+            error,
+        })?;
+        let field = |field: &'static str| {
+            move |error: SpecError| BoardError::Field {
+                path: path.into(),
+                field,
+                error,
+            }
+        };
+        let source = board.source.parse().map_err(field("source"))?;
         let sinks = board
             .sinks
             .iter()
-            .map(|s| s.parse().map_err(|e| err(format!("field `sinks`: {e}"))))
+            .map(|s| s.parse().map_err(field("sinks")))
             .collect::<Result<_, _>>()?;
-        let display =
-            spec::size(&board.display).map_err(|e| err(format!("field `display`: {e}")))?;
+        let display = spec::size(&board.display).map_err(field("display"))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let calib = if board.calib.is_absolute() {
             board.calib.clone()
@@ -135,7 +199,7 @@ mod tests {
             dir.path().join("calib.toml")
         );
         std::fs::write(&path, good.replace("jsonl:-", "mqtt:x")).unwrap();
-        let e = Board::load(&path).unwrap_err();
+        let e = Board::load(&path).unwrap_err().to_string();
         assert!(
             e.contains("field `sinks`") && e.contains("unknown sink"),
             "{e}"
@@ -143,6 +207,7 @@ mod tests {
         std::fs::write(&path, good.replace("name = \"x\"\n", "")).unwrap();
         assert!(Board::load(&path)
             .unwrap_err()
+            .to_string()
             .contains("missing field `name`"));
     }
 }

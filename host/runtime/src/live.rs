@@ -8,14 +8,70 @@ use omnisurf_frames::LiveStream;
 
 use crate::spec::SourceSpec;
 
+/// A live source that cannot be opened.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum LiveError {
+    /// The OpenNI2 device or recording could not be opened.
+    #[cfg(feature = "openni2")]
+    OpenNi2(omnisurf_openni2::OpenNi2Error),
+    /// A `v4l2:` source's options do not parse, or its camera file cannot
+    /// be read (the message names the option or the file).
+    #[cfg(feature = "v4l2")]
+    V4l2Options(String),
+    /// The V4L2 camera could not be opened.
+    #[cfg(feature = "v4l2")]
+    V4l2(omnisurf_v4l2::V4l2Error),
+    /// This build has no sources of this kind; says which feature adds them.
+    NotBuilt {
+        /// The cargo feature (`openni2`, `v4l2`).
+        feature: &'static str,
+        /// The kind of source, in words.
+        what: &'static str,
+    },
+    /// The spec is not of a live source.
+    NotLive(SourceSpec),
+}
+
+impl std::fmt::Display for LiveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            #[cfg(feature = "openni2")]
+            Self::OpenNi2(e) => write!(f, "{e}"),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2Options(e) => f.write_str(e),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(e) => write!(f, "{e}"),
+            Self::NotBuilt { feature, what } => write!(
+                f,
+                "this omnisurf was built without {what} sources: rebuild with \
+                 `cargo build --release -p omnisurf --features {feature}` (see README, Live sources)"
+            ),
+            Self::NotLive(spec) => write!(f, "{spec:?} is not a live source"),
+        }
+    }
+}
+
+impl std::error::Error for LiveError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            #[cfg(feature = "openni2")]
+            Self::OpenNi2(e) => Some(e),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
 /// Opens a `v4l2:` or `openni2:` source, or says which feature it needs.
-pub fn open(spec: &SourceSpec) -> Result<LiveStream, String> {
+pub fn open(spec: &SourceSpec) -> Result<LiveStream, LiveError> {
     match spec {
         #[cfg(feature = "openni2")]
         SourceSpec::OpenNi2(uri) => {
             let source =
                 omnisurf_openni2::OpenNi2Source::open(uri, omnisurf_openni2::OpenOptions::new())
-                    .map_err(|e| e.to_string())?;
+                    .map_err(LiveError::OpenNi2)?;
             if source.intrinsics_from() == omnisurf_openni2::IntrinsicsFrom::NominalFov {
                 eprintln!(
                     "omnisurf: openni2:{uri} reports no field of view; assuming 58 x 45 degrees"
@@ -30,8 +86,9 @@ pub fn open(spec: &SourceSpec) -> Result<LiveStream, String> {
             let spec = spec.display().to_string();
             let options = omnisurf_v4l2::V4l2Options::from_spec(&spec, |path| {
                 omnisurf_replay::read_camera(path).map_err(|e| e.to_string())
-            })?;
-            let source = omnisurf_v4l2::V4l2Source::open(options).map_err(|e| e.to_string())?;
+            })
+            .map_err(LiveError::V4l2Options)?;
+            let source = omnisurf_v4l2::V4l2Source::open(options).map_err(LiveError::V4l2)?;
             if source.intrinsics_from() == omnisurf_v4l2::IntrinsicsFrom::NominalFov {
                 let (h, v) = omnisurf_v4l2::NOMINAL_FOV_DEG;
                 eprintln!(
@@ -42,16 +99,13 @@ pub fn open(spec: &SourceSpec) -> Result<LiveStream, String> {
         }
         #[cfg(not(feature = "v4l2"))]
         SourceSpec::V4l2(_) => Err(not_built("v4l2", "V4L2")),
-        other => Err(format!("{other:?} is not a live source")),
+        other => Err(LiveError::NotLive(other.clone())),
     }
 }
 
 #[cfg_attr(all(feature = "openni2", feature = "v4l2"), allow(dead_code))]
-fn not_built(feature: &str, what: &str) -> String {
-    format!(
-        "this omnisurf was built without {what} sources: rebuild with \
-         `cargo build --release -p omnisurf --features {feature}` (see README, Live sources)"
-    )
+fn not_built(feature: &'static str, what: &'static str) -> LiveError {
+    LiveError::NotBuilt { feature, what }
 }
 
 /// `omnisurf devices`: the live sources this build can see, and how to

@@ -3,6 +3,7 @@
 //! specs.
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use omnisurf_core::config::MAX_EVENTS;
 use omnisurf_core::event::TouchEvent;
@@ -182,59 +183,151 @@ impl Outputs {
     }
 }
 
+/// A sink that cannot be opened; the error names the sink.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum OutputsError {
+    /// A second `jsonl` sink (there is one JSONL stream).
+    SecondJsonl(Option<PathBuf>),
+    /// A `jsonl:FILE` that cannot be created; displays as `<path>: <why>`.
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A sink's settings do not parse (the adapter's message, which names
+    /// the setting).
+    Settings(String),
+    /// A sink could not start; displays as `<sink>: <why>`.
+    Start {
+        /// The sink as given, `serial:...`, `tuio:...` or `uinput:...`.
+        sink: String,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A `can:` sink's settings do not parse, or it could not start.
+    Can(omnisurf_can::CanSpecError),
+    /// A `zenoh:` sink's settings do not parse, or it could not start.
+    #[cfg(feature = "zenoh")]
+    Zenoh(crate::zenoh_out::ZenohSinkError),
+    /// A `ros2:` sink's settings do not parse.
+    #[cfg(feature = "zenoh")]
+    Ros2Spec(omnisurf_zenoh::Error),
+    /// A `ros2:` sink could not start; displays as `ros2:<rest>: <why>`.
+    #[cfg(feature = "zenoh")]
+    Ros2 {
+        /// What follows `ros2:`.
+        rest: String,
+        /// Why.
+        error: omnisurf_zenoh::Error,
+    },
+    /// A `zenoh:` or `ros2:` sink in a build without Zenoh.
+    NoZenoh {
+        /// `zenoh` or `ros2`.
+        scheme: &'static str,
+        /// What follows the scheme.
+        rest: String,
+    },
+}
+
+impl std::fmt::Display for OutputsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::SecondJsonl(path) => {
+                write!(f, "only one jsonl sink is allowed (a second one: {path:?})")
+            }
+            Self::Create { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Settings(e) => f.write_str(e),
+            Self::Start { sink, error } => write!(f, "{sink}: {error}"),
+            Self::Can(e) => write!(f, "{e}"),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(e) => write!(f, "{e}"),
+            #[cfg(feature = "zenoh")]
+            Self::Ros2Spec(e) => write!(f, "{e}"),
+            #[cfg(feature = "zenoh")]
+            Self::Ros2 { rest, error } => write!(f, "ros2:{rest}: {error}"),
+            Self::NoZenoh { scheme, rest } => write!(
+                f,
+                "{scheme}:{rest}: this build has no Zenoh (build with --features zenoh)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for OutputsError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Create { error, .. } | Self::Start { error, .. } => Some(error),
+            Self::Can(e) => Some(e),
+            #[cfg(feature = "zenoh")]
+            Self::Zenoh(e) => Some(e),
+            #[cfg(feature = "zenoh")]
+            Self::Ros2Spec(e) | Self::Ros2 { error: e, .. } => Some(e),
+            Self::SecondJsonl(_) | Self::Settings(_) | Self::NoZenoh { .. } => None,
+        }
+    }
+}
+
 impl Outputs {
     /// Opens every sink named by `specs`; TUIO positions and the uinput screen
     /// take the display's size.
-    pub fn open(specs: &[SinkSpec], (width, height): (u32, u32)) -> Result<Self, String> {
+    pub fn open(specs: &[SinkSpec], (width, height): (u32, u32)) -> Result<Self, OutputsError> {
         let mut out = Self::default();
+        let start = |sink: String| move |error: std::io::Error| OutputsError::Start { sink, error };
         for spec in specs {
             match spec {
                 SinkSpec::Jsonl(path) if out.jsonl.is_some() => {
-                    return Err(format!(
-                        "only one jsonl sink is allowed (a second one: {path:?})"
-                    ))
+                    return Err(OutputsError::SecondJsonl(path.clone()))
                 }
                 SinkSpec::Jsonl(None) => {
                     out.jsonl = Some(JsonlWriter::new(Box::new(std::io::stdout())))
                 }
                 SinkSpec::Jsonl(Some(path)) => {
-                    let file = std::fs::File::create(path)
-                        .map_err(|e| format!("{}: {e}", path.display()))?;
+                    let file =
+                        std::fs::File::create(path).map_err(|error| OutputsError::Create {
+                            path: path.clone(),
+                            error,
+                        })?;
                     out.jsonl = Some(JsonlWriter::new(Box::new(std::io::BufWriter::new(file))));
                 }
                 SinkSpec::Stdout => out.human = Some(Box::new(std::io::stdout())),
                 SinkSpec::Serial(rest) => {
-                    let config = omnisurf_serial::SerialConfig::from_spec(rest)?;
+                    let config = omnisurf_serial::SerialConfig::from_spec(rest)
+                        .map_err(OutputsError::Settings)?;
                     out.sinks.add(
-                        omnisurf_serial::spawn(config)
-                            .map_err(|e| format!("serial:{rest}: {e}"))?,
+                        omnisurf_serial::spawn(config).map_err(start(format!("serial:{rest}")))?,
                     );
                 }
                 SinkSpec::Can(rest) => out
                     .sinks
-                    .add(omnisurf_can::spawn_spec(rest).map_err(|e| e.to_string())?),
+                    .add(omnisurf_can::spawn_spec(rest).map_err(OutputsError::Can)?),
                 SinkSpec::Tuio(rest) => {
                     let config =
-                        omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)?;
-                    out.sinks.add(
-                        omnisurf_tuio::spawn(config).map_err(|e| format!("tuio:{rest}: {e}"))?,
-                    );
+                        omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)
+                            .map_err(OutputsError::Settings)?;
+                    out.sinks
+                        .add(omnisurf_tuio::spawn(config).map_err(start(format!("tuio:{rest}")))?);
                 }
                 SinkSpec::Uinput(name) => {
-                    let config = omnisurf_uinput::UinputConfig::from_spec(name, width, height)?;
+                    let config = omnisurf_uinput::UinputConfig::from_spec(name, width, height)
+                        .map_err(OutputsError::Settings)?;
                     out.sinks.add(
-                        omnisurf_uinput::spawn(config)
-                            .map_err(|e| format!("uinput:{name}: {e}"))?,
+                        omnisurf_uinput::spawn(config).map_err(start(format!("uinput:{name}")))?,
                     );
                 }
                 #[cfg(feature = "zenoh")]
-                SinkSpec::Zenoh(rest) => out.zenoh.add(rest)?,
+                SinkSpec::Zenoh(rest) => out.zenoh.add(rest).map_err(OutputsError::Zenoh)?,
                 #[cfg(feature = "zenoh")]
                 SinkSpec::Ros2(rest) => {
-                    let spec = omnisurf_zenoh::Ros2Spec::parse(rest).map_err(|e| e.to_string())?;
+                    let spec =
+                        omnisurf_zenoh::Ros2Spec::parse(rest).map_err(OutputsError::Ros2Spec)?;
                     let (sink, _) =
                         omnisurf_zenoh::spawn_ros2(&spec, omnisurf_sinks::DEFAULT_CAPACITY)
-                            .map_err(|e| format!("ros2:{rest}: {e}"))?;
+                            .map_err(|error| OutputsError::Ros2 {
+                                rest: rest.clone(),
+                                error,
+                            })?;
                     out.sinks.add(sink);
                 }
                 #[cfg(not(feature = "zenoh"))]
@@ -248,6 +341,9 @@ impl Outputs {
 }
 
 #[cfg(not(feature = "zenoh"))]
-fn no_zenoh(scheme: &str, rest: &str) -> String {
-    format!("{scheme}:{rest}: this build has no Zenoh (build with --features zenoh)")
+fn no_zenoh(scheme: &'static str, rest: &str) -> OutputsError {
+    OutputsError::NoZenoh {
+        scheme,
+        rest: rest.into(),
+    }
 }

@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use omnisurf_replay::RecordingWriter;
+use omnisurf_replay::{RecordingWriter, ReplayError};
 
 use omnisurf_frames::{FrameStream, Next};
 
@@ -21,15 +21,40 @@ pub struct RecordSummary {
     pub lost: usize,
 }
 
+/// Why a recording stopped early.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum RecordError {
+    /// Creating, writing or finishing the recording failed (the writer's
+    /// error names the file).
+    Write(ReplayError),
+}
+
+impl std::fmt::Display for RecordError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Write(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for RecordError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Write(e) => Some(e),
+        }
+    }
+}
+
 /// Writes up to `limit` frames of `source` to `dir`; `on_frame` sees each.
 pub fn record(
     source: &mut dyn FrameStream,
     dir: &Path,
     limit: Option<usize>,
     mut on_frame: impl FnMut(&RecordSummary),
-) -> Result<RecordSummary, String> {
+) -> Result<RecordSummary, RecordError> {
     let camera = source.camera().clone();
-    let mut writer = RecordingWriter::create(dir, &camera).map_err(|e| e.to_string())?;
+    let mut writer = RecordingWriter::create(dir, &camera).map_err(RecordError::Write)?;
     let mut summary = RecordSummary::default();
     let mut buf = Vec::new();
     let want = camera.intrinsics.width as usize * camera.intrinsics.height as usize;
@@ -38,7 +63,7 @@ pub fn record(
             Next::Frame(info) if buf.len() == want => {
                 writer
                     .write_frame(&buf, info.t_us)
-                    .map_err(|e| e.to_string())?;
+                    .map_err(RecordError::Write)?;
                 summary.frames += 1;
             }
             Next::Frame(_) | Next::Bad(_) => summary.bad += 1,
@@ -47,6 +72,6 @@ pub fn record(
         }
         on_frame(&summary);
     }
-    writer.finish().map_err(|e| e.to_string())?;
+    writer.finish().map_err(RecordError::Write)?;
     Ok(summary)
 }

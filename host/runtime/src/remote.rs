@@ -36,6 +36,45 @@ use crate::sensors::Sensors;
 /// from before it counts it lost and goes on without it.
 pub const START_WAIT: Duration = Duration::from_secs(10);
 
+/// A `--publish zenoh:` link that cannot be started; displays as
+/// `--publish zenoh:<text>: <why>`.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum PublishError {
+    /// Its settings do not parse.
+    Spec {
+        /// What follows `zenoh:`.
+        text: String,
+        /// Why.
+        error: omnisurf_zenoh::Error,
+    },
+    /// Its link could not start.
+    Start {
+        /// What follows `zenoh:`.
+        text: String,
+        /// Why.
+        error: omnisurf_zenoh::Error,
+    },
+}
+
+impl std::fmt::Display for PublishError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Spec { text, error } | Self::Start { text, error } => {
+                write!(f, "--publish zenoh:{text}: {error}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for PublishError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Spec { error, .. } | Self::Start { error, .. } => Some(error),
+        }
+    }
+}
+
 /// A sensor node's `--publish zenoh:KEY`: each step's detections as one
 /// message on `KEY/detections`, the liveliness token `KEY/alive`.
 pub struct SensorPublisher {
@@ -49,8 +88,11 @@ pub struct SensorPublisher {
 
 impl SensorPublisher {
     /// Starts the link of `text` (what follows `zenoh:`) for sensor `sensor`.
-    pub fn open(text: &str, sensor: u8) -> Result<Self, String> {
-        let spec = ZenohSpec::parse(text).map_err(|e| format!("--publish zenoh:{text}: {e}"))?;
+    pub fn open(text: &str, sensor: u8) -> Result<Self, PublishError> {
+        let spec = ZenohSpec::parse(text).map_err(|error| PublishError::Spec {
+            text: text.into(),
+            error,
+        })?;
         let name = spec
             .key
             .as_str()
@@ -58,8 +100,12 @@ impl SensorPublisher {
             .next()
             .unwrap_or_default()
             .to_owned();
-        let (sink, state) = omnisurf_zenoh::spawn_sensor(&spec, omnisurf_sinks::DEFAULT_CAPACITY)
-            .map_err(|e| format!("--publish zenoh:{text}: {e}"))?;
+        let start = |error| PublishError::Start {
+            text: text.into(),
+            error,
+        };
+        let (sink, state) =
+            omnisurf_zenoh::spawn_sensor(&spec, omnisurf_sinks::DEFAULT_CAPACITY).map_err(start)?;
         // Counted from the clock at start, so a restarted node's messages
         // are newer than the ones before it.
         let seq = std::time::SystemTime::now()

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
-use omnisurf_replay::{Target, TruthFrame};
+use omnisurf_replay::{ReplayError, Target, TruthFrame};
 use omnisurf_sim::rig::Rig;
 use omnisurf_sim::scenario as sim;
 use omnisurf_sim::{surface_calibration, surface_rig, surface_session, SurfaceKind, View};
@@ -17,6 +17,49 @@ use omnisurf_frames::{Frames, ReadError};
 /// The names `lateral` accepts.
 pub const NAMES: &str =
     "calibration-wall, calibration-bench, grid, sensitivity, episodes, hover, multi2, multi3, fig4, demo";
+
+/// A scenario that cannot be made or written.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ScenarioError {
+    /// [`lateral`] knows no scenario of this name.
+    Unknown {
+        /// The name asked for.
+        name: String,
+    },
+    /// [`surface`] knows no scenario of this name.
+    UnknownSurface {
+        /// The name asked for.
+        name: String,
+    },
+    /// Writing the recording failed (the error names the file).
+    Write(ReplayError),
+}
+
+impl std::fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Unknown { name } => {
+                write!(f, "unknown scenario `{name}`: expected one of {NAMES}")
+            }
+            Self::UnknownSurface { name } => write!(
+                f,
+                "unknown surface scenario `{name}`: expected calibration-KIND-VIEW or session-KIND-VIEW, \
+                 KIND flat|curved|concave|convex|bumpy, VIEW above|angled"
+            ),
+            Self::Write(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Write(e) => Some(e),
+            Self::Unknown { .. } | Self::UnknownSurface { .. } => None,
+        }
+    }
+}
 
 /// The display's size and scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,7 +139,7 @@ impl Frames for Rendered {
 
 /// Builds the lateral scenario `name`; `duration_s` sets the length of the
 /// open-ended ones (episodes, hover).
-pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, String> {
+pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, ScenarioError> {
     let wall = Rig::wall();
     let duration = duration_s.max(1.0) as f32;
     let scenario = match name {
@@ -110,11 +153,7 @@ pub fn lateral(name: &str, seed: u64, duration_s: f64) -> Result<Scenario, Strin
         "multi3" => sim::multi3(&wall, seed),
         "fig4" => sim::fig4(&wall, seed),
         "demo" => sim::demo(&wall, seed),
-        _ => {
-            return Err(format!(
-                "unknown scenario `{name}`: expected one of {NAMES}"
-            ))
-        }
+        _ => return Err(ScenarioError::Unknown { name: name.into() }),
     };
     Ok(from_sim(name, scenario))
 }
@@ -167,12 +206,12 @@ pub fn from_sim(name: &str, scenario: sim::Scenario) -> Scenario {
 /// Writes a scenario as a recording directory with `truth.jsonl` and, if it
 /// has touch targets, `targets.csv` (the simulator's writer, which renders on
 /// a second core while the first encodes). Returns the number of frames.
-pub fn write(scenario: &Scenario, dir: &Path) -> Result<usize, String> {
+pub fn write(scenario: &Scenario, dir: &Path) -> Result<usize, ScenarioError> {
     let progress = crate::progress::bar(u64::from(scenario.sim.len()), "frames");
     let n = omnisurf_sim::write_scenario_with_progress(&scenario.sim, dir, &mut |done, _| {
         progress.set_position(done as u64)
     })
-    .map_err(|e| e.to_string())?;
+    .map_err(ScenarioError::Write)?;
     progress.finish_and_clear();
     Ok(n)
 }
@@ -186,13 +225,12 @@ pub fn horizon_arg(scenario: &Scenario) -> String {
 /// The surface scenarios: `calibration-KIND-VIEW` (30 empty frames, then 9
 /// targets) and `session-KIND-VIEW` (hands of 1–5 fingers for `duration_s`),
 /// KIND one of flat, curved, concave, convex, bumpy and VIEW above or angled.
-pub fn surface(name: &str, seed: u64, duration_s: f64) -> Result<omnisurf_sim::Scenario, String> {
-    let usage = || {
-        format!(
-            "unknown surface scenario `{name}`: expected calibration-KIND-VIEW or session-KIND-VIEW, \
-             KIND flat|curved|concave|convex|bumpy, VIEW above|angled"
-        )
-    };
+pub fn surface(
+    name: &str,
+    seed: u64,
+    duration_s: f64,
+) -> Result<omnisurf_sim::Scenario, ScenarioError> {
+    let usage = || ScenarioError::UnknownSurface { name: name.into() };
     let mut parts = name.splitn(3, '-');
     let (Some(what), Some(kind), Some(view)) = (parts.next(), parts.next(), parts.next()) else {
         return Err(usage());
@@ -214,7 +252,12 @@ pub fn surface(name: &str, seed: u64, duration_s: f64) -> Result<omnisurf_sim::S
 }
 
 /// Writes a surface scenario as a recording directory.
-pub fn write_surface(name: &str, seed: u64, duration_s: f64, out: &Path) -> Result<usize, String> {
+pub fn write_surface(
+    name: &str,
+    seed: u64,
+    duration_s: f64,
+    out: &Path,
+) -> Result<usize, ScenarioError> {
     let scenario = surface(name, seed, duration_s)?;
-    omnisurf_sim::write_scenario(&scenario, out).map_err(|e| e.to_string())
+    omnisurf_sim::write_scenario(&scenario, out).map_err(ScenarioError::Write)
 }

@@ -8,15 +8,15 @@ use std::path::PathBuf;
 
 use omnisurf_calib::calib_file::{CalibFileError, CalibrationFile, Mode, SensorError};
 use omnisurf_calib::calibrate_surface::{self, MapBuffers};
-use omnisurf_core::calib::LateralCalibration;
+use omnisurf_core::calib::{CalibError, LateralCalibration};
 use omnisurf_core::config::{MAX_BLOBS, MAX_SENSORS};
 use omnisurf_core::event::TouchEvent;
 use omnisurf_core::frame::{DepthFrame, FrameError};
-use omnisurf_core::fusion::{Fusion, FusionConfig, FusionStats, SensorGeometry};
+use omnisurf_core::fusion::{Fusion, FusionConfig, FusionError, FusionStats, SensorGeometry};
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::{lifted_from_view, LateralDetector, SpotViewer};
 use omnisurf_core::stats::FrameStats;
-use omnisurf_core::surface_pipeline::{SurfaceCalibration, SurfaceDetector, SurfaceMap};
+use omnisurf_core::surface_pipeline::{MapError, SurfaceCalibration, SurfaceDetector, SurfaceMap};
 use omnisurf_core::tracker::{Detection, Tracker};
 
 /// Events of one time step.
@@ -85,6 +85,57 @@ impl Detector<'_> {
     }
 }
 
+/// Why [`Sensors::new`] refused its calibrations.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum SensorsError {
+    /// A sensor's place on the surface cannot be used for the merge.
+    Geometry(FusionError),
+    /// A lateral sensor's calibration is refused; displays as
+    /// `sensor <n>: <error>`.
+    Lateral {
+        /// The sensor.
+        sensor: u8,
+        /// Why.
+        error: CalibError,
+    },
+    /// A surface sensor's calibration or map is refused; displays as
+    /// `sensor <n>: <error>`.
+    Surface {
+        /// The sensor.
+        sensor: u8,
+        /// Why.
+        error: MapError,
+    },
+    /// No calibration was given.
+    NoSensor,
+    /// The merge's settings, or the sensors together, are refused (two
+    /// with one number, say).
+    Fusion(FusionError),
+}
+
+impl std::fmt::Display for SensorsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Geometry(e) | Self::Fusion(e) => write!(f, "{e}"),
+            Self::Lateral { sensor, error } => write!(f, "sensor {sensor}: {error}"),
+            Self::Surface { sensor, error } => write!(f, "sensor {sensor}: {error}"),
+            Self::NoSensor => f.write_str("no sensor calibrated"),
+        }
+    }
+}
+
+impl std::error::Error for SensorsError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Geometry(e) | Self::Fusion(e) => Some(e),
+            Self::Lateral { error, .. } => Some(error),
+            Self::Surface { error, .. } => Some(error),
+            Self::NoSensor => None,
+        }
+    }
+}
+
 /// The detectors, the merge and the tracker of one surface.
 #[derive(Debug)]
 pub struct Sensors<'a> {
@@ -115,7 +166,7 @@ impl<'a> Sensors<'a> {
     pub fn new(
         calibrations: Vec<(u8, Calibration<'a>)>,
         fusion: FusionConfig,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SensorsError> {
         let mut geometry = Vec::new();
         let mut detectors = Vec::new();
         let mut numbers = Vec::new();
@@ -132,29 +183,30 @@ impl<'a> Sensors<'a> {
                     homography,
                     &workspace,
                 )
-                .map_err(|e| e.to_string())?,
+                .map_err(SensorsError::Geometry)?,
             );
-            let refused = |e: &dyn std::fmt::Display| format!("sensor {sensor}: {e}");
             detectors.push(match calib {
                 Calibration::Lateral(c) => {
                     tracker.get_or_insert(c.tracker);
                     Detector::Lateral(Box::new(
-                        LateralDetector::new(c, sensor).map_err(|e| refused(&e))?,
+                        LateralDetector::new(c, sensor)
+                            .map_err(|error| SensorsError::Lateral { sensor, error })?,
                     ))
                 }
                 Calibration::Surface(c, map) => {
                     tracker.get_or_insert(c.tracker);
                     Detector::Surface(Box::new(
-                        SurfaceDetector::new(c, map, sensor).map_err(|e| refused(&e))?,
+                        SurfaceDetector::new(c, map, sensor)
+                            .map_err(|error| SensorsError::Surface { sensor, error })?,
                     ))
                 }
             });
             numbers.push(sensor);
         }
-        let tracker = tracker.ok_or("no sensor calibrated")?;
+        let tracker = tracker.ok_or(SensorsError::NoSensor)?;
         let fusion = match geometry.len() {
             0 | 1 => None,
-            _ => Some(Fusion::new_checked(&geometry, fusion).map_err(|e| e.to_string())?),
+            _ => Some(Fusion::new_checked(&geometry, fusion).map_err(SensorsError::Fusion)?),
         };
         Ok(Self {
             detectors,
@@ -166,7 +218,10 @@ impl<'a> Sensors<'a> {
     }
 
     /// One sensor on its own.
-    pub fn single(calibration: impl Into<Calibration<'a>>, sensor: u8) -> Result<Self, String> {
+    pub fn single(
+        calibration: impl Into<Calibration<'a>>,
+        sensor: u8,
+    ) -> Result<Self, SensorsError> {
         Self::new(vec![(sensor, calibration.into())], FusionConfig::default())
     }
 

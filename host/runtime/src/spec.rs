@@ -66,7 +66,7 @@ pub enum OpenFramesError {
     /// The recording or fakenect dump is refused.
     Replay(ReplayError),
     /// The simulated scenario cannot be made.
-    Scenario(String),
+    Scenario(crate::scenarios::ScenarioError),
     /// A live source, which is read in order only.
     Live,
 }
@@ -75,7 +75,7 @@ impl fmt::Display for OpenFramesError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Replay(e) => write!(f, "{e}"),
-            Self::Scenario(e) => f.write_str(e),
+            Self::Scenario(e) => write!(f, "{e}"),
             Self::Live => f.write_str("live sources are read in order by `omnisurf run` only"),
         }
     }
@@ -85,7 +85,8 @@ impl std::error::Error for OpenFramesError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Self::Replay(e) => Some(e),
-            _ => None,
+            Self::Scenario(e) => Some(e),
+            Self::Live => None,
         }
     }
 }

@@ -13,6 +13,38 @@ use omnisurf_zenoh::{LinkState, Record, Topic, ZenohSpec};
 
 use crate::jsonl::{status_json, touch_json, LinkStatus, Status};
 
+/// A `zenoh:` sink that cannot be started.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ZenohSinkError {
+    /// Its settings do not parse.
+    Spec(omnisurf_zenoh::Error),
+    /// Its link could not start; displays as `zenoh:<text>: <why>`.
+    Start {
+        /// What follows `zenoh:`.
+        text: String,
+        /// Why.
+        error: omnisurf_zenoh::Error,
+    },
+}
+
+impl std::fmt::Display for ZenohSinkError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Spec(e) => write!(f, "{e}"),
+            Self::Start { text, error } => write!(f, "zenoh:{text}: {error}"),
+        }
+    }
+}
+
+impl std::error::Error for ZenohSinkError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Spec(e) | Self::Start { error: e, .. } => Some(e),
+        }
+    }
+}
+
 /// Every `zenoh:` sink of a run and the sequence counter they share.
 #[derive(Default)]
 pub struct ZenohOutputs {
@@ -25,10 +57,15 @@ pub struct ZenohOutputs {
 
 impl ZenohOutputs {
     /// Starts the sink `zenoh:{text}`.
-    pub fn add(&mut self, text: &str) -> Result<(), String> {
-        let spec = ZenohSpec::parse(text).map_err(|e| e.to_string())?;
-        let sink = omnisurf_zenoh::spawn(&spec, omnisurf_sinks::DEFAULT_CAPACITY)
-            .map_err(|e| format!("zenoh:{text}: {e}"))?;
+    pub fn add(&mut self, text: &str) -> Result<(), ZenohSinkError> {
+        let spec = ZenohSpec::parse(text).map_err(ZenohSinkError::Spec)?;
+        let sink =
+            omnisurf_zenoh::spawn(&spec, omnisurf_sinks::DEFAULT_CAPACITY).map_err(|error| {
+                ZenohSinkError::Start {
+                    text: text.into(),
+                    error,
+                }
+            })?;
         self.sinks.push(sink);
         Ok(())
     }

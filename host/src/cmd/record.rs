@@ -33,7 +33,8 @@ pub fn run(args: Args) -> Result<(), String> {
     // A live source has no length: it is recorded until --frames or its end.
     let (mut stream, len): (Box<dyn FrameStream>, Option<usize>) =
         if matches!(source, SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_)) {
-            (Box::new(omnisurf_runtime::live::open(&source)?), None)
+            let live = omnisurf_runtime::live::open(&source).map_err(|e| e.to_string())?;
+            (Box::new(live), None)
         } else {
             let stream =
                 Sequential::new(spec::open_frames(&source, seed).map_err(|e| e.to_string())?);
@@ -47,7 +48,8 @@ pub fn run(args: Args) -> Result<(), String> {
     let progress = progress::bar(total as u64, "frames");
     let summary = omnisurf_runtime::record::record(stream.as_mut(), &out, frames, |s| {
         progress.set_position(s.frames as u64)
-    })?;
+    })
+    .map_err(|e| e.to_string())?;
     progress.finish_and_clear();
     println!(
         "{}: {} frames ({} damaged, not written; source lost {} times)",

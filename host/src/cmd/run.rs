@@ -87,7 +87,8 @@ pub fn run(args: Args) -> Result<(), String> {
     let board = board
         .as_deref()
         .map(omnisurf_runtime::board::Board::load)
-        .transpose()?;
+        .transpose()
+        .map_err(|e| e.to_string())?;
     let sources = match (source.is_empty(), &board) {
         (false, _) => source,
         (true, Some(b)) => vec![RunSource::Frames(b.source.clone())],
@@ -141,8 +142,9 @@ pub fn run(args: Args) -> Result<(), String> {
         .iter()
         .map(|(id, l)| (*id, l.calibration()))
         .collect();
-    let mut sensors = Sensors::new(calibrated, FusionConfig::default())?;
-    let mut outputs = Outputs::open(&sink, display)?;
+    let mut sensors =
+        Sensors::new(calibrated, FusionConfig::default()).map_err(|e| e.to_string())?;
+    let mut outputs = Outputs::open(&sink, display).map_err(|e| e.to_string())?;
     if gestures || gesture_map.is_some() {
         let map = gesture_map
             .as_deref()
@@ -189,7 +191,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let mut total = 0;
     for spec in &sources {
         if matches!(spec, SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_)) {
-            let live = omnisurf_runtime::live::open(spec)?;
+            let live = omnisurf_runtime::live::open(spec).map_err(|e| e.to_string())?;
             streams.push(if fault.is_empty() {
                 Box::new(live)
             } else {
@@ -266,7 +268,8 @@ fn sensor_node(text: &str, sensors: &Sensors<'_>) -> Result<Publisher, String> {
         ));
     }
     #[cfg(feature = "zenoh")]
-    return omnisurf_runtime::remote::SensorPublisher::open(rest, sensors.sensor(0).unwrap_or(0));
+    return omnisurf_runtime::remote::SensorPublisher::open(rest, sensors.sensor(0).unwrap_or(0))
+        .map_err(|e| e.to_string());
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = rest;

@@ -40,7 +40,7 @@ fn surface(args: Args) -> Result<(), String> {
         ..
     } = args;
 
-    let n = scenarios::write_surface(&scenario, seed, duration, &out)?;
+    let n = scenarios::write_surface(&scenario, seed, duration, &out).map_err(|e| e.to_string())?;
     println!("wrote {n} frames of `{scenario}` to {}", out.display());
     Ok(())
 }
@@ -54,8 +54,8 @@ fn lateral(args: Args) -> Result<(), String> {
         ..
     } = args;
 
-    let recorded = scenarios::lateral(&scenario, seed, duration)?;
-    let n = scenarios::write(&recorded, &out)?;
+    let recorded = scenarios::lateral(&scenario, seed, duration).map_err(|e| e.to_string())?;
+    let n = scenarios::write(&recorded, &out).map_err(|e| e.to_string())?;
     println!("wrote {n} frames of `{scenario}` to {}", out.display());
     if !recorded.targets.is_empty() {
         println!("targets: {}", out.join("targets.csv").display());
