@@ -98,7 +98,7 @@ pub fn calibrated(
         figures.push(CalibrationFigures::from(&report));
     }
     Ok((
-        Sensors::new(calibrations, FusionConfig::default())?,
+        Sensors::new(calibrations, FusionConfig::default()).map_err(|e| e.to_string())?,
         figures,
     ))
 }
@@ -126,7 +126,8 @@ pub fn fused_events(
         &mut Outputs::default(),
         RunOptions::default(),
         |_, _, events| all.extend_from_slice(events),
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok((all, summary.merged))
 }
 
