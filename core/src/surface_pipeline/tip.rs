@@ -202,6 +202,10 @@ impl Lowest {
         } else {
             let _ = self.points.push((height, point));
         }
+        // Only a full set turns pixels away: find its highest then.
+        if self.points.len() < LOW_POINTS {
+            return;
+        }
         self.highest = self
             .points
             .iter()
