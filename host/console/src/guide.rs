@@ -101,25 +101,80 @@ pub struct GuideOptions {
 /// Parses `--targets-at`: display points `u,v;u,v;...`, or `@FILE`, a
 /// file of them (one or more per line, `;` between; `#` starts a comment),
 /// for the marks of a robot cell measured once.
-pub fn parse_targets(s: &str) -> Result<Vec<(f32, f32)>, String> {
+pub fn parse_targets(s: &str) -> Result<Vec<(f32, f32)>, TargetsError> {
     let Some(path) = s.strip_prefix('@') else {
-        return points(s).map_err(|e| format!("--targets-at: {e}"));
+        return points(s).map_err(|p| TargetsError::Point(p.to_owned()));
     };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("--targets-at: cannot read {path}: {e}"))?;
+    let text = std::fs::read_to_string(path).map_err(|error| TargetsError::Read {
+        path: path.to_owned(),
+        error,
+    })?;
     let mut all = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("");
-        all.extend(points(line).map_err(|e| format!("{path}:{}: {e}", i + 1))?);
+        all.extend(points(line).map_err(|p| TargetsError::Line {
+            path: path.to_owned(),
+            line: i + 1,
+            point: p.to_owned(),
+        })?);
     }
     if all.is_empty() {
-        return Err(format!("{path}: no targets (u,v per line)"));
+        return Err(TargetsError::Empty(path.to_owned()));
     }
     Ok(all)
 }
 
-/// `u,v;u,v;...`: display points.
-fn points(s: &str) -> Result<Vec<(f32, f32)>, String> {
+/// Why [`parse_targets`] refused `--targets-at`.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum TargetsError {
+    /// A point given inline is not `u,v`; the point.
+    Point(String),
+    /// The file of targets cannot be read.
+    Read {
+        /// The file, as given.
+        path: String,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// A point in the file is not `u,v`; displays as
+    /// `<path>:<line>: ...`.
+    Line {
+        /// The file, as given.
+        path: String,
+        /// The line, from 1.
+        line: usize,
+        /// The point.
+        point: String,
+    },
+    /// The file holds no targets; the file.
+    Empty(String),
+}
+
+impl std::fmt::Display for TargetsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Point(p) => write!(f, "--targets-at: `{p}` is not u,v (display pixels)"),
+            Self::Read { path, error } => write!(f, "--targets-at: cannot read {path}: {error}"),
+            Self::Line { path, line, point } => {
+                write!(f, "{path}:{line}: `{point}` is not u,v (display pixels)")
+            }
+            Self::Empty(path) => write!(f, "{path}: no targets (u,v per line)"),
+        }
+    }
+}
+
+impl std::error::Error for TargetsError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Read { error, .. } => Some(error),
+            _ => None,
+        }
+    }
+}
+
+/// `u,v;u,v;...`: display points; the first that is not one is refused.
+fn points(s: &str) -> Result<Vec<(f32, f32)>, &str> {
     s.split(';')
         .map(str::trim)
         .filter(|p| !p.is_empty())
@@ -129,11 +184,11 @@ fn points(s: &str) -> Result<Vec<(f32, f32)>, String> {
                     .parse::<f32>()
                     .ok()
                     .filter(|x| x.is_finite())
-                    .ok_or_else(|| format!("`{p}` is not u,v (display pixels)"))
+                    .ok_or(p)
             };
             match p.split(',').collect::<Vec<_>>().as_slice() {
                 [u, v] => Ok((number(u)?, number(v)?)),
-                _ => Err(format!("`{p}` is not u,v (display pixels)")),
+                _ => Err(p),
             }
         })
         .collect()
@@ -282,15 +337,15 @@ enum EmptyFitState {
     /// Being fitted.
     Running,
     /// Fitted (its number), or failed.
-    Done(u32, Result<EmptyFit, String>),
+    Done(u32, Result<EmptyFit, FitError>),
 }
 
 /// What a fit job gives back.
 pub enum FitResult {
     /// The empty surface, after step 1.
-    EmptySurface(Result<EmptyFit, String>),
+    EmptySurface(Result<EmptyFit, FitError>),
     /// The calibration, after the last target.
-    Calibration(Result<Fitted, String>),
+    Calibration(Result<Fitted, FitError>),
 }
 
 /// The session: recording, holds and the step.
@@ -328,17 +383,39 @@ struct Dwell {
     lift: bool,
 }
 
+/// Why [`Guide::new`] refused its options.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum GuideOptionsError {
+    /// Fewer than the 5 targets H needs; the number given.
+    TooFewTargets(usize),
+    /// The surface method with no frame of the empty surface.
+    NoEmptyFrames,
+}
+
+impl std::fmt::Display for GuideOptionsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::TooFewTargets(n) => {
+                write!(f, "--targets-at: {n} targets given; H needs 5 at least")
+            }
+            Self::NoEmptyFrames => {
+                f.write_str("--empty-frames: the surface method needs one at least")
+            }
+        }
+    }
+}
+
+impl std::error::Error for GuideOptionsError {}
+
 impl Guide {
     /// A guide for `camera`; nothing is written until the session starts.
-    pub fn new(options: GuideOptions, camera: &CameraInfo) -> Result<Self, String> {
+    pub fn new(options: GuideOptions, camera: &CameraInfo) -> Result<Self, GuideOptionsError> {
         if options.targets.len() < 5 {
-            return Err(format!(
-                "--targets-at: {} targets given; H needs 5 at least",
-                options.targets.len()
-            ));
+            return Err(GuideOptionsError::TooFewTargets(options.targets.len()));
         }
         if options.method == GuideMethod::Surface && options.empty_frames == 0 {
-            return Err("--empty-frames: the surface method needs one at least".into());
+            return Err(GuideOptionsError::NoEmptyFrames);
         }
         let files = SessionFiles::of(&options.out);
         let method = options.method;
@@ -401,7 +478,9 @@ impl Guide {
                     vec!["fitting the empty surface".into()]
                 }
                 EmptyFitState::Done(_, Ok(fit)) => fit.lines.clone(),
-                EmptyFitState::Done(_, Err(e)) => vec![e.clone()],
+                EmptyFitState::Done(_, Err(e)) => vec![format!(
+                    "the empty surface cannot be fitted: {e}; Undo to record it again"
+                )],
             },
             picture: match &self.empty_fit {
                 EmptyFitState::Done(n, Ok(_)) => Some(*n),
@@ -463,7 +542,7 @@ impl Guide {
 
     /// One frame of the source: recorded while a session runs, and looked
     /// at for a hold in step 2.
-    pub fn frame(&mut self, pixels: &[u16], t_us: u64) -> Result<(), String> {
+    pub fn frame(&mut self, pixels: &[u16], t_us: u64) -> Result<(), GuideError> {
         let Some(writer) = self.writer.as_mut() else {
             return Ok(());
         };
@@ -472,7 +551,7 @@ impl Guide {
         }
         writer
             .write_frame(pixels, t_us)
-            .map_err(|e| e.to_string())?;
+            .map_err(GuideError::Recording)?;
         let index = self.recorded;
         self.recorded += 1;
         match (self.step, self.options.method) {
@@ -490,7 +569,7 @@ impl Guide {
                     self.samples.push(pixels.to_vec());
                 }
                 if self.recorded >= self.options.empty_frames {
-                    let reference = median(&self.samples).ok_or("no frames recorded yet")?;
+                    let reference = median(&self.samples).ok_or(GuideError::NoFrames)?;
                     self.begin_targets(reference);
                     self.empty_fit = EmptyFitState::Wanted;
                 }
@@ -602,13 +681,11 @@ impl Guide {
     }
 
     /// Applies a command from the page.
-    pub fn command(&mut self, c: GuideCommand) -> Result<(), String> {
+    pub fn command(&mut self, c: GuideCommand) -> Result<(), GuideError> {
         match (c, self.step) {
             (GuideCommand::Start, Step::Idle) => {
                 let writer = RecordingWriter::create(&self.files.recording, &self.camera)
-                    .map_err(|e| {
-                        format!("{e} (the session's recording goes beside --out; move the old one away)")
-                    })?;
+                    .map_err(GuideError::Create)?;
                 self.writer = Some(writer);
                 self.recorded = 0;
                 self.step = Step::Surface;
@@ -626,18 +703,15 @@ impl Guide {
                 Ok(())
             }
             (GuideCommand::Done, Step::Surface) if self.options.method == GuideMethod::Surface => {
-                Err(format!(
-                    "step 1 ends by itself after {} frames of the empty surface",
-                    self.options.empty_frames
-                ))
+                Err(GuideError::EndsItself(self.options.empty_frames))
             }
             (GuideCommand::Done, Step::Surface) => {
-                let reference = median(&self.samples).ok_or("no frames recorded yet")?;
+                let reference = median(&self.samples).ok_or(GuideError::NoFrames)?;
                 let recording =
-                    Recording::open(&self.files.recording).map_err(|e| e.to_string())?;
+                    Recording::open(&self.files.recording).map_err(GuideError::Recording)?;
                 let mut frames = recording;
                 let p = propose_horizon(&mut frames, self.options.depth_range_mm)
-                    .map_err(|e| format!("step 1 again: {e}"))?;
+                    .map_err(GuideError::Horizon)?;
                 self.proposed = Some((
                     [[p.line[0].0, p.line[0].1], [p.line[1].0, p.line[1].1]],
                     p.rows,
@@ -657,8 +731,12 @@ impl Guide {
             (GuideCommand::Undo, Step::Surface | Step::Targets) => {
                 // Back to the start: the recording is begun again.
                 self.writer = None;
-                std::fs::remove_dir_all(&self.files.recording)
-                    .map_err(|e| format!("{}: {e}", self.files.recording.display()))?;
+                std::fs::remove_dir_all(&self.files.recording).map_err(|error| {
+                    GuideError::Discard {
+                        path: self.files.recording.clone(),
+                        error,
+                    }
+                })?;
                 self.step = Step::Idle;
                 self.samples.clear();
                 self.proposed = None;
@@ -678,7 +756,7 @@ impl Guide {
                 Ok(())
             }
             (GuideCommand::Save, Step::Fitted) => self.save(),
-            (c, s) => Err(format!("{c:?} cannot be done in step {s:?}")),
+            (command, step) => Err(GuideError::NotNow { command, step }),
         }
     }
 
@@ -716,14 +794,7 @@ impl Guide {
                 // Unless the session was discarded meanwhile.
                 if matches!(self.empty_fit, EmptyFitState::Running) {
                     self.empty_fits += 1;
-                    self.empty_fit = EmptyFitState::Done(
-                        self.empty_fits,
-                        fit.map_err(|e| {
-                            format!(
-                                "the empty surface cannot be fitted: {e}; Undo to record it again"
-                            )
-                        }),
-                    );
+                    self.empty_fit = EmptyFitState::Done(self.empty_fits, fit);
                 }
                 return;
             }
@@ -756,17 +827,17 @@ impl Guide {
         }
     }
 
-    fn save(&mut self) -> Result<(), String> {
-        let fitted = self.fitted.as_ref().ok_or("nothing fitted")?;
+    fn save(&mut self) -> Result<(), GuideError> {
+        let fitted = self.fitted.as_ref().ok_or(GuideError::NothingFitted)?;
         if let Some(w) = self.writer.take() {
-            w.finish().map_err(|e| e.to_string())?;
+            w.finish().map_err(GuideError::Recording)?;
         }
         omnisurf_replay::write_targets(&self.files.targets, &self.holds)
-            .map_err(|e| e.to_string())?;
+            .map_err(GuideError::Recording)?;
         fitted
             .file
             .save(&self.files.calib)
-            .map_err(|e| e.to_string())?;
+            .map_err(GuideError::Save)?;
         let name = |p: &Path| {
             p.file_name()
                 .map_or(String::new(), |n| n.to_string_lossy().into_owned())
@@ -779,6 +850,116 @@ impl Guide {
         self.step = Step::Saved;
         self.message = format!("saved {}", self.saved.join(", "));
         Ok(())
+    }
+}
+
+/// Why the guide refused a command or a frame. Its text is the refusal
+/// shown to the user.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum GuideError {
+    /// The session's recording cannot be begun (one is there already,
+    /// say).
+    Create(omnisurf_replay::ReplayError),
+    /// The session's recording cannot be written, read or finished, or the
+    /// targets written.
+    Recording(omnisurf_replay::ReplayError),
+    /// Done in the surface method's step 1, which ends by itself after
+    /// this many frames.
+    EndsItself(usize),
+    /// No frame of step 1 was recorded yet.
+    NoFrames,
+    /// No zone can be proposed from step 1's recording.
+    Horizon(omnisurf_calib::CalibrateError),
+    /// The discarded session's recording cannot be removed; displays as
+    /// `<path>: <error>`.
+    Discard {
+        /// The recording.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// Save with nothing fitted.
+    NothingFitted,
+    /// The calibration file cannot be written.
+    Save(omnisurf_calib::calib_file::CalibFileError),
+    /// The command does not belong to the step the session is in.
+    NotNow {
+        /// The command.
+        command: GuideCommand,
+        /// The step.
+        step: Step,
+    },
+}
+
+impl std::fmt::Display for GuideError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Create(e) => write!(
+                f,
+                "{e} (the session's recording goes beside --out; move the old one away)"
+            ),
+            Self::Recording(e) => write!(f, "{e}"),
+            Self::EndsItself(n) => write!(
+                f,
+                "step 1 ends by itself after {n} frames of the empty surface"
+            ),
+            Self::NoFrames => f.write_str("no frames recorded yet"),
+            Self::Horizon(e) => write!(f, "step 1 again: {e}"),
+            Self::Discard { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::NothingFitted => f.write_str("nothing fitted"),
+            Self::Save(e) => write!(f, "{e}"),
+            Self::NotNow { command, step } => {
+                write!(f, "{command:?} cannot be done in step {step:?}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for GuideError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Create(e) | Self::Recording(e) => Some(e),
+            Self::Horizon(e) => Some(e),
+            Self::Discard { error, .. } => Some(error),
+            Self::Save(e) => Some(e),
+            Self::EndsItself(_) | Self::NoFrames | Self::NothingFitted | Self::NotNow { .. } => {
+                None
+            }
+        }
+    }
+}
+
+/// Why a fit of the session failed. Its text is shown to the user.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum FitError {
+    /// The session's recording cannot be read.
+    Recording(omnisurf_replay::ReplayError),
+    /// The calibration refused the recording and the holds.
+    Fit(omnisurf_calib::CalibrateError),
+    /// The empty surface's error map cannot be encoded; the encoder's
+    /// message.
+    Picture(String),
+}
+
+impl std::fmt::Display for FitError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Recording(e) => write!(f, "{e}"),
+            Self::Fit(e) => write!(f, "{e}"),
+            Self::Picture(e) => f.write_str(e),
+        }
+    }
+}
+
+impl std::error::Error for FitError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Recording(e) => Some(e),
+            Self::Fit(e) => Some(e),
+            Self::Picture(_) => None,
+        }
     }
 }
 
@@ -807,7 +988,7 @@ impl FitJob {
     /// `omnisurf calibrate` on the session so far, with its default
     /// options but what the guide was given.
     pub fn run(&self) -> FitResult {
-        let frames = Recording::open(&self.recording).map_err(|e| e.to_string());
+        let frames = Recording::open(&self.recording).map_err(FitError::Recording);
         match self.kind {
             FitKind::EmptySurface => {
                 FitResult::EmptySurface(frames.and_then(|mut f| self.empty_surface(&mut f)))
@@ -836,9 +1017,8 @@ impl FitJob {
 
     /// The empty surface fitted as `calibrate_surface` begins, no target
     /// touched yet, and its error map.
-    fn empty_surface(&self, frames: &mut Recording) -> Result<EmptyFit, String> {
-        let e =
-            fit_empty_surface(frames, &[], &self.surface_options()).map_err(|e| e.to_string())?;
+    fn empty_surface(&self, frames: &mut Recording) -> Result<EmptyFit, FitError> {
+        let e = fit_empty_surface(frames, &[], &self.surface_options()).map_err(FitError::Fit)?;
         let f = &e.fitted;
         let lines = vec![
             format!(
@@ -858,13 +1038,13 @@ impl FitJob {
         ];
         Ok(EmptyFit {
             lines,
-            picture: e.error_picture().png()?,
+            picture: e.error_picture().png().map_err(FitError::Picture)?,
         })
     }
 
     /// `--mode lateral`: L and τh proposed from the whole recording.
-    fn lateral(&self, frames: &mut Recording) -> Result<Fitted, String> {
-        let p = propose_horizon(frames, self.depth_range_mm).map_err(|e| e.to_string())?;
+    fn lateral(&self, frames: &mut Recording) -> Result<Fitted, FitError> {
+        let p = propose_horizon(frames, self.depth_range_mm).map_err(FitError::Fit)?;
         let options = LateralOptions {
             horizon: p.line,
             zone_rows: p.rows,
@@ -874,7 +1054,7 @@ impl FitJob {
         };
         let unit = frames.camera().depth_unit_mm;
         let (calib, plane, report) =
-            calibrate_lateral(frames, &self.targets, &options).map_err(|e| e.to_string())?;
+            calibrate_lateral(frames, &self.targets, &options).map_err(FitError::Fit)?;
         let [(u1, v1), (u2, v2)] = p.line;
         let (near, far) = self.depth_range_mm;
         let view = FitView {
@@ -899,9 +1079,9 @@ impl FitJob {
 
     /// `--mode surface`: the recording's first `empty_frames` frames are
     /// the empty surface; the B-spline model and Q the hull of the touches.
-    fn surface(&self, frames: &mut Recording) -> Result<Fitted, String> {
+    fn surface(&self, frames: &mut Recording) -> Result<Fitted, FitError> {
         let cal = calibrate_surface(frames, &self.targets, &self.surface_options())
-            .map_err(|e| e.to_string())?;
+            .map_err(FitError::Fit)?;
         let r = &cal.report;
         let full = r.to_string();
         let list = TouchList(&r.touches).to_string();
@@ -1136,7 +1316,7 @@ mod tests {
             vec![(1.0, 2.0), (3.5, 4.0)]
         );
         for bad in ["1", "1,2,3", "a,2", "1,NaN"] {
-            let e = parse_targets(bad).unwrap_err();
+            let e = parse_targets(bad).unwrap_err().to_string();
             assert!(e.contains(bad), "{e}");
         }
     }
@@ -1154,9 +1334,13 @@ mod tests {
         );
         let bad = dir.join("bad.txt");
         std::fs::write(&bad, "100,200\n300;200\n").unwrap();
-        let e = parse_targets(&format!("@{}", bad.display())).unwrap_err();
+        let e = parse_targets(&format!("@{}", bad.display()))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("bad.txt:2") && e.contains("`300`"), "{e}");
-        let e = parse_targets(&format!("@{}", dir.join("none.txt").display())).unwrap_err();
+        let e = parse_targets(&format!("@{}", dir.join("none.txt").display()))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("none.txt"), "{e}");
         std::fs::write(&bad, "# nothing\n").unwrap();
         assert!(parse_targets(&format!("@{}", bad.display())).is_err());

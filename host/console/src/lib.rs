@@ -82,22 +82,89 @@ impl Loaded {
     }
 }
 
-fn load(path: &Path) -> Result<Loaded, String> {
-    let here = |e: String| format!("{}: {e}", path.display());
-    let file = CalibrationFile::load(path).map_err(|e| here(e.to_string()))?;
+fn load(path: &Path) -> Result<Loaded, LoadError> {
+    let file = CalibrationFile::load(path).map_err(|error| LoadError::Read {
+        path: path.to_owned(),
+        error,
+    })?;
     let [sensor] = file.sensor.as_slice() else {
-        return Err(here(format!(
-            "{} sensors calibrated; the console shows one sensor",
-            file.sensor.len()
-        )));
+        return Err(LoadError::Sensors {
+            path: path.to_owned(),
+            sensors: file.sensor.len(),
+        });
     };
     Ok(match sensor.mode {
-        Mode::Lateral => Loaded::Lateral(sensor.id, sensor.to_core().map_err(here)?),
+        Mode::Lateral => Loaded::Lateral(
+            sensor.id,
+            sensor
+                .to_lateral_core()
+                .map_err(|error| LoadError::Lateral {
+                    path: path.to_owned(),
+                    error,
+                })?,
+        ),
         Mode::Surface => {
-            let (core, maps) = omnisurf_calib::calibrate_surface::load(sensor, path)?;
+            let (core, maps) = omnisurf_calib::calibrate_surface::load(sensor, path)
+                .map_err(LoadError::Surface)?;
             Loaded::Surface(sensor.id, core, maps)
         }
     })
+}
+
+/// Why the console's calibration file cannot be used. All but `Surface`
+/// display as `<path>: <error>`.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum LoadError {
+    /// The file cannot be read or parsed.
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: omnisurf_calib::calib_file::CalibFileError,
+    },
+    /// The file calibrates other than one sensor.
+    Sensors {
+        /// The file.
+        path: PathBuf,
+        /// How many it calibrates.
+        sensors: usize,
+    },
+    /// The file's lateral sensor is refused.
+    Lateral {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: omnisurf_calib::calib_file::SensorError,
+    },
+    /// The surface sensor's calibration or map cannot be loaded; the
+    /// calibration crate's message, which names the file.
+    Surface(String),
+}
+
+impl std::fmt::Display for LoadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Read { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Sensors { path, sensors } => write!(
+                f,
+                "{}: {sensors} sensors calibrated; the console shows one sensor",
+                path.display()
+            ),
+            Self::Lateral { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Surface(e) => f.write_str(e),
+        }
+    }
+}
+
+impl std::error::Error for LoadError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Read { error, .. } => Some(error),
+            Self::Lateral { error, .. } => Some(error),
+            Self::Sensors { .. } | Self::Surface(_) => None,
+        }
+    }
 }
 
 /// An opened source: a recording (pausable) or a camera.
@@ -108,17 +175,17 @@ enum Opened {
 }
 
 impl Opened {
-    fn open(spec: &SourceSpec, seed: u64) -> Result<Self, String> {
+    fn open(spec: &SourceSpec, seed: u64) -> Result<Self, SourceError> {
         let frames: Box<dyn Frames + Send> = match spec {
             SourceSpec::Replay(dir) => {
-                Box::new(omnisurf_replay::Recording::open(dir).map_err(|e| e.to_string())?)
+                Box::new(omnisurf_replay::Recording::open(dir).map_err(SourceError::Replay)?)
             }
             SourceSpec::Fakenect(dir) => {
-                Box::new(omnisurf_replay::Fakenect::open(dir).map_err(|e| e.to_string())?)
+                Box::new(omnisurf_replay::Fakenect::open(dir).map_err(SourceError::Replay)?)
             }
             SourceSpec::Sim(name) => sim_scenario(name, seed)?.frames,
             SourceSpec::V4l2(_) | SourceSpec::OpenNi2(_) => {
-                let live = omnisurf_runtime::live::open(spec).map_err(|e| e.to_string())?;
+                let live = omnisurf_runtime::live::open(spec).map_err(SourceError::Live)?;
                 return Ok(Self::Live(live));
             }
         };
@@ -145,12 +212,68 @@ impl Opened {
 /// The `sim:` scenario `name`: a lateral one (20 s for the open-ended
 /// ones, as `run` renders them) or a surface one (`calibration-KIND-VIEW`,
 /// `session-KIND-VIEW`).
-fn sim_scenario(name: &str, seed: u64) -> Result<omnisurf_runtime::scenarios::Scenario, String> {
+fn sim_scenario(
+    name: &str,
+    seed: u64,
+) -> Result<omnisurf_runtime::scenarios::Scenario, SourceError> {
     use omnisurf_runtime::scenarios;
     match scenarios::surface(name, seed, 20.0) {
         Ok(s) => Ok(scenarios::from_sim(name, s)),
-        Err(surface) => scenarios::lateral(name, seed, 20.0)
-            .map_err(|lateral| format!("{lateral}; or a surface scenario: {surface}")),
+        Err(surface) => {
+            scenarios::lateral(name, seed, 20.0).map_err(|lateral| SourceError::Scenario {
+                lateral: Box::new(lateral),
+                surface: Box::new(surface),
+            })
+        }
+    }
+}
+
+/// Why the console's source cannot be opened.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum SourceError {
+    /// A recording or a fakenect dump cannot be opened.
+    Replay(omnisurf_replay::ReplayError),
+    /// A camera cannot be opened.
+    Live(omnisurf_runtime::live::LiveError),
+    /// The `sim:` name is neither a lateral nor a surface scenario (the
+    /// two reasons boxed, the rarest error kept from making every result
+    /// large).
+    Scenario {
+        /// Why it is no lateral scenario.
+        lateral: Box<omnisurf_runtime::scenarios::ScenarioError>,
+        /// Why it is no surface scenario.
+        surface: Box<omnisurf_runtime::scenarios::ScenarioError>,
+    },
+    /// `--sim-user` was given with a source other than `sim:`.
+    SimUserNeedsSim,
+    /// The simulated user cannot play the scenario.
+    SimUser(sim_user::SimUserError),
+}
+
+impl std::fmt::Display for SourceError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Replay(e) => write!(f, "{e}"),
+            Self::Live(e) => write!(f, "{e}"),
+            Self::Scenario { lateral, surface } => {
+                write!(f, "{lateral}; or a surface scenario: {surface}")
+            }
+            Self::SimUserNeedsSim => f.write_str("--sim-user plays a sim: calibration scenario"),
+            Self::SimUser(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for SourceError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Replay(e) => Some(e),
+            Self::Live(e) => Some(e),
+            Self::Scenario { lateral, .. } => Some(lateral.as_ref()),
+            Self::SimUserNeedsSim => None,
+            Self::SimUser(e) => Some(e),
+        }
     }
 }
 
@@ -160,15 +283,16 @@ fn open_source(
     source: &SourceSpec,
     seed: u64,
     sim_user: bool,
-) -> Result<(Opened, Arc<Shared>), String> {
+) -> Result<(Opened, Arc<Shared>), SourceError> {
     Ok(match (sim_user, source) {
         (true, SourceSpec::Sim(name)) => {
             let scenario = sim_scenario(name, seed)?;
             let shared = Arc::new(Shared::new(scenario.frames.camera(), false));
-            let user = sim_user::SimUser::new(scenario, Arc::clone(&shared))?;
+            let user = sim_user::SimUser::new(scenario, Arc::clone(&shared))
+                .map_err(SourceError::SimUser)?;
             (Opened::SimUser(user), shared)
         }
-        (true, _) => return Err("--sim-user plays a sim: calibration scenario".into()),
+        (true, _) => return Err(SourceError::SimUserNeedsSim),
         (false, spec) => {
             let opened = Opened::open(spec, seed)?;
             let shared = Arc::new(Shared::new(
@@ -215,13 +339,19 @@ struct StateReply<'a> {
 }
 
 /// Serves the console until the process is stopped.
-pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
+pub fn serve(options: &ConsoleOptions) -> Result<(), ServeError> {
     // A bad calibration or source is said before anything listens.
-    let loaded = options.calib.as_deref().map(load).transpose()?;
-    let (opened, shared) = open_source(&options.source, options.seed, options.sim_user)?;
+    let loaded = options
+        .calib
+        .as_deref()
+        .map(load)
+        .transpose()
+        .map_err(ServeError::Load)?;
+    let (opened, shared) =
+        open_source(&options.source, options.seed, options.sim_user).map_err(ServeError::Source)?;
     let camera = opened.camera();
     if let Some(g) = &options.guide {
-        shared.set_guide(guide::Guide::new(g.clone(), camera)?);
+        shared.set_guide(guide::Guide::new(g.clone(), camera).map_err(ServeError::Guide)?);
     }
     let page = PageInfo {
         camera: [
@@ -235,23 +365,22 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
     let mut sensors = match &loaded {
         None => None,
         Some(Loaded::Lateral(id, c)) => {
-            Some(Sensors::single(c.clone(), *id).map_err(|e| e.to_string())?)
+            Some(Sensors::single(c.clone(), *id).map_err(ServeError::Sensors)?)
         }
         Some(Loaded::Surface(id, c, maps)) => Some(
             Sensors::single(Calibration::Surface(c.clone(), maps.map()), *id)
-                .map_err(|e| e.to_string())?,
+                .map_err(ServeError::Sensors)?,
         ),
     };
     let token = match security::open_without_token(options.listen.ip()) {
         true => None,
-        false => Some(security::new_token()?),
+        false => Some(security::new_token().map_err(ServeError::Token)?),
     };
-    let server = tiny_http::Server::http(options.listen)
-        .map_err(|e| format!("--listen {}: {e}", options.listen))?;
-    let addr = server
-        .server_addr()
-        .to_ip()
-        .ok_or("the console's server has no IP address")?;
+    let server = tiny_http::Server::http(options.listen).map_err(|error| ServeError::Listen {
+        addr: options.listen,
+        error,
+    })?;
+    let addr = server.server_addr().to_ip().ok_or(ServeError::NoAddress)?;
     let access = Access::new(addr, token);
     let url = match access.token() {
         Some(t) => format!("http://{addr}/?token={t}"),
@@ -273,6 +402,60 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), String> {
         }
     });
     Ok(())
+}
+
+/// Why [`serve`] stopped before serving.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ServeError {
+    /// The calibration file cannot be used.
+    Load(LoadError),
+    /// The source cannot be opened.
+    Source(SourceError),
+    /// The guided calibration's options are refused.
+    Guide(guide::GuideOptionsError),
+    /// The calibration's detector cannot be made.
+    Sensors(omnisurf_runtime::sensors::SensorsError),
+    /// No access token could be made.
+    Token(security::TokenError),
+    /// The address cannot be listened on; displays as
+    /// `--listen <address>: <error>`.
+    Listen {
+        /// The address.
+        addr: SocketAddr,
+        /// Why.
+        error: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
+    /// The server listens on no IP address.
+    NoAddress,
+}
+
+impl std::fmt::Display for ServeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Load(e) => write!(f, "{e}"),
+            Self::Source(e) => write!(f, "{e}"),
+            Self::Guide(e) => write!(f, "{e}"),
+            Self::Sensors(e) => write!(f, "{e}"),
+            Self::Token(e) => write!(f, "{e}"),
+            Self::Listen { addr, error } => write!(f, "--listen {addr}: {error}"),
+            Self::NoAddress => f.write_str("the console's server has no IP address"),
+        }
+    }
+}
+
+impl std::error::Error for ServeError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Load(e) => Some(e),
+            Self::Source(e) => Some(e),
+            Self::Guide(e) => Some(e),
+            Self::Sensors(e) => Some(e),
+            Self::Token(e) => Some(e),
+            Self::Listen { error, .. } => Some(error.as_ref()),
+            Self::NoAddress => None,
+        }
+    }
 }
 
 type Reply = tiny_http::Response<std::io::Cursor<Vec<u8>>>;
@@ -372,12 +555,12 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                     .read_to_end(&mut body);
                 match read
                     .map_err(|e| e.to_string())
-                    .and_then(|_| Control::parse(&body))
+                    .and_then(|_| Control::parse(&body).map_err(|e| e.to_string()))
                 {
                     Err(e) => text(400, e),
                     Ok(c) => match shared.control(c) {
                         Ok(p) => json(200, &serde_json::json!({ "paused": p.paused })),
-                        Err(e) => text(409, e),
+                        Err(e) => text(409, e.to_string()),
                     },
                 }
             }
@@ -389,7 +572,7 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                     .read_to_end(&mut body);
                 match read
                     .map_err(|e| e.to_string())
-                    .and_then(|_| message::parse_guide(&body))
+                    .and_then(|_| message::parse_guide(&body).map_err(|e| e.to_string()))
                 {
                     Err(e) => text(400, e),
                     Ok(c) => match shared.guide().as_mut() {
@@ -399,7 +582,7 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                         ),
                         Some(g) => match g.command(c) {
                             Ok(()) => json(200, &g.view()),
-                            Err(e) => text(409, e),
+                            Err(e) => text(409, e.to_string()),
                         },
                     },
                 }

@@ -112,10 +112,10 @@ impl Shared {
     }
 
     /// Applies a control message; a camera cannot be held.
-    pub fn control(&self, c: Control) -> Result<Playback, String> {
+    pub fn control(&self, c: Control) -> Result<Playback, ControlError> {
         let mut p = lock(&self.playback);
         if !p.pausable {
-            return Err("a live camera cannot be paused or stepped".into());
+            return Err(ControlError::Live);
         }
         match c {
             Control::Pause => p.paused = true,
@@ -263,6 +263,25 @@ pub fn play<S: FrameStream>(stream: S, sensors: Option<&mut Sensors<'_>>, shared
         view.status.error = Some(e);
     }
 }
+
+/// Why [`Shared::control`] refused a control message. Its text goes back
+/// to the page as the reply's body.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ControlError {
+    /// The source is a live camera, which cannot be held.
+    Live,
+}
+
+impl std::fmt::Display for ControlError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Live => f.write_str("a live camera cannot be paused or stepped"),
+        }
+    }
+}
+
+impl std::error::Error for ControlError {}
 
 #[cfg(test)]
 mod tests {

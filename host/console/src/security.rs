@@ -54,13 +54,30 @@ pub fn open_without_token(ip: IpAddr) -> bool {
 }
 
 /// A fresh random token: 128 bits from the operating system, as hex.
-pub fn new_token() -> Result<String, String> {
+pub fn new_token() -> Result<String, TokenError> {
     use rand::RngCore;
     let mut bytes = [0u8; 16];
     rand::rngs::OsRng
         .try_fill_bytes(&mut bytes)
-        .map_err(|e| format!("no random token could be made: {e}"))?;
+        .map_err(TokenError)?;
     Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Why [`new_token`] made no token: the operating system gave no random
+/// bytes.
+#[derive(Debug)]
+pub struct TokenError(rand::Error);
+
+impl std::fmt::Display for TokenError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "no random token could be made: {}", self.0)
+    }
+}
+
+impl std::error::Error for TokenError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
 }
 
 /// Equality that takes the same time wherever the first difference is, so

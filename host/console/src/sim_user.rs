@@ -38,6 +38,24 @@ enum Playing {
     Frames { next: u32, end: u32 },
 }
 
+/// Why [`SimUser::new`] refused its scenario.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum SimUserError {
+    /// The scenario holds no targets to touch; its name.
+    NoTargets(String),
+}
+
+impl std::fmt::Display for SimUserError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoTargets(name) => write!(f, "--sim-user: scenario `{name}` holds no targets"),
+        }
+    }
+}
+
+impl std::error::Error for SimUserError {}
+
 /// The simulated user.
 pub struct SimUser {
     frames: Box<dyn Frames + Send>,
@@ -57,12 +75,9 @@ impl SimUser {
     pub fn new(
         scenario: omnisurf_runtime::scenarios::Scenario,
         shared: Arc<Shared>,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SimUserError> {
         if scenario.targets.is_empty() {
-            return Err(format!(
-                "--sim-user: scenario `{}` holds no targets",
-                scenario.name
-            ));
+            return Err(SimUserError::NoTargets(scenario.name));
         }
         Ok(Self {
             frames: scenario.frames,

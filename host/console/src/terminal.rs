@@ -34,9 +34,11 @@ pub struct TerminalOptions {
 /// Runs steps 1–5 on the terminal: prompts and progress to stdout, Enter
 /// (or `u` and Enter, for undo) from stdin. Returns the calibration file
 /// written.
-pub fn calibrate_live(options: &TerminalOptions) -> Result<PathBuf, String> {
-    let (opened, shared) = crate::open_source(&options.source, options.seed, options.sim_user)?;
-    let guide = Guide::new(options.guide.clone(), opened.camera())?;
+pub fn calibrate_live(options: &TerminalOptions) -> Result<PathBuf, LiveCalibrationError> {
+    let (opened, shared) = crate::open_source(&options.source, options.seed, options.sim_user)
+        .map_err(LiveCalibrationError::Source)?;
+    let guide = Guide::new(options.guide.clone(), opened.camera())
+        .map_err(LiveCalibrationError::Options)?;
     let out = guide.files().calib.clone();
     shared.set_guide(guide);
     let (lines, input) = mpsc::channel();
@@ -62,10 +64,55 @@ fn say(text: &str) {
     let _ = out.flush();
 }
 
-fn command(shared: &Shared, c: GuideCommand) -> Result<(), String> {
+/// Why [`calibrate_live`] stopped before the calibration was saved.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum LiveCalibrationError {
+    /// The source cannot be opened.
+    Source(crate::SourceError),
+    /// The guide's options are refused.
+    Options(crate::guide::GuideOptionsError),
+    /// The guide refused a command.
+    Command(crate::guide::GuideError),
+    /// The guide went away.
+    NoGuide,
+    /// Standard input closed while step 1 waited for Enter.
+    StdinClosed,
+    /// The source failed; the frame loop's message.
+    SourceFailed(String),
+    /// The source ended before the calibration was saved, in this step.
+    SourceEnded(Step),
+}
+
+impl std::fmt::Display for LiveCalibrationError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Source(e) => write!(f, "{e}"),
+            Self::Options(e) => write!(f, "{e}"),
+            Self::Command(e) => write!(f, "{e}"),
+            Self::SourceFailed(e) => f.write_str(e),
+            Self::NoGuide => f.write_str("no guide"),
+            Self::StdinClosed => f.write_str("stdin closed before step 1 was done"),
+            Self::SourceEnded(step) => write!(f, "the source ended in step {step:?}"),
+        }
+    }
+}
+
+impl std::error::Error for LiveCalibrationError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Source(e) => Some(e),
+            Self::Options(e) => Some(e),
+            Self::Command(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+fn command(shared: &Shared, c: GuideCommand) -> Result<(), LiveCalibrationError> {
     match shared.guide().as_mut() {
-        Some(g) => g.command(c),
-        None => Err("no guide".into()),
+        Some(g) => g.command(c).map_err(LiveCalibrationError::Command),
+        None => Err(LiveCalibrationError::NoGuide),
     }
 }
 
@@ -78,14 +125,14 @@ fn prompt(
     shared: &Shared,
     input: &mpsc::Receiver<String>,
     frames: &std::thread::JoinHandle<()>,
-) -> Result<(), String> {
+) -> Result<(), LiveCalibrationError> {
     command(shared, GuideCommand::Start)?;
     let mut said = String::new();
     let mut progress = 0;
     let mut quarter = 0;
     let mut empty_fit = Vec::new();
     loop {
-        let g = view(shared).ok_or("no guide")?;
+        let g = view(shared).ok_or(LiveCalibrationError::NoGuide)?;
         // Surface: the empty surface's fit, once made (its error map is
         // the page's).
         if g.empty_fit != empty_fit {
@@ -158,7 +205,7 @@ fn prompt(
                 };
                 if let Some(c) = c {
                     if let Err(e) = command(shared, c) {
-                        say(&e);
+                        say(&e.to_string());
                     }
                 }
                 // An undo that discarded the session: begin it again.
@@ -169,15 +216,15 @@ fn prompt(
             Err(mpsc::TryRecvError::Disconnected)
                 if g.step == Step::Surface && g.method == GuideMethod::Lateral =>
             {
-                return Err("stdin closed before step 1 was done".into())
+                return Err(LiveCalibrationError::StdinClosed)
             }
             Err(_) => {}
         }
         if frames.is_finished() {
             let error = shared.view().status.error.clone();
             return Err(match error {
-                Some(e) => e,
-                None => format!("the source ended in step {:?}", g.step),
+                Some(e) => LiveCalibrationError::SourceFailed(e),
+                None => LiveCalibrationError::SourceEnded(g.step),
             });
         }
         std::thread::sleep(POLL);

@@ -95,7 +95,8 @@ fn live(args: Args) -> Result<(), String> {
             guide: omnisurf_console::guide::GuideOptions {
                 method: args.mode.into(),
                 empty_frames: args.empty_frames,
-                targets: omnisurf_console::guide::parse_targets(targets)?,
+                targets: omnisurf_console::guide::parse_targets(targets)
+                    .map_err(|e| e.to_string())?,
                 out: args.out,
                 dwell_frames: args.dwell_frames,
                 depth_range_mm: (near, far),
@@ -103,7 +104,8 @@ fn live(args: Args) -> Result<(), String> {
                 model: args.model.into(),
             },
             sim_user: args.sim_user,
-        })?;
+        })
+        .map_err(|e| e.to_string())?;
     println!("wrote {}", out.display());
     Ok(())
 }

@@ -96,7 +96,9 @@ pub fn run(args: Args) -> Result<(), String> {
             method: mode.into(),
             empty_frames,
             targets: match at {
-                Some(at) => omnisurf_console::guide::parse_targets(&at)?,
+                Some(at) => {
+                    omnisurf_console::guide::parse_targets(&at).map_err(|e| e.to_string())?
+                }
                 None => default_targets(display),
             },
             out,
@@ -116,4 +118,5 @@ pub fn run(args: Args) -> Result<(), String> {
         guide,
         sim_user,
     })
+    .map_err(|e| e.to_string())
 }
