@@ -178,15 +178,19 @@ fn recordings_by_openni2s_recorder_play_back_every_frame() {
     }
     // Manual playback keeps the recorded times, 33 ms apart. On a busy
     // machine the Dummy hands the recorder a frame twice (a gap of 0) or
-    // one a frame late (a gap of -33 ms), and skips some (66 ms and more).
-    let mut gaps: Vec<i64> = played
+    // one a frame late (a gap of -33 ms), and skips some (66 ms and more):
+    // once seen with two thirds of the gaps 0, so the median is taken over
+    // the steps forward (played at wall-clock times they would be the
+    // reads' microseconds apart).
+    let gaps: Vec<i64> = played
         .windows(2)
         .map(|w| w[1].1 as i64 - w[0].1 as i64)
         .collect();
     assert!(gaps.iter().all(|&g| g >= -33_000), "{gaps:?}");
     assert!(played.last().unwrap().1 > played[0].1, "{gaps:?}");
-    gaps.sort_unstable();
-    assert_eq!(gaps[gaps.len() / 2], 33_000, "{gaps:?}");
+    let mut forward: Vec<i64> = gaps.iter().copied().filter(|&g| g > 0).collect();
+    forward.sort_unstable();
+    assert_eq!(forward[forward.len() / 2], 33_000, "{gaps:?}");
 
     // 4. The second recording (it has the record of its own) plays back
     // the same frames, pixel for pixel.
