@@ -154,10 +154,13 @@ pub fn calibrate_lateral(
     // row lower, is a sample of P. Of the blobs in a frame only the lowest one
     // (in the rough frame) counts: the hand's other fingers and the thumb are
     // finger-sized blobs too, but they are higher up. Blobs wider than a
-    // fingertip count too: a thick zone joins the fingertip to its hand.
+    // fingertip count too: a thick zone joins the fingertip to its hand. A
+    // thing lying on the surface in the zone is lower than any finger, and
+    // stays: it is left out (`things_that_stay`).
     let mut detector: Box<LateralDetector> =
         Box::new(LateralDetector::new(rough.clone(), 0).map_err(|e| fail("zone")(e.to_string()))?);
-    let mut samples: Vec<Vector3<f64>> = Vec::new();
+    // Each frame's blob bottoms: (height in the rough frame, camera point).
+    let mut per_frame: Vec<Vec<(f32, Vector3<f64>)>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, _frame| {
         let fingertip = |label: u16| {
             det.points()
@@ -166,17 +169,31 @@ pub fn calibrate_lateral(
                 .filter(move |(_, &l)| l == label)
                 .map(|(p, _)| p)
         };
-        let lowest = det
+        let lowest_of_each = det
             .blobs()
             .iter()
             .filter(|b| matches!(b.verdict, Verdict::Contact | Verdict::Wide))
             .filter_map(|b| fingertip(b.label).min_by(|p, q| p.surface.z.total_cmp(&q.surface.z)))
-            .min_by(|p, q| p.surface.z.total_cmp(&q.surface.z));
-        if let Some(p) = lowest {
-            let q = intrinsics.deproject(f32::from(p.col), f32::from(p.row) + 0.5, p.depth_mm);
-            samples.push(q.cast::<f64>());
-        }
+            .map(|p| {
+                let q = intrinsics.deproject(f32::from(p.col), f32::from(p.row) + 0.5, p.depth_mm);
+                (p.surface.z, q.cast::<f64>())
+            });
+        per_frame.push(lowest_of_each.collect());
     });
+    let points: Vec<Vec<Vector3<f64>>> = per_frame
+        .iter()
+        .map(|tips| tips.iter().map(|(_, q)| *q).collect())
+        .collect();
+    let staying = things_that_stay(&points);
+    let samples: Vec<Vector3<f64>> = per_frame
+        .iter()
+        .filter_map(|tips| {
+            tips.iter()
+                .filter(|(_, q)| staying.iter().all(|s| (q - s).norm() > SAME_THING_MM))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, q)| *q)
+        })
+        .collect();
     let ransac = RansacOptions {
         threshold_mm: 4.0,
         iterations: 500,
@@ -198,8 +215,20 @@ pub fn calibrate_lateral(
             samples.len()
         )));
     }
-    let (plane, inliers) =
-        fit::fit_plane_ransac(&samples, &ransac).map_err(|e| fail("plane fit")(e.to_string()))?;
+    let (plane, inliers) = fit::fit_plane_ransac(&samples, &ransac).map_err(|e| {
+        let (lo, hi) = samples.iter().fold(
+            (Vector3::repeat(f64::MAX), Vector3::repeat(f64::MIN)),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        fail("plane fit")(format!(
+            "{e}: the {} fingertips seen in the zone span {:.0} x {:.0} mm across and along \
+             the view; touch the targets over the whole area, or check --horizon and \
+             --depth-range",
+            samples.len(),
+            hi.x - lo.x,
+            hi.z - lo.z
+        ))
+    })?;
     let mut to_surface =
         fit::surface_frame(&plane).map_err(|e| fail("surface frame")(e.to_string()))?;
 
@@ -294,6 +323,38 @@ pub fn calibrate_lateral(
         touches: fitted.touches,
     };
     Ok((calib, plane_section, report))
+}
+
+/// Points within this distance of each other (mm) are one place of a thing
+/// that stays.
+const SAME_THING_MM: f64 = 15.0;
+
+/// Places where a fingertip-like blob is seen in more than half of the
+/// frames read (`per_frame`, each frame's blob bottoms, camera frame): a
+/// thing lying on the surface (a box, a cable) or its edge, not a finger,
+/// which moves on and holds each target for a small share of the session.
+fn things_that_stay(per_frame: &[Vec<Vector3<f64>>]) -> Vec<Vector3<f64>> {
+    let seen_in = |p: &Vector3<f64>| {
+        per_frame
+            .iter()
+            .filter(|tips| tips.iter().any(|q| (q - p).norm() <= SAME_THING_MM))
+            .count()
+    };
+    let mut looked_at: Vec<Vector3<f64>> = Vec::new();
+    let mut staying = Vec::new();
+    for p in per_frame.iter().flatten() {
+        if looked_at
+            .iter()
+            .any(|q| (q - p).norm() <= SAME_THING_MM / 2.0)
+        {
+            continue;
+        }
+        looked_at.push(*p);
+        if 2 * seen_in(p) > per_frame.len() {
+            staying.push(*p);
+        }
+    }
+    staying
 }
 
 /// Runs the detector over every frame and hands it to `visit` after each.
@@ -479,4 +540,29 @@ pub fn propose_horizon(
         rows: (reach + FINGER_ROWS).ceil().clamp(1.0, h as f32) as u16,
         samples: bottoms.len(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_thing_seen_in_most_frames_stays_and_a_finger_that_moves_on_does_not() {
+        let thing = Vector3::new(-510.0, 27.0, 960.0);
+        // 40 frames: the thing (its bottom read a few mm apart) in all, a
+        // finger holding each of four places for 10 frames.
+        let per_frame: Vec<Vec<Vector3<f64>>> = (0..40)
+            .map(|i| {
+                let jitter = Vector3::new(f64::from(i % 3), 0.0, f64::from(i % 5));
+                let finger = Vector3::new(100.0 * f64::from(i / 10), 30.0, 800.0);
+                vec![thing + jitter, finger]
+            })
+            .collect();
+        let staying = things_that_stay(&per_frame);
+        assert_eq!(staying.len(), 1, "{staying:?}");
+        assert!((staying[0] - thing).norm() < SAME_THING_MM);
+        // Without the thing, nothing stays.
+        let fingers: Vec<Vec<Vector3<f64>>> = per_frame.iter().map(|f| vec![f[1]]).collect();
+        assert!(things_that_stay(&fingers).is_empty());
+    }
 }
