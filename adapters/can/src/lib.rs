@@ -89,8 +89,8 @@ pub enum CanSpecError {
     },
     /// An option this sink does not have.
     UnknownOption(String),
-    /// `PATH[@BITRATE]` does not parse (the sinks' message).
-    Rate(String),
+    /// `PATH[@BITRATE]` does not parse.
+    Rate(omnisurf_sinks::RateError),
     /// `slcan:` with no device path; the whole spec.
     NoPath(String),
     /// A bit rate SLCAN has no command for.
@@ -114,7 +114,7 @@ impl std::fmt::Display for CanSpecError {
             Self::BadId { text, .. } => write!(f, "bad identifier {text:?}"),
             Self::BadTty { text, .. } => write!(f, "bad tty rate {text:?}"),
             Self::UnknownOption(opt) => write!(f, "unknown CAN option {opt:?}"),
-            Self::Rate(e) => f.write_str(e),
+            Self::Rate(e) => write!(f, "{e}"),
             Self::NoPath(spec) => write!(f, "no device path in {spec:?}"),
             Self::NoBitrate(bitrate) => write!(f, "SLCAN has no bit rate {bitrate}"),
             Self::Device(dev) => write!(
@@ -132,6 +132,7 @@ impl std::error::Error for CanSpecError {
         match self {
             Self::BadId { error, .. } | Self::BadTty { error, .. } => Some(error),
             Self::Ids(e) => Some(e),
+            Self::Rate(e) => Some(e),
             Self::Spawn { error, .. } => Some(error),
             _ => None,
         }

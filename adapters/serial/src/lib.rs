@@ -21,7 +21,9 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use omnisurf_core::wire::{self, Message, Repr, Touch};
-use omnisurf_sinks::{split_rate, Context, Delivery, Link, Output, Sink, DEFAULT_CAPACITY};
+use omnisurf_sinks::{
+    split_rate, Context, Delivery, Link, Output, RateError, Sink, DEFAULT_CAPACITY,
+};
 
 /// Where and how to write.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -52,12 +54,40 @@ impl SerialConfig {
     }
 
     /// Parses the part of `--sink serial:PATH[@BAUD]` after `serial:`.
-    pub fn from_spec(spec: &str) -> Result<Self, String> {
-        let (path, baud) = split_rate(spec, 115_200)?;
+    pub fn from_spec(spec: &str) -> Result<Self, SerialSpecError> {
+        let (path, baud) = split_rate(spec, 115_200).map_err(SerialSpecError::Rate)?;
         if path.is_empty() {
-            return Err(format!("no device path in {spec:?}"));
+            return Err(SerialSpecError::NoPath(spec.to_owned()));
         }
         Ok(Self::new(path, baud))
+    }
+}
+
+/// A `--sink serial:...` that does not parse.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum SerialSpecError {
+    /// `PATH[@BAUD]` has a baud rate that is not a number.
+    Rate(RateError),
+    /// No device path before the `@`; the whole spec.
+    NoPath(String),
+}
+
+impl std::fmt::Display for SerialSpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Rate(e) => write!(f, "{e}"),
+            Self::NoPath(spec) => write!(f, "no device path in {spec:?}"),
+        }
+    }
+}
+
+impl std::error::Error for SerialSpecError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Rate(e) => Some(e),
+            Self::NoPath(_) => None,
+        }
     }
 }
 

@@ -405,13 +405,50 @@ impl EventSink for Sinks {
 }
 
 /// Splits `PATH@RATE` (the rate part optional): the path and the rate.
-pub fn split_rate(spec: &str, default_rate: u32) -> Result<(&str, u32), String> {
+pub fn split_rate(spec: &str, default_rate: u32) -> Result<(&str, u32), RateError> {
     match spec.rsplit_once('@') {
-        Some((path, rate)) => rate
-            .parse()
-            .map(|r| (path, r))
-            .map_err(|_| format!("bad rate {rate:?} in {spec:?}")),
+        Some((path, rate)) => {
+            rate.parse()
+                .map(|r| (path, r))
+                .map_err(|error| RateError::NotANumber {
+                    spec: spec.to_owned(),
+                    rate: rate.to_owned(),
+                    error,
+                })
+        }
         None => Ok((spec, default_rate)),
+    }
+}
+
+/// Why a `PATH@RATE` does not split (see [`split_rate`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum RateError {
+    /// The part after `@` is not a whole number; displays as
+    /// `bad rate "<rate>" in "<spec>"`.
+    NotANumber {
+        /// The whole `PATH@RATE`.
+        spec: String,
+        /// The part after `@`.
+        rate: String,
+        /// Why it did not parse.
+        error: std::num::ParseIntError,
+    },
+}
+
+impl std::fmt::Display for RateError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotANumber { spec, rate, .. } => write!(f, "bad rate {rate:?} in {spec:?}"),
+        }
+    }
+}
+
+impl std::error::Error for RateError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NotANumber { error, .. } => Some(error),
+        }
     }
 }
 
@@ -612,6 +649,11 @@ mod tests {
             Ok(("/dev/ttyUSB0", 115200))
         );
         assert_eq!(split_rate("/dev/ttyUSB0", 9600), Ok(("/dev/ttyUSB0", 9600)));
-        assert!(split_rate("/dev/x@fast", 1).is_err());
+        let err = split_rate("/dev/x@fast", 1).unwrap_err();
+        assert_eq!(err.to_string(), r#"bad rate "fast" in "/dev/x@fast""#);
+        assert!(
+            std::error::Error::source(&err).is_some(),
+            "keeps the parse error"
+        );
     }
 }

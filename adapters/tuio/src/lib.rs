@@ -41,17 +41,18 @@ pub struct TuioConfig {
 impl TuioConfig {
     /// Parses the part of `--sink tuio:HOST:PORT` after `tuio:` (empty means
     /// 127.0.0.1:3333); `width` × `height` is the display size.
-    pub fn from_spec(spec: &str, width: f32, height: f32) -> Result<Self, String> {
+    pub fn from_spec(spec: &str, width: f32, height: f32) -> Result<Self, TuioSpecError> {
         let spec = if spec.is_empty() { DEFAULT_ADDR } else { spec };
         let addr = spec
             .to_socket_addrs()
-            .map_err(|e| format!("tuio:{spec}: {e}"))?
+            .map_err(|error| TuioSpecError::Resolve {
+                spec: spec.to_owned(),
+                error,
+            })?
             .next()
-            .ok_or_else(|| format!("tuio:{spec}: no address"))?;
+            .ok_or_else(|| TuioSpecError::NoAddress(spec.to_owned()))?;
         if !(width > 0.0 && height > 0.0) {
-            return Err(format!(
-                "tuio: display size {width}x{height} is not positive"
-            ));
+            return Err(TuioSpecError::DisplaySize { width, height });
         }
         Ok(Self {
             addr,
@@ -60,6 +61,50 @@ impl TuioConfig {
             source: "omnisurf@localhost".to_owned(),
             capacity: DEFAULT_CAPACITY,
         })
+    }
+}
+
+/// A `--sink tuio:...` that does not parse, or a display it cannot
+/// normalise to.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum TuioSpecError {
+    /// `HOST:PORT` does not resolve; displays as `tuio:<spec>: <why>`.
+    Resolve {
+        /// `HOST:PORT` as given (or the default).
+        spec: String,
+        /// Why.
+        error: std::io::Error,
+    },
+    /// `HOST:PORT` resolves to no address at all.
+    NoAddress(String),
+    /// The display size is not positive (positions are divided by it).
+    DisplaySize {
+        /// Width, pixels.
+        width: f32,
+        /// Height, pixels.
+        height: f32,
+    },
+}
+
+impl std::fmt::Display for TuioSpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Resolve { spec, error } => write!(f, "tuio:{spec}: {error}"),
+            Self::NoAddress(spec) => write!(f, "tuio:{spec}: no address"),
+            Self::DisplaySize { width, height } => {
+                write!(f, "tuio: display size {width}x{height} is not positive")
+            }
+        }
+    }
+}
+
+impl std::error::Error for TuioSpecError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Resolve { error, .. } => Some(error),
+            Self::NoAddress(_) | Self::DisplaySize { .. } => None,
+        }
     }
 }
 

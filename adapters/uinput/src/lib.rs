@@ -51,18 +51,13 @@ pub struct UinputConfig {
 impl UinputConfig {
     /// Parses the part of `--sink uinput[:NAME]` after `uinput:` (empty for
     /// the default name) for a display of `width` × `height` pixels.
-    pub fn from_spec(name: &str, width: u32, height: u32) -> Result<Self, String> {
+    pub fn from_spec(name: &str, width: u32, height: u32) -> Result<Self, UinputSpecError> {
         let name = if name.is_empty() { DEFAULT_NAME } else { name };
         if name.len() >= MAX_NAME_BYTES || name.contains('\0') {
-            return Err(format!(
-                "uinput:{name}: a device name is at most {} bytes, without NUL",
-                MAX_NAME_BYTES - 1
-            ));
+            return Err(UinputSpecError::Name(name.to_owned()));
         }
         if width == 0 || height == 0 || i32::try_from(width.max(height)).is_err() {
-            return Err(format!(
-                "uinput: display size {width}x{height} is not a screen"
-            ));
+            return Err(UinputSpecError::DisplaySize { width, height });
         }
         Ok(Self {
             name: name.to_owned(),
@@ -73,6 +68,38 @@ impl UinputConfig {
         })
     }
 }
+
+/// A `--sink uinput[:NAME]` the kernel would refuse.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum UinputSpecError {
+    /// The name is too long for the kernel, or has a NUL in it.
+    Name(String),
+    /// The display size is zero, or too big for the axes' `i32`.
+    DisplaySize {
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+    },
+}
+
+impl std::fmt::Display for UinputSpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Name(name) => write!(
+                f,
+                "uinput:{name}: a device name is at most {} bytes, without NUL",
+                MAX_NAME_BYTES - 1
+            ),
+            Self::DisplaySize { width, height } => {
+                write!(f, "uinput: display size {width}x{height} is not a screen")
+            }
+        }
+    }
+}
+
+impl std::error::Error for UinputSpecError {}
 
 /// The uinput touchscreen link.
 pub struct UinputLink {
@@ -181,9 +208,8 @@ mod tests {
             Ok(("table".to_owned(), 800, DEFAULT_SLOTS))
         );
         let long = "x".repeat(79);
-        assert!(
-            UinputConfig::from_spec(&long, 800, 600).is_err_and(|e| e.contains("at most 78 bytes"))
-        );
+        assert!(UinputConfig::from_spec(&long, 800, 600)
+            .is_err_and(|e| e.to_string().contains("at most 78 bytes")));
         assert!(UinputConfig::from_spec("a", 0, 600).is_err());
     }
 }

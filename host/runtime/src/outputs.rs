@@ -196,9 +196,13 @@ pub enum OutputsError {
         /// Why.
         error: std::io::Error,
     },
-    /// A sink's settings do not parse (the adapter's message, which names
-    /// the setting).
-    Settings(String),
+    /// A `serial:` sink's settings do not parse.
+    Serial(omnisurf_serial::SerialSpecError),
+    /// A `tuio:` sink's settings do not parse, or the display size is not
+    /// one it can normalise to.
+    Tuio(omnisurf_tuio::TuioSpecError),
+    /// A `uinput:` sink's name or display size is one the kernel refuses.
+    Uinput(omnisurf_uinput::UinputSpecError),
     /// A sink could not start; displays as `<sink>: <why>`.
     Start {
         /// The sink as given, `serial:...`, `tuio:...` or `uinput:...`.
@@ -238,7 +242,9 @@ impl std::fmt::Display for OutputsError {
                 write!(f, "only one jsonl sink is allowed (a second one: {path:?})")
             }
             Self::Create { path, error } => write!(f, "{}: {error}", path.display()),
-            Self::Settings(e) => f.write_str(e),
+            Self::Serial(e) => write!(f, "{e}"),
+            Self::Tuio(e) => write!(f, "{e}"),
+            Self::Uinput(e) => write!(f, "{e}"),
             Self::Start { sink, error } => write!(f, "{sink}: {error}"),
             Self::Can(e) => write!(f, "{e}"),
             #[cfg(feature = "zenoh")]
@@ -259,12 +265,15 @@ impl std::error::Error for OutputsError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             Self::Create { error, .. } | Self::Start { error, .. } => Some(error),
+            Self::Serial(e) => Some(e),
+            Self::Tuio(e) => Some(e),
+            Self::Uinput(e) => Some(e),
             Self::Can(e) => Some(e),
             #[cfg(feature = "zenoh")]
             Self::Zenoh(e) => Some(e),
             #[cfg(feature = "zenoh")]
             Self::Ros2Spec(e) | Self::Ros2 { error: e, .. } => Some(e),
-            Self::SecondJsonl(_) | Self::Settings(_) | Self::NoZenoh { .. } => None,
+            Self::SecondJsonl(_) | Self::NoZenoh { .. } => None,
         }
     }
 }
@@ -294,7 +303,7 @@ impl Outputs {
                 SinkSpec::Stdout => out.human = Some(Box::new(std::io::stdout())),
                 SinkSpec::Serial(rest) => {
                     let config = omnisurf_serial::SerialConfig::from_spec(rest)
-                        .map_err(OutputsError::Settings)?;
+                        .map_err(OutputsError::Serial)?;
                     out.sinks.add(
                         omnisurf_serial::spawn(config).map_err(start(format!("serial:{rest}")))?,
                     );
@@ -305,13 +314,13 @@ impl Outputs {
                 SinkSpec::Tuio(rest) => {
                     let config =
                         omnisurf_tuio::TuioConfig::from_spec(rest, width as f32, height as f32)
-                            .map_err(OutputsError::Settings)?;
+                            .map_err(OutputsError::Tuio)?;
                     out.sinks
                         .add(omnisurf_tuio::spawn(config).map_err(start(format!("tuio:{rest}")))?);
                 }
                 SinkSpec::Uinput(name) => {
                     let config = omnisurf_uinput::UinputConfig::from_spec(name, width, height)
-                        .map_err(OutputsError::Settings)?;
+                        .map_err(OutputsError::Uinput)?;
                     out.sinks.add(
                         omnisurf_uinput::spawn(config).map_err(start(format!("uinput:{name}")))?,
                     );

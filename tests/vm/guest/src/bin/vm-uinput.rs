@@ -185,7 +185,7 @@ fn check_device(dev: &RawDevice) -> Result<(), String> {
 }
 
 fn test() -> Result<String, String> {
-    let cfg = UinputConfig::from_spec(NAME, WIDTH, HEIGHT)?;
+    let cfg = UinputConfig::from_spec(NAME, WIDTH, HEIGHT).map_err(|e| e.to_string())?;
     let mut link = UinputLink::create(&cfg).map_err(|e| e.to_string())?;
     let nodes = link.dev_nodes().map_err(|e| format!("device nodes: {e}"))?;
     let node = nodes.first().ok_or("the device has no evdev node")?.clone();
