@@ -18,7 +18,7 @@ pub use list::{nodes, FormatInfo, NodeInfo};
 pub use source::{
     fourcc_text, unpack_rows, IntrinsicsFrom, Negotiated, V4l2Error, V4l2Source, NOMINAL_FOV_DEG,
 };
-pub use spec::{DepthFormat, V4l2Options, MAX_BUFFERS};
+pub use spec::{DepthFormat, V4l2Options, V4l2SpecError, MAX_BUFFERS};
 
 /// Read in order by the run loop, and reopened when a V4L2 camera goes away.
 impl omnisurf_frames::LiveSource for V4l2Source {

@@ -79,20 +79,25 @@ impl V4l2Options {
     /// Parses the compact form (see the module); errors name the option.
     /// `read_camera` reads the file of `camera=FILE` (the format is
     /// `omnisurf-replay`'s `camera.toml`; its error is passed on as it is).
-    pub fn from_spec(
+    pub fn from_spec<E: std::error::Error + Send + Sync + 'static>(
         spec: &str,
-        read_camera: impl Fn(&Path) -> Result<CameraInfo, String>,
-    ) -> Result<Self, String> {
+        read_camera: impl Fn(&Path) -> Result<CameraInfo, E>,
+    ) -> Result<Self, V4l2SpecError> {
         let mut parts = split_options(spec).into_iter();
-        let device = parts.next().filter(|d| !d.is_empty()).ok_or_else(|| {
-            format!("v4l2 source `{spec}`: expected DEVICE[,format=Z16|Y16][,size=WxH][,fps=N][,buffers=N][,unit=MM][,fov=H,V][,camera=FILE]")
-        })?;
+        let device = parts
+            .next()
+            .filter(|d| !d.is_empty())
+            .ok_or_else(|| V4l2SpecError::NoDevice(spec.to_owned()))?;
         let mut options = Self::new(device);
         for part in parts {
             let (key, value) = part
                 .split_once('=')
-                .ok_or_else(|| format!("v4l2 option `{part}`: expected KEY=VALUE"))?;
-            let bad = |what: &str| format!("v4l2 option `{key}={value}`: expected {what}");
+                .ok_or_else(|| V4l2SpecError::NotKeyValue(part.clone()))?;
+            let bad = |what: &str| V4l2SpecError::BadValue {
+                key: key.to_owned(),
+                value: value.to_owned(),
+                expected: what.to_owned(),
+            };
             match key {
                 "format" => {
                     options.format = Some(match value.to_ascii_uppercase().trim() {
@@ -141,24 +146,81 @@ impl V4l2Options {
                             .split_once(',')
                             .and_then(|(h, v)| Some((h.parse().ok()?, v.parse().ok()?)))
                             .filter(|&(h, v): &(f32, f32)| {
-                                [h, v].iter().all(|a| a.is_finite() && *a > 0.0 && *a < 180.0)
+                                [h, v]
+                                    .iter()
+                                    .all(|a| a.is_finite() && *a > 0.0 && *a < 180.0)
                             })
                             .ok_or_else(|| bad("horizontal,vertical degrees, e.g. 87,58"))?,
                     )
                 }
                 "camera" => {
                     options.camera = Some(
-                        read_camera(Path::new(value))?,
+                        read_camera(Path::new(value))
+                            .map_err(|e| V4l2SpecError::Camera(Box::new(e)))?,
                     )
                 }
-                _ => {
-                    return Err(format!(
-                        "v4l2 option `{key}`: unknown; expected format, size, fps, buffers, unit, fov or camera"
-                    ))
-                }
+                _ => return Err(V4l2SpecError::UnknownOption(key.to_owned())),
             }
         }
         Ok(options)
+    }
+}
+
+/// A V4L2 source's compact form that does not parse; the message names the
+/// option.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum V4l2SpecError {
+    /// Nothing before the first comma; the whole spec (the message gives the
+    /// form).
+    NoDevice(String),
+    /// An option without `=`.
+    NotKeyValue(String),
+    /// An option's value is not one it takes; displays as
+    /// ``v4l2 option `KEY=VALUE`: expected <what>``.
+    BadValue {
+        /// The option.
+        key: String,
+        /// Its value.
+        value: String,
+        /// What it takes, in words.
+        expected: String,
+    },
+    /// An option V4L2 sources do not have.
+    UnknownOption(String),
+    /// The file of `camera=FILE` cannot be read (the reader's own error,
+    /// which names the file).
+    Camera(Box<dyn std::error::Error + Send + Sync>),
+}
+
+impl std::fmt::Display for V4l2SpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoDevice(spec) => write!(
+                f,
+                "v4l2 source `{spec}`: expected DEVICE[,format=Z16|Y16][,size=WxH][,fps=N][,buffers=N][,unit=MM][,fov=H,V][,camera=FILE]"
+            ),
+            Self::NotKeyValue(part) => write!(f, "v4l2 option `{part}`: expected KEY=VALUE"),
+            Self::BadValue {
+                key,
+                value,
+                expected,
+            } => write!(f, "v4l2 option `{key}={value}`: expected {expected}"),
+            Self::UnknownOption(key) => write!(
+                f,
+                "v4l2 option `{key}`: unknown; expected format, size, fps, buffers, unit, fov or camera"
+            ),
+            Self::Camera(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for V4l2SpecError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Camera(e) => Some(e.as_ref()),
+            _ => None,
+        }
     }
 }
 
@@ -184,8 +246,11 @@ fn split_options(spec: &str) -> Vec<String> {
 mod tests {
     use super::*;
 
-    fn no_file(path: &Path) -> Result<CameraInfo, String> {
-        Err(format!("{}: no such file", path.display()))
+    fn no_file(path: &Path) -> Result<CameraInfo, std::io::Error> {
+        Err(std::io::Error::other(format!(
+            "{}: no such file",
+            path.display()
+        )))
     }
 
     #[test]
@@ -217,7 +282,9 @@ mod tests {
             ),
             ("", "expected DEVICE"),
         ] {
-            let err = V4l2Options::from_spec(spec, no_file).unwrap_err();
+            let err = V4l2Options::from_spec(spec, no_file)
+                .unwrap_err()
+                .to_string();
             assert!(err.contains(named), "{spec}: {err}");
         }
     }

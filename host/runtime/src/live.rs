@@ -18,7 +18,7 @@ pub enum LiveError {
     /// A `v4l2:` source's options do not parse, or its camera file cannot
     /// be read (the message names the option or the file).
     #[cfg(feature = "v4l2")]
-    V4l2Options(String),
+    V4l2Options(omnisurf_v4l2::V4l2SpecError),
     /// The V4L2 camera could not be opened.
     #[cfg(feature = "v4l2")]
     V4l2(omnisurf_v4l2::V4l2Error),
@@ -39,7 +39,7 @@ impl std::fmt::Display for LiveError {
             #[cfg(feature = "openni2")]
             Self::OpenNi2(e) => write!(f, "{e}"),
             #[cfg(feature = "v4l2")]
-            Self::V4l2Options(e) => f.write_str(e),
+            Self::V4l2Options(e) => write!(f, "{e}"),
             #[cfg(feature = "v4l2")]
             Self::V4l2(e) => write!(f, "{e}"),
             Self::NotBuilt { feature, what } => write!(
@@ -57,6 +57,8 @@ impl std::error::Error for LiveError {
         match self {
             #[cfg(feature = "openni2")]
             Self::OpenNi2(e) => Some(e),
+            #[cfg(feature = "v4l2")]
+            Self::V4l2Options(e) => Some(e),
             #[cfg(feature = "v4l2")]
             Self::V4l2(e) => Some(e),
             _ => None,
@@ -84,10 +86,9 @@ pub fn open(spec: &SourceSpec) -> Result<LiveStream, LiveError> {
         #[cfg(feature = "v4l2")]
         SourceSpec::V4l2(spec) => {
             let spec = spec.display().to_string();
-            let options = omnisurf_v4l2::V4l2Options::from_spec(&spec, |path| {
-                omnisurf_replay::read_camera(path).map_err(|e| e.to_string())
-            })
-            .map_err(LiveError::V4l2Options)?;
+            let options =
+                omnisurf_v4l2::V4l2Options::from_spec(&spec, omnisurf_replay::read_camera)
+                    .map_err(LiveError::V4l2Options)?;
             let source = omnisurf_v4l2::V4l2Source::open(options).map_err(LiveError::V4l2)?;
             if source.intrinsics_from() == omnisurf_v4l2::IntrinsicsFrom::NominalFov {
                 let (h, v) = omnisurf_v4l2::NOMINAL_FOV_DEG;

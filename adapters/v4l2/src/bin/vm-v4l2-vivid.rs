@@ -71,8 +71,12 @@ fn check() -> Result<(), String> {
         node.path
     );
     let options = V4l2Options::from_spec(&spec, |path| {
-        Err(format!("{}: no camera file is read here", path.display()))
-    })?;
+        Err(std::io::Error::other(format!(
+            "{}: no camera file is read here",
+            path.display()
+        )))
+    })
+    .map_err(|e| e.to_string())?;
     let mut source = V4l2Source::open(options).map_err(|e| e.to_string())?;
     let n = source.negotiated();
     println!("negotiated {n:?}");
