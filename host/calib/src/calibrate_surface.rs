@@ -5,7 +5,7 @@
 //! fingertip distance τ when touching, H from the touches to the targets,
 //! and Q around them.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 use omnisurf_core::frame::DepthFrame;
@@ -13,13 +13,14 @@ use omnisurf_core::geometry::{Homography, Polygon};
 use omnisurf_core::stats::FrameStats;
 use omnisurf_core::surface::{self, BackgroundPixel, Band, DepthNoise, Grid, SurfaceDepth};
 use omnisurf_core::surface_pipeline::{
-    fill_map, SurfaceCalibration, SurfaceDetector, SurfaceMap, SurfaceModel, SurfaceThresholds,
+    fill_map, MapError, SurfaceCalibration, SurfaceDetector, SurfaceMap, SurfaceModel,
+    SurfaceThresholds,
 };
 use omnisurf_core::tracker::{Detection, TrackerConfig};
 use omnisurf_replay::Target;
 
 use crate::bspline_fit::{fit_surface, FitOptions, SurfaceFit};
-use crate::calib_file::{PlaneSection, SensorCalibration};
+use crate::calib_file::{BackgroundError, PlaneSection, SensorCalibration, SensorError};
 use crate::error::{fail, CalibrateError};
 use crate::fit::median;
 use crate::fit::{self, RansacOptions};
@@ -248,15 +249,13 @@ impl MapBuffers {
         calib: &SurfaceCalibration,
         background: Option<&[BackgroundPixel]>,
         mask: &SampleMask,
-    ) -> Result<Self, String> {
-        let grid = calib
-            .grid()
-            .ok_or_else(|| "surface: stride must be positive".to_string())?;
+    ) -> Result<Self, MapBuffersError> {
+        let grid = calib.grid().ok_or(MapBuffersError::Stride)?;
         let mut b = Self {
             bands: vec![Band::EMPTY; grid.len()],
             depths: vec![SurfaceDepth::default(); grid.len()],
         };
-        fill_map(calib, background, &mut b.bands, &mut b.depths).map_err(|e| e.to_string())?;
+        fill_map(calib, background, &mut b.bands, &mut b.depths).map_err(MapBuffersError::Map)?;
         mask.apply(&mut b.bands, grid.cols);
         Ok(b)
     }
@@ -266,6 +265,34 @@ impl MapBuffers {
         SurfaceMap {
             bands: &self.bands,
             depths: &self.depths,
+        }
+    }
+}
+
+/// Why [`MapBuffers::new`] cannot fill a surface map.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum MapBuffersError {
+    /// The calibration's stride is not positive: it has no sample grid.
+    Stride,
+    /// The core refused the calibration or the background.
+    Map(MapError),
+}
+
+impl std::fmt::Display for MapBuffersError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Stride => f.write_str("surface: stride must be positive"),
+            Self::Map(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for MapBuffersError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Stride => None,
+            Self::Map(e) => Some(e),
         }
     }
 }
@@ -939,6 +966,36 @@ fn calibrate_in(
 }
 
 /// A surface sensor's calibration and its filled map, from a loaded file.
+pub fn load_surface(
+    sensor: &SensorCalibration,
+    path: &Path,
+) -> Result<
+    (
+        omnisurf_core::surface_pipeline::SurfaceCalibration,
+        MapBuffers,
+    ),
+    SurfaceLoadError,
+> {
+    let sensor_error = |error| SurfaceLoadError::Sensor {
+        path: path.to_owned(),
+        error,
+    };
+    let calib = sensor.to_surface_core().map_err(sensor_error)?;
+    let background = sensor
+        .load_background(path)
+        .map_err(SurfaceLoadError::Background)?;
+    let mask = sensor.sample_mask().map_err(sensor_error)?;
+    let maps = MapBuffers::new(&calib, background.as_deref(), &mask).map_err(|error| {
+        SurfaceLoadError::Map {
+            path: path.to_owned(),
+            error,
+        }
+    })?;
+    Ok((calib, maps))
+}
+
+/// [`load_surface`], its error as text, for callers that carry messages as
+/// `String` (the console's `LoadError::Surface`).
 pub fn load(
     sensor: &SensorCalibration,
     path: &Path,
@@ -949,12 +1006,51 @@ pub fn load(
     ),
     String,
 > {
-    let here = |e: String| format!("{}: {e}", path.display());
-    let calib = sensor.to_surface_core().map_err(|e| here(e.to_string()))?;
-    let background = sensor.load_background(path).map_err(|e| e.to_string())?;
-    let mask = sensor.sample_mask().map_err(|e| here(e.to_string()))?;
-    let maps = MapBuffers::new(&calib, background.as_deref(), &mask).map_err(here)?;
-    Ok((calib, maps))
+    load_surface(sensor, path).map_err(|e| e.to_string())
+}
+
+/// Why [`load_surface`] cannot use a surface sensor of a loaded file. All
+/// but `Background` display as `<path>: <error>` (the background's error
+/// names its own file).
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum SurfaceLoadError {
+    /// The sensor's entry or its mask is refused.
+    Sensor {
+        /// The calibration file.
+        path: PathBuf,
+        /// The sensor's error.
+        error: SensorError,
+    },
+    /// Its background file cannot be read or does not fit.
+    Background(BackgroundError),
+    /// The map cannot be filled from the calibration and background.
+    Map {
+        /// The calibration file.
+        path: PathBuf,
+        /// Why.
+        error: MapBuffersError,
+    },
+}
+
+impl std::fmt::Display for SurfaceLoadError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Sensor { path, error } => write!(f, "{}: {error}", path.display()),
+            Self::Background(e) => write!(f, "{e}"),
+            Self::Map { path, error } => write!(f, "{}: {error}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for SurfaceLoadError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Sensor { error, .. } => Some(error),
+            Self::Background(e) => Some(e),
+            Self::Map { error, .. } => Some(error),
+        }
+    }
 }
 
 /// How far the kept touches' d* lie from τ (σ, robust): the median of the

@@ -52,7 +52,7 @@ pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenc
         rig.name = format!("{}-{width}x{height}", rig.name);
     }
     let (cal, _) = calibrate_rig(&rig, ModelChoice::BSpline, 1)?;
-    let maps = MapBuffers::new(&cal.calib, None, &cal.mask)?;
+    let maps = MapBuffers::new(&cal.calib, None, &cal.mask).map_err(|e| e.to_string())?;
     let session = surface_session(&rig, 12.0, 2);
     let mut frames = Vec::new();
     for i in 0..session.len() {

@@ -48,7 +48,9 @@ pub fn demo(out: &Path) -> Result<(), String> {
         .save(&calib_path)
         .map_err(|e| e.to_string())?;
     let loaded = CalibrationFile::load(&calib_path).map_err(|e| e.to_string())?;
-    let calib = loaded.sensor[0].to_core()?;
+    let calib = loaded.sensor[0]
+        .to_lateral_core()
+        .map_err(|e| e.to_string())?;
 
     println!("3. simulating a session of one to three fingers touching, moving and lifting");
     let scene = scenarios::lateral("demo", seed + 1, 0.0).map_err(|e| e.to_string())?;

@@ -339,7 +339,8 @@ pub(crate) fn score_session(
     pictures: Option<&Path>,
     on_frame: &mut dyn FnMut(u32, &[TouchEvent]),
 ) -> Result<Counts, String> {
-    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref(), &cal.mask)?;
+    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref(), &cal.mask)
+        .map_err(|e| e.to_string())?;
     let mut pipeline: SurfacePipeline =
         SurfacePipeline::new(cal.calib.clone(), buffers.map(), 0).map_err(|e| e.to_string())?;
     let mm_per_px = rig.display.mm_per_px;

@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use omnisurf_calib::calib_file::{CalibFileError, CalibrationFile, Mode, SensorError};
-use omnisurf_calib::calibrate_surface::{self, MapBuffers};
+use omnisurf_calib::calibrate_surface::{self, MapBuffers, SurfaceLoadError};
 use omnisurf_core::calib::{CalibError, LateralCalibration};
 use omnisurf_core::config::{MAX_BLOBS, MAX_SENSORS};
 use omnisurf_core::event::TouchEvent;
@@ -438,9 +438,9 @@ pub enum LoadError {
         /// The sensor's error.
         error: SensorError,
     },
-    /// A surface sensor's calibration or background is refused
-    /// (`calibrate_surface::load`'s message, which names the file).
-    Surface(String),
+    /// A surface sensor's calibration or background is refused (the error
+    /// names the file).
+    Surface(SurfaceLoadError),
 }
 
 impl std::fmt::Display for LoadError {
@@ -448,7 +448,7 @@ impl std::fmt::Display for LoadError {
         match self {
             Self::File(e) => write!(f, "{e}"),
             Self::Sensor { path, error } => write!(f, "{}: {error}", path.display()),
-            Self::Surface(e) => f.write_str(e),
+            Self::Surface(e) => write!(f, "{e}"),
         }
     }
 }
@@ -458,7 +458,7 @@ impl std::error::Error for LoadError {
         match self {
             Self::File(e) => Some(e),
             Self::Sensor { error, .. } => Some(error),
-            Self::Surface(_) => None,
+            Self::Surface(e) => Some(e),
         }
     }
 }
@@ -472,8 +472,8 @@ pub fn load_calibrations(paths: &[PathBuf]) -> Result<Vec<(u8, Loaded)>, LoadErr
         for sensor in &file.sensor {
             loaded.push(match sensor.mode {
                 Mode::Surface => {
-                    let (core, maps) =
-                        calibrate_surface::load(sensor, path).map_err(LoadError::Surface)?;
+                    let (core, maps) = calibrate_surface::load_surface(sensor, path)
+                        .map_err(LoadError::Surface)?;
                     (sensor.id, Loaded::Surface(core, maps))
                 }
                 Mode::Lateral => (

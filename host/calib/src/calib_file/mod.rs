@@ -318,13 +318,6 @@ impl SensorCalibration {
         })
     }
 
-    /// The core's runtime calibration, checked; the error's text, for
-    /// callers that carry messages as `String` (see
-    /// [`SensorCalibration::to_lateral_core`]).
-    pub fn to_core(&self) -> Result<LateralCalibration, String> {
-        self.to_lateral_core().map_err(|e| e.to_string())
-    }
-
     /// The core's runtime calibration of a lateral sensor, checked; the
     /// error names the field.
     pub fn to_lateral_core(&self) -> Result<LateralCalibration, SensorError> {
@@ -599,8 +592,8 @@ mod tests {
         let loaded = CalibrationFile::load(&path).unwrap();
         assert_eq!(loaded, file);
         assert_eq!(
-            loaded.sensor[0].to_core().unwrap(),
-            file.sensor[0].to_core().unwrap()
+            loaded.sensor[0].to_lateral_core().unwrap(),
+            file.sensor[0].to_lateral_core().unwrap()
         );
     }
 

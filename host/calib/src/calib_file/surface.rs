@@ -410,8 +410,9 @@ mod tests {
         assert_eq!(core, file.sensor[0].to_surface_core().unwrap());
         assert_eq!(core.model, SurfaceModel::BSpline(surface()));
         assert!(loaded.sensor[0]
-            .to_core()
+            .to_lateral_core()
             .unwrap_err()
+            .to_string()
             .contains("not a lateral sensor"));
         // The background model and its file, exactly too.
         let file = sample(

@@ -33,7 +33,7 @@ fuzz_target!(|data: &[u8]| {
         .ok()
         .and_then(|text| toml::from_str::<CalibrationFile>(text).ok())
         .filter(|f| f.version == omnisurf_calib::calib_file::VERSION && !f.sensor.is_empty())
-        .filter(|f| f.sensor.iter().all(|s| s.to_core().is_ok()));
+        .filter(|f| f.sensor.iter().all(|s| s.to_lateral_core().is_ok()));
     assert_eq!(
         loaded.is_ok(),
         by_hand.is_some(),
@@ -44,7 +44,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     for s in &file.sensor {
-        let calib = s.to_core().expect("checked by load");
+        let calib = s.to_lateral_core().expect("checked by load");
         assert!(
             Pipeline::<64, 8, 4, 16>::new(calib, s.id).is_ok(),
             "a calibration that loads is refused by the pipeline"

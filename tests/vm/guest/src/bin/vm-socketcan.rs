@@ -101,8 +101,11 @@ fn test() -> Result<String, String> {
 
     let file = CalibrationFile::load(Path::new(CALIB)).map_err(|e| format!("{CALIB}: {e}"))?;
     let sensor = file.sensor.first().ok_or("calibration has no sensor")?;
-    let mut sensors =
-        Sensors::single(sensor.to_core()?, sensor.id).map_err(|e| format!("{CALIB}: {e}"))?;
+    let mut sensors = Sensors::single(
+        sensor.to_lateral_core().map_err(|e| e.to_string())?,
+        sensor.id,
+    )
+    .map_err(|e| format!("{CALIB}: {e}"))?;
     let frames = Recording::open(Path::new(RECORDING)).map_err(|e| e.to_string())?;
 
     let tapped = Arc::new(Mutex::new(Vec::new()));
