@@ -168,7 +168,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
     canvas.paste(&half, w, 0);
     canvas.paste(&strip, 0, h + 4);
     let png = out.join("demo.png");
-    canvas.save(&png)?;
+    canvas.save(&png).map_err(|e| e.to_string())?;
     let contacts = snap
         .blobs
         .iter()

@@ -233,7 +233,9 @@ pub(crate) fn localisation(
             _ => missed += 1,
         }
     }
-    canvas.save(&pictures.join("eval-localisation.png"))?;
+    canvas
+        .save(&pictures.join("eval-localisation.png"))
+        .map_err(|e| e.to_string())?;
     let mm: Vec<f64> = errors.iter().map(|e| e * mm_per_px).collect();
     Ok(Localisation {
         targets: scenario.targets.len(),
@@ -504,7 +506,9 @@ pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, 
         scenarios::lateral("episodes", session, minutes * 60.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut ep, &wall)?;
     let episodes_figures = episodes(&ep, &events, match_px(&ep));
-    tracks_picture(&ep, &events).save(&pictures.join("eval-episodes.png"))?;
+    tracks_picture(&ep, &events)
+        .save(&pictures.join("eval-episodes.png"))
+        .map_err(|e| e.to_string())?;
 
     let mut hv = scenarios::lateral("hover", session, minutes * 60.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut hv, &wall)?;
@@ -519,11 +523,15 @@ pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, 
     let mut m2 = scenarios::lateral("multi2", session, 20.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut m2, &wall)?;
     let two_fingers = episodes(&m2, &events, match_px(&m2) * 0.6);
-    tracks_picture(&m2, &events).save(&pictures.join("eval-multi2.png"))?;
+    tracks_picture(&m2, &events)
+        .save(&pictures.join("eval-multi2.png"))
+        .map_err(|e| e.to_string())?;
     let mut m3 = scenarios::lateral("multi3", session, 20.0).map_err(|e| e.to_string())?;
     let events = events_of(&mut m3, &wall)?;
     let three_fingers = episodes(&m3, &events, match_px(&m3) * 0.6);
-    tracks_picture(&m3, &events).save(&pictures.join("eval-multi3.png"))?;
+    tracks_picture(&m3, &events)
+        .save(&pictures.join("eval-multi3.png"))
+        .map_err(|e| e.to_string())?;
 
     Ok(LateralEval {
         seed,

@@ -142,7 +142,8 @@ fn array(
     let (events, merged) = fused_events(array, &script, &mut sensors)?;
     let score = Score::of(array, &script, &events);
     picture(array, &script, &events)
-        .save(&pictures.join(format!("eval-fusion-{}.png", array.name)))?;
+        .save(&pictures.join(format!("eval-fusion-{}.png", array.name)))
+        .map_err(|e| e.to_string())?;
     let seam = Spread::of(&score.seam_errors);
     let middle = Spread::of(&score.middle_errors);
     Ok(ArrayFigures {

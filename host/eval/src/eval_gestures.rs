@@ -312,7 +312,9 @@ pub fn gestures_with(
         seed.wrapping_add(2000),
     );
     let gestures = run_session(&session, &wall)?;
-    picture(&session, &gestures).save(&pictures.join("eval-gestures.png"))?;
+    picture(&session, &gestures)
+        .save(&pictures.join("eval-gestures.png"))
+        .map_err(|e| e.to_string())?;
     let (classes, hover_gestures, confusion) = score(&session.truth, &gestures);
     let frames = session.scenario.len();
     Ok(GestureEval {

@@ -580,7 +580,9 @@ fn detections_picture(
             );
         }
     }
-    canvas.save(&dir.join(format!("surface-{}-detections.png", rig.name)))
+    canvas
+        .save(&dir.join(format!("surface-{}-detections.png", rig.name)))
+        .map_err(|e| e.to_string())
 }
 
 /// Height error of the fitted surface over the averaged empty frames, per
@@ -631,7 +633,9 @@ fn residual_picture(
             colour,
         );
     }
-    canvas.save(&dir.join(format!("surface-{}-fit-residual.png", rig.name)))
+    canvas
+        .save(&dir.join(format!("surface-{}-fit-residual.png", rig.name)))
+        .map_err(|e| e.to_string())
 }
 
 /// Runs the evaluation for every surface type and both views.

@@ -1,6 +1,6 @@
 //! PNG pictures of what was seen: depth, zone, blobs, tracks.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use omnisurf_core::blob::{Blob, Verdict};
 use omnisurf_core::zone::{Zone, ZonePoint};
@@ -119,29 +119,67 @@ impl Canvas {
     }
 
     /// Writes the canvas as an 8-bit RGB PNG.
-    pub fn save(&self, path: &Path) -> Result<(), String> {
-        let bytes = self.encode(png::Compression::Default)?;
-        std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))
+    pub fn save(&self, path: &Path) -> Result<(), SaveError> {
+        let bytes = self
+            .encode(png::Compression::Default)
+            .map_err(SaveError::Encode)?;
+        std::fs::write(path, bytes).map_err(|error| SaveError::Write {
+            path: path.to_owned(),
+            error,
+        })
     }
 
     /// The canvas as 8-bit RGB PNG bytes, compressed fast (the console's
-    /// live view encodes one per frame shown).
+    /// live view encodes one per frame shown); the encoder's error as text,
+    /// which the console carries as `String`.
     pub fn png(&self) -> Result<Vec<u8>, String> {
         self.encode(png::Compression::Fast)
+            .map_err(|e| e.to_string())
     }
 
-    fn encode(&self, compression: png::Compression) -> Result<Vec<u8>, String> {
+    fn encode(&self, compression: png::Compression) -> Result<Vec<u8>, png::EncodingError> {
         let mut bytes = Vec::new();
         let mut encoder = png::Encoder::new(&mut bytes, self.width, self.height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
         encoder.set_compression(compression);
-        let mut writer = encoder.write_header().map_err(|e| e.to_string())?;
-        writer
-            .write_image_data(&self.rgb)
-            .map_err(|e| e.to_string())?;
-        writer.finish().map_err(|e| e.to_string())?;
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(&self.rgb)?;
+        writer.finish()?;
         Ok(bytes)
+    }
+}
+
+/// Why [`Canvas::save`] wrote no picture.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum SaveError {
+    /// The PNG encoder refused the image.
+    Encode(png::EncodingError),
+    /// The file cannot be written; displays as `<path>: <why>`.
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        error: std::io::Error,
+    },
+}
+
+impl std::fmt::Display for SaveError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Encode(e) => write!(f, "{e}"),
+            Self::Write { path, error } => write!(f, "{}: {error}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for SaveError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Encode(e) => Some(e),
+            Self::Write { error, .. } => Some(error),
+        }
     }
 }
 
@@ -236,5 +274,28 @@ impl Canvas {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_picture_that_cannot_be_written_names_its_file() {
+        let path = Path::new("/nonexistent-dir/picture.png");
+        let err = Canvas::new(2, 2, [0, 0, 0]).save(path).unwrap_err();
+        assert!(matches!(err, SaveError::Write { .. }), "{err:?}");
+        assert!(
+            err.to_string()
+                .starts_with("/nonexistent-dir/picture.png: "),
+            "{err}"
+        );
+        assert!(
+            std::error::Error::source(&err).is_some(),
+            "keeps the io error"
+        );
+        assert!(Canvas::new(2, 2, [0, 0, 0]).png().is_ok());
     }
 }

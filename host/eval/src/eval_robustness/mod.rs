@@ -327,6 +327,7 @@ fn calibration_picture(scen: &SimScenario, dir: &Path, name: &str) -> Result<(),
         range,
     )
     .save(&dir.join(format!("{name}-calibration.png")))
+    .map_err(|e| e.to_string())
 }
 
 /// Copies the pictures of each kind's worst rig (by its first figure, or
