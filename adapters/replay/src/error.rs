@@ -85,8 +85,10 @@ pub enum ReplayErrorKind {
         /// (width, height) found in the file.
         found: (u32, u32),
     },
-    /// The image data is truncated or corrupt.
-    Corrupt(String),
+    /// The image data is truncated or corrupt (what was found short).
+    Corrupt(&'static str),
+    /// The PNG decoder found the image data truncated or corrupt.
+    Decode(png::DecodingError),
     /// A fakenect PGM header is not `P5 <w> <h> 65535`.
     BadHeader(String),
     /// A fakenect PGM holds the wrong number of pixel bytes.
@@ -115,7 +117,7 @@ pub enum ReplayErrorKind {
     /// The recording is full (six-digit frame names).
     TooManyFrames,
     /// The PNG encoder failed.
-    Encode(String),
+    Encode(png::EncodingError),
     /// The decoded frame was refused by `DepthFrame::new_checked`.
     Frame(FrameError),
 }
@@ -166,6 +168,8 @@ impl std::error::Error for ReplayError {
             ReplayErrorKind::Io(e) => Some(e),
             ReplayErrorKind::Intrinsics(e) => Some(e),
             ReplayErrorKind::Frame(e) => Some(e),
+            ReplayErrorKind::Decode(e) => Some(e),
+            ReplayErrorKind::Encode(e) => Some(e),
             _ => None,
         }
     }
@@ -216,6 +220,7 @@ impl fmt::Display for ReplayErrorKind {
                 expected.0, expected.1, found.0, found.1
             ),
             Self::Corrupt(why) => write!(f, "truncated or corrupt: {why}"),
+            Self::Decode(e) => write!(f, "truncated or corrupt: {e}"),
             Self::BadHeader(why) => write!(f, "not a fakenect depth PGM: {why}"),
             Self::DataLength { expected, found } => {
                 write!(
@@ -236,7 +241,7 @@ impl fmt::Display for ReplayErrorKind {
                 f.write_str("frames/ already holds PNG files; record into an empty directory")
             }
             Self::TooManyFrames => f.write_str("a recording holds at most 1000000 frames"),
-            Self::Encode(why) => write!(f, "cannot encode PNG: {why}"),
+            Self::Encode(e) => write!(f, "cannot encode PNG: {e}"),
             Self::Frame(e) => write!(f, "bad frame: {e}"),
         }
     }

@@ -67,16 +67,15 @@ impl PngScratch {
         self.samples
             .extend(pixels.iter().flat_map(|p| p.to_be_bytes()));
         self.encoded.clear();
-        let encode_error = |e: png::EncodingError| ReplayErrorKind::Encode(e.to_string());
         let mut encoder = png::Encoder::new(&mut self.encoded, width, height);
         encoder.set_color(ColorType::Grayscale);
         encoder.set_depth(BitDepth::Sixteen);
         encoder.set_compression(png::Compression::Fast);
-        let mut writer = encoder.write_header().map_err(encode_error)?;
+        let mut writer = encoder.write_header().map_err(ReplayErrorKind::Encode)?;
         writer
             .write_image_data(&self.samples)
-            .map_err(encode_error)?;
-        writer.finish().map_err(encode_error)?;
+            .map_err(ReplayErrorKind::Encode)?;
+        writer.finish().map_err(ReplayErrorKind::Encode)?;
         Ok(&self.encoded)
     }
 }
@@ -97,18 +96,20 @@ fn decode(path: &Path, width: u32, height: u32, buf: &mut Vec<u16>) -> Result<()
     let mut input = BufReader::with_capacity(64 * 1024, file);
     let head = input.fill_buf().map_err(ReplayErrorKind::Io)?;
     if head.is_empty() {
-        return Err(ReplayErrorKind::Corrupt("the file is empty".into()));
+        return Err(ReplayErrorKind::Corrupt("the file is empty"));
     }
     if !head.starts_with(&SIGNATURE) {
         // A prefix of the signature is a PNG cut short, not another format.
         return Err(if SIGNATURE.starts_with(head) {
-            ReplayErrorKind::Corrupt("the file ends inside the PNG signature".into())
+            ReplayErrorKind::Corrupt("the file ends inside the PNG signature")
         } else {
             ReplayErrorKind::NotPng
         });
     }
 
-    let mut reader = png::Decoder::new(input).read_info().map_err(corrupt)?;
+    let mut reader = png::Decoder::new(input)
+        .read_info()
+        .map_err(ReplayErrorKind::Decode)?;
     let info = reader.info();
     if (info.color_type, info.bit_depth) != (ColorType::Grayscale, BitDepth::Sixteen) {
         return Err(ReplayErrorKind::NotGray16 {
@@ -124,26 +125,28 @@ fn decode(path: &Path, width: u32, height: u32, buf: &mut Vec<u16>) -> Result<()
     }
     let row_len = usize::try_from(width).unwrap_or(usize::MAX);
     let pixels = usize::try_from(u64::from(width) * u64::from(height))
-        .map_err(|_| ReplayErrorKind::Corrupt("image too large".into()))?;
+        .map_err(|_| ReplayErrorKind::Corrupt("image too large"))?;
     buf.resize(pixels, 0);
 
     if info.interlaced {
         // Rare (our writer never interlaces): decode the whole frame into a
         // temporary buffer, which de-interlaces it.
         let mut bytes = vec![0u8; reader.output_buffer_size()];
-        reader.next_frame(&mut bytes).map_err(corrupt)?;
+        reader
+            .next_frame(&mut bytes)
+            .map_err(ReplayErrorKind::Decode)?;
         be_to_native(&bytes, buf);
     } else {
         for out in buf.chunks_exact_mut(row_len) {
             let row = reader
                 .next_row()
-                .map_err(corrupt)?
-                .ok_or_else(|| ReplayErrorKind::Corrupt("fewer rows than the height".into()))?;
+                .map_err(ReplayErrorKind::Decode)?
+                .ok_or(ReplayErrorKind::Corrupt("fewer rows than the height"))?;
             be_to_native(row.data(), out);
         }
     }
     // Reads to IEND, so that a file cut short after its pixel data is caught too.
-    reader.finish().map_err(corrupt)
+    reader.finish().map_err(ReplayErrorKind::Decode)
 }
 
 fn be_to_native(bytes: &[u8], out: &mut [u16]) {
@@ -152,10 +155,6 @@ fn be_to_native(bytes: &[u8], out: &mut [u16]) {
             *o = u16::from_be_bytes([hi, lo]);
         }
     }
-}
-
-fn corrupt(e: png::DecodingError) -> ReplayErrorKind {
-    ReplayErrorKind::Corrupt(e.to_string())
 }
 
 fn color_name(c: ColorType) -> &'static str {
