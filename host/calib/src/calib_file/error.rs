@@ -47,8 +47,8 @@ pub enum CalibFileErrorKind {
     NoSensor,
     /// One sensor's entry is refused.
     Sensor(SensorError),
-    /// The file could not be turned into TOML.
-    Serialize(String),
+    /// The file could not be turned into TOML (the serialiser's error).
+    Serialize(toml::ser::Error),
     /// The file would be refused when loaded again, so it is not written.
     WouldNotLoad(Box<CalibFileErrorKind>),
     /// Writing the file (or its temporary file, or renaming it) failed.
@@ -89,7 +89,7 @@ impl fmt::Display for CalibFileErrorKind {
             ),
             Self::NoSensor => f.write_str("field `sensor`: no sensor calibrated"),
             Self::Sensor(e) => write!(f, "{e}"),
-            Self::Serialize(message) => f.write_str(message),
+            Self::Serialize(e) => write!(f, "{e}"),
             Self::WouldNotLoad(e) => write!(f, "not written: it would not load again: {e}"),
             Self::Write(e) => write!(f, "cannot write: {e}"),
         }
@@ -101,6 +101,7 @@ impl std::error::Error for CalibFileErrorKind {
         match self {
             Self::Read(e) | Self::Write(e) => Some(e),
             Self::Sensor(e) => Some(e),
+            Self::Serialize(e) => Some(e),
             Self::WouldNotLoad(e) => Some(e.as_ref()),
             _ => None,
         }

@@ -523,8 +523,7 @@ impl CalibrationFile {
     /// refuse is never written.
     pub fn save(&self, path: &Path) -> Result<(), CalibFileError> {
         let err = |kind| CalibFileError::new(path, kind);
-        let text =
-            toml::to_string(self).map_err(|e| err(CalibFileErrorKind::Serialize(e.to_string())))?;
+        let text = toml::to_string(self).map_err(|e| err(CalibFileErrorKind::Serialize(e)))?;
         Self::from_str(&text).map_err(|e| err(CalibFileErrorKind::WouldNotLoad(Box::new(e))))?;
         let tmp = path.with_extension("toml.tmp");
         std::fs::write(&tmp, text).map_err(|e| err(CalibFileErrorKind::Write(e)))?;
