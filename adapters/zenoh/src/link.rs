@@ -96,14 +96,14 @@ fn declare(session: &Session, spec: &ZenohSpec, topics: &[Topic]) -> Result<Decl
             .congestion_control(CongestionControl::Block)
             .express(true)
             .wait()
-            .map_err(|e| Error::Open(e.to_string()))?;
+            .map_err(|error| Error::Open { key: None, error })?;
         publishers.push((topic, publisher));
     }
     let token = session
         .liveliness()
         .declare_token(spec.below("alive"))
         .wait()
-        .map_err(|e| Error::Open(e.to_string()))?;
+        .map_err(|error| Error::Open { key: None, error })?;
     Ok(Declared {
         publishers,
         _token: token,

@@ -46,7 +46,10 @@ impl Subscriptions {
                     let _ = to.send((k, Remote::Message(sample.payload().to_bytes().into_owned())));
                 })
                 .wait()
-                .map_err(|e| Error::Open(format!("{key}: {e}")))?;
+                .map_err(|error| Error::Open {
+                    key: Some(key.to_string()),
+                    error,
+                })?;
             let alive = spec.below("alive");
             let to = tx.clone();
             let liveliness = session
@@ -58,7 +61,10 @@ impl Subscriptions {
                     }
                 })
                 .wait()
-                .map_err(|e| Error::Open(format!("{alive}: {e}")))?;
+                .map_err(|error| Error::Open {
+                    key: Some(alive.to_string()),
+                    error,
+                })?;
             me._subscribers.push(subscriber);
             me._subscribers.push(liveliness);
         }
@@ -111,7 +117,10 @@ impl Listener {
                 );
             })
             .wait()
-            .map_err(|e| Error::Open(format!("{key}: {e}")))?;
+            .map_err(|error| Error::Open {
+                key: Some(key.to_string()),
+                error,
+            })?;
         Ok(Self {
             session,
             _subscriber: subscriber,

@@ -14,9 +14,10 @@ pub fn zenoh_config(spec: &ZenohSpec) -> Result<Config, Error> {
     let Some(path) = &spec.config else {
         return config_for(spec.mode, &spec.connect, &spec.listen);
     };
-    let mut config =
-        Config::from_file(path).map_err(|e| Error::Config(format!("{}: {e}", path.display())))?;
-    let json = |v: &[String]| serde_json::to_string(v).map_err(|e| Error::Config(e.to_string()));
+    let mut config = Config::from_file(path).map_err(|error| Error::Config {
+        at: Some(path.display().to_string()),
+        error,
+    })?;
     let mut settings = Vec::new();
     if spec.mode_given {
         settings.push(("mode", format!("\"{}\"", spec.mode.as_str())));
@@ -30,9 +31,23 @@ pub fn zenoh_config(spec: &ZenohSpec) -> Result<Config, Error> {
     for (key, value) in &settings {
         config
             .insert_json5(key, value)
-            .map_err(|e| Error::Config(format!("{key} = {value}: {e}")))?;
+            .map_err(setting(key, value))?;
     }
     Ok(config)
+}
+
+/// A list of endpoints as the JSON Zenoh's configuration takes.
+fn json(v: &[String]) -> Result<String, Error> {
+    serde_json::to_string(v).map_err(|e| Error::Config {
+        at: None,
+        error: Box::new(e),
+    })
+}
+
+/// For `map_err`: Zenoh refused `key = value`.
+fn setting(key: &str, value: &str) -> impl FnOnce(zenoh::Error) -> Error {
+    let at = Some(format!("{key} = {value}"));
+    move |error| Error::Config { at, error }
 }
 
 /// The configuration of a session in `mode` with these endpoints (shared by
@@ -47,7 +62,6 @@ pub(crate) fn config_for(
         (Mode::Peer, true) => vec!["tcp/127.0.0.1:0".to_owned()],
         _ => listen.to_vec(),
     };
-    let json = |v: &[String]| serde_json::to_string(v).map_err(|e| Error::Config(e.to_string()));
     let settings = [
         ("mode", format!("\"{}\"", mode.as_str())),
         ("connect/endpoints", json(connect)?),
@@ -57,7 +71,7 @@ pub(crate) fn config_for(
     for (key, value) in &settings {
         config
             .insert_json5(key, value)
-            .map_err(|e| Error::Config(format!("{key} = {value}: {e}")))?;
+            .map_err(setting(key, value))?;
     }
     Ok(config)
 }
@@ -68,7 +82,7 @@ pub(crate) fn config_for(
 pub fn open(config: Config) -> Result<Session, Error> {
     zenoh::open(config)
         .wait()
-        .map_err(|e| Error::Open(e.to_string()))
+        .map_err(|error| Error::Open { key: None, error })
 }
 
 #[cfg(test)]

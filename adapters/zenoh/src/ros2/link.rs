@@ -147,7 +147,7 @@ fn declare(session: &Session, spec: &Ros2Spec, topics: &[TopicInfo]) -> Result<D
         zid: session.zid().to_string(),
         namespace: spec.namespace.clone(),
     };
-    let e = |e: zenoh::Error| Error::Open(e.to_string());
+    let e = |error: zenoh::Error| Error::Open { key: None, error };
     let liveliness = session.liveliness();
     let mut tokens = vec![liveliness.declare_token(node.token()).wait().map_err(e)?];
     let mut pubs = Vec::with_capacity(topics.len());
