@@ -13,7 +13,7 @@
 //! fields, payload; a property's fields are its name (u32 length with the
 //! NUL, bytes) and its value; an end record closes the file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 const RECORD_MAGIC: u32 = 0x0052_494e;
 const GENERAL_PROPERTY: u32 = 0x06;
@@ -24,22 +24,62 @@ const FILE_HEADER_LEN: usize = 24;
 /// Fields size of both records: header + name + value.
 const RECORD_LEN: usize = HEADER_LEN + 4 + 15 + 4 + 8;
 
-/// Why a recording could not be repaired.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// Why a recording could not be repaired; displays as `<path>: <what>`.
+#[derive(Debug)]
 pub struct OniRepairError {
     /// The file.
-    pub path: String,
+    pub path: PathBuf,
     /// What is wrong with it.
-    pub reason: String,
+    pub kind: OniRepairKind,
+}
+
+/// What is wrong with a recording [`add_missing_cropping`] refuses.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum OniRepairKind {
+    /// The file cannot be read.
+    Read(std::io::Error),
+    /// It does not start with `NI10`.
+    NotOni,
+    /// A record's header is not one (bad magic, or shorter than a header),
+    /// at this byte.
+    Damaged(usize),
+    /// No `xnIsGenerating` record, whose place the cropping record takes.
+    NoSlot,
+    /// The `xnIsGenerating` record is cut short.
+    Truncated,
+    /// The repaired file cannot be written.
+    Write(std::io::Error),
 }
 
 impl std::fmt::Display for OniRepairError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.path, self.reason)
+        write!(f, "{}: {}", self.path.display(), self.kind)
     }
 }
 
-impl std::error::Error for OniRepairError {}
+impl std::fmt::Display for OniRepairKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Read(e) | Self::Write(e) => write!(f, "{e}"),
+            Self::NotOni => f.write_str("not an OpenNI2 recording (no NI10 header)"),
+            Self::Damaged(at) => write!(f, "damaged record at byte {at}"),
+            Self::NoSlot => f.write_str(
+                "no xnIsGenerating record to put the cropping record in (not made by OpenNI2's recorder?)",
+            ),
+            Self::Truncated => f.write_str("truncated record"),
+        }
+    }
+}
+
+impl std::error::Error for OniRepairError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            OniRepairKind::Read(e) | OniRepairKind::Write(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// What [`add_missing_cropping`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,19 +109,19 @@ pub fn add_missing_cropping(
     width: u16,
     height: u16,
 ) -> Result<Repair, OniRepairError> {
-    let fail = |reason: String| OniRepairError {
-        path: path.display().to_string(),
-        reason,
+    let fail = |kind| OniRepairError {
+        path: path.to_owned(),
+        kind,
     };
-    let mut bytes = std::fs::read(path).map_err(|e| fail(e.to_string()))?;
+    let mut bytes = std::fs::read(path).map_err(|e| fail(OniRepairKind::Read(e)))?;
     if bytes.get(..4) != Some(b"NI10") {
-        return Err(fail("not an OpenNI2 recording (no NI10 header)".into()));
+        return Err(fail(OniRepairKind::NotOni));
     }
     let mut at = FILE_HEADER_LEN;
     let mut slot = None;
     while let Some(magic) = u32_at(&bytes, at) {
         if magic != RECORD_MAGIC {
-            return Err(fail(format!("damaged record at byte {at}")));
+            return Err(fail(OniRepairKind::Damaged(at)));
         }
         let kind = u32_at(&bytes, at + 4).unwrap_or(0);
         if kind == END {
@@ -91,7 +131,7 @@ pub fn add_missing_cropping(
         let fields = u32_at(&bytes, at + 12).unwrap_or(0) as usize;
         let payload = u32_at(&bytes, at + 16).unwrap_or(0) as usize;
         if fields < HEADER_LEN {
-            return Err(fail(format!("damaged record at byte {at}")));
+            return Err(fail(OniRepairKind::Damaged(at)));
         }
         let name = property_name(&bytes, at);
         if kind == GENERAL_PROPERTY && name == Some(b"xnCropping") {
@@ -102,9 +142,7 @@ pub fn add_missing_cropping(
         }
         at = at.saturating_add(fields).saturating_add(payload);
     }
-    let (at, node) = slot.ok_or_else(|| {
-        fail("no xnIsGenerating record to put the cropping record in (not made by OpenNI2's recorder?)".into())
-    })?;
+    let (at, node) = slot.ok_or_else(|| fail(OniRepairKind::NoSlot))?;
     let mut record = Vec::with_capacity(RECORD_LEN);
     for v in [RECORD_MAGIC, GENERAL_PROPERTY, node, RECORD_LEN as u32, 0] {
         record.extend_from_slice(&v.to_le_bytes());
@@ -120,9 +158,9 @@ pub fn add_missing_cropping(
     }
     let target = bytes
         .get_mut(at..at + RECORD_LEN)
-        .ok_or_else(|| fail("truncated record".into()))?;
+        .ok_or_else(|| fail(OniRepairKind::Truncated))?;
     target.copy_from_slice(&record);
-    std::fs::write(path, bytes).map_err(|e| fail(e.to_string()))?;
+    std::fs::write(path, bytes).map_err(|e| fail(OniRepairKind::Write(e)))?;
     Ok(Repair::Added)
 }
 
@@ -139,14 +177,15 @@ mod tests {
         std::fs::write(&path, b"hello").unwrap();
         let err = add_missing_cropping(&path, 320, 240).unwrap_err();
         assert!(
-            err.to_string().contains("not.oni") && err.reason.contains("NI10"),
+            err.to_string().contains("not.oni") && err.kind.to_string().contains("NI10"),
             "{err}"
         );
         let mut header_only = b"NI10".to_vec();
         header_only.resize(FILE_HEADER_LEN, 0);
         std::fs::write(&path, &header_only).unwrap();
         let err = add_missing_cropping(&path, 320, 240).unwrap_err();
-        assert!(err.reason.contains("xnIsGenerating"), "{err}");
+        assert!(matches!(err.kind, OniRepairKind::NoSlot), "{err}");
+        assert!(err.to_string().contains("xnIsGenerating"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -153,10 +153,13 @@ fn recordings_by_openni2s_recorder_play_back_every_frame() {
     drop(unplayable);
 
     // 2. With the cropping record added, every recorded frame plays back.
-    assert_eq!(add_missing_cropping(&first, 320, 240), Ok(Repair::Added));
     assert_eq!(
-        add_missing_cropping(&first, 320, 240),
-        Ok(Repair::AlreadyPlayable)
+        add_missing_cropping(&first, 320, 240).unwrap(),
+        Repair::Added
+    );
+    assert_eq!(
+        add_missing_cropping(&first, 320, 240).unwrap(),
+        Repair::AlreadyPlayable
     );
     let mut player = OpenNi2Source::open(first.to_str().unwrap(), OpenOptions::new()).unwrap();
     let recorded = player.len().unwrap() as usize;
@@ -195,8 +198,8 @@ fn recordings_by_openni2s_recorder_play_back_every_frame() {
     // 4. The second recording (it has the record of its own) plays back
     // the same frames, pixel for pixel.
     assert_eq!(
-        add_missing_cropping(&second, 320, 240),
-        Ok(Repair::AlreadyPlayable)
+        add_missing_cropping(&second, 320, 240).unwrap(),
+        Repair::AlreadyPlayable
     );
     let mut again = OpenNi2Source::open(second.to_str().unwrap(), OpenOptions::new()).unwrap();
     assert_eq!(again.len(), Some(recorded as u32));
