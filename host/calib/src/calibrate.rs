@@ -121,9 +121,8 @@ pub fn calibrate_lateral(
         release_height_mm: f32::MAX,
         ..options.blobs
     };
-    let unit =
-        Homography::new_checked(Matrix3::identity()).map_err(|e| fail("setup")(e.to_string()))?;
-    let workspace = Polygon::new_checked(&everywhere).map_err(|e| fail("setup")(e.to_string()))?;
+    let unit = Homography::new_checked(Matrix3::identity()).map_err(fail("setup"))?;
+    let workspace = Polygon::new_checked(&everywhere).map_err(fail("setup"))?;
     let zone = |band: (f32, f32)| ZoneSpec {
         line: options.horizon,
         rows: options.zone_rows,
@@ -137,7 +136,7 @@ pub fn calibrate_lateral(
         Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0),
         Vector3::zeros(),
     )
-    .map_err(|e| fail("setup")(e.to_string()))?;
+    .map_err(fail("setup"))?;
     let rough = LateralCalibration {
         intrinsics,
         zone: zone((-unbounded, unbounded)),
@@ -156,7 +155,7 @@ pub fn calibrate_lateral(
     // finger-sized blobs too, but they are higher up. Blobs wider than a
     // fingertip count too: a thick zone joins the fingertip to its hand.
     let mut detector: Box<LateralDetector> =
-        Box::new(LateralDetector::new(rough.clone(), 0).map_err(|e| fail("zone")(e.to_string()))?);
+        Box::new(LateralDetector::new(rough.clone(), 0).map_err(fail("zone"))?);
     let mut samples: Vec<Vector3<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, _frame| {
         let fingertip = |label: u16| {
@@ -198,10 +197,8 @@ pub fn calibrate_lateral(
             samples.len()
         )));
     }
-    let (plane, inliers) =
-        fit::fit_plane_ransac(&samples, &ransac).map_err(|e| fail("plane fit")(e.to_string()))?;
-    let mut to_surface =
-        fit::surface_frame(&plane).map_err(|e| fail("surface frame")(e.to_string()))?;
+    let (plane, inliers) = fit::fit_plane_ransac(&samples, &ransac).map_err(fail("plane fit"))?;
+    let mut to_surface = fit::surface_frame(&plane).map_err(fail("surface frame"))?;
 
     // Pass 2: in the surface frame, the targets' contact points and every contact.
     let measure = |to_surface: RigidTransform| LateralCalibration {
@@ -209,9 +206,8 @@ pub fn calibrate_lateral(
         zone: zone(options.band_mm),
         ..rough.clone()
     };
-    let mut detector: Box<LateralDetector> = Box::new(
-        LateralDetector::new(measure(to_surface), 0).map_err(|e| fail("zone")(e.to_string()))?,
-    );
+    let mut detector: Box<LateralDetector> =
+        Box::new(LateralDetector::new(measure(to_surface), 0).map_err(fail("zone"))?);
     let mut per_target: Vec<Hold> = vec![Vec::new(); targets.len()];
     let mut contacts: Vec<Vector2<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, frame| {
@@ -238,8 +234,8 @@ pub fn calibrate_lateral(
     let mut bottoms: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let height_offset_mm = median(&mut bottoms).unwrap_or(0.0);
     to_surface.translation.z -= height_offset_mm;
-    let homography = Homography::new_checked(fitted.homography.cast::<f32>())
-        .map_err(|e| fail("homography")(e.to_string()))?;
+    let homography =
+        Homography::new_checked(fitted.homography.cast::<f32>()).map_err(fail("homography"))?;
     let targets_used = kept.len();
 
     let workspace = workspace_polygon(
@@ -269,10 +265,7 @@ pub fn calibrate_lateral(
             })
             .collect(),
     };
-    calib
-        .clone()
-        .new_checked()
-        .map_err(|e| fail("check")(e.to_string()))?;
+    calib.clone().new_checked().map_err(fail("check"))?;
     let plane_section = PlaneSection {
         normal: [
             plane.normal.x as f32,

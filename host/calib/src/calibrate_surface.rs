@@ -496,8 +496,8 @@ pub fn fit_empty_surface(
         min_inlier_fraction: 0.2,
         seed: 1,
     };
-    let (plane, inliers) = fit::fit_plane_ransac(&points, &ransac)
-        .map_err(|e| fail("surface plane")(e.to_string()))?;
+    let (plane, inliers) =
+        fit::fit_plane_ransac(&points, &ransac).map_err(fail("surface plane"))?;
     let framed = Framed::new(&points, &plane, noise, options)?;
     Ok(EmptySurface {
         camera,
@@ -536,11 +536,8 @@ impl Framed {
         noise: DepthNoise,
         options: &SurfaceOptions,
     ) -> Result<Self, CalibrateError> {
-        let frame64 =
-            fit::surface_frame_f64(plane).map_err(|e| fail("surface plane")(e.to_string()))?;
-        let to_surface = frame64
-            .to_core()
-            .map_err(|e| fail("surface plane")(e.to_string()))?;
+        let frame64 = fit::surface_frame_f64(plane).map_err(fail("surface plane"))?;
+        let to_surface = frame64.to_core().map_err(fail("surface plane"))?;
         let samples: Vec<Vector3<f64>> = points.iter().map(|p| frame64.apply(p)).collect();
 
         // 3. The B-spline.
@@ -560,7 +557,7 @@ impl Framed {
             ..options.fit
         };
         let fitted: SurfaceFit =
-            fit_surface(&samples, &fit_options).map_err(|e| fail("surface fit")(e.to_string()))?;
+            fit_surface(&samples, &fit_options).map_err(fail("surface fit"))?;
         // The band's bottom must clear the fit's own error as well as the noise.
         let noise = DepthNoise {
             a_mm: noise.a_mm + fitted.rms_mm as f32,
@@ -781,8 +778,7 @@ fn calibrate_in(
     .iter()
     .map(|p| p.cast::<f32>())
     .collect();
-    let everywhere =
-        Polygon::new_checked(&domain).map_err(|e| fail("surface fit")(e.to_string()))?;
+    let everywhere = Polygon::new_checked(&domain).map_err(fail("surface fit"))?;
 
     let grid = Grid::new(w, h, options.stride)
         .ok_or_else(|| fail("options")("stride must be positive"))?;
@@ -805,8 +801,7 @@ fn calibrate_in(
     let provisional = SurfaceCalibration {
         intrinsics: k,
         to_surface: *to_surface,
-        homography: Homography::new_checked(Matrix3::identity())
-            .map_err(|e| fail("targets")(e.to_string()))?,
+        homography: Homography::new_checked(Matrix3::identity()).map_err(fail("targets"))?,
         workspace: everywhere,
         model,
         noise: *noise,
@@ -830,8 +825,8 @@ fn calibrate_in(
     );
     let buffers =
         MapBuffers::new(&provisional, background.as_deref(), &mask).map_err(fail("surface map"))?;
-    let mut detector: SurfaceDetector = SurfaceDetector::new(provisional.clone(), buffers.map(), 0)
-        .map_err(|e| fail("surface map")(e.to_string()))?;
+    let mut detector: SurfaceDetector =
+        SurfaceDetector::new(provisional.clone(), buffers.map(), 0).map_err(fail("surface map"))?;
     // What looks like a fingertip while nothing touches (an object lying
     // on the surface, its edge) is no target's touch.
     let mut fixed = Vec::new();
@@ -876,8 +871,8 @@ fn calibrate_in(
         .iter()
         .filter_map(|t| t.contact.map(|c| c.cast::<f64>()))
         .collect();
-    let homography = Homography::new_checked(aimed.homography.cast::<f32>())
-        .map_err(|e| fail("homography")(e.to_string()))?;
+    let homography =
+        Homography::new_checked(aimed.homography.cast::<f32>()).map_err(fail("homography"))?;
     let mut distances: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let tau = median(&mut distances).ok_or_else(|| fail("targets")("no target touch seen"))?;
     let touch_spread = touch_spread_mm(&kept, tau);
@@ -927,7 +922,7 @@ fn calibrate_in(
         ..provisional
     }
     .new_checked()
-    .map_err(|e| fail("calibration")(e.to_string()))?;
+    .map_err(fail("calibration"))?;
     // What `run` fills from the file must fill.
     MapBuffers::new(&calib, background.as_deref(), &mask).map_err(fail("check"))?;
     let report = SurfaceReport {

@@ -514,17 +514,17 @@ pub(crate) fn workspace_polygon(
                 .ok_or_else(|| fail("workspace")("a workspace vertex maps to infinity"))?
         }
         None => {
-            let hull = fit::convex_hull(touches).map_err(|e| fail("workspace")(e.to_string()))?;
+            let hull = fit::convex_hull(touches).map_err(fail("workspace"))?;
             fit::grow_polygon(
                 &hull,
                 f64::from(margin_mm),
                 omnisurf_core::config::MAX_POLYGON,
             )
-            .map_err(|e| fail("workspace")(e.to_string()))?
+            .map_err(fail("workspace"))?
         }
     };
     let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
-    Polygon::new_checked(&vertices).map_err(|e| fail("workspace")(e.to_string()))
+    Polygon::new_checked(&vertices).map_err(fail("workspace"))
 }
 
 #[cfg(test)]
