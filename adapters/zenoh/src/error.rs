@@ -11,8 +11,8 @@ pub enum Error {
     Key {
         /// The key expression.
         key: String,
-        /// Zenoh's reason.
-        reason: String,
+        /// Zenoh's error, or why omnisurf refuses it.
+        reason: Box<dyn std::error::Error + Send + Sync>,
     },
     /// Zenoh refused the configuration (an endpoint, the config file);
     /// displays as `zenoh configuration: [<at>: ]<why>`.
@@ -77,7 +77,9 @@ fn write_at(f: &mut fmt::Formatter<'_>, at: Option<&str>, error: &dyn fmt::Displ
 impl std::error::Error for Error {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            Self::Config { error, .. } | Self::Open { error, .. } => Some(error.as_ref()),
+            Self::Key { reason: error, .. }
+            | Self::Config { error, .. }
+            | Self::Open { error, .. } => Some(error.as_ref()),
             Self::Io(e) => Some(e),
             _ => None,
         }

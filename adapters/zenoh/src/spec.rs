@@ -63,9 +63,9 @@ impl ZenohSpec {
                 "`zenoh:{text}`: expected zenoh:KEYEXPR[,connect=ENDPOINT][,listen=ENDPOINT][,mode=peer|client][,wait=MS]"
             )));
         }
-        let key = OwnedKeyExpr::autocanonize(key.to_owned()).map_err(|e| Error::Key {
+        let key = OwnedKeyExpr::autocanonize(key.to_owned()).map_err(|reason| Error::Key {
             key: key.to_owned(),
-            reason: e.to_string(),
+            reason,
         })?;
         if key.as_str().contains(['*', '$']) {
             return Err(Error::Key {
