@@ -121,9 +121,8 @@ pub fn calibrate_lateral(
         release_height_mm: f32::MAX,
         ..options.blobs
     };
-    let unit =
-        Homography::new_checked(Matrix3::identity()).map_err(|e| fail("setup")(e.to_string()))?;
-    let workspace = Polygon::new_checked(&everywhere).map_err(|e| fail("setup")(e.to_string()))?;
+    let unit = Homography::new_checked(Matrix3::identity()).map_err(fail("setup"))?;
+    let workspace = Polygon::new_checked(&everywhere).map_err(fail("setup"))?;
     let zone = |band: (f32, f32)| ZoneSpec {
         line: options.horizon,
         rows: options.zone_rows,
@@ -137,7 +136,7 @@ pub fn calibrate_lateral(
         Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0),
         Vector3::zeros(),
     )
-    .map_err(|e| fail("setup")(e.to_string()))?;
+    .map_err(fail("setup"))?;
     let rough = LateralCalibration {
         intrinsics,
         zone: zone((-unbounded, unbounded)),
@@ -158,7 +157,7 @@ pub fn calibrate_lateral(
     // thing lying on the surface in the zone is lower than any finger, and
     // stays: it is left out (`things_that_stay`).
     let mut detector: Box<LateralDetector> =
-        Box::new(LateralDetector::new(rough.clone(), 0).map_err(|e| fail("zone")(e.to_string()))?);
+        Box::new(LateralDetector::new(rough.clone(), 0).map_err(fail("zone"))?);
     // Each frame's blob bottoms: (height in the rough frame, camera point).
     let mut per_frame: Vec<Vec<(f32, Vector3<f64>)>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, _frame| {
@@ -229,8 +228,7 @@ pub fn calibrate_lateral(
             hi.z - lo.z
         ))
     })?;
-    let mut to_surface =
-        fit::surface_frame(&plane).map_err(|e| fail("surface frame")(e.to_string()))?;
+    let mut to_surface = fit::surface_frame(&plane).map_err(fail("surface frame"))?;
 
     // Pass 2: in the surface frame, the targets' contact points and every contact.
     let measure = |to_surface: RigidTransform| LateralCalibration {
@@ -238,9 +236,8 @@ pub fn calibrate_lateral(
         zone: zone(options.band_mm),
         ..rough.clone()
     };
-    let mut detector: Box<LateralDetector> = Box::new(
-        LateralDetector::new(measure(to_surface), 0).map_err(|e| fail("zone")(e.to_string()))?,
-    );
+    let mut detector: Box<LateralDetector> =
+        Box::new(LateralDetector::new(measure(to_surface), 0).map_err(fail("zone"))?);
     let mut per_target: Vec<Hold> = vec![Vec::new(); targets.len()];
     let mut contacts: Vec<Vector2<f64>> = Vec::new();
     for_each_frame(frames, &mut detector, |det, frame| {
@@ -267,8 +264,8 @@ pub fn calibrate_lateral(
     let mut bottoms: Vec<f32> = kept.iter().map(|t| t.value_mm).collect();
     let height_offset_mm = median(&mut bottoms).unwrap_or(0.0);
     to_surface.translation.z -= height_offset_mm;
-    let homography = Homography::new_checked(fitted.homography.cast::<f32>())
-        .map_err(|e| fail("homography")(e.to_string()))?;
+    let homography =
+        Homography::new_checked(fitted.homography.cast::<f32>()).map_err(fail("homography"))?;
     let targets_used = kept.len();
 
     let workspace = workspace_polygon(
@@ -298,10 +295,7 @@ pub fn calibrate_lateral(
             })
             .collect(),
     };
-    calib
-        .clone()
-        .new_checked()
-        .map_err(|e| fail("check")(e.to_string()))?;
+    calib.clone().new_checked().map_err(fail("check"))?;
     let plane_section = PlaneSection {
         normal: [
             plane.normal.x as f32,

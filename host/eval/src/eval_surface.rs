@@ -339,7 +339,8 @@ pub(crate) fn score_session(
     pictures: Option<&Path>,
     on_frame: &mut dyn FnMut(u32, &[TouchEvent]),
 ) -> Result<Counts, String> {
-    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref(), &cal.mask)?;
+    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref(), &cal.mask)
+        .map_err(|e| e.to_string())?;
     let mut pipeline: SurfacePipeline =
         SurfacePipeline::new(cal.calib.clone(), buffers.map(), 0).map_err(|e| e.to_string())?;
     let mm_per_px = rig.display.mm_per_px;
@@ -579,7 +580,9 @@ fn detections_picture(
             );
         }
     }
-    canvas.save(&dir.join(format!("surface-{}-detections.png", rig.name)))
+    canvas
+        .save(&dir.join(format!("surface-{}-detections.png", rig.name)))
+        .map_err(|e| e.to_string())
 }
 
 /// Height error of the fitted surface over the averaged empty frames, per
@@ -630,7 +633,9 @@ fn residual_picture(
             colour,
         );
     }
-    canvas.save(&dir.join(format!("surface-{}-fit-residual.png", rig.name)))
+    canvas
+        .save(&dir.join(format!("surface-{}-fit-residual.png", rig.name)))
+        .map_err(|e| e.to_string())
 }
 
 /// Runs the evaluation for every surface type and both views.
