@@ -36,9 +36,10 @@ enum Command {
     Eval(cmd::eval::Args),
     /// Benchmark the core pipelines against a plain copy of what they read.
     Bench(cmd::bench::Args),
-    /// A web console: the live view of one sensor (depth, zone, blobs,
-    /// touches with ids and trails, frame rate, drops), pausing and stepping
-    /// a recording (docs/console.md).
+    /// A web console: the live view of one sensor, or of each sensor of a
+    /// fused surface (depth, zone, blobs, touches with ids and trails,
+    /// frame rate, drops), pausing and stepping a recording
+    /// (docs/console.md).
     Console(cmd::console::Args),
     /// List the live depth sources this build can open (V4L2 nodes, OpenNI2
     /// devices, known USB depth cameras) and the --source for each.

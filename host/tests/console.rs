@@ -374,6 +374,48 @@ impl Browser {
         self.call("POST", &format!("/element/{id}/click"), Some(json!({})));
     }
 
+    /// WebDriver input actions (pointer and key sources), then released.
+    fn actions(&self, sources: Value) {
+        self.call("POST", "/actions", Some(json!({ "actions": sources })));
+        self.call("DELETE", "/actions", None);
+    }
+
+    /// A mouse press at viewport point `from` (CSS pixels), moved in steps
+    /// to `to` and released: a drag, as the page's pointer events see it.
+    fn drag(&self, from: (f64, f64), to: (f64, f64)) {
+        let at = |(x, y): (f64, f64), ms: u64| {
+            json!({"type": "pointerMove", "duration": ms, "origin": "viewport",
+                   "x": x.round() as i64, "y": y.round() as i64})
+        };
+        let middle = ((from.0 + to.0) / 2.0, (from.1 + to.1) / 2.0);
+        self.actions(json!([{
+            "type": "pointer", "id": "mouse", "parameters": {"pointerType": "mouse"},
+            "actions": [
+                at(from, 0),
+                {"type": "pointerDown", "button": 0},
+                at(middle, 150),
+                at(to, 150),
+                {"type": "pointerUp", "button": 0},
+            ],
+        }]));
+    }
+
+    /// Keys pressed and released in turn on the focused element
+    /// (WebDriver key codes: "\u{E013}" is ArrowUp, "\u{E008}" Shift).
+    fn keys(&self, keys: &[&[&str]]) {
+        let mut actions = Vec::new();
+        for chord in keys {
+            actions.extend(chord.iter().map(|k| json!({"type": "keyDown", "value": k})));
+            actions.extend(
+                chord
+                    .iter()
+                    .rev()
+                    .map(|k| json!({"type": "keyUp", "value": k})),
+            );
+        }
+        self.actions(json!([{"type": "key", "id": "keyboard", "actions": actions}]));
+    }
+
     /// Waits until `script` returns true.
     fn until(&self, script: &str, what: &str) {
         self.until_within(script, what, 30);
@@ -572,6 +614,179 @@ fn a_browser_shows_the_live_view_and_steps_a_recording() {
     assert!(ids >= 2, "the demo's touches were shown: {ids}");
 }
 
+/// The simulator's two-sensor wall (the array `omnisurf eval fusion`
+/// runs): both sensors calibrated, each from its own session, into one
+/// file, and `n` fingers handed over from one sensor's area to the other's
+/// recorded as each sensor saw them: the file and each sensor's `--source`.
+fn two_sensor_wall(dir: &Path, n: usize) -> (PathBuf, Vec<String>) {
+    use omnisurf_calib::calib_file::{CalibrationFile, SensorCalibration, VERSION};
+    use omnisurf_runtime::scenarios;
+    use omnisurf_sim::scenario as sim;
+    let array = omnisurf_sim::SensorArray::two();
+    let script = sim::crossings(&array, n, 17);
+    let mut sensor = Vec::new();
+    let mut sources = Vec::new();
+    for (k, rig) in array.sensors.iter().enumerate() {
+        let id = k as u8;
+        let name = format!("calibration-{}", rig.name);
+        let mut session = scenarios::from_sim(&name, sim::calibration(rig, 5 + k as u64));
+        let unit = session.frames.camera().depth_unit_mm;
+        let options = session.calibration_options();
+        let (calib, plane, report) = omnisurf_calib::calibrate::calibrate_lateral(
+            session.frames.as_mut(),
+            &session.targets,
+            &options,
+        )
+        .unwrap();
+        let rms = report.homography_rms_px;
+        let used = report.targets_used as u32;
+        sensor.push(SensorCalibration::from_core(
+            id, unit, &calib, plane, rms, used,
+        ));
+        let seen = script.seen_by(rig, id);
+        let recording = dir.join(format!("seen-by-{}", rig.name));
+        scenarios::write(&scenarios::from_sim(&seen.name.clone(), seen), &recording).unwrap();
+        sources.push(format!("replay:{}", recording.display()));
+    }
+    let file = dir.join("wall.toml");
+    CalibrationFile {
+        version: VERSION,
+        sensor,
+    }
+    .save(&file)
+    .unwrap();
+    (file, sources)
+}
+
+/// A fused surface of two sensors: the console takes one `--source` per
+/// sensor of the calibration file, as `run` does, and shows each sensor's
+/// live view side by side and the fused touches on the one display view;
+/// a file of two sensors with one source, or `--out` with two sources
+/// (the guide calibrates one sensor), are refused saying why.
+#[test]
+fn a_browser_shows_each_sensor_of_a_fused_surface_and_the_fused_touches() {
+    let work = tempfile::tempdir().unwrap();
+    let (calib, sources) = two_sensor_wall(work.path(), 3);
+    let calib = calib.to_str().unwrap();
+    let refused = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+            .arg("console")
+            .args(args)
+            .args(["--listen", "127.0.0.1:0"])
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let said = refused(&["--source", &sources[0], "--calib", calib]);
+    assert!(
+        said.contains("2 sensors calibrated for 1 --source: give one --source per sensor"),
+        "{said}"
+    );
+    let said = refused(&[
+        "--source",
+        &sources[0],
+        "--source",
+        &sources[1],
+        "--out",
+        "x.toml",
+    ]);
+    assert!(
+        said.contains("the guided calibration calibrates one sensor, and 2 --source"),
+        "{said}"
+    );
+
+    let c = console(&[
+        "--source",
+        &sources[0],
+        "--source",
+        &sources[1],
+        "--calib",
+        calib,
+        "--display",
+        "2048x640",
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    let pause = r#"{"cmd":"pause"}"#;
+    assert_eq!(
+        status_of(c.addr, "POST", "/api/control", &[JSON], pause),
+        200
+    );
+    let (status, _) = http(c.addr, "GET", "/api/frame.png?sensor=2", &[], b"");
+    assert_eq!(status, 400, "there is no third sensor");
+    let browser = Browser::start();
+    browser.call("POST", "/url", Some(json!({"url": c.url})));
+    browser.until(
+        "const s = window.omnisurf.state; return s !== null && s.paused && s.sensors.length === 2 \
+         && document.getElementById('depth-1') !== null",
+        "the page shows two sensors",
+    );
+    // Played until a finger is down and has crossed into the second
+    // sensor's area (the touch's best sensor is then 1), then held there.
+    browser.click("#play");
+    browser.until_within(
+        "const s = window.omnisurf.state; \
+         return s.touches.some(t => t.sensor === 1 && t.trail.length >= 20)",
+        "a fused touch seen best by the second sensor",
+        120,
+    );
+    browser.click("#pause");
+    browser.until(
+        "const s = window.omnisurf.state, o = window.omnisurf; \
+         return s.paused && s.sensors.every((k, i) => k.picture !== null \
+           && o.lastPictures[i] === k.picture)",
+        "both sensors' pictures shown, paused",
+    );
+    browser.screenshot(&screenshot_dir().join("fused-view.png"));
+    // Each depth canvas holds a picture, not a blank (the array's views
+    // are mostly the far wall: fewer greys than the demo's).
+    for canvas in ["depth", "depth-1"] {
+        let distinct = browser.script(&format!(
+            "const c = document.getElementById('{canvas}');\
+             const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;\
+             const seen = new Set();\
+             for (let i = 0; i < d.length; i += 4 * 97) seen.add(d[i] * 65536 + d[i+1] * 256 + d[i+2]);\
+             return seen.size;"
+        ));
+        assert!(
+            distinct.as_u64().unwrap() > 8,
+            "{canvas}: {distinct} colours"
+        );
+    }
+    let text = browser.script("return document.body.innerText");
+    let text = text.as_str().unwrap();
+    for said in [
+        "2 sensors (recording, recording), lateral calibration",
+        "What sensor 0 sees",
+        "What sensor 1 sees",
+        "The touches fused from the 2 sensors",
+        "sensor 1: frame",
+        ", sensor 1",
+    ] {
+        assert!(text.contains(said), "{said:?} not in {text}");
+    }
+
+    // Played to the end: every step through the detectors and the fusion,
+    // both sensors read to their end, the three fingers shown.
+    browser.click("#play");
+    browser.until_within(
+        "return window.omnisurf.state.ended",
+        "the recordings end",
+        120,
+    );
+    let state = browser.script("return window.omnisurf.state");
+    let sensors = state["sensors"].as_array().unwrap();
+    assert_eq!(sensors[0]["frames"], sensors[1]["frames"], "{state}");
+    assert!(sensors.iter().all(|k| k["ended"] == true), "{state}");
+    assert_eq!(
+        state["detected"], sensors[0]["frames"],
+        "one step a frame pair: {state}"
+    );
+    let ids = browser.script("return window.omnisurf.touchIds.length");
+    assert_eq!(ids, 3, "one fused touch a finger: {state}");
+}
+
 /// CPU time of a process so far, user and system, s (Linux's
 /// /proc/PID/stat, in USER_HZ ticks of 1/100 s).
 fn cpu_seconds(pid: u32) -> Option<f64> {
@@ -641,29 +856,8 @@ fn console_cpu_beyond_run() {
 /// give the same file, byte for byte.
 #[test]
 fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
-    let (scenario, targets_at, trace) = simulated_user();
-    let display = scenario.display;
     let work = tempfile::tempdir().unwrap();
-    let out = work.path().join("wall.toml");
-    let c = console(&[
-        "--source",
-        "sim:calibration-wall",
-        "--sim-user",
-        "--out",
-        out.to_str().unwrap(),
-        "--targets-at",
-        &targets_at,
-        "--display",
-        &format!("{}x{}", display.width_px, display.height_px),
-        "--listen",
-        "127.0.0.1:0",
-    ]);
-    let browser = Browser::start();
-    browser.call("POST", "/url", Some(json!({"url": c.url})));
-    browser.until(
-        "return window.omnisurf.state !== null && window.omnisurf.state.guide.step === 'idle'",
-        "the page shows the guide",
-    );
+    let (c, browser, out, targets, trace) = guided_by_a_simulated_user(work.path(), "wall");
     // Out of turn: the button is off, and the server refuses it anyway.
     assert_eq!(
         browser.script("return document.getElementById('cal-save').disabled"),
@@ -690,20 +884,7 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
         400,
         "no message names a file"
     );
-    browser.click("#cal-start");
-    browser.until_within(
-        &format!("return window.omnisurf.state.guide.frames > {}", trace + 5),
-        "step 1: the fingertip trace recorded",
-        300,
-    );
-    browser.click("#cal-done");
-    // Done proposes L and τh from the whole recording so far: slow on a
-    // loaded machine.
-    browser.until_within(
-        "return window.omnisurf.state.guide.step === 'targets'",
-        "step 2",
-        120,
-    );
+    trace_the_surface(&browser, trace);
     browser.click("#cal-targets");
     browser.until_within(
         "const g = window.omnisurf.state.guide; return g.held === 2 && g.dwell > 0.4 \
@@ -725,11 +906,7 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
     );
     let guide = browser.script("return window.omnisurf.state.guide");
     let fit = &guide["fit"];
-    assert_eq!(
-        fit["checks"].as_array().unwrap().len(),
-        scenario.targets.len(),
-        "{guide}"
-    );
+    assert_eq!(fit["checks"].as_array().unwrap().len(), targets, "{guide}");
     assert!(fit["homography_rms_px"].as_f64().unwrap() < 2.0, "{guide}");
     browser.until(
         "return document.querySelectorAll('#guide-checks tbody tr').length === 13",
@@ -755,6 +932,185 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
     assert!(rms <= 1.0, "touches {rms:.3} px RMS from the truth");
 
     assert_refits_the_same(&out, work.path(), "wall", "lateral");
+}
+
+/// The horizon L and the zone's top edge, proposed after step 1 of the
+/// lateral guided calibration, dragged on the live picture with the mouse
+/// (WebDriver pointer actions: the page's own pointer handlers) and moved
+/// with the arrow keys: the console's state follows, the live picture's
+/// zone is drawn again, a row outside the image is refused saying why, and
+/// the fit uses the moved L and τh: the offline refit given them as
+/// `--horizon` and `--zone-rows` gives the same file.
+#[test]
+fn a_browser_drags_the_horizon_and_the_fit_uses_it() {
+    let work = tempfile::tempdir().unwrap();
+    let (c, browser, out, _, trace) = guided_by_a_simulated_user(work.path(), "dragged");
+    // Before step 1 proposes it there is no L to move.
+    let early = r#"{"cmd":"horizon","v":[100,100],"rows":20}"#;
+    let (status, said) = http(c.addr, "POST", "/api/calibrate", &[JSON], early.as_bytes());
+    assert_eq!(status, 409, "{}", String::from_utf8_lossy(&said));
+    trace_the_surface(&browser, trace);
+    // The simulated user holds the targets at once: L is moved after the
+    // fit, which is then made again each time.
+    let fitted = "const g = window.omnisurf.state.guide; return g.step === 'fitted' \
+                  && window.omnisurf.horizon !== null && !window.omnisurf.horizon.dragging";
+    browser.until_within(fitted, "all targets held and fitted", 600);
+    let proposed = browser.script("return window.omnisurf.state.guide.proposed");
+    let row = |p: &Value, end: usize| p[0][end][1].as_f64().unwrap();
+    let (v0, v1, rows) = (
+        row(&proposed, 0),
+        row(&proposed, 1),
+        proposed[1].as_u64().unwrap(),
+    );
+    // Where L and the zone's top edge cross the picture's middle column,
+    // viewport CSS pixels, and the CSS pixels of one image row.
+    let place = browser.script(
+        "const c = document.getElementById('horizon'); c.scrollIntoView({block: 'center'});\
+         const r = c.getBoundingClientRect();\
+         return [r.left + r.width / 2, r.top, r.height / c.height, c.height];",
+    );
+    let num = |i: usize| place[i].as_f64().unwrap();
+    let (x, top, per_row, height) = (num(0), num(1), num(2), num(3));
+    let on_l = v0 + (v1 - v0) * 0.5;
+    let screen = |r: f64| top + (r + 0.5) * per_row;
+    let now_is = |v0: f64, rows: u64| {
+        format!(
+            "const g = window.omnisurf.state.guide; return g.step === 'fitted' && g.horizon_moved \
+             && Math.abs(g.proposed[0][0][1] - {v0}) < 1e-3 && g.proposed[1] === {rows}"
+        )
+    };
+    // L down 4 rows (towards the surface side, so no touch leaves the zone).
+    browser.drag((x, screen(on_l)), (x, screen(on_l + 4.0)));
+    browser.until_within(&now_is(v0 + 4.0, rows), "L 4 rows down, fitted again", 120);
+    // The zone's dashed top edge up 6 rows: τh 6 rows more.
+    let edge = on_l + 4.0 - rows as f64;
+    browser.drag((x, screen(edge)), (x, screen(edge - 6.0)));
+    browser.until_within(&now_is(v0 + 4.0, rows + 6), "τh 6 rows more", 120);
+    // The keyboard: the picture focused, up moves L a row, Shift and down
+    // takes a row off the zone.
+    browser.script("document.getElementById('horizon').focus(); return true");
+    browser.keys(&[&["\u{E013}"]]);
+    browser.until_within(&now_is(v0 + 3.0, rows + 6), "L a row up", 120);
+    browser.keys(&[&["\u{E008}", "\u{E015}"]]);
+    let (v0, v1, rows) = (v0 + 3.0, v1 + 3.0, rows + 5);
+    browser.until_within(&now_is(v0, rows), "τh a row less", 120);
+    assert!(
+        (row(
+            &browser.script("return window.omnisurf.state.guide.proposed"),
+            1
+        ) - v1)
+            .abs()
+            < 1e-3
+    );
+    // The live picture was drawn again with the zone where L now is.
+    browser.until(
+        "const s = window.omnisurf.state; return s.zone_changes >= 5 \
+         && window.omnisurf.lastZone === s.zone_changes",
+        "the live picture's zone follows L",
+    );
+    let figures = browser.script("return document.getElementById('guide-figures').innerText");
+    assert!(
+        figures.as_str().unwrap().contains("moved on the page"),
+        "the fit says it used the moved L: {figures}"
+    );
+    browser.screenshot(&screenshot_dir().join("calibration-horizon.png"));
+    // Outside the image: refused, saying why, and L stays.
+    let last = height - 1.0;
+    for (body, reason) in [
+        (
+            format!(r#"{{"cmd":"horizon","v":[{v0},{height}],"rows":{rows}}}"#),
+            format!("row {height} of L is outside the image: rows 0 to {last}"),
+        ),
+        (
+            format!(r#"{{"cmd":"horizon","v":[-3,{v1}],"rows":{rows}}}"#),
+            format!("row -3 of L is outside the image: rows 0 to {last}"),
+        ),
+        (
+            format!(r#"{{"cmd":"horizon","v":[{v0},{v1}],"rows":0}}"#),
+            format!("`rows` (τh) must be a whole number of rows from 1 to {height}"),
+        ),
+    ] {
+        let (status, said) = http(c.addr, "POST", "/api/calibrate", &[JSON], body.as_bytes());
+        assert_eq!(
+            (status, String::from_utf8_lossy(&said).into_owned()),
+            (400, reason),
+            "{body}"
+        );
+    }
+    let (_, state) = http(c.addr, "GET", "/api/state", &[], b"");
+    let state: Value = serde_json::from_slice(&state).unwrap();
+    assert_eq!(state["guide"]["proposed"][1], rows, "{state}");
+    assert_eq!(state["guide"]["step"], "fitted", "{state}");
+    browser.click("#cal-save");
+    browser.until(
+        "return window.omnisurf.state.guide.step === 'saved'",
+        "saved",
+    );
+    // As the console has them (f32, written as they parse back).
+    let (_, state) = http(c.addr, "GET", "/api/state", &[], b"");
+    let state: Value = serde_json::from_slice(&state).unwrap();
+    let p = &state["guide"]["proposed"];
+    let end = |k: usize, i: usize| p[0][k][i].as_f64().unwrap() as f32;
+    let horizon = format!("{},{},{},{}", end(0, 0), end(0, 1), end(1, 0), end(1, 1));
+    assert_refits_the_same_with(
+        &out,
+        work.path(),
+        "dragged",
+        "lateral",
+        &[
+            &format!("--horizon={horizon}"),
+            &format!("--zone-rows={rows}"),
+        ],
+    );
+}
+
+/// A console guiding the lateral calibration that the simulated user
+/// plays ([`simulated_user`]) to `work/NAME.toml`, and a browser showing
+/// its guide, not started: the console, the browser, the file, the
+/// number of targets and the frames of the fingertip trace.
+fn guided_by_a_simulated_user(work: &Path, name: &str) -> (Console, Browser, PathBuf, usize, u32) {
+    let (scenario, targets_at, trace) = simulated_user();
+    let display = scenario.display;
+    let out = work.join(format!("{name}.toml"));
+    let c = console(&[
+        "--source",
+        "sim:calibration-wall",
+        "--sim-user",
+        "--out",
+        out.to_str().unwrap(),
+        "--targets-at",
+        &targets_at,
+        "--display",
+        &format!("{}x{}", display.width_px, display.height_px),
+        "--listen",
+        "127.0.0.1:0",
+    ]);
+    let browser = Browser::start();
+    browser.call("POST", "/url", Some(json!({"url": c.url})));
+    browser.until(
+        "return window.omnisurf.state !== null && window.omnisurf.state.guide.step === 'idle'",
+        "the page shows the guide",
+    );
+    (c, browser, out, scenario.targets.len(), trace)
+}
+
+/// Step 1 of the lateral guide: Start, the `trace` frames of the
+/// fingertip trace recorded, Done; then step 2 with L drawn.
+fn trace_the_surface(browser: &Browser, trace: u32) {
+    browser.click("#cal-start");
+    browser.until_within(
+        &format!("return window.omnisurf.state.guide.frames > {}", trace + 5),
+        "step 1: the fingertip trace recorded",
+        300,
+    );
+    browser.click("#cal-done");
+    // Done proposes L and τh from the whole recording so far: slow on a
+    // loaded machine.
+    browser.until_within(
+        "return window.omnisurf.state.guide.step === 'targets' && window.omnisurf.horizon !== null",
+        "step 2, L drawn over the picture",
+        120,
+    );
 }
 
 /// How far (RMS, display pixels) the touches `omnisurf run` reports with
@@ -931,6 +1287,11 @@ fn touches_rms(
 /// The offline refit (`omnisurf calibrate --mode MODE`) of the saved
 /// recording and targets gives the same file.
 fn assert_refits_the_same(out: &Path, work: &Path, name: &str, mode: &str) {
+    assert_refits_the_same_with(out, work, name, mode, &[]);
+}
+
+/// [`assert_refits_the_same`], the offline command given `extra` too.
+fn assert_refits_the_same_with(out: &Path, work: &Path, name: &str, mode: &str, extra: &[&str]) {
     let refit = work.join("refit.toml");
     let offline = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
         .args(["calibrate", "--mode", mode, "--source"])
@@ -940,6 +1301,7 @@ fn assert_refits_the_same(out: &Path, work: &Path, name: &str, mode: &str) {
         ))
         .arg("--targets")
         .arg(work.join(format!("{name}-targets.csv")))
+        .args(extra)
         .arg("--out")
         .arg(&refit)
         .output()

@@ -8,7 +8,7 @@ const palette = ["#e6194b", "#3cb44b", "#ffe119", "#0082c8", "#f58230", "#911eb4
 const $ = (id) => document.getElementById(id);
 
 // What the page has done, for people and for the browser test.
-window.omnisurf = { picturesShown: 0, lastPicture: null, fitPicture: null, touchIds: [], state: null };
+window.omnisurf = { picturesShown: 0, lastPicture: null, lastZone: null, lastPictures: [], fitPicture: null, touchIds: [], state: null, horizon: null };
 
 async function api(path, options) {
   const response = await fetch(path, { ...options, headers: { ...headers, ...(options && options.headers) } });
@@ -102,18 +102,61 @@ function drawDisplay(s) {
   }
 }
 
-async function drawPicture(index) {
-  const response = await api("/api/frame.png");
+// Several sensors (a fused surface): a view of each, side by side, made
+// once from the first's; each shows its own depth image, zone and blobs.
+function cameraViews(s) {
+  const n = s.sensors.length;
+  if (document.querySelectorAll("section.camera").length === n) return;
+  const first = $("camera-0");
+  for (let k = 1; k < n; k++) {
+    const section = document.createElement("section");
+    section.className = "camera";
+    section.id = `camera-${k}`;
+    const title = document.createElement("h2");
+    title.textContent = `What sensor ${s.sensors[k].id} sees`;
+    const canvas = document.createElement("canvas");
+    canvas.id = `depth-${k}`;
+    [canvas.width, canvas.height] = s.sensors[k].camera;
+    canvas.setAttribute("aria-label", `depth image of sensor ${s.sensors[k].id}`);
+    const legend = first.querySelector(".legend").cloneNode(true);
+    for (const e of legend.querySelectorAll("[id]")) e.removeAttribute("id");
+    for (const e of legend.querySelectorAll("[hidden]")) e.remove();
+    section.append(title, canvas, legend);
+    $("display").closest("section").before(section);
+  }
+  if (n > 1) {
+    $("camera-title").textContent = `What sensor ${s.sensors[0].id} sees`;
+    $("display-legend").textContent = `The touches fused from the ${n} sensors: each touch's id, where it is now (ring) and where it went (trail); the list below names the sensor that saw it best.`;
+  }
+}
+
+function showSensors(s) {
+  const list = $("sensor-list");
+  list.hidden = s.sensors.length < 2;
+  if (list.hidden) return;
+  list.replaceChildren(...s.sensors.map((k) => {
+    const li = document.createElement("li");
+    li.textContent = `sensor ${k.id}: frame ${k.frame}, ${s.paused ? "paused" : `${k.fps.toFixed(1)} fps`}, ${k.frames} read, ${k.unreadable} dropped, lost ${k.lost} times${k.ended ? ", ended" : ""}`;
+    return li;
+  }));
+}
+
+async function drawPicture(k, index, zone) {
+  const response = await api(`/api/frame.png?sensor=${k}`);
   if (response.status === 204) return;
   const bitmap = await createImageBitmap(await response.blob());
-  const canvas = $("depth");
+  const canvas = k === 0 ? $("depth") : $(`depth-${k}`);
   if (canvas.width !== bitmap.width || canvas.height !== bitmap.height) {
     canvas.width = bitmap.width;
     canvas.height = bitmap.height;
   }
   canvas.getContext("2d").drawImage(bitmap, 0, 0);
   window.omnisurf.picturesShown += 1;
-  window.omnisurf.lastPicture = index;
+  window.omnisurf.lastPictures[k] = index;
+  if (k === 0) {
+    window.omnisurf.lastPicture = index;
+    window.omnisurf.lastZone = zone;
+  }
   $("shown").textContent = window.omnisurf.picturesShown;
 }
 
@@ -127,9 +170,14 @@ async function tick() {
     showStats(s);
     drawDisplay(s);
     showGuide(s);
-    if (s.picture !== null && s.picture !== window.omnisurf.lastPicture) {
-      await drawPicture(s.picture);
-    }
+    showHorizon(s);
+    cameraViews(s);
+    showSensors(s);
+    const shown = window.omnisurf;
+    await Promise.all(s.sensors.map((k, i) => {
+      const changed = k.picture !== shown.lastPictures[i] || (i === 0 && k.zone_changes !== shown.lastZone);
+      return k.picture !== null && changed ? drawPicture(i, k.picture, k.zone_changes) : null;
+    }));
     if (!s.error) problem(null);
   } catch (e) {
     problem(`no answer from the console: ${e.message}`);
@@ -187,7 +235,7 @@ function showGuide(s) {
     $("guide-figures").replaceChildren(`H: ${f.targets_used} of ${f.checks.length} targets, RMS ${f.homography_rms_px.toFixed(2)} px.`,
       ...f.report.flatMap((line) => [document.createElement("br"), line]));
   } else {
-    $("guide-figures").textContent = g.proposed ? `L proposed: (${g.proposed[0][0].map((x) => x.toFixed(1))}) to (${g.proposed[0][1].map((x) => x.toFixed(1))}), τh ${g.proposed[1]} rows` : `${g.frames} frames recorded`;
+    $("guide-figures").textContent = g.proposed ? `L ${g.horizon_moved ? "moved on the picture" : "proposed"}: (${g.proposed[0][0].map((x) => x.toFixed(1))}) to (${g.proposed[0][1].map((x) => x.toFixed(1))}), τh ${g.proposed[1]} rows` : `${g.frames} frames recorded`;
   }
   $("guide-step1").textContent = g.method === "surface"
     ? `1. Keep the surface clear: ${g.empty_frames} frames of it empty`
@@ -195,6 +243,136 @@ function showGuide(s) {
   showFitPicture(g).catch((e) => problem(e.message));
   drawTargets(s);
 }
+
+// Lateral: the horizon line L and the zone's top edge (τh rows above it)
+// over the live picture; in step 2 either can be dragged (pointer events:
+// mouse, pen or finger) or moved a row with the arrow keys, and the new L
+// and τh are sent to the console, whose fit then uses them.
+const horizon = { line: null, drag: null, pending: null, editable: false };
+
+function showHorizon(s) {
+  const g = s.guide, c = $("horizon");
+  const p = g && g.method === "lateral" ? g.proposed : null;
+  c.hidden = !p;
+  $("legend-horizon").hidden = !p;
+  if (!p) {
+    horizon.line = null;
+    return;
+  }
+  horizon.editable = g.step === "targets" || g.step === "fitted";
+  $("legend-drag").hidden = !horizon.editable;
+  c.classList.toggle("editable", horizon.editable);
+  horizon.line = { u: [p[0][0][0], p[0][1][0]], v: [p[0][0][1], p[0][1][1]], rows: p[1] };
+  if (c.width !== s.camera[0] || c.height !== s.camera[1]) {
+    c.width = s.camera[0];
+    c.height = s.camera[1];
+  }
+  drawHorizon();
+}
+
+// What is drawn: the drag under way, else the value being sent, else the console's.
+function shownHorizon() {
+  return horizon.drag ? horizon.drag.now : horizon.pending || horizon.line;
+}
+
+function drawHorizon() {
+  const c = $("horizon"), h = shownHorizon();
+  const g = c.getContext("2d");
+  g.clearRect(0, 0, c.width, c.height);
+  if (!h) return;
+  const at = (x, up) => h.v[0] + (h.v[1] - h.v[0]) * (x - h.u[0]) / (h.u[1] - h.u[0]) - up;
+  const w = c.width;
+  g.lineWidth = 2;
+  g.strokeStyle = horizon.drag ? "#f58230" : "#ffe119";
+  g.setLineDash([]);
+  g.beginPath(); g.moveTo(0, at(0, 0)); g.lineTo(w, at(w, 0)); g.stroke();
+  g.setLineDash([8, 6]);
+  g.beginPath(); g.moveTo(0, at(0, h.rows)); g.lineTo(w, at(w, h.rows)); g.stroke();
+  g.setLineDash([]);
+  g.font = "14px system-ui, sans-serif";
+  g.fillStyle = g.strokeStyle;
+  const y = at(8, 0);
+  g.fillText(`L, τh ${h.rows} rows`, 8, y > 24 ? y - 6 : y + 18);
+  c.setAttribute("aria-valuemin", "0");
+  c.setAttribute("aria-valuemax", String(c.height - 1));
+  c.setAttribute("aria-valuenow", String(Math.round((h.v[0] + h.v[1]) / 2)));
+  c.setAttribute("aria-valuetext", `L at rows ${h.v[0].toFixed(1)} to ${h.v[1].toFixed(1)}, zone ${h.rows} rows`);
+  window.omnisurf.horizon = { v: h.v.slice(), rows: h.rows, dragging: !!horizon.drag };
+}
+
+// L moved by `dv` rows and τh by `drows`, kept inside the image.
+function movedHorizon(from, dv, drows) {
+  const height = $("horizon").height;
+  const lo = -Math.min(...from.v), hi = height - 1 - Math.max(...from.v);
+  const d = Math.max(lo, Math.min(hi, dv));
+  return { u: from.u, v: from.v.map((x) => x + d), rows: Math.max(1, Math.min(height, from.rows + drows)) };
+}
+
+async function sendHorizon(h) {
+  horizon.pending = h;
+  drawHorizon();
+  try {
+    const response = await api("/api/calibrate", {
+      method: "POST",
+      headers: { "Content-Type": "application/json" },
+      body: JSON.stringify({ cmd: "horizon", v: h.v, rows: h.rows }),
+    });
+    const g = await response.json();
+    if (g.proposed) horizon.line = { u: h.u, v: [g.proposed[0][0][1], g.proposed[0][1][1]], rows: g.proposed[1] };
+    problem(null);
+  } catch (e) {
+    problem(e.message);
+  }
+  horizon.pending = null;
+  drawHorizon();
+}
+
+// Where a pointer event falls on the picture, image pixels.
+function imagePoint(e) {
+  const c = $("horizon"), r = c.getBoundingClientRect();
+  return [(e.clientX - r.left) * c.width / r.width, (e.clientY - r.top) * c.height / r.height];
+}
+
+$("horizon").addEventListener("pointerdown", (e) => {
+  const h = shownHorizon();
+  if (!horizon.editable || !h || horizon.pending) return;
+  const [x, y] = imagePoint(e);
+  const onL = h.v[0] + (h.v[1] - h.v[0]) * (x - h.u[0]) / (h.u[1] - h.u[0]);
+  const reach = 12 * $("horizon").height / $("horizon").getBoundingClientRect().height;
+  const mode = Math.abs(y - onL) <= reach ? "line" : Math.abs(y - (onL - h.rows)) <= reach ? "rows" : null;
+  if (!mode) return;
+  e.preventDefault();
+  $("horizon").setPointerCapture(e.pointerId);
+  $("horizon").focus();
+  horizon.drag = { mode, y, from: h, now: h };
+  drawHorizon();
+});
+$("horizon").addEventListener("pointermove", (e) => {
+  const d = horizon.drag;
+  if (!d) return;
+  const dy = Math.round(imagePoint(e)[1] - d.y);
+  d.now = d.mode === "line" ? movedHorizon(d.from, dy, 0) : movedHorizon(d.from, 0, -dy);
+  drawHorizon();
+});
+$("horizon").addEventListener("pointerup", () => {
+  const d = horizon.drag;
+  horizon.drag = null;
+  if (!d) return;
+  if (d.now.v[0] !== d.from.v[0] || d.now.rows !== d.from.rows) sendHorizon(d.now);
+  else drawHorizon();
+});
+$("horizon").addEventListener("pointercancel", () => {
+  horizon.drag = null;
+  drawHorizon();
+});
+$("horizon").addEventListener("keydown", (e) => {
+  const h = shownHorizon();
+  if (!horizon.editable || !h || horizon.drag || !["ArrowUp", "ArrowDown"].includes(e.key)) return;
+  e.preventDefault();
+  const step = e.key === "ArrowUp" ? -1 : 1;
+  const moved = e.shiftKey ? movedHorizon(h, 0, -step) : movedHorizon(h, step, 0);
+  if (moved.v[0] !== h.v[0] || moved.rows !== h.rows) sendHorizon(moved);
+});
 
 // Surface: the error map of the empty surface's fit, fetched once per fit.
 let fitPicture = null;

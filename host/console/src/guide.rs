@@ -239,7 +239,7 @@ pub enum Step {
 }
 
 /// What the page asks of the guide.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum GuideCommand {
     /// Start a session (step 1).
     Start,
@@ -249,6 +249,16 @@ pub enum GuideCommand {
     Undo,
     /// Save the fitted calibration (step 5).
     Save,
+    /// Lateral, step 2 or fitted: L and τh moved on the page (dragged or
+    /// moved a row with the arrow keys), used for the fit in place of the
+    /// proposal (a fit made already is made again).
+    Horizon {
+        /// Rows of L at the image's first and last columns (inside the
+        /// image: the message's parser checked).
+        line: [f32; 2],
+        /// τh.
+        rows: u16,
+    },
 }
 
 /// One target's check after the fit.
@@ -306,8 +316,11 @@ pub struct GuideView {
     pub lift: bool,
     /// What the page says now.
     pub message: String,
-    /// L and τh proposed at the end of step 1.
+    /// L and τh proposed at the end of step 1, or as moved on the page.
     pub proposed: Option<([[f32; 2]; 2], u16)>,
+    /// Whether L and τh were moved on the page (then the fit uses them,
+    /// not a proposal from the whole recording).
+    pub horizon_moved: bool,
     /// The fit, once made.
     pub fit: Option<FitView>,
     /// File names written (names only, never paths).
@@ -318,6 +331,8 @@ pub struct GuideView {
 pub struct Fitted {
     file: CalibrationFile,
     view: FitView,
+    /// Lateral: the L and τh it used.
+    horizon: Option<([[f32; 2]; 2], u16)>,
 }
 
 /// Surface: the fit of the empty surface after step 1.
@@ -363,6 +378,8 @@ pub struct Guide {
     dwell: Dwell,
     message: String,
     proposed: Option<([[f32; 2]; 2], u16)>,
+    /// L and τh were moved on the page.
+    horizon_moved: bool,
     fitted: Option<Fitted>,
     fit_running: bool,
     empty_fit: EmptyFitState,
@@ -440,6 +457,7 @@ impl Guide {
                 }
             },
             proposed: None,
+            horizon_moved: false,
             fitted: None,
             fit_running: false,
             empty_fit: EmptyFitState::None,
@@ -494,6 +512,7 @@ impl Guide {
             lift: self.dwell.lift,
             message: self.message.clone(),
             proposed: self.proposed,
+            horizon_moved: self.horizon_moved,
             fit: self.fitted.as_ref().map(|f| f.view.clone()),
             saved: self.saved.clone(),
         }
@@ -526,18 +545,26 @@ impl Guide {
             }
         };
         let [near, far] = [self.options.depth_range_mm.0, self.options.depth_range_mm.1];
-        let range = match self.options.method {
+        let mut range = match self.options.method {
             GuideMethod::Lateral if (near, far) != (500.0, 2000.0) => {
                 format!(" --depth-range {near},{far}")
             }
             _ => String::new(),
         };
+        if let Some(([[u1, v1], [u2, v2]], rows)) = self.moved_horizon() {
+            range += &format!(" --horizon {u1},{v1},{u2},{v2} --zone-rows {rows}");
+        }
         format!(
             "omnisurf calibrate --mode {} --source replay:{} --targets {}{empty}{range} --out FILE",
             self.options.method.name(),
             f.recording.display(),
             f.targets.display()
         )
+    }
+
+    /// L and τh as moved on the page, if they were.
+    fn moved_horizon(&self) -> Option<([[f32; 2]; 2], u16)> {
+        self.proposed.filter(|_| self.horizon_moved)
     }
 
     /// One frame of the source: recorded while a session runs, and looked
@@ -719,6 +746,33 @@ impl Guide {
                 self.begin_targets(reference);
                 Ok(())
             }
+            (GuideCommand::Horizon { line, rows }, Step::Targets | Step::Fitted)
+                if self.options.method == GuideMethod::Lateral =>
+            {
+                let Some(([[u1, _], [u2, _]], _)) = self.proposed else {
+                    return Err(GuideError::NoHorizon);
+                };
+                self.proposed = Some(([[u1, line[0]], [u2, line[1]]], rows));
+                self.horizon_moved = true;
+                let moved = format!(
+                    "L moved to rows {:.1} to {:.1}, τh {rows} rows",
+                    line[0], line[1]
+                );
+                self.message = if self.step == Step::Fitted {
+                    // Fitted again with them.
+                    self.fitted = None;
+                    self.step = Step::Fitting;
+                    format!("{moved}; fitting again")
+                } else {
+                    format!(
+                        "{moved}: the fit uses them; touch target {} of {}",
+                        self.holds.len() + 1,
+                        self.options.targets.len()
+                    )
+                };
+                Ok(())
+            }
+            (GuideCommand::Horizon { .. }, _) => Err(GuideError::NoHorizon),
             (GuideCommand::Undo, Step::Targets) if !self.holds.is_empty() => {
                 self.holds.pop();
                 self.dwell = Dwell {
@@ -740,6 +794,7 @@ impl Guide {
                 self.step = Step::Idle;
                 self.samples.clear();
                 self.proposed = None;
+                self.horizon_moved = false;
                 self.empty_fit = EmptyFitState::None;
                 self.message = "session discarded; press Start to begin again".into();
                 Ok(())
@@ -772,6 +827,9 @@ impl Guide {
             empty_frames: self.options.empty_frames,
             max_rms_mm: self.options.max_rms_mm,
             model: self.options.model,
+            horizon: self
+                .moved_horizon()
+                .map(|([[u1, v1], [u2, v2]], rows)| ([(u1, v1), (u2, v2)], rows)),
         };
         if matches!(self.empty_fit, EmptyFitState::Wanted) {
             return Some(job(FitKind::EmptySurface));
@@ -812,6 +870,11 @@ impl Guide {
                     self.holds.len(),
                     fitted.view.homography_rms_px
                 );
+                // L and τh shown are those the fit used (proposed from the
+                // whole recording, unless moved on the page).
+                if fitted.horizon.is_some() {
+                    self.proposed = fitted.horizon;
+                }
                 self.fitted = Some(fitted);
                 self.step = Step::Fitted;
             }
@@ -881,6 +944,9 @@ pub enum GuideError {
     },
     /// Save with nothing fitted.
     NothingFitted,
+    /// L moved while there is none to move: not the lateral method's step
+    /// 2 or its fit's checks.
+    NoHorizon,
     /// The calibration file cannot be written.
     Save(omnisurf_calib::calib_file::CalibFileError),
     /// The command does not belong to the step the session is in.
@@ -908,6 +974,10 @@ impl std::fmt::Display for GuideError {
             Self::Horizon(e) => write!(f, "step 1 again: {e}"),
             Self::Discard { path, error } => write!(f, "{}: {error}", path.display()),
             Self::NothingFitted => f.write_str("nothing fitted"),
+            Self::NoHorizon => f.write_str(
+                "L can be moved only in the lateral method's step 2 (once step 1 proposed it) \
+                 or after its fit (which is then made again), not while fitting",
+            ),
             Self::Save(e) => write!(f, "{e}"),
             Self::NotNow { command, step } => {
                 write!(f, "{command:?} cannot be done in step {step:?}")
@@ -923,9 +993,11 @@ impl std::error::Error for GuideError {
             Self::Horizon(e) => Some(e),
             Self::Discard { error, .. } => Some(error),
             Self::Save(e) => Some(e),
-            Self::EndsItself(_) | Self::NoFrames | Self::NothingFitted | Self::NotNow { .. } => {
-                None
-            }
+            Self::EndsItself(_)
+            | Self::NoFrames
+            | Self::NothingFitted
+            | Self::NoHorizon
+            | Self::NotNow { .. } => None,
         }
     }
 }
@@ -982,6 +1054,8 @@ pub struct FitJob {
     empty_frames: usize,
     max_rms_mm: f64,
     model: ModelChoice,
+    /// L and τh as moved on the page, else proposed from the recording.
+    horizon: Option<([(f32, f32); 2], u16)>,
 }
 
 impl FitJob {
@@ -1042,12 +1116,19 @@ impl FitJob {
         })
     }
 
-    /// `--mode lateral`: L and τh proposed from the whole recording.
+    /// `--mode lateral`: L and τh as moved on the page (as `--horizon` and
+    /// `--zone-rows`), else proposed from the whole recording.
     fn lateral(&self, frames: &mut Recording) -> Result<Fitted, FitError> {
-        let p = propose_horizon(frames, self.depth_range_mm).map_err(FitError::Fit)?;
+        let (line, rows, how) = match self.horizon {
+            Some((line, rows)) => (line, rows, "moved on the page"),
+            None => {
+                let p = propose_horizon(frames, self.depth_range_mm).map_err(FitError::Fit)?;
+                (p.line, p.rows, "proposed")
+            }
+        };
         let options = LateralOptions {
-            horizon: p.line,
-            zone_rows: p.rows,
+            horizon: line,
+            zone_rows: rows,
             depth_range_mm: self.depth_range_mm,
             workspace_uv: None,
             ..LateralOptions::default()
@@ -1055,7 +1136,7 @@ impl FitJob {
         let unit = frames.camera().depth_unit_mm;
         let (calib, plane, report) =
             calibrate_lateral(frames, &self.targets, &options).map_err(FitError::Fit)?;
-        let [(u1, v1), (u2, v2)] = p.line;
+        let [(u1, v1), (u2, v2)] = line;
         let (near, far) = self.depth_range_mm;
         let view = FitView {
             homography_rms_px: report.homography_rms_px,
@@ -1063,8 +1144,8 @@ impl FitJob {
             checks: checks(&report.touches),
             report: vec![
                 format!(
-                    "zone: L ({u1:.1}, {v1:.1}) to ({u2:.1}, {v2:.1}), τh {} rows, depth {near}-{far} mm",
-                    p.rows
+                    "zone: L ({u1:.1}, {v1:.1}) to ({u2:.1}, {v2:.1}), τh {rows} rows ({how}), \
+                     depth {near}-{far} mm"
                 ),
                 format!(
                     "plane: {} of {} fingertip samples are inliers",
@@ -1074,7 +1155,11 @@ impl FitJob {
             ],
         };
         let file = CalibrationFile::of_lateral(&calib, plane, &report, unit);
-        Ok(Fitted { file, view })
+        Ok(Fitted {
+            file,
+            view,
+            horizon: Some(([[u1, v1], [u2, v2]], rows)),
+        })
     }
 
     /// `--mode surface`: the recording's first `empty_frames` frames are
@@ -1099,6 +1184,7 @@ impl FitJob {
         Ok(Fitted {
             file: CalibrationFile::of_surface(&cal, None),
             view,
+            horizon: None,
         })
     }
 }
@@ -1242,6 +1328,50 @@ mod tests {
         g.command(GuideCommand::Undo).unwrap();
         assert_eq!(g.holds.len(), 1);
         assert_eq!(g.shown(), Some((1, (10.0, 5.0))));
+    }
+
+    #[test]
+    fn a_moved_horizon_is_what_the_fit_and_the_refit_use() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut g = started(dir.path());
+        let moved = GuideCommand::Horizon {
+            line: [12.5, 13.5],
+            rows: 7,
+        };
+        assert!(g.command(moved).is_err(), "nothing proposed yet");
+        g.proposed = Some(([[0.0, 10.0], [39.0, 11.0]], 5));
+        assert!(!g.refit_command().contains("--horizon"));
+        g.command(moved).unwrap();
+        let view = g.view();
+        assert!(view.horizon_moved);
+        assert_eq!(view.proposed, Some(([[0.0, 12.5], [39.0, 13.5]], 7)));
+        assert!(
+            g.refit_command()
+                .ends_with(" --horizon 0,12.5,39,13.5 --zone-rows 7 --out FILE"),
+            "{}",
+            g.refit_command()
+        );
+        g.step = Step::Fitting;
+        let job = g.fit_job().unwrap();
+        assert_eq!(job.horizon, Some(([(0.0, 12.5), (39.0, 13.5)], 7)));
+        assert!(g.command(moved).is_err(), "not while fitting");
+        // Moved after the fit: fitted again.
+        g.step = Step::Fitted;
+        g.command(GuideCommand::Horizon {
+            line: [14.0, 15.0],
+            rows: 8,
+        })
+        .unwrap();
+        assert_eq!(g.step(), Step::Fitting);
+        let job = g.fit_job().unwrap();
+        assert_eq!(job.horizon, Some(([(0.0, 14.0), (39.0, 15.0)], 8)));
+        let mut surface = guide_of(dir.path(), GuideMethod::Surface);
+        surface.step = Step::Targets;
+        surface.proposed = Some(([[0.0, 10.0], [39.0, 11.0]], 5));
+        assert!(
+            surface.command(moved).is_err(),
+            "the surface method has no L"
+        );
     }
 
     #[test]

@@ -23,11 +23,10 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use message::{Control, MAX_MESSAGE};
-use omnisurf_calib::calib_file::{CalibrationFile, Mode};
-use omnisurf_calib::calibrate_surface::MapBuffers;
+use omnisurf_core::fusion::FusionConfig;
 use omnisurf_frames::Frames;
 use omnisurf_frames::{FrameStream, Sequential};
-use omnisurf_runtime::sensors::{Calibration, Sensors};
+use omnisurf_runtime::sensors::{load_calibrations, Loaded, Sensors};
 use omnisurf_runtime::spec::SourceSpec;
 use player::{play, Shared};
 use security::{Access, RequestFacts};
@@ -46,9 +45,10 @@ const CSP: &str = "default-src 'none'; script-src 'self'; style-src 'self'; img-
 /// What `omnisurf console` was given.
 #[derive(Debug, Clone)]
 pub struct ConsoleOptions {
-    /// The one sensor's source.
-    pub source: SourceSpec,
-    /// Its calibration file (without one, only the depth image is shown).
+    /// Each sensor's source, in the calibration file's order (several: a
+    /// fused surface, as `omnisurf run` takes them).
+    pub sources: Vec<SourceSpec>,
+    /// Their calibration file (without one, only the depth images are shown).
     pub calib: Option<PathBuf>,
     /// Address and port to listen on.
     pub listen: SocketAddr,
@@ -62,97 +62,65 @@ pub struct ConsoleOptions {
     pub sim_user: bool,
 }
 
-/// A loaded calibration, owning what its detector borrows.
-#[allow(clippy::large_enum_variant)] // one, made once
-enum Loaded {
-    Lateral(u8, omnisurf_core::calib::LateralCalibration),
-    Surface(
-        u8,
-        omnisurf_core::surface_pipeline::SurfaceCalibration,
-        MapBuffers,
-    ),
-}
-
-impl Loaded {
-    fn method(&self) -> &'static str {
-        match self {
-            Self::Lateral(..) => "lateral",
-            Self::Surface(..) => "surface",
-        }
+/// The method of the loaded sensors, for the page: "lateral", "surface",
+/// or "lateral and surface" for a surface fused from both.
+fn method(loaded: &[(u8, Loaded)]) -> &'static str {
+    let lateral = loaded.iter().any(|(_, l)| matches!(l, Loaded::Lateral(_)));
+    let surface = loaded.iter().any(|(_, l)| matches!(l, Loaded::Surface(..)));
+    match (lateral, surface) {
+        (true, true) => "lateral and surface",
+        (false, true) => "surface",
+        _ => "lateral",
     }
 }
 
-fn load(path: &Path) -> Result<Loaded, LoadError> {
-    let file = CalibrationFile::load(path).map_err(|error| LoadError::Read {
-        path: path.to_owned(),
-        error,
-    })?;
-    let [sensor] = file.sensor.as_slice() else {
-        return Err(LoadError::Sensors {
+/// Every sensor of the file at `path`, refused unless there is one per
+/// source.
+fn load(path: &Path, sources: usize) -> Result<Vec<(u8, Loaded)>, LoadError> {
+    let loaded = load_calibrations(&[path.to_owned()]).map_err(LoadError::Load)?;
+    if loaded.len() != sources {
+        return Err(LoadError::Sources {
             path: path.to_owned(),
-            sensors: file.sensor.len(),
+            sensors: loaded.len(),
+            sources,
         });
-    };
-    Ok(match sensor.mode {
-        Mode::Lateral => Loaded::Lateral(
-            sensor.id,
-            sensor
-                .to_lateral_core()
-                .map_err(|error| LoadError::Lateral {
-                    path: path.to_owned(),
-                    error,
-                })?,
-        ),
-        Mode::Surface => {
-            let (core, maps) = omnisurf_calib::calibrate_surface::load(sensor, path)
-                .map_err(LoadError::Surface)?;
-            Loaded::Surface(sensor.id, core, maps)
-        }
-    })
+    }
+    Ok(loaded)
 }
 
-/// Why the console's calibration file cannot be used. All but `Surface`
-/// display as `<path>: <error>`.
+/// Why the console's calibration file cannot be used.
 #[derive(Debug)]
 #[non_exhaustive]
 pub enum LoadError {
-    /// The file cannot be read or parsed.
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        error: omnisurf_calib::calib_file::CalibFileError,
-    },
-    /// The file calibrates other than one sensor.
-    Sensors {
+    /// The file cannot be read, or a sensor's calibration is refused (the
+    /// message names the file).
+    Load(omnisurf_runtime::sensors::LoadError),
+    /// The file calibrates other than one sensor per `--source`; displays
+    /// as `<path>: ...`.
+    Sources {
         /// The file.
         path: PathBuf,
         /// How many it calibrates.
         sensors: usize,
+        /// The sources given.
+        sources: usize,
     },
-    /// The file's lateral sensor is refused.
-    Lateral {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        error: omnisurf_calib::calib_file::SensorError,
-    },
-    /// The surface sensor's calibration or map cannot be loaded; the
-    /// calibration crate's message, which names the file.
-    Surface(String),
 }
 
 impl std::fmt::Display for LoadError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::Read { path, error } => write!(f, "{}: {error}", path.display()),
-            Self::Sensors { path, sensors } => write!(
+            Self::Load(e) => write!(f, "{e}"),
+            Self::Sources {
+                path,
+                sensors,
+                sources,
+            } => write!(
                 f,
-                "{}: {sensors} sensors calibrated; the console shows one sensor",
+                "{}: {sensors} sensors calibrated for {sources} --source: give one --source \
+                 per sensor, in order",
                 path.display()
             ),
-            Self::Lateral { path, error } => write!(f, "{}: {error}", path.display()),
-            Self::Surface(e) => f.write_str(e),
         }
     }
 }
@@ -160,9 +128,8 @@ impl std::fmt::Display for LoadError {
 impl std::error::Error for LoadError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
-            Self::Read { error, .. } => Some(error),
-            Self::Lateral { error, .. } => Some(error),
-            Self::Sensors { .. } | Self::Surface(_) => None,
+            Self::Load(e) => Some(e),
+            Self::Sources { .. } => None,
         }
     }
 }
@@ -200,11 +167,11 @@ impl Opened {
         }
     }
 
-    fn play(self, sensors: Option<&mut Sensors<'_>>, shared: &Arc<Shared>) {
+    fn stream(self) -> Box<dyn FrameStream> {
         match self {
-            Self::Recorded(s) => play(s, sensors, shared),
-            Self::Live(s) => play(s, sensors, shared),
-            Self::SimUser(s) => play(s, sensors, shared),
+            Self::Recorded(s) => Box::new(s),
+            Self::Live(s) => Box::new(s),
+            Self::SimUser(s) => Box::new(s),
         }
     }
 }
@@ -259,7 +226,7 @@ impl std::fmt::Display for SourceError {
             Self::Scenario { lateral, surface } => {
                 write!(f, "{lateral}; or a surface scenario: {surface}")
             }
-            Self::SimUserNeedsSim => f.write_str("--sim-user plays a sim: calibration scenario"),
+            Self::SimUserNeedsSim => f.write_str("--sim-user plays one sim: calibration scenario"),
             Self::SimUser(e) => write!(f, "{e}"),
         }
     }
@@ -277,31 +244,41 @@ impl std::error::Error for SourceError {
     }
 }
 
-/// The source, and what the frame loop and the server (or terminal) share;
-/// with `sim_user`, the `sim:` scenario plays a user following the guide.
-fn open_source(
-    source: &SourceSpec,
+/// The sources, and what the frame loop and the server (or terminal)
+/// share; with `sim_user`, the one `sim:` scenario plays a user following
+/// the guide.
+fn open_sources(
+    sources: &[SourceSpec],
     seed: u64,
     sim_user: bool,
-) -> Result<(Opened, Arc<Shared>), SourceError> {
-    Ok(match (sim_user, source) {
-        (true, SourceSpec::Sim(name)) => {
+) -> Result<(Vec<Opened>, Arc<Shared>), SourceError> {
+    let opened = match (sim_user, sources) {
+        (true, [SourceSpec::Sim(name)]) => {
             let scenario = sim_scenario(name, seed)?;
-            let shared = Arc::new(Shared::new(scenario.frames.camera(), false));
+            let shared = Arc::new(Shared::new(&[scenario.frames.camera()], false));
             let user = sim_user::SimUser::new(scenario, Arc::clone(&shared))
                 .map_err(SourceError::SimUser)?;
-            (Opened::SimUser(user), shared)
+            return Ok((vec![Opened::SimUser(user)], shared));
         }
         (true, _) => return Err(SourceError::SimUserNeedsSim),
-        (false, spec) => {
-            let opened = Opened::open(spec, seed)?;
-            let shared = Arc::new(Shared::new(
-                opened.camera(),
-                matches!(opened, Opened::Recorded(_)),
-            ));
-            (opened, shared)
-        }
-    })
+        (false, specs) => specs
+            .iter()
+            .map(|spec| Opened::open(spec, seed))
+            .collect::<Result<Vec<_>, _>>()?,
+    };
+    let cameras: Vec<_> = opened.iter().map(Opened::camera).collect();
+    let pausable = opened.iter().all(|o| matches!(o, Opened::Recorded(_)));
+    let shared = Arc::new(Shared::new(&cameras, pausable));
+    Ok((opened, shared))
+}
+
+/// The frame loop of `opened` (one per sensor, in order) into `shared`.
+fn play_all(opened: Vec<Opened>, sensors: Option<&mut Sensors<'_>>, shared: &Arc<Shared>) {
+    play(
+        opened.into_iter().map(Opened::stream).collect(),
+        sensors,
+        shared,
+    );
 }
 
 /// The kind of source, for the page: never its path.
@@ -320,7 +297,25 @@ struct PageInfo {
     camera: [u32; 2],
     display: [u32; 2],
     method: Option<&'static str>,
-    source: &'static str,
+    source: String,
+    /// Each sensor's id (its calibration's, else its place), in source order.
+    ids: Vec<u8>,
+}
+
+impl PageInfo {
+    /// The first camera image's height, rows.
+    fn height(&self) -> u16 {
+        u16::try_from(self.camera[1]).unwrap_or(u16::MAX)
+    }
+}
+
+/// One sensor in the reply to `/api/state`.
+#[derive(Serialize)]
+struct SensorReply {
+    /// The sensor's id.
+    id: u8,
+    #[serde(flatten)]
+    status: view::SensorStatus,
 }
 
 /// The reply to `/api/state`.
@@ -334,42 +329,61 @@ struct StateReply<'a> {
     camera: [u32; 2],
     display: [u32; 2],
     method: Option<&'static str>,
-    source: &'static str,
+    source: &'a str,
+    /// Each sensor's counters and picture, in source order.
+    sensors: Vec<SensorReply>,
     guide: Option<guide::GuideView>,
 }
 
 /// Serves the console until the process is stopped.
 pub fn serve(options: &ConsoleOptions) -> Result<(), ServeError> {
     // A bad calibration or source is said before anything listens.
+    let n = options.sources.len();
+    if options.guide.is_some() && n != 1 {
+        return Err(ServeError::GuideOneSensor(n));
+    }
     let loaded = options
         .calib
         .as_deref()
-        .map(load)
+        .map(|path| load(path, n))
         .transpose()
         .map_err(ServeError::Load)?;
-    let (opened, shared) =
-        open_source(&options.source, options.seed, options.sim_user).map_err(ServeError::Source)?;
-    let camera = opened.camera();
+    let (opened, shared) = open_sources(&options.sources, options.seed, options.sim_user)
+        .map_err(ServeError::Source)?;
+    let Some(camera) = opened.first().map(Opened::camera) else {
+        return Err(ServeError::NoSource);
+    };
     if let Some(g) = &options.guide {
         shared.set_guide(guide::Guide::new(g.clone(), camera).map_err(ServeError::Guide)?);
     }
+    let kinds: Vec<&str> = options.sources.iter().map(source_kind).collect();
     let page = PageInfo {
         camera: [
             u32::from(camera.intrinsics.width),
             u32::from(camera.intrinsics.height),
         ],
         display: [options.display.0, options.display.1],
-        method: loaded.as_ref().map(Loaded::method),
-        source: source_kind(&options.source),
+        method: loaded.as_deref().map(method),
+        source: match kinds.as_slice() {
+            [one] => (*one).to_owned(),
+            all => format!("{} sensors ({})", all.len(), all.join(", ")),
+        },
+        ids: match &loaded {
+            Some(l) => l.iter().map(|(id, _)| *id).collect(),
+            None => (0..n).map(|k| u8::try_from(k).unwrap_or(u8::MAX)).collect(),
+        },
     };
-    let mut sensors = match &loaded {
+    let mut sensors = match loaded.as_deref() {
         None => None,
-        Some(Loaded::Lateral(id, c)) => {
-            Some(Sensors::single(c.clone(), *id).map_err(ServeError::Sensors)?)
+        Some([(id, one)]) => {
+            Some(Sensors::single(one.calibration(), *id).map_err(ServeError::Sensors)?)
         }
-        Some(Loaded::Surface(id, c, maps)) => Some(
-            Sensors::single(Calibration::Surface(c.clone(), maps.map()), *id)
-                .map_err(ServeError::Sensors)?,
+        Some(all) => Some(
+            Sensors::new(
+                all.iter().map(|(id, l)| (*id, l.calibration())).collect(),
+                FusionConfig::default(),
+            )
+            .map_err(ServeError::Sensors)?,
         ),
     };
     let token = match security::open_without_token(options.listen.ip()) {
@@ -396,7 +410,7 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), ServeError> {
     let _ = std::io::stdout().flush();
     std::thread::scope(|scope| {
         let player = Arc::clone(&shared);
-        scope.spawn(move || opened.play(sensors.as_mut(), &player));
+        scope.spawn(move || play_all(opened, sensors.as_mut(), &player));
         for request in server.incoming_requests() {
             answer(request, &access, &shared, &page);
         }
@@ -414,6 +428,11 @@ pub enum ServeError {
     Source(SourceError),
     /// The guided calibration's options are refused.
     Guide(guide::GuideOptionsError),
+    /// `--out` with several sources (the guide calibrates one sensor);
+    /// how many.
+    GuideOneSensor(usize),
+    /// No `--source` was given.
+    NoSource,
     /// The calibration's detector cannot be made.
     Sensors(omnisurf_runtime::sensors::SensorsError),
     /// No access token could be made.
@@ -436,6 +455,12 @@ impl std::fmt::Display for ServeError {
             Self::Load(e) => write!(f, "{e}"),
             Self::Source(e) => write!(f, "{e}"),
             Self::Guide(e) => write!(f, "{e}"),
+            Self::GuideOneSensor(n) => write!(
+                f,
+                "--out: the guided calibration calibrates one sensor, and {n} --source were \
+                 given: calibrate each sensor with its own console, then put them in one file"
+            ),
+            Self::NoSource => f.write_str("--source is required"),
             Self::Sensors(e) => write!(f, "{e}"),
             Self::Token(e) => write!(f, "{e}"),
             Self::Listen { addr, error } => write!(f, "--listen {addr}: {error}"),
@@ -450,6 +475,7 @@ impl std::error::Error for ServeError {
             Self::Load(e) => Some(e),
             Self::Source(e) => Some(e),
             Self::Guide(e) => Some(e),
+            Self::GuideOneSensor(_) | Self::NoSource => None,
             Self::Sensors(e) => Some(e),
             Self::Token(e) => Some(e),
             Self::Listen { error, .. } => Some(error.as_ref()),
@@ -491,6 +517,24 @@ fn json(status: u16, value: &impl Serialize) -> Reply {
     }
 }
 
+/// The sensor a picture is asked of (`?sensor=K`, the first without),
+/// one of `sensors`.
+fn sensor_param(query: &str, sensors: usize) -> Result<usize, String> {
+    match query_param(query, "sensor") {
+        None => Ok(0),
+        Some(k) => k
+            .parse::<usize>()
+            .ok()
+            .filter(|k| *k < sensors)
+            .ok_or_else(|| {
+                format!(
+                    "`sensor` must be 0 to {}, the sensor's place in --source order",
+                    sensors.saturating_sub(1)
+                )
+            }),
+    }
+}
+
 /// The value of `name` in a query string.
 fn query_param<'a>(query: &'a str, name: &str) -> Option<&'a str> {
     query
@@ -508,7 +552,7 @@ fn header<'a>(request: &'a tiny_http::Request, name: &'static str) -> Option<&'a
 
 /// Answers one request: checked first, then routed. Only the fixed routes
 /// below exist; nothing is served from disk.
-fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, page: &PageInfo) {
+fn answer(mut request: tiny_http::Request, access: &Access, shared: &Arc<Shared>, page: &PageInfo) {
     let url = request.url().to_owned();
     let (path, query) = url.split_once('?').unwrap_or((&url, ""));
     let facts = RequestFacts {
@@ -533,11 +577,16 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                 reply(200, "text/css; charset=utf-8", STYLE.into())
             }
             (tiny_http::Method::Get, "/api/state") => state(shared, page),
-            (tiny_http::Method::Get, "/api/frame.png") => match shared.view().png() {
-                Ok(Some(png)) => reply(200, "image/png", png),
-                Ok(None) => text(204, ""),
-                Err(e) => text(500, e),
-            },
+            (tiny_http::Method::Get, "/api/frame.png") => {
+                match sensor_param(query, page.ids.len()) {
+                    Err(e) => text(400, e),
+                    Ok(k) => match shared.view().png(k) {
+                        Ok(Some(png)) => reply(200, "image/png", png),
+                        Ok(None) => text(204, ""),
+                        Err(e) => text(500, e),
+                    },
+                }
+            }
             (tiny_http::Method::Get, "/api/fit.png") => {
                 match shared.guide().as_ref().and_then(guide::Guide::picture) {
                     Some(png) => reply(200, "image/png", png.to_vec()),
@@ -570,21 +619,25 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Shared, pag
                     .as_reader()
                     .take(MAX_MESSAGE as u64 + 1)
                     .read_to_end(&mut body);
-                match read
-                    .map_err(|e| e.to_string())
-                    .and_then(|_| message::parse_guide(&body).map_err(|e| e.to_string()))
-                {
+                match read.map_err(|e| e.to_string()).and_then(|_| {
+                    message::parse_guide(&body, page.height()).map_err(|e| e.to_string())
+                }) {
                     Err(e) => text(400, e),
-                    Ok(c) => match shared.guide().as_mut() {
-                        None => text(
-                            409,
-                            "the console was started without --out: nothing to calibrate",
-                        ),
-                        Some(g) => match g.command(c) {
-                            Ok(()) => json(200, &g.view()),
-                            Err(e) => text(409, e.to_string()),
-                        },
-                    },
+                    Ok(c) => {
+                        let answer = match shared.guide().as_mut() {
+                            None => text(
+                                409,
+                                "the console was started without --out: nothing to calibrate",
+                            ),
+                            Some(g) => match g.command(c) {
+                                Ok(()) => json(200, &g.view()),
+                                Err(e) => text(409, e.to_string()),
+                            },
+                        };
+                        // L moved after a fit: fitted again.
+                        shared.start_fit();
+                        answer
+                    }
                 }
             }
             (
@@ -603,6 +656,8 @@ fn state(shared: &Shared, page: &PageInfo) -> Reply {
     let guide = shared.guide().as_ref().map(guide::Guide::view);
     let mut view = shared.view();
     view.touch_watch();
+    // The live picture tints the zone the guide would calibrate.
+    view.set_guide_zone(guide.as_ref().and_then(|g| g.proposed));
     let reply = StateReply {
         status: &view.status,
         paused: playback.paused,
@@ -611,7 +666,13 @@ fn state(shared: &Shared, page: &PageInfo) -> Reply {
         camera: page.camera,
         display: page.display,
         method: page.method,
-        source: page.source,
+        source: &page.source,
+        sensors: page
+            .ids
+            .iter()
+            .zip(view.sensors())
+            .map(|(&id, status)| SensorReply { id, status })
+            .collect(),
         guide,
     };
     json(200, &reply)
@@ -633,5 +694,14 @@ mod tests {
         assert_eq!(query_param("a=1&token=abc", "token"), Some("abc"));
         assert_eq!(query_param("tokens=abc", "token"), None);
         assert_eq!(query_param("", "token"), None);
+    }
+
+    #[test]
+    fn pictures_are_asked_of_a_sensor_that_is_there() {
+        assert_eq!(sensor_param("", 1), Ok(0));
+        assert_eq!(sensor_param("sensor=1&token=x", 2), Ok(1));
+        for bad in ["sensor=2", "sensor=-1", "sensor=x", "sensor=../a"] {
+            assert!(sensor_param(bad, 2).is_err(), "{bad}");
+        }
     }
 }

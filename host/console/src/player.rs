@@ -26,8 +26,9 @@ const MAX_LATE: Duration = Duration::from_millis(100);
 pub struct Playback {
     /// Held at the frame shown.
     pub paused: bool,
-    /// Frames to read while paused.
-    pub steps: u32,
+    /// Steps asked so far (each source reads one frame a step while
+    /// paused).
+    pub steps: u64,
     /// Whether the source can be held at all (a recording, not a camera).
     pub pausable: bool,
 }
@@ -48,14 +49,23 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 impl Shared {
-    /// A view of `camera`; `pausable` for recordings.
-    pub fn new(camera: &CameraInfo, pausable: bool) -> Self {
-        let size = (camera.intrinsics.width, camera.intrinsics.height);
+    /// A view of `cameras`, one per sensor in source order; `pausable`
+    /// for recordings.
+    pub fn new(cameras: &[&CameraInfo], pausable: bool) -> Self {
+        let sizes: Vec<((u32, u32), f32)> = cameras
+            .iter()
+            .map(|c| {
+                (
+                    (
+                        u32::from(c.intrinsics.width),
+                        u32::from(c.intrinsics.height),
+                    ),
+                    c.depth_unit_mm,
+                )
+            })
+            .collect();
         Self {
-            view: Mutex::new(View::new(
-                (u32::from(size.0), u32::from(size.1)),
-                camera.depth_unit_mm,
-            )),
+            view: Mutex::new(View::new(&sizes)),
             playback: Mutex::new(Playback {
                 pausable,
                 ..Playback::default()
@@ -75,15 +85,25 @@ impl Shared {
         lock(&self.guide)
     }
 
-    /// Hands a frame to the guide; a fit it asks for runs on a thread of
-    /// its own, so frames and pages are not held up by it.
+    /// Hands a frame to the guide, and starts a fit it asks for.
     fn guide_frame(self: &Arc<Self>, pixels: &[u16], t_us: u64) {
-        let job = {
+        {
             let mut guide = self.guide();
             let Some(g) = guide.as_mut() else { return };
             if let Err(e) = g.frame(pixels, t_us) {
                 self.view().status.error = Some(format!("recording the session: {e}"));
             }
+        }
+        self.start_fit();
+    }
+
+    /// Starts the fit the guide asks for (after the last target, or L
+    /// moved after a fit), if any, on a thread of its own, so frames and
+    /// pages are not held up by it.
+    pub fn start_fit(self: &Arc<Self>) {
+        let job = {
+            let mut guide = self.guide();
+            let Some(g) = guide.as_mut() else { return };
             let job = g.fit_job();
             if let Some(job) = &job {
                 g.fitting(job);
@@ -119,10 +139,7 @@ impl Shared {
         }
         match c {
             Control::Pause => p.paused = true,
-            Control::Play => {
-                p.paused = false;
-                p.steps = 0;
-            }
+            Control::Play => p.paused = false,
             Control::Step => {
                 p.paused = true;
                 p.steps = p.steps.saturating_add(1);
@@ -132,16 +149,18 @@ impl Shared {
         Ok(*p)
     }
 
-    /// Blocks while paused with no step asked; returns whether this frame
-    /// is a step (then it is not paced).
-    fn wait_turn(&self) -> bool {
+    /// Blocks while paused with no step asked that a source which took
+    /// `taken` steps has not taken; returns whether this frame is a step
+    /// (then it is not paced).
+    fn wait_turn(&self, taken: &mut u64) -> bool {
         let mut p = lock(&self.playback);
         loop {
             if !p.paused {
+                *taken = p.steps;
                 return false;
             }
-            if p.steps > 0 {
-                p.steps -= 1;
+            if *taken < p.steps {
+                *taken += 1;
                 return true;
             }
             p = self
@@ -155,34 +174,42 @@ impl Shared {
 /// A source read under the page's playback control. A recording is paced
 /// by its time stamps, each frame due one frame interval after the one
 /// before; after a pause the schedule starts again, so it does not rush.
-pub struct Controlled<S> {
-    inner: S,
+pub struct Controlled<'a> {
+    inner: Box<dyn FrameStream + 'a>,
     shared: Arc<Shared>,
+    /// The sensor's place in source order.
+    k: usize,
+    /// Steps taken while paused.
+    taken: u64,
     pace: bool,
     /// When the last frame was due, and its time stamp.
     last: Option<(Instant, u64)>,
 }
 
-impl<S: FrameStream> Controlled<S> {
-    /// `inner` under `shared`'s playback; recordings are paced.
-    pub fn new(inner: S, shared: Arc<Shared>) -> Self {
+impl<'a> Controlled<'a> {
+    /// `inner`, the `k`th source, under `shared`'s playback; recordings
+    /// are paced.
+    pub fn new(inner: Box<dyn FrameStream + 'a>, shared: Arc<Shared>, k: usize) -> Self {
         let pace = !inner.live();
+        let taken = shared.playback().steps;
         Self {
             inner,
             shared,
+            k,
+            taken,
             pace,
             last: None,
         }
     }
 }
 
-impl<S: FrameStream> FrameStream for Controlled<S> {
+impl FrameStream for Controlled<'_> {
     fn camera(&self) -> &CameraInfo {
         self.inner.camera()
     }
 
     fn next(&mut self, buf: &mut Vec<u16>) -> Next {
-        let step = self.shared.wait_turn();
+        let step = self.shared.wait_turn(&mut self.taken);
         let next = self.inner.next(buf);
         if let Next::Frame(info) = &next {
             let now = Instant::now();
@@ -204,15 +231,15 @@ impl<S: FrameStream> FrameStream for Controlled<S> {
             }
             self.last = Some((due, info.t_us));
         }
-        if let Next::Frame(info) = &next {
+        if let (Next::Frame(info), 0) = (&next, self.k) {
             self.shared.guide_frame(buf, info.t_us);
         }
         let mut view = self.shared.view();
         match &next {
-            Next::Frame(info) => view.frame_read(info.index, buf),
-            Next::Bad(_) => view.status.unreadable += 1,
-            Next::Lost(_) => view.status.lost += 1,
-            Next::End => view.status.ended = true,
+            Next::Frame(info) => view.frame_read(self.k, info.index, info.t_us, buf),
+            Next::Bad(_) => view.unreadable(self.k),
+            Next::Lost(_) => view.lost(self.k),
+            Next::End => view.ended(self.k),
         }
         next
     }
@@ -222,16 +249,25 @@ impl<S: FrameStream> FrameStream for Controlled<S> {
     }
 }
 
-/// Reads `stream` to its end into the view: through the detector and
-/// tracker of `sensors` when the console was given a calibration, else
-/// only as pictures.
-pub fn play<S: FrameStream>(stream: S, sensors: Option<&mut Sensors<'_>>, shared: &Arc<Shared>) {
-    let mut controlled = Controlled::new(stream, Arc::clone(shared));
+/// Reads `streams` (one per sensor) to their end into the view: through
+/// the detectors, fusion and tracker of `sensors` when the console was
+/// given a calibration, else only as pictures.
+pub fn play<'a>(
+    streams: Vec<Box<dyn FrameStream + 'a>>,
+    sensors: Option<&mut Sensors<'_>>,
+    shared: &Arc<Shared>,
+) {
+    let controlled = streams
+        .into_iter()
+        .enumerate()
+        .map(|(k, s)| Controlled::new(s, Arc::clone(shared), k));
     let result = match sensors {
         Some(sensors) => {
             let mut outputs = Outputs::default();
             run(
-                vec![Box::new(controlled)],
+                controlled
+                    .map(|c| Box::new(c) as Box<dyn FrameStream + 'a>)
+                    .collect(),
                 sensors,
                 &mut outputs,
                 RunOptions::default(),
@@ -239,21 +275,27 @@ pub fn play<S: FrameStream>(stream: S, sensors: Option<&mut Sensors<'_>>, shared
                     let mut view = shared.view();
                     view.stepped(info.index);
                     view.events(events);
-                    view.draw(info.index, Some(sensors));
+                    view.draw(info, Some(sensors), None);
                 },
             )
             .map(|_| ())
             .map_err(|e| e.to_string())
         }
         None => {
-            let mut buf = Vec::new();
-            loop {
-                match controlled.next(&mut buf) {
-                    Next::Frame(info) => shared.view().draw(info.index, None),
-                    Next::End => break,
-                    Next::Bad(_) | Next::Lost(_) => {}
+            std::thread::scope(|scope| {
+                for (k, mut controlled) in controlled.enumerate() {
+                    scope.spawn(move || {
+                        let mut buf = Vec::new();
+                        loop {
+                            match controlled.next(&mut buf) {
+                                Next::Frame(info) => shared.view().draw(info, None, Some(k)),
+                                Next::End => break,
+                                Next::Bad(_) | Next::Lost(_) => {}
+                            }
+                        }
+                    });
                 }
-            }
+            });
             Ok(())
         }
     };
@@ -305,9 +347,9 @@ mod tests {
     #[test]
     fn paused_recordings_wait_and_step_one_frame_at_a_time() {
         let source = frames(5);
-        let shared = Arc::new(Shared::new(source.camera(), true));
+        let shared = Arc::new(Shared::new(&[source.camera()], true));
         shared.control(Control::Pause).unwrap();
-        let mut stream = Controlled::new(source, Arc::clone(&shared));
+        let mut stream = Controlled::new(Box::new(source), Arc::clone(&shared), 0);
         let reader = std::thread::spawn(move || {
             let mut buf = Vec::new();
             let mut got = Vec::new();
@@ -334,7 +376,7 @@ mod tests {
 
     #[test]
     fn a_camera_cannot_be_held() {
-        let shared = Shared::new(frames(1).camera(), false);
+        let shared = Shared::new(&[frames(1).camera()], false);
         assert!(shared.control(Control::Pause).is_err());
         assert!(!shared.playback().paused);
     }

@@ -35,10 +35,18 @@ pub struct TerminalOptions {
 /// (or `u` and Enter, for undo) from stdin. Returns the calibration file
 /// written.
 pub fn calibrate_live(options: &TerminalOptions) -> Result<PathBuf, LiveCalibrationError> {
-    let (opened, shared) = crate::open_source(&options.source, options.seed, options.sim_user)
-        .map_err(LiveCalibrationError::Source)?;
-    let guide = Guide::new(options.guide.clone(), opened.camera())
-        .map_err(LiveCalibrationError::Options)?;
+    let (opened, shared) = crate::open_sources(
+        std::slice::from_ref(&options.source),
+        options.seed,
+        options.sim_user,
+    )
+    .map_err(LiveCalibrationError::Source)?;
+    let camera = opened.first().map(crate::Opened::camera);
+    let guide = Guide::new(
+        options.guide.clone(),
+        camera.ok_or(LiveCalibrationError::NoSource)?,
+    )
+    .map_err(LiveCalibrationError::Options)?;
     let out = guide.files().calib.clone();
     shared.set_guide(guide);
     let (lines, input) = mpsc::channel();
@@ -51,7 +59,7 @@ pub fn calibrate_live(options: &TerminalOptions) -> Result<PathBuf, LiveCalibrat
         }
     });
     let player = Arc::clone(&shared);
-    let frames = std::thread::spawn(move || opened.play(None, &player));
+    let frames = std::thread::spawn(move || crate::play_all(opened, None, &player));
     let result = prompt(&shared, &input, &frames);
     // The frame loop ends with the source; a camera's is left to the exit.
     drop(frames);
@@ -76,6 +84,8 @@ pub enum LiveCalibrationError {
     Command(crate::guide::GuideError),
     /// The guide went away.
     NoGuide,
+    /// No source was opened.
+    NoSource,
     /// Standard input closed while step 1 waited for Enter.
     StdinClosed,
     /// The source failed; the frame loop's message.
@@ -92,6 +102,7 @@ impl std::fmt::Display for LiveCalibrationError {
             Self::Command(e) => write!(f, "{e}"),
             Self::SourceFailed(e) => f.write_str(e),
             Self::NoGuide => f.write_str("no guide"),
+            Self::NoSource => f.write_str("no source"),
             Self::StdinClosed => f.write_str("stdin closed before step 1 was done"),
             Self::SourceEnded(step) => write!(f, "the source ended in step {step:?}"),
         }

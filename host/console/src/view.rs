@@ -14,6 +14,8 @@ use serde::Serialize;
 use omnisurf_core::blob::Blob;
 use omnisurf_core::zone::ZonePoint;
 
+use omnisurf_core::io::FrameInfo;
+use omnisurf_core::pipeline::LateralDetector;
 use omnisurf_picture::{depth_image, draw_blobs};
 use omnisurf_runtime::sensors::Sensors;
 
@@ -22,6 +24,8 @@ const TRAIL: usize = 60;
 /// Frames kept for the detector to find the one it just processed (the
 /// reader runs up to a few frames ahead).
 const RECENT_FRAMES: usize = 4;
+/// Another sensor's frame this near a step's time is its frame of the step, µs.
+const SAME_STEP_US: u64 = 20_000;
 /// Pictures are drawn while a page asked for one this recently.
 const WATCHED: Duration = Duration::from_secs(2);
 /// The depth range the grey scale spans, mm.
@@ -40,30 +44,91 @@ pub struct TouchView {
     pub trail: VecDeque<[f32; 2]>,
 }
 
-/// The source's counters and state, as `/api/state` sends them.
+/// The sources' counters and state, as `/api/state` sends them: the
+/// first sensor's frame, rate and picture, everyone's frames, drops and
+/// losses summed, and the fused touches' counts.
 #[derive(Debug, Clone, Serialize, PartialEq, Default)]
 pub struct Status {
+    /// Index of the first sensor's last frame read.
+    pub frame: u32,
+    /// Frames read, all sensors.
+    pub frames: u64,
+    /// The first sensor's frames per second, by the clock.
+    pub fps: f32,
+    /// Frames the sources could not read (dropped).
+    pub unreadable: u64,
+    /// Steps through the detectors and tracker (with a calibration; fewer
+    /// than those read when the detector refuses frames or falls behind).
+    pub detected: u64,
+    /// Times a source was lost.
+    pub lost: u64,
+    /// Touches started.
+    pub touches_started: u64,
+    /// The sources have ended.
+    pub ended: bool,
+    /// Why the frame loop stopped, if it failed.
+    pub error: Option<String>,
+    /// The first sensor's picture the page can fetch (its frame index), if any.
+    pub picture: Option<u32>,
+    /// Times the zone tinted in the first sensor's picture changed (a
+    /// guided calibration's L moved): the picture of the same frame is
+    /// drawn again.
+    pub zone_changes: u32,
+}
+
+/// One sensor's counters, as `/api/state` sends them for each.
+#[derive(Debug, Clone, Serialize, PartialEq, Default)]
+pub struct SensorStatus {
+    /// The camera's size, pixels.
+    pub camera: [u32; 2],
     /// Index of the last frame read.
     pub frame: u32,
     /// Frames read.
     pub frames: u64,
     /// Frames per second, by the clock.
     pub fps: f32,
-    /// Frames the source could not read (dropped).
+    /// Frames that could not be read.
     pub unreadable: u64,
-    /// Frames through the detector and tracker (with a calibration; fewer
-    /// than those read when the detector refuses frames or falls behind).
-    pub detected: u64,
     /// Times the source was lost.
     pub lost: u64,
-    /// Touches started.
-    pub touches_started: u64,
     /// The source has ended.
     pub ended: bool,
-    /// Why the frame loop stopped, if it failed.
-    pub error: Option<String>,
-    /// The picture the page can fetch (its frame index), if any.
+    /// The picture the page can fetch at `/api/frame.png?sensor=K` (its
+    /// frame index), if any.
     pub picture: Option<u32>,
+    /// Times the zone tinted in the picture changed.
+    pub zone_changes: u32,
+}
+
+/// L (two image points) and τh, as a guided calibration shows them.
+pub type GuideZone = ([[f32; 2]; 2], u16);
+
+/// The pixels of the band of `rows` rows above the line through `line` in
+/// an image of `camera` pixels, as the detector's zone lays them out (L's
+/// row rounded in each column).
+fn band(line: [[f32; 2]; 2], rows: u16, camera: (u32, u32)) -> Vec<(u16, u16)> {
+    let [[u0, v0], [u1, v1]] = line;
+    let slope = if (u1 - u0).abs() < 1.0 {
+        0.0
+    } else {
+        (v1 - v0) / (u1 - u0)
+    };
+    let (w, h) = (
+        u16::try_from(camera.0).unwrap_or(u16::MAX),
+        i64::from(camera.1),
+    );
+    let mut cells = Vec::new();
+    for col in 0..w {
+        let base = (v0 + slope * (f32::from(col) - u0)).round() as i64;
+        for level in 0..i64::from(rows) {
+            if let Ok(row) = u16::try_from(base - level) {
+                if i64::from(row) < h {
+                    cells.push((col, row));
+                }
+            }
+        }
+    }
+    cells
 }
 
 /// A frame to draw and what the detector found in it.
@@ -75,56 +140,46 @@ struct Picture {
     blobs: Vec<Blob>,
 }
 
-/// The shared view.
-pub struct View {
+/// One sensor's part of the view: its last frames, its picture and counters.
+struct SensorView {
     camera: (u32, u32),
     unit_mm: f32,
-    /// The last few frames read, by index.
-    recent: VecDeque<(u32, Vec<u16>)>,
+    /// The last few frames read: index, time stamp, pixels.
+    recent: VecDeque<(u32, u64, Vec<u16>)>,
     /// A buffer to read the next frame into.
     spare: Option<Vec<u16>>,
     /// Zone pixels (lateral method), tinted in every picture.
     zone: Option<Vec<(u16, u16)>>,
+    /// Without a calibration, the zone of a guided calibration's L and τh
+    /// (proposed or moved), and its pixels.
+    guide_zone: Option<(GuideZone, Vec<(u16, u16)>)>,
     picture: Option<Picture>,
     png: Option<(u32, Vec<u8>)>,
-    watched: Option<Instant>,
-    /// The last frame through the detector.
-    last_stepped: Option<u32>,
     /// Where the frame rate's count started: when, and the frames then.
     fps_window: Option<(Instant, u64)>,
-    /// Counters and state.
-    pub status: Status,
-    /// Touches down.
-    pub touches: BTreeMap<u16, TouchView>,
+    status: SensorStatus,
 }
 
-impl View {
-    /// An empty view of a camera of `camera` pixels whose depths are in
-    /// units of `unit_mm`.
-    pub fn new(camera: (u32, u32), unit_mm: f32) -> Self {
+impl SensorView {
+    fn new(camera: (u32, u32), unit_mm: f32) -> Self {
         Self {
             camera,
             unit_mm,
             recent: VecDeque::new(),
             spare: None,
             zone: None,
+            guide_zone: None,
             picture: None,
             png: None,
-            watched: None,
             fps_window: None,
-            last_stepped: None,
-            status: Status::default(),
-            touches: BTreeMap::new(),
+            status: SensorStatus {
+                camera: [camera.0, camera.1],
+                ..SensorStatus::default()
+            },
         }
     }
 
-    /// Whether a page looked recently (then pictures are worth drawing).
-    fn watched(&self) -> bool {
-        self.watched.is_some_and(|t| t.elapsed() < WATCHED)
-    }
-
-    /// A frame was read: counted, timed and kept for the picture.
-    pub fn frame_read(&mut self, index: u32, pixels: &[u16]) {
+    fn frame_read(&mut self, index: u32, t_us: u64, pixels: &[u16], keep: bool) {
         // Frames counted over about a second of the clock.
         let now = Instant::now();
         let (since, counted) = *self.fps_window.get_or_insert((now, self.status.frames));
@@ -135,34 +190,35 @@ impl View {
         }
         self.status.frame = index;
         self.status.frames += 1;
-        if self.watched() {
+        if keep {
             let mut buf = if self.recent.len() >= RECENT_FRAMES {
-                self.recent.pop_front().map(|(_, b)| b)
+                self.recent.pop_front().map(|(_, _, b)| b)
             } else {
                 self.spare.take()
             }
             .unwrap_or_default();
             buf.clear();
             buf.extend_from_slice(pixels);
-            self.recent.push_back((index, buf));
+            self.recent.push_back((index, t_us, buf));
         }
     }
 
-    /// Makes frame `index` (if still kept) the picture, with what the
-    /// detector saw in it when there is a calibration.
-    pub fn draw(&mut self, index: u32, sensors: Option<&Sensors<'_>>) {
-        if !self.watched() {
-            return;
-        }
-        let Some(at) = self.recent.iter().position(|(i, _)| *i == index) else {
+    /// Makes the kept frame of the step `info` the picture: the frame
+    /// `info.index` of the first sensor, else the one nearest its time.
+    fn draw(&mut self, info: FrameInfo, detector: Option<&LateralDetector>) {
+        let Some(at) = self
+            .recent
+            .iter()
+            .enumerate()
+            .filter(|(_, (i, t, _))| *i == info.index || t.abs_diff(info.t_us) <= SAME_STEP_US)
+            .min_by_key(|(_, (i, t, _))| (*i != info.index, t.abs_diff(info.t_us)))
+            .map(|(at, _)| at)
+        else {
             return;
         };
-        let Some((_, pixels)) = self.recent.remove(at) else {
+        let Some((index, _, pixels)) = self.recent.remove(at) else {
             return;
         };
-        let lateral = sensors
-            .and_then(|s| s.detector(0))
-            .and_then(|d| d.lateral());
         let mut picture = Picture {
             index,
             pixels,
@@ -170,7 +226,7 @@ impl View {
             labels: Vec::new(),
             blobs: Vec::new(),
         };
-        if let Some(detector) = lateral {
+        if let Some(detector) = detector {
             let height = self.camera.1 as u16;
             self.zone.get_or_insert_with(|| {
                 let z = detector.zone();
@@ -191,6 +247,135 @@ impl View {
         // The picture it replaces lends its buffer to the next frame read.
         self.spare = self.picture.replace(picture).map(|old| old.pixels);
         self.status.picture = Some(index);
+    }
+
+    fn set_guide_zone(&mut self, zone: Option<GuideZone>) {
+        if self.guide_zone.as_ref().map(|(z, _)| *z) == zone {
+            return;
+        }
+        self.guide_zone = zone.map(|z| (z, band(z.0, z.1, self.camera)));
+        self.png = None;
+        self.status.zone_changes = self.status.zone_changes.wrapping_add(1);
+    }
+
+    fn png(&mut self) -> Result<Option<Vec<u8>>, String> {
+        let Some(p) = &self.picture else {
+            return Ok(None);
+        };
+        if self.png.as_ref().is_none_or(|(i, _)| *i != p.index) {
+            let (w, h) = self.camera;
+            let mut canvas = depth_image(&p.pixels, w, h, self.unit_mm, DEPTH_RANGE_MM);
+            let zone = self
+                .zone
+                .as_ref()
+                .or(self.guide_zone.as_ref().map(|(_, cells)| cells));
+            for &(col, row) in zone.into_iter().flatten() {
+                canvas.blend(i64::from(col), i64::from(row), [0, 200, 0], 0.3);
+            }
+            draw_blobs(&mut canvas, &p.points, &p.labels, &p.blobs);
+            self.png = Some((p.index, canvas.png()?));
+        }
+        Ok(self.png.as_ref().map(|(_, bytes)| bytes.clone()))
+    }
+}
+
+/// The shared view.
+pub struct View {
+    /// Each sensor's, in source order.
+    sensors: Vec<SensorView>,
+    watched: Option<Instant>,
+    /// The last step through the detector.
+    last_stepped: Option<u32>,
+    /// Counters and state.
+    pub status: Status,
+    /// Touches down (fused, with several sensors).
+    pub touches: BTreeMap<u16, TouchView>,
+}
+
+impl View {
+    /// An empty view of cameras of `cameras` pixels (one per sensor, in
+    /// source order) whose depths are in units of the second of each.
+    pub fn new(cameras: &[((u32, u32), f32)]) -> Self {
+        Self {
+            sensors: cameras
+                .iter()
+                .map(|&(size, unit)| SensorView::new(size, unit))
+                .collect(),
+            watched: None,
+            last_stepped: None,
+            status: Status::default(),
+            touches: BTreeMap::new(),
+        }
+    }
+
+    /// Whether a page looked recently (then pictures are worth drawing).
+    fn watched(&self) -> bool {
+        self.watched.is_some_and(|t| t.elapsed() < WATCHED)
+    }
+
+    /// Sensor `k` read frame `index`, stamped `t_us`: counted, timed and
+    /// kept for the picture.
+    pub fn frame_read(&mut self, k: usize, index: u32, t_us: u64, pixels: &[u16]) {
+        let keep = self.watched();
+        let Some(sensor) = self.sensors.get_mut(k) else {
+            return;
+        };
+        sensor.frame_read(index, t_us, pixels, keep);
+        self.status.frames += 1;
+        if k == 0 {
+            self.status.frame = index;
+            self.status.fps = sensor.status.fps;
+        }
+    }
+
+    /// Sensor `k`'s source could not read a frame.
+    pub fn unreadable(&mut self, k: usize) {
+        self.status.unreadable += 1;
+        if let Some(s) = self.sensors.get_mut(k) {
+            s.status.unreadable += 1;
+        }
+    }
+
+    /// Sensor `k`'s source was lost.
+    pub fn lost(&mut self, k: usize) {
+        self.status.lost += 1;
+        if let Some(s) = self.sensors.get_mut(k) {
+            s.status.lost += 1;
+        }
+    }
+
+    /// Sensor `k`'s source ended.
+    pub fn ended(&mut self, k: usize) {
+        if let Some(s) = self.sensors.get_mut(k) {
+            s.status.ended = true;
+        }
+        self.status.ended = self.sensors.iter().all(|s| s.status.ended);
+    }
+
+    /// Each sensor's counters, in source order.
+    pub fn sensors(&self) -> Vec<SensorStatus> {
+        self.sensors.iter().map(|s| s.status.clone()).collect()
+    }
+
+    /// Makes each sensor's frame of the step `info` (if still kept) its
+    /// picture, with what its detector saw in it when there is a
+    /// calibration; without one, `info` is the one sensor `only`'s frame.
+    pub fn draw(&mut self, info: FrameInfo, sensors: Option<&Sensors<'_>>, only: Option<usize>) {
+        if !self.watched() {
+            return;
+        }
+        for (k, view) in self.sensors.iter_mut().enumerate() {
+            if only.is_some_and(|o| o != k) {
+                continue;
+            }
+            let lateral = sensors
+                .and_then(|s| s.detector(k))
+                .and_then(|d| d.lateral());
+            view.draw(info, lateral);
+        }
+        if let Some(first) = self.sensors.first() {
+            self.status.picture = first.status.picture;
+        }
     }
 
     /// The detector and tracker processed frame `index` (counted once: the
@@ -230,23 +415,24 @@ impl View {
         }
     }
 
-    /// The picture as PNG, drawn and encoded once per frame however many
-    /// pages ask; asking marks the view watched.
-    pub fn png(&mut self) -> Result<Option<Vec<u8>>, String> {
-        self.watched = Some(Instant::now());
-        let Some(p) = &self.picture else {
-            return Ok(None);
-        };
-        if self.png.as_ref().is_none_or(|(i, _)| *i != p.index) {
-            let (w, h) = self.camera;
-            let mut canvas = depth_image(&p.pixels, w, h, self.unit_mm, DEPTH_RANGE_MM);
-            for &(col, row) in self.zone.iter().flatten() {
-                canvas.blend(i64::from(col), i64::from(row), [0, 200, 0], 0.3);
-            }
-            draw_blobs(&mut canvas, &p.points, &p.labels, &p.blobs);
-            self.png = Some((p.index, canvas.png()?));
+    /// The zone of a guided calibration to tint in the first sensor's
+    /// picture (none: none), when the detector has none; a change draws
+    /// the picture again.
+    pub fn set_guide_zone(&mut self, zone: Option<GuideZone>) {
+        if let Some(first) = self.sensors.first_mut() {
+            first.set_guide_zone(zone);
+            self.status.zone_changes = first.status.zone_changes;
         }
-        Ok(self.png.as_ref().map(|(_, bytes)| bytes.clone()))
+    }
+
+    /// Sensor `k`'s picture as PNG, drawn and encoded once per frame
+    /// however many pages ask; asking marks the view watched.
+    pub fn png(&mut self, k: usize) -> Result<Option<Vec<u8>>, String> {
+        self.watched = Some(Instant::now());
+        match self.sensors.get_mut(k) {
+            Some(s) => s.png(),
+            None => Ok(None),
+        }
     }
 
     /// Marks the view watched (the page polls the state even when it has
@@ -277,7 +463,7 @@ mod tests {
 
     #[test]
     fn trails_grow_while_down_and_go_at_the_end() {
-        let mut view = View::new((4, 2), 1.0);
+        let mut view = View::new(&[((4, 2), 1.0)]);
         view.events(&[event(3, Phase::Start, 1.0), event(4, Phase::Start, 5.0)]);
         for k in 0..(TRAIL + 5) {
             view.events(&[event(3, Phase::Move, k as f32)]);
@@ -301,15 +487,83 @@ mod tests {
 
     #[test]
     fn pictures_are_drawn_only_while_watched() {
-        let mut view = View::new((4, 2), 1.0);
-        view.frame_read(0, &[800; 8]);
-        view.draw(0, None);
-        assert_eq!(view.png(), Ok(None), "nobody asked: nothing drawn");
-        view.frame_read(1, &[800; 8]);
-        view.draw(1, None);
+        let mut view = View::new(&[((4, 2), 1.0)]);
+        let at = |index| FrameInfo {
+            index,
+            t_us: u64::from(index) * 33_333,
+        };
+        view.frame_read(0, 0, 0, &[800; 8]);
+        view.draw(at(0), None, None);
+        assert_eq!(view.png(0), Ok(None), "nobody asked: nothing drawn");
+        view.frame_read(0, 1, 33_333, &[800; 8]);
+        view.draw(at(1), None, None);
         assert_eq!(view.status.picture, Some(1));
-        let png = view.png().unwrap().unwrap();
+        let png = view.png(0).unwrap().unwrap();
         assert_eq!(&png[1..4], b"PNG");
         assert_eq!(view.status.frames, 2);
+    }
+
+    /// Two sensors: each keeps its own frames and picture, the first's
+    /// frame and picture are the state's, the frames read are summed.
+    #[test]
+    fn each_sensor_has_its_picture() {
+        let mut view = View::new(&[((4, 2), 1.0), ((2, 2), 1.0)]);
+        view.touch_watch();
+        view.frame_read(0, 7, 1_000, &[800; 8]);
+        view.frame_read(1, 3, 5_000, &[900; 4]);
+        view.frame_read(1, 4, 40_000, &[900; 4]);
+        view.draw(
+            FrameInfo {
+                index: 7,
+                t_us: 1_000,
+            },
+            None,
+            None,
+        );
+        let sensors = view.sensors();
+        assert_eq!(sensors[0].picture, Some(7));
+        assert_eq!(
+            sensors[1].picture,
+            Some(3),
+            "the nearest in time of the step"
+        );
+        assert_eq!((sensors[1].frames, sensors[1].frame), (2, 4));
+        assert_eq!((view.status.frames, view.status.frame), (3, 7));
+        assert_eq!(view.status.picture, Some(7));
+        assert!(view.png(1).unwrap().is_some());
+        assert_eq!(view.png(2), Ok(None));
+        view.ended(0);
+        assert!(!view.status.ended);
+        view.ended(1);
+        assert!(view.status.ended);
+    }
+
+    #[test]
+    fn a_guide_zone_is_the_band_above_l_and_follows_it() {
+        let mut view = View::new(&[((4, 10), 1.0)]);
+        view.set_guide_zone(Some(([[0.0, 5.0], [3.0, 8.0]], 2)));
+        let zone = |view: &View| view.sensors[0].guide_zone.as_ref().map(|(_, c)| c.clone());
+        let cells = &zone(&view).unwrap();
+        assert_eq!(
+            cells,
+            &[
+                (0, 5),
+                (0, 4),
+                (1, 6),
+                (1, 5),
+                (2, 7),
+                (2, 6),
+                (3, 8),
+                (3, 7)
+            ]
+        );
+        assert_eq!(view.status.zone_changes, 1);
+        view.set_guide_zone(Some(([[0.0, 5.0], [3.0, 8.0]], 2)));
+        assert_eq!(view.status.zone_changes, 1, "the same zone: no change");
+        view.set_guide_zone(Some(([[0.0, 9.0], [3.0, 9.0]], 3)));
+        assert_eq!(view.status.zone_changes, 2);
+        assert_eq!(zone(&view).unwrap().len(), 12);
+        view.set_guide_zone(None);
+        assert!(zone(&view).is_none());
     }
 }

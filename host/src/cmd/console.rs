@@ -1,4 +1,5 @@
-//! `omnisurf console`: the live web view of one sensor.
+//! `omnisurf console`: the live web view of one sensor, or of each sensor
+//! of a fused surface.
 
 use std::path::PathBuf;
 
@@ -8,10 +9,13 @@ use super::{Method, SurfaceModelArg};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE or openni2:URI.
-    #[arg(long)]
-    pub source: SourceSpec,
-    /// Calibration file of that sensor (without it only the depth image is shown).
+    /// replay:DIR, fakenect:DIR, sim:SCENARIO, v4l2:DEVICE or openni2:URI;
+    /// repeated, one per sensor of a fused surface, in the calibration
+    /// file's order (as for `run`).
+    #[arg(long, required = true)]
+    pub source: Vec<SourceSpec>,
+    /// Calibration file of the sensors, one per --source (without it only
+    /// the depth images are shown).
     #[arg(long)]
     pub calib: Option<PathBuf>,
     /// Address and port to listen on; any address but 127.0.0.1 or ::1
@@ -110,7 +114,7 @@ pub fn run(args: Args) -> Result<(), String> {
     };
 
     omnisurf_console::serve(&omnisurf_console::ConsoleOptions {
-        source,
+        sources: source,
         calib,
         listen,
         display,
