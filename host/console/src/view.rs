@@ -24,8 +24,9 @@ const TRAIL: usize = 60;
 /// Frames kept for the detector to find the one it just processed (the
 /// reader runs up to a few frames ahead).
 const RECENT_FRAMES: usize = 4;
-/// Another sensor's frame this near a step's time is its frame of the step, µs.
-const SAME_STEP_US: u64 = 20_000;
+/// Another sensor's frame this near a step's time is its frame of the
+/// step, µs: the run loop's window.
+const SAME_STEP_US: u64 = omnisurf_runtime::run::STEP_WINDOW_US;
 /// Pictures are drawn while a page asked for one this recently.
 const WATCHED: Duration = Duration::from_secs(2);
 /// The depth range the grey scale spans, mm.
@@ -511,7 +512,7 @@ mod tests {
         view.touch_watch();
         view.frame_read(0, 7, 1_000, &[800; 8]);
         view.frame_read(1, 3, 5_000, &[900; 4]);
-        view.frame_read(1, 4, 40_000, &[900; 4]);
+        view.frame_read(1, 4, 1_000 + 2 * SAME_STEP_US, &[900; 4]);
         view.draw(
             FrameInfo {
                 index: 7,
