@@ -1070,16 +1070,37 @@ fn a_browser_drags_the_horizon_and_the_fit_uses_it() {
 /// number of targets and the frames of the fingertip trace.
 fn guided_by_a_simulated_user(work: &Path, name: &str) -> (Console, Browser, PathBuf, usize, u32) {
     let (scenario, targets_at, trace) = simulated_user();
-    let display = scenario.display;
     let out = work.join(format!("{name}.toml"));
+    let (c, browser) = guided_console(
+        "calibration-wall",
+        "lateral",
+        &targets_at,
+        &scenario.display,
+        &out,
+    );
+    (c, browser, out, scenario.targets.len(), trace)
+}
+
+/// A console guiding the calibration (`--mode MODE`) of the `sim:`
+/// `scenario` played by the simulated user, its targets `targets_at` on
+/// its `display`, to `out`, and a browser showing its guide, not started.
+fn guided_console(
+    scenario: &str,
+    mode: &str,
+    targets_at: &str,
+    display: &omnisurf_runtime::scenarios::DisplayInfo,
+    out: &Path,
+) -> (Console, Browser) {
     let c = console(&[
         "--source",
-        "sim:calibration-wall",
+        &format!("sim:{scenario}"),
         "--sim-user",
+        "--mode",
+        mode,
         "--out",
         out.to_str().unwrap(),
         "--targets-at",
-        &targets_at,
+        targets_at,
         "--display",
         &format!("{}x{}", display.width_px, display.height_px),
         "--listen",
@@ -1088,10 +1109,13 @@ fn guided_by_a_simulated_user(work: &Path, name: &str) -> (Console, Browser, Pat
     let browser = Browser::start();
     browser.call("POST", "/url", Some(json!({"url": c.url})));
     browser.until(
-        "return window.omnisurf.state !== null && window.omnisurf.state.guide.step === 'idle'",
+        &format!(
+            "const s = window.omnisurf.state; \
+             return s !== null && s.guide.step === 'idle' && s.guide.method === '{mode}'"
+        ),
         "the page shows the guide",
     );
-    (c, browser, out, scenario.targets.len(), trace)
+    (c, browser)
 }
 
 /// Step 1 of the lateral guide: Start, the `trace` frames of the
@@ -1414,28 +1438,7 @@ fn a_browser_guides_a_surface_calibration_of_a_curved_surface() {
     let (targets_at, display) = surface_user();
     let work = tempfile::tempdir().unwrap();
     let out = work.path().join("curved.toml");
-    let c = console(&[
-        "--source",
-        &format!("sim:{SURFACE_SCENARIO}"),
-        "--sim-user",
-        "--mode",
-        "surface",
-        "--out",
-        out.to_str().unwrap(),
-        "--targets-at",
-        &targets_at,
-        "--display",
-        &format!("{}x{}", display.width_px, display.height_px),
-        "--listen",
-        "127.0.0.1:0",
-    ]);
-    let browser = Browser::start();
-    browser.call("POST", "/url", Some(json!({"url": c.url})));
-    browser.until(
-        "return window.omnisurf.state !== null && window.omnisurf.state.guide.step === 'idle' \
-         && window.omnisurf.state.guide.method === 'surface'",
-        "the page shows the surface guide",
-    );
+    let (_c, browser) = guided_console(SURFACE_SCENARIO, "surface", &targets_at, &display, &out);
     let text = browser.script("return document.getElementById('guide-steps').innerText");
     assert!(
         text.as_str().unwrap().contains("30 frames of it empty"),
