@@ -23,35 +23,49 @@
 //! hold; a hand that moves or lifts before is refused as too short. Whether
 //! the touch was on the target can only be judged once H is fitted: the
 //! fit's residual per target says it, and undo takes a bad one back.
+//!
+//! `fit`: the fits run off the frame loop and what they give the page;
+//! `targets`: `--targets-at`; `error`: the guide's refusals.
 
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use omnisurf_calib::bspline_fit::FitOptions;
-use omnisurf_calib::calib_file::CalibrationFile;
-use omnisurf_calib::calibrate::{calibrate_lateral, propose_horizon, LateralOptions};
-use omnisurf_calib::calibrate_surface::{
-    calibrate_surface, fit_empty_surface, ModelChoice, SurfaceOptions,
-};
-use omnisurf_calib::targets::{TargetTouch, TouchList};
+use omnisurf_calib::calibrate::propose_horizon;
+use omnisurf_calib::calibrate_surface::{ModelChoice, SurfaceOptions};
 use omnisurf_camera::CameraInfo;
 use omnisurf_replay::{Recording, RecordingWriter, Target};
 
+mod error;
+mod fit;
+mod targets;
+#[cfg(test)]
+mod tests;
+
+pub use error::{GuideError, GuideOptionsError};
+use fit::FitKind;
+pub use fit::{EmptyFit, FitError, FitJob, FitResult, FitView, Fitted, TargetCheck};
+pub use targets::{parse_targets, TargetsError};
+
 /// A hand is this much nearer than the empty surface (mm) where it is.
 const NEAR_MM: f32 = 40.0;
+
 /// Fewest such pixels that are a hand rather than noise.
 const MIN_HAND_PIXELS: usize = 300;
+
 /// The hand's centre moving less than this (pixels a frame) is still...
 const STILL_PX: f32 = 1.0;
+
 /// ... and, surface method, its mean height over the surface changing less
 /// than this (mm a frame): a hand coming down straight under the camera
 /// keeps its centre. (A lateral camera looks along the surface: the
 /// hand's depth there is no height, and coming down moves its centre.)
 const STILL_MM: f32 = 2.0;
+
 /// A still run this long that ends before the dwell is said to be too short
 /// (shorter ones are a hand passing by).
 const MIN_REFUSED: usize = 3;
+
 /// Frames of step 1 kept for the median of the surface without the hand.
 const REFERENCE_FRAMES: usize = 31;
 
@@ -96,102 +110,6 @@ pub struct GuideOptions {
     pub max_rms_mm: f64,
     /// Surface: the model kept (as `calibrate --model`).
     pub model: ModelChoice,
-}
-
-/// Parses `--targets-at`: display points `u,v;u,v;...`, or `@FILE`, a
-/// file of them (one or more per line, `;` between; `#` starts a comment),
-/// for the marks of a robot cell measured once.
-pub fn parse_targets(s: &str) -> Result<Vec<(f32, f32)>, TargetsError> {
-    let Some(path) = s.strip_prefix('@') else {
-        return points(s).map_err(|p| TargetsError::Point(p.to_owned()));
-    };
-    let text = std::fs::read_to_string(path).map_err(|error| TargetsError::Read {
-        path: path.to_owned(),
-        error,
-    })?;
-    let mut all = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("");
-        all.extend(points(line).map_err(|p| TargetsError::Line {
-            path: path.to_owned(),
-            line: i + 1,
-            point: p.to_owned(),
-        })?);
-    }
-    if all.is_empty() {
-        return Err(TargetsError::Empty(path.to_owned()));
-    }
-    Ok(all)
-}
-
-/// Why [`parse_targets`] refused `--targets-at`.
-#[derive(Debug)]
-#[non_exhaustive]
-pub enum TargetsError {
-    /// A point given inline is not `u,v`; the point.
-    Point(String),
-    /// The file of targets cannot be read.
-    Read {
-        /// The file, as given.
-        path: String,
-        /// Why.
-        error: std::io::Error,
-    },
-    /// A point in the file is not `u,v`; displays as
-    /// `<path>:<line>: ...`.
-    Line {
-        /// The file, as given.
-        path: String,
-        /// The line, from 1.
-        line: usize,
-        /// The point.
-        point: String,
-    },
-    /// The file holds no targets; the file.
-    Empty(String),
-}
-
-impl std::fmt::Display for TargetsError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Point(p) => write!(f, "--targets-at: `{p}` is not u,v (display pixels)"),
-            Self::Read { path, error } => write!(f, "--targets-at: cannot read {path}: {error}"),
-            Self::Line { path, line, point } => {
-                write!(f, "{path}:{line}: `{point}` is not u,v (display pixels)")
-            }
-            Self::Empty(path) => write!(f, "{path}: no targets (u,v per line)"),
-        }
-    }
-}
-
-impl std::error::Error for TargetsError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Read { error, .. } => Some(error),
-            _ => None,
-        }
-    }
-}
-
-/// `u,v;u,v;...`: display points; the first that is not one is refused.
-fn points(s: &str) -> Result<Vec<(f32, f32)>, &str> {
-    s.split(';')
-        .map(str::trim)
-        .filter(|p| !p.is_empty())
-        .map(|p| {
-            let number = |x: &str| {
-                x.trim()
-                    .parse::<f32>()
-                    .ok()
-                    .filter(|x| x.is_finite())
-                    .ok_or(p)
-            };
-            match p.split(',').collect::<Vec<_>>().as_slice() {
-                [u, v] => Ok((number(u)?, number(v)?)),
-                _ => Err(p),
-            }
-        })
-        .collect()
 }
 
 /// The files of a session, all named from `--out`.
@@ -261,34 +179,6 @@ pub enum GuideCommand {
     },
 }
 
-/// One target's check after the fit.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct TargetCheck {
-    /// The target, display pixels.
-    pub target: [f32; 2],
-    /// Its hold, frames of the session's recording.
-    pub frames: [u32; 2],
-    /// |H(touch) - target|, display pixels (none: no touch found).
-    pub residual_px: Option<f32>,
-    /// Left out of H.
-    pub outlier: bool,
-}
-
-/// The fit's figures, as the page shows them.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct FitView {
-    /// RMS of H over the targets used, display pixels.
-    pub homography_rms_px: f32,
-    /// Targets used of those given.
-    pub targets_used: usize,
-    /// Per target.
-    pub checks: Vec<TargetCheck>,
-    /// The rest of the fit's report, lines as `omnisurf calibrate` prints
-    /// them (lateral: the zone, P and Q; surface: the region, the fit, the
-    /// noise, τ, H and Q).
-    pub report: Vec<String>,
-}
-
 /// The guide's state for the page.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct GuideView {
@@ -327,22 +217,6 @@ pub struct GuideView {
     pub saved: Vec<String>,
 }
 
-/// A fitted calibration, kept until it is saved.
-pub struct Fitted {
-    file: CalibrationFile,
-    view: FitView,
-    /// Lateral: the L and τh it used.
-    horizon: Option<([[f32; 2]; 2], u16)>,
-}
-
-/// Surface: the fit of the empty surface after step 1.
-pub struct EmptyFit {
-    /// As the page shows it.
-    lines: Vec<String>,
-    /// Its error map, PNG.
-    picture: Vec<u8>,
-}
-
 /// Surface: where the fit of the empty surface is.
 enum EmptyFitState {
     /// Not asked for (lateral, or step 1 not done).
@@ -353,14 +227,6 @@ enum EmptyFitState {
     Running,
     /// Fitted (its number), or failed.
     Done(u32, Result<EmptyFit, FitError>),
-}
-
-/// What a fit job gives back.
-pub enum FitResult {
-    /// The empty surface, after step 1.
-    EmptySurface(Result<EmptyFit, FitError>),
-    /// The calibration, after the last target.
-    Calibration(Result<Fitted, FitError>),
 }
 
 /// The session: recording, holds and the step.
@@ -399,31 +265,6 @@ struct Dwell {
     /// The hand must be lifted first (after a hold).
     lift: bool,
 }
-
-/// Why [`Guide::new`] refused its options.
-#[derive(Debug)]
-#[non_exhaustive]
-pub enum GuideOptionsError {
-    /// Fewer than the 5 targets H needs; the number given.
-    TooFewTargets(usize),
-    /// The surface method with no frame of the empty surface.
-    NoEmptyFrames,
-}
-
-impl std::fmt::Display for GuideOptionsError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::TooFewTargets(n) => {
-                write!(f, "--targets-at: {n} targets given; H needs 5 at least")
-            }
-            Self::NoEmptyFrames => {
-                f.write_str("--empty-frames: the surface method needs one at least")
-            }
-        }
-    }
-}
-
-impl std::error::Error for GuideOptionsError {}
 
 impl Guide {
     /// A guide for `camera`; nothing is written until the session starts.
@@ -916,292 +757,6 @@ impl Guide {
     }
 }
 
-/// Why the guide refused a command or a frame. Its text is the refusal
-/// shown to the user.
-#[derive(Debug)]
-#[non_exhaustive]
-pub enum GuideError {
-    /// The session's recording cannot be begun (one is there already,
-    /// say).
-    Create(omnisurf_replay::ReplayError),
-    /// The session's recording cannot be written, read or finished, or the
-    /// targets written.
-    Recording(omnisurf_replay::ReplayError),
-    /// Done in the surface method's step 1, which ends by itself after
-    /// this many frames.
-    EndsItself(usize),
-    /// No frame of step 1 was recorded yet.
-    NoFrames,
-    /// No zone can be proposed from step 1's recording.
-    Horizon(omnisurf_calib::CalibrateError),
-    /// The discarded session's recording cannot be removed; displays as
-    /// `<path>: <error>`.
-    Discard {
-        /// The recording.
-        path: PathBuf,
-        /// Why.
-        error: std::io::Error,
-    },
-    /// Save with nothing fitted.
-    NothingFitted,
-    /// L moved while there is none to move: not the lateral method's step
-    /// 2 or its fit's checks.
-    NoHorizon,
-    /// The calibration file cannot be written.
-    Save(omnisurf_calib::calib_file::CalibFileError),
-    /// The command does not belong to the step the session is in.
-    NotNow {
-        /// The command.
-        command: GuideCommand,
-        /// The step.
-        step: Step,
-    },
-}
-
-impl std::fmt::Display for GuideError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Create(e) => write!(
-                f,
-                "{e} (the session's recording goes beside --out; move the old one away)"
-            ),
-            Self::Recording(e) => write!(f, "{e}"),
-            Self::EndsItself(n) => write!(
-                f,
-                "step 1 ends by itself after {n} frames of the empty surface"
-            ),
-            Self::NoFrames => f.write_str("no frames recorded yet"),
-            Self::Horizon(e) => write!(f, "step 1 again: {e}"),
-            Self::Discard { path, error } => write!(f, "{}: {error}", path.display()),
-            Self::NothingFitted => f.write_str("nothing fitted"),
-            Self::NoHorizon => f.write_str(
-                "L can be moved only in the lateral method's step 2 (once step 1 proposed it) \
-                 or after its fit (which is then made again), not while fitting",
-            ),
-            Self::Save(e) => write!(f, "{e}"),
-            Self::NotNow { command, step } => {
-                write!(f, "{command:?} cannot be done in step {step:?}")
-            }
-        }
-    }
-}
-
-impl std::error::Error for GuideError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Create(e) | Self::Recording(e) => Some(e),
-            Self::Horizon(e) => Some(e),
-            Self::Discard { error, .. } => Some(error),
-            Self::Save(e) => Some(e),
-            Self::EndsItself(_)
-            | Self::NoFrames
-            | Self::NothingFitted
-            | Self::NoHorizon
-            | Self::NotNow { .. } => None,
-        }
-    }
-}
-
-/// Why a fit of the session failed. Its text is shown to the user.
-#[derive(Debug)]
-#[non_exhaustive]
-pub enum FitError {
-    /// The session's recording cannot be read.
-    Recording(omnisurf_replay::ReplayError),
-    /// The calibration refused the recording and the holds.
-    Fit(omnisurf_calib::CalibrateError),
-    /// The empty surface's error map cannot be encoded; the encoder's
-    /// message.
-    Picture(String),
-}
-
-impl std::fmt::Display for FitError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::Recording(e) => write!(f, "{e}"),
-            Self::Fit(e) => write!(f, "{e}"),
-            Self::Picture(e) => f.write_str(e),
-        }
-    }
-}
-
-impl std::error::Error for FitError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Recording(e) => Some(e),
-            Self::Fit(e) => Some(e),
-            Self::Picture(_) => None,
-        }
-    }
-}
-
-/// Which fit a job makes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum FitKind {
-    /// Surface: the empty surface, after step 1.
-    EmptySurface,
-    /// The calibration, after the last target.
-    Calibration,
-}
-
-/// The recording and holds a fit reads.
-pub struct FitJob {
-    kind: FitKind,
-    method: GuideMethod,
-    recording: PathBuf,
-    targets: Vec<Target>,
-    depth_range_mm: (f32, f32),
-    empty_frames: usize,
-    max_rms_mm: f64,
-    model: ModelChoice,
-    /// L and τh as moved on the page, else proposed from the recording.
-    horizon: Option<([(f32, f32); 2], u16)>,
-}
-
-impl FitJob {
-    /// `omnisurf calibrate` on the session so far, with its default
-    /// options but what the guide was given.
-    pub fn run(&self) -> FitResult {
-        let frames = Recording::open(&self.recording).map_err(FitError::Recording);
-        match self.kind {
-            FitKind::EmptySurface => {
-                FitResult::EmptySurface(frames.and_then(|mut f| self.empty_surface(&mut f)))
-            }
-            FitKind::Calibration => {
-                FitResult::Calibration(frames.and_then(|mut f| match self.method {
-                    GuideMethod::Lateral => self.lateral(&mut f),
-                    GuideMethod::Surface => self.surface(&mut f),
-                }))
-            }
-        }
-    }
-
-    /// `calibrate --mode surface`'s options, with what the guide was given.
-    fn surface_options(&self) -> SurfaceOptions {
-        SurfaceOptions {
-            empty_frames: self.empty_frames,
-            fit: FitOptions {
-                max_rms_mm: self.max_rms_mm,
-                ..FitOptions::default()
-            },
-            model: self.model,
-            ..SurfaceOptions::default()
-        }
-    }
-
-    /// The empty surface fitted as `calibrate_surface` begins, no target
-    /// touched yet, and its error map.
-    fn empty_surface(&self, frames: &mut Recording) -> Result<EmptyFit, FitError> {
-        let e = fit_empty_surface(frames, &[], &self.surface_options()).map_err(FitError::Fit)?;
-        let f = &e.fitted;
-        let lines = vec![
-            format!(
-                "empty surface fit: RMS {:.2} mm, max {:.2} mm, {g}x{g} control points, \
-                 {} of {} samples that read the empty surface ({} valid pixels)",
-                f.rms_mm,
-                f.max_mm,
-                e.region.len(),
-                e.region.valid,
-                e.valid,
-                g = f.grid
-            ),
-            format!(
-                "depth noise with the fit RMS: {:.2} mm at 1 m",
-                e.noise.sigma_mm(1000.0)
-            ),
-        ];
-        Ok(EmptyFit {
-            lines,
-            picture: e.error_picture().png().map_err(FitError::Picture)?,
-        })
-    }
-
-    /// `--mode lateral`: L and τh as moved on the page (as `--horizon` and
-    /// `--zone-rows`), else proposed from the whole recording.
-    fn lateral(&self, frames: &mut Recording) -> Result<Fitted, FitError> {
-        let (line, rows, how) = match self.horizon {
-            Some((line, rows)) => (line, rows, "moved on the page"),
-            None => {
-                let p = propose_horizon(frames, self.depth_range_mm).map_err(FitError::Fit)?;
-                (p.line, p.rows, "proposed")
-            }
-        };
-        let options = LateralOptions {
-            horizon: line,
-            zone_rows: rows,
-            depth_range_mm: self.depth_range_mm,
-            workspace_uv: None,
-            ..LateralOptions::default()
-        };
-        let unit = frames.camera().depth_unit_mm;
-        let (calib, plane, report) =
-            calibrate_lateral(frames, &self.targets, &options).map_err(FitError::Fit)?;
-        let [(u1, v1), (u2, v2)] = line;
-        let (near, far) = self.depth_range_mm;
-        let view = FitView {
-            homography_rms_px: report.homography_rms_px,
-            targets_used: report.targets_used,
-            checks: checks(&report.touches),
-            report: vec![
-                format!(
-                    "zone: L ({u1:.1}, {v1:.1}) to ({u2:.1}, {v2:.1}), τh {rows} rows ({how}), \
-                     depth {near}-{far} mm"
-                ),
-                format!(
-                    "plane: {} of {} fingertip samples are inliers",
-                    report.plane_inliers, report.plane_samples
-                ),
-                format!("workspace: {} vertices", report.workspace_vertices),
-            ],
-        };
-        let file = CalibrationFile::of_lateral(&calib, plane, &report, unit);
-        Ok(Fitted {
-            file,
-            view,
-            horizon: Some(([[u1, v1], [u2, v2]], rows)),
-        })
-    }
-
-    /// `--mode surface`: the recording's first `empty_frames` frames are
-    /// the empty surface; the B-spline model and Q the hull of the touches.
-    fn surface(&self, frames: &mut Recording) -> Result<Fitted, FitError> {
-        let cal = calibrate_surface(frames, &self.targets, &self.surface_options())
-            .map_err(FitError::Fit)?;
-        let r = &cal.report;
-        let full = r.to_string();
-        let list = TouchList(&r.touches).to_string();
-        let view = FitView {
-            homography_rms_px: r.homography_rms_px,
-            targets_used: r.targets.0,
-            checks: checks(&r.touches),
-            report: full
-                .strip_suffix(&list)
-                .unwrap_or(&full)
-                .lines()
-                .map(str::to_owned)
-                .collect(),
-        };
-        Ok(Fitted {
-            file: CalibrationFile::of_surface(&cal, None),
-            view,
-            horizon: None,
-        })
-    }
-}
-
-/// Each target's check from the fit's touches.
-fn checks(touches: &[TargetTouch]) -> Vec<TargetCheck> {
-    touches
-        .iter()
-        .map(|t| TargetCheck {
-            target: [t.target.u, t.target.v],
-            frames: [t.target.frame_start, t.target.frame_end],
-            residual_px: t.residual,
-            outlier: t.outlier || t.above_tips,
-        })
-        .collect()
-}
-
 /// Per-pixel median of `frames` (0 where most frames have no reading).
 fn median(frames: &[Vec<u16>]) -> Option<Vec<u16>> {
     let n = frames.first()?.len();
@@ -1239,278 +794,4 @@ fn hand_centre(
     }
     let n64 = n as f64;
     (n >= MIN_HAND_PIXELS).then(|| ((sc / n64) as f32, (sr / n64) as f32, (sh / n64) as f32))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use omnisurf_core::camera::Intrinsics;
-
-    fn camera() -> CameraInfo {
-        CameraInfo {
-            intrinsics: Intrinsics::pinhole(40, 40, 50.0, 50.0, 20.0, 20.0),
-            depth_unit_mm: 1.0,
-            name: None,
-        }
-    }
-
-    /// A 40x40 surface at 1000 mm with, if given, a 20x20 hand at (c, r).
-    fn frame(hand: Option<(usize, usize)>) -> Vec<u16> {
-        let mut f = vec![1000u16; 1600];
-        if let Some((c, r)) = hand {
-            for y in r..r + 20 {
-                for x in c..c + 20 {
-                    f[y * 40 + x] = 900;
-                }
-            }
-        }
-        f
-    }
-
-    fn guide(dir: &Path) -> Guide {
-        guide_of(dir, GuideMethod::Lateral)
-    }
-
-    fn guide_of(dir: &Path, method: GuideMethod) -> Guide {
-        let options = GuideOptions {
-            method,
-            empty_frames: 30,
-            targets: (0..5).map(|k| (k as f32 * 10.0, 5.0)).collect(),
-            out: dir.join("calib.toml"),
-            dwell_frames: 5,
-            depth_range_mm: (500.0, 2000.0),
-            max_rms_mm: 1.5,
-            model: ModelChoice::BSpline,
-        };
-        Guide::new(options, &camera()).unwrap()
-    }
-
-    fn started(dir: &Path) -> Guide {
-        let mut g = guide(dir);
-        g.command(GuideCommand::Start).unwrap();
-        for _ in 0..8 {
-            g.frame(&frame(None), 0).unwrap();
-        }
-        // Done needs a proposal from fingertips; set step 2 up as Done would.
-        g.reference = median(&g.samples).unwrap();
-        g.step = Step::Targets;
-        g.dwell.lift = true;
-        g
-    }
-
-    #[test]
-    fn a_still_hand_is_a_hold_and_the_next_target_waits_for_a_lift() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut g = started(dir.path());
-        assert_eq!(g.shown(), Some((0, (0.0, 5.0))));
-        g.frame(&frame(None), 0).unwrap();
-        // Coming down (moving), then still for the dwell.
-        g.frame(&frame(Some((0, 0))), 0).unwrap();
-        g.frame(&frame(Some((5, 5))), 0).unwrap();
-        for _ in 0..6 {
-            g.frame(&frame(Some((10, 10))), 0).unwrap();
-        }
-        assert_eq!(g.holds.len(), 1, "{}", g.message);
-        let h = g.holds[0];
-        assert_eq!((h.frame_start, h.frame_end), (12, 16));
-        assert_eq!(g.shown(), Some((1, (10.0, 5.0))));
-        // Still on the old target: not a hold of the new one.
-        for _ in 0..10 {
-            g.frame(&frame(Some((10, 10))), 0).unwrap();
-        }
-        assert_eq!(g.holds.len(), 1);
-        g.frame(&frame(None), 0).unwrap();
-        for _ in 0..6 {
-            g.frame(&frame(Some((3, 3))), 0).unwrap();
-        }
-        assert_eq!(g.holds.len(), 2);
-        // Undo takes the last hold back.
-        g.command(GuideCommand::Undo).unwrap();
-        assert_eq!(g.holds.len(), 1);
-        assert_eq!(g.shown(), Some((1, (10.0, 5.0))));
-    }
-
-    #[test]
-    fn a_moved_horizon_is_what_the_fit_and_the_refit_use() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut g = started(dir.path());
-        let moved = GuideCommand::Horizon {
-            line: [12.5, 13.5],
-            rows: 7,
-        };
-        assert!(g.command(moved).is_err(), "nothing proposed yet");
-        g.proposed = Some(([[0.0, 10.0], [39.0, 11.0]], 5));
-        assert!(!g.refit_command().contains("--horizon"));
-        g.command(moved).unwrap();
-        let view = g.view();
-        assert!(view.horizon_moved);
-        assert_eq!(view.proposed, Some(([[0.0, 12.5], [39.0, 13.5]], 7)));
-        assert!(
-            g.refit_command()
-                .ends_with(" --horizon 0,12.5,39,13.5 --zone-rows 7 --out FILE"),
-            "{}",
-            g.refit_command()
-        );
-        g.step = Step::Fitting;
-        let job = g.fit_job().unwrap();
-        assert_eq!(job.horizon, Some(([(0.0, 12.5), (39.0, 13.5)], 7)));
-        assert!(g.command(moved).is_err(), "not while fitting");
-        // Moved after the fit: fitted again.
-        g.step = Step::Fitted;
-        g.command(GuideCommand::Horizon {
-            line: [14.0, 15.0],
-            rows: 8,
-        })
-        .unwrap();
-        assert_eq!(g.step(), Step::Fitting);
-        let job = g.fit_job().unwrap();
-        assert_eq!(job.horizon, Some(([(0.0, 14.0), (39.0, 15.0)], 8)));
-        let mut surface = guide_of(dir.path(), GuideMethod::Surface);
-        surface.step = Step::Targets;
-        surface.proposed = Some(([[0.0, 10.0], [39.0, 11.0]], 5));
-        assert!(
-            surface.command(moved).is_err(),
-            "the surface method has no L"
-        );
-    }
-
-    #[test]
-    fn a_touch_that_lifts_early_is_refused_as_too_short() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut g = started(dir.path());
-        g.frame(&frame(None), 0).unwrap();
-        for _ in 0..4 {
-            g.frame(&frame(Some((10, 10))), 0).unwrap();
-        }
-        g.frame(&frame(None), 0).unwrap();
-        assert!(g.holds.is_empty());
-        assert!(g.message.starts_with("too short"), "{}", g.message);
-    }
-
-    #[test]
-    fn nothing_is_saved_before_a_fit_and_commands_out_of_turn_are_refused() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut g = guide(dir.path());
-        assert!(g.command(GuideCommand::Save).is_err());
-        assert!(g.command(GuideCommand::Done).is_err());
-        g.command(GuideCommand::Start).unwrap();
-        assert!(g.command(GuideCommand::Start).is_err());
-        // Undo in step 1: the session is discarded.
-        g.command(GuideCommand::Undo).unwrap();
-        assert_eq!(g.step(), Step::Idle);
-        assert!(!g.files().recording.exists());
-    }
-
-    #[test]
-    fn surface_step_1_records_the_empty_surface_then_step_2_follows() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut g = guide_of(dir.path(), GuideMethod::Surface);
-        g.command(GuideCommand::Start).unwrap();
-        for _ in 0..29 {
-            g.frame(&frame(None), 0).unwrap();
-        }
-        assert_eq!(g.step(), Step::Surface);
-        // It ends by itself, not by Done.
-        assert!(g.command(GuideCommand::Done).is_err());
-        g.frame(&frame(None), 0).unwrap();
-        assert_eq!(g.step(), Step::Targets, "{}", g.message);
-        assert_eq!(g.reference, frame(None));
-        // Then the targets as for the lateral method.
-        g.frame(&frame(None), 0).unwrap();
-        for _ in 0..6 {
-            g.frame(&frame(Some((10, 10))), 0).unwrap();
-        }
-        assert_eq!(g.holds.len(), 1, "{}", g.message);
-        assert_eq!(
-            g.refit_command(),
-            format!(
-                "omnisurf calibrate --mode surface --source replay:{} --targets {} \
-                 --empty-frames 30 --out FILE",
-                g.files().recording.display(),
-                g.files().targets.display()
-            )
-        );
-    }
-
-    #[test]
-    fn session_files_sit_beside_the_calibration_file() {
-        let f = SessionFiles::of(Path::new("/x/wall.toml"));
-        assert_eq!(f.recording, Path::new("/x/wall-session"));
-        assert_eq!(f.targets, Path::new("/x/wall-targets.csv"));
-    }
-
-    #[test]
-    fn targets_parse_as_points_and_bad_ones_are_named() {
-        assert_eq!(
-            parse_targets("1,2; 3.5,4;").unwrap(),
-            vec![(1.0, 2.0), (3.5, 4.0)]
-        );
-        for bad in ["1", "1,2,3", "a,2", "1,NaN"] {
-            let e = parse_targets(bad).unwrap_err().to_string();
-            assert!(e.contains(bad), "{e}");
-        }
-    }
-
-    #[test]
-    fn targets_come_from_a_file_and_a_bad_line_is_named() {
-        let dir = std::env::temp_dir().join(format!("omnisurf-targets-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let good = dir.join("marks.txt");
-        std::fs::write(&good, "# cell marks, mm\n100,200\n300,200; 500,200\n\n").unwrap();
-        let at = format!("@{}", good.display());
-        assert_eq!(
-            parse_targets(&at).unwrap(),
-            vec![(100.0, 200.0), (300.0, 200.0), (500.0, 200.0)]
-        );
-        let bad = dir.join("bad.txt");
-        std::fs::write(&bad, "100,200\n300;200\n").unwrap();
-        let e = parse_targets(&format!("@{}", bad.display()))
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("bad.txt:2") && e.contains("`300`"), "{e}");
-        let e = parse_targets(&format!("@{}", dir.join("none.txt").display()))
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("none.txt"), "{e}");
-        std::fs::write(&bad, "# nothing\n").unwrap();
-        assert!(parse_targets(&format!("@{}", bad.display())).is_err());
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    /// The fit the guide makes is the one it tells to refit with.
-    #[test]
-    fn a_surface_guide_fits_and_says_the_model_and_e_it_was_given() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut g = guide_of(dir.path(), GuideMethod::Surface);
-        g.options.max_rms_mm = 2.5;
-        g.options.model = ModelChoice::Background;
-        assert!(
-            g.refit_command()
-                .ends_with("--empty-frames 30 --max-rms 2.5 --model background --out FILE"),
-            "{}",
-            g.refit_command()
-        );
-        g.empty_fit = EmptyFitState::Wanted;
-        let job = g.fit_job().unwrap();
-        let options = job.surface_options();
-        assert_eq!(
-            (options.fit.max_rms_mm, options.model),
-            (2.5, ModelChoice::Background)
-        );
-    }
-
-    #[test]
-    fn fewer_than_five_targets_are_refused() {
-        let options = GuideOptions {
-            method: GuideMethod::Lateral,
-            empty_frames: 30,
-            targets: vec![(0.0, 0.0); 4],
-            out: "c.toml".into(),
-            dwell_frames: 5,
-            depth_range_mm: (500.0, 2000.0),
-            max_rms_mm: 1.5,
-            model: ModelChoice::BSpline,
-        };
-        assert!(Guide::new(options, &camera()).is_err());
-    }
 }
