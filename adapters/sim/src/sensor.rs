@@ -280,7 +280,7 @@ impl SensorExtra {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::surface::{surface_rig, SurfaceKind, View};
+    use crate::rig::Rig;
 
     fn extra() -> SensorExtra {
         SensorExtra {
@@ -305,7 +305,8 @@ mod tests {
 
     #[test]
     fn the_effects_are_deterministic_correlated_and_quantised() {
-        let rig = surface_rig(SurfaceKind::Flat, View::Above);
+        // Any 640x480 rig with millimetre depths: only the image size counts.
+        let rig = Rig::bench();
         let flat = vec![1000u16; 640 * 480];
         let e = extra();
         let mut a = flat.clone();
@@ -340,7 +341,8 @@ mod tests {
 
     #[test]
     fn depth_edges_get_flying_pixels() {
-        let rig = surface_rig(SurfaceKind::Flat, View::Above);
+        // Any 640x480 rig with millimetre depths: only the image size counts.
+        let rig = Rig::bench();
         let mut frame = vec![1000u16; 640 * 480];
         for row in frame.chunks_mut(640) {
             for d in &mut row[320..] {

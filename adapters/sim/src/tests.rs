@@ -417,3 +417,25 @@ fn wall_workspace_is_in_view() {
         );
     }
 }
+
+/// Crossings of a two-sensor array pass through the overlap, and each
+/// sensor sees the same hands with noise of its own.
+#[test]
+fn crossings_touch_through_an_overlap() {
+    let array = SensorArray::two();
+    let scenario = crossings(&array, 3, 1);
+    let mut in_both = 0;
+    for i in 0..scenario.len() {
+        for c in scenario.truth(i).contacts.iter().filter(|c| c.touching) {
+            let both = array
+                .sensors
+                .iter()
+                .all(|r| r.workspace_contains(c.x_mm, c.y_mm));
+            in_both += usize::from(both);
+        }
+    }
+    assert!(in_both > 0);
+    let seen = scenario.seen_by(&array.sensors[1], 1);
+    assert_eq!(seen.scene(40), scenario.scene(40), "the same hands");
+    assert_ne!(seen.seed, scenario.seed, "noise of its own");
+}

@@ -7,58 +7,12 @@ use crate::surface::Band;
 use crate::zone::ZonePoint;
 
 use super::detector::SurfaceDetector;
+use super::span::Span;
 
 /// Samples tested at once by the band test. Kept here rather than in
 /// [`crate::tuning`]: [`any_candidate`]'s fixed sizes (32 pixels, 16
 /// bands) are written for it.
 const RUN: usize = 16;
-
-/// The runs of a sampled row that hold candidates: first and last index.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) struct Span {
-    first: u16,
-    last: u16,
-}
-
-impl Span {
-    pub(super) const EMPTY: Self = Self {
-        first: u16::MAX,
-        last: 0,
-    };
-    const ALL: Self = Self {
-        first: 0,
-        last: u16::MAX,
-    };
-
-    fn is_empty(&self) -> bool {
-        self.first > self.last
-    }
-
-    fn with(self, run: u16) -> Self {
-        Self {
-            first: self.first.min(run),
-            last: self.last.max(run),
-        }
-    }
-
-    fn union(self, o: Self) -> Self {
-        Self {
-            first: self.first.min(o.first),
-            last: self.last.max(o.last),
-        }
-    }
-
-    /// One run more on either side (a neighbour's candidate at a run's edge).
-    fn widened(self) -> Self {
-        if self.is_empty() {
-            return self;
-        }
-        Self {
-            first: self.first.saturating_sub(1),
-            last: self.last.saturating_add(1),
-        }
-    }
-}
 
 /// What one row of the band test found.
 #[derive(Debug, Clone, Copy, Default)]

@@ -23,9 +23,8 @@ use crate::tuning::{
 use crate::zone::ZonePoint;
 
 use super::band_map::{MapError, SurfaceMap};
-use super::band_test::Span;
 use super::calibration::{SurfaceCalibration, SurfaceModel};
-use super::tip::LowPart;
+use super::span::Span;
 
 /// Marks a label that is no hand (beyond the capacity).
 const NO_HAND: u16 = u16::MAX;
@@ -68,6 +67,14 @@ pub struct Fingertip {
     pub distance_mm: f32,
     /// Whether it was called a contact.
     pub touching: bool,
+}
+
+/// The lowest part of a fingertip: mean height (above the surface map) and
+/// mean position (surface frame) of its lowest pixels.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LowPart {
+    pub(super) height: f32,
+    pub(super) point: Vector3<f32>,
 }
 
 /// One surface sensor: frames in, contacts out.

@@ -17,6 +17,7 @@
 //! - `band_test`: per frame, the sampled depths inside their bands;
 //! - `detector`: [`SurfaceDetector`], candidates to hands, fingers and
 //!   [`Fingertip`]s to contacts;
+//! - `span`: a sampled row's runs with candidates, between the passes;
 //! - `tip`: a fingertip's lowest part, which its distance to the surface is
 //!   measured from.
 //!
@@ -39,6 +40,7 @@ mod calibration;
 mod detector;
 #[cfg(test)]
 mod fixtures;
+mod span;
 mod tip;
 
 pub use crate::pipeline::TouchPipeline;

@@ -14,15 +14,7 @@ use crate::tuning::{
 };
 use crate::zone::ZonePoint;
 
-use super::detector::SurfaceDetector;
-
-/// The lowest part of a fingertip: mean height (above the surface map) and
-/// mean position (surface frame) of its lowest pixels.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct LowPart {
-    pub(super) height: f32,
-    pub(super) point: Vector3<f32>,
-}
+use super::detector::{LowPart, SurfaceDetector};
 
 impl<const P: usize, const B: usize, const Q: usize> SurfaceDetector<'_, P, B, Q> {
     /// Whether at least `need` image pixels around sample `p` are

@@ -22,7 +22,7 @@ use omnisurf_replay::Target;
 use crate::error::{fail, CalibrateError};
 use crate::fit::median;
 
-use crate::calib_file::PlaneSection;
+use crate::calib_file::{CalibrationFile, PlaneSection, SensorCalibration};
 use crate::fit::{self, RansacOptions};
 use crate::targets::{fit_targets, workspace_polygon, Hold, TargetTouch};
 use omnisurf_frames::Frames;
@@ -349,6 +349,28 @@ fn things_that_stay(per_frame: &[Vec<Vector3<f64>>]) -> Vec<Vector3<f64>> {
         }
     }
     staying
+}
+
+impl CalibrationFile {
+    /// The file of one lateral sensor (id 0) with its figures from
+    /// `report`: what `omnisurf calibrate`, the console's guided
+    /// calibration and the demo write from the same fit.
+    pub fn of_lateral(
+        calib: &LateralCalibration,
+        plane: PlaneSection,
+        report: &LateralReport,
+        depth_unit_mm: f32,
+    ) -> Self {
+        let sensor = SensorCalibration::from_core(
+            0,
+            depth_unit_mm,
+            calib,
+            plane,
+            report.homography_rms_px,
+            report.targets_used as u32,
+        );
+        Self::of_sensor(sensor)
+    }
 }
 
 /// Runs the detector over every frame and hands it to `visit` after each.

@@ -20,7 +20,7 @@ use omnisurf_core::tracker::{Detection, TrackerConfig};
 use omnisurf_replay::Target;
 
 use crate::bspline_fit::FitOptions;
-use crate::calib_file::PlaneSection;
+use crate::calib_file::{CalibrationFile, Figures, PlaneSection, SensorCalibration};
 use crate::error::{fail, CalibrateError};
 use crate::fit;
 use crate::fit::median;
@@ -257,6 +257,29 @@ pub fn calibrate_surface(
             Ok(second)
         }
         _ => Ok(first),
+    }
+}
+
+impl CalibrationFile {
+    /// The file of one surface sensor (id 0) with its figures: what
+    /// `omnisurf calibrate --mode surface` and the console's guided
+    /// calibration write from the same fit; `background_file` names the
+    /// background model's sidecar file, when that is the model.
+    pub fn of_surface(cal: &SurfaceCalibrated, background_file: Option<String>) -> Self {
+        let sensor = SensorCalibration::from_surface_core(
+            0,
+            &cal.calib,
+            &cal.surface,
+            Figures {
+                fit_mm: (cal.report.fit_rms_mm as f32, cal.report.fit_max_mm as f32),
+                plane: cal.plane,
+                homography_rms_px: cal.report.homography_rms_px,
+                targets: cal.report.targets.0 as u32,
+            },
+            background_file,
+            &cal.mask,
+        );
+        Self::of_sensor(sensor)
     }
 }
 

@@ -437,50 +437,8 @@ impl SensorCalibration {
 }
 
 impl CalibrationFile {
-    /// The file of one lateral sensor (id 0) with its figures from
-    /// `report`: what `omnisurf calibrate`, the console's guided
-    /// calibration and the demo write from the same fit.
-    pub fn of_lateral(
-        calib: &LateralCalibration,
-        plane: PlaneSection,
-        report: &crate::calibrate::LateralReport,
-        depth_unit_mm: f32,
-    ) -> Self {
-        let sensor = SensorCalibration::from_core(
-            0,
-            depth_unit_mm,
-            calib,
-            plane,
-            report.homography_rms_px,
-            report.targets_used as u32,
-        );
-        Self {
-            version: VERSION,
-            sensor: vec![sensor],
-        }
-    }
-
-    /// The file of one surface sensor (id 0) with its figures: what
-    /// `omnisurf calibrate --mode surface` and the console's guided
-    /// calibration write from the same fit; `background_file` names the
-    /// background model's sidecar file, when that is the model.
-    pub fn of_surface(
-        cal: &crate::calibrate_surface::SurfaceCalibrated,
-        background_file: Option<String>,
-    ) -> Self {
-        let sensor = SensorCalibration::from_surface_core(
-            0,
-            &cal.calib,
-            &cal.surface,
-            Figures {
-                fit_mm: (cal.report.fit_rms_mm as f32, cal.report.fit_max_mm as f32),
-                plane: cal.plane,
-                homography_rms_px: cal.report.homography_rms_px,
-                targets: cal.report.targets.0 as u32,
-            },
-            background_file,
-            &cal.mask,
-        );
+    /// A file of the one sensor `sensor`.
+    pub fn of_sensor(sensor: SensorCalibration) -> Self {
         Self {
             version: VERSION,
             sensor: vec![sensor],
