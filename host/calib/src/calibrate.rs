@@ -24,7 +24,7 @@ use crate::fit::median;
 
 use crate::calib_file::{CalibrationFile, PlaneSection, SensorCalibration};
 use crate::fit::{self, RansacOptions};
-use crate::targets::{fit_targets, workspace_polygon, Hold, TargetTouch};
+use crate::targets::{fit_targets, places_seen_in, workspace_polygon, Hold, TargetTouch};
 use omnisurf_frames::Frames;
 
 /// What the operator chooses; everything else is measured.
@@ -328,27 +328,7 @@ const SAME_THING_MM: f64 = 15.0;
 /// thing lying on the surface (a box, a cable) or its edge, not a finger,
 /// which moves on and holds each target for a small share of the session.
 fn things_that_stay(per_frame: &[Vec<Vector3<f64>>]) -> Vec<Vector3<f64>> {
-    let seen_in = |p: &Vector3<f64>| {
-        per_frame
-            .iter()
-            .filter(|tips| tips.iter().any(|q| (q - p).norm() <= SAME_THING_MM))
-            .count()
-    };
-    let mut looked_at: Vec<Vector3<f64>> = Vec::new();
-    let mut staying = Vec::new();
-    for p in per_frame.iter().flatten() {
-        if looked_at
-            .iter()
-            .any(|q| (q - p).norm() <= SAME_THING_MM / 2.0)
-        {
-            continue;
-        }
-        looked_at.push(*p);
-        if 2 * seen_in(p) > per_frame.len() {
-            staying.push(*p);
-        }
-    }
-    staying
+    places_seen_in(per_frame, SAME_THING_MM, per_frame.len() / 2 + 1)
 }
 
 impl CalibrationFile {

@@ -10,7 +10,7 @@
 
 use std::fmt;
 
-use nalgebra::{Matrix3, Vector2};
+use nalgebra::{Matrix3, RealField, SVector, Vector2};
 use omnisurf_core::geometry::{Homography, Polygon};
 use omnisurf_replay::Target;
 
@@ -184,25 +184,11 @@ impl TargetTouch {
     /// surface, not a finger, which touches one target at a time. A place
     /// counts when it is seen in at least a third of the holds (and three).
     pub fn fixed_places(holds: &[Hold]) -> Vec<Vector2<f32>> {
-        let needed = (holds.len() / 3).max(3);
-        let seen_in = |p: &Vector2<f32>| {
-            holds
-                .iter()
-                .filter(|frames| {
-                    frames
-                        .iter()
-                        .flatten()
-                        .any(|(q, _)| (q - p).norm() <= SAME_PLACE_MM)
-                })
-                .count()
-        };
-        let mut fixed: Vec<Vector2<f32>> = Vec::new();
-        for (p, _) in holds.iter().flatten().flatten() {
-            if fixed.iter().all(|q| (q - p).norm() > SAME_PLACE_MM / 2.0) && seen_in(p) >= needed {
-                fixed.push(*p);
-            }
-        }
-        fixed
+        let places: Vec<Vec<Vector2<f32>>> = holds
+            .iter()
+            .map(|frames| frames.iter().flatten().map(|(q, _)| *q).collect())
+            .collect();
+        places_seen_in(&places, SAME_PLACE_MM, (holds.len() / 3).max(3))
     }
 
     /// The target as a display point.
@@ -525,6 +511,31 @@ pub(crate) fn workspace_polygon(
     };
     let vertices: Vec<Vector2<f32>> = polygon.iter().map(|p| p.cast::<f32>()).collect();
     Polygon::new_checked(&vertices).map_err(fail("workspace"))
+}
+
+/// The places seen in at least `needed` of `groups` (a point of the
+/// group within `radius`): what stays while a finger moves on. Each place
+/// is the first point met of it; points within half the radius of a place
+/// already found are that place.
+pub(crate) fn places_seen_in<T: RealField + Copy, const D: usize>(
+    groups: &[Vec<SVector<T, D>>],
+    radius: T,
+    needed: usize,
+) -> Vec<SVector<T, D>> {
+    let seen_in = |p: &SVector<T, D>| {
+        groups
+            .iter()
+            .filter(|points| points.iter().any(|q| (q - p).norm() <= radius))
+            .count()
+    };
+    let half = radius / (T::one() + T::one());
+    let mut places: Vec<SVector<T, D>> = Vec::new();
+    for p in groups.iter().flatten() {
+        if places.iter().all(|q| (q - p).norm() > half) && seen_in(p) >= needed {
+            places.push(*p);
+        }
+    }
+    places
 }
 
 #[cfg(test)]
