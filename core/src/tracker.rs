@@ -58,10 +58,10 @@ pub struct Detection {
     /// Low enough to start a touch. A detection that is not can only keep a
     /// track alive (the release side of the touch hysteresis).
     pub touching: bool,
-    /// Seen above the release height: the surface method sees a lifted
-    /// finger, where the lateral one loses it. A touch it pairs with ends on
-    /// the next frame unless that frame sees it down again (a lost touch
-    /// coasts `coast_frames`); a tentative one is dropped.
+    /// Seen above the release height. A touch it pairs with ends on this
+    /// frame if the frame before saw it rising (above the touch height),
+    /// else on the next frame unless that frame sees it down again (a lost
+    /// touch coasts `coast_frames`); a tentative one is dropped.
     pub lifted: bool,
     /// The sensor that saw it (after fusion: the one that saw it best). A
     /// track's events carry the sensor of its last detection, so a touch
@@ -285,7 +285,17 @@ impl Track {
         config: &TrackerConfig,
         ids: &mut Ids<N>,
     ) -> Option<(u16, Phase)> {
-        // A lifted finger is a miss that leaves one frame to come back.
+        // A finger seen lifted that the frame before saw rising through the
+        // hysteresis (above the touch height, not yet the release one) ends
+        // its touch on this frame. One seen lifted straight from a touch (a
+        // finger behind another, a noisy reading) is a miss that leaves one
+        // frame to come back.
+        if let (Some(d), Status::Down { id, missed: 0 }) = (detection, self.status) {
+            if d.lifted && !self.last.touching && !self.last.lifted {
+                self.status = Status::Gone;
+                return Some((id, Phase::End));
+            }
+        }
         let (detection, missed_at_least) = match detection {
             Some(d) if d.lifted => (None, config.coast_frames.saturating_sub(1)),
             other => (other, 0),
@@ -787,6 +797,35 @@ mod tests {
         let (events, stats) = run.frame(&[lifted]);
         assert!(events.is_empty() && stats.tracks == 0, "{events:?}");
         assert!(run.frame(&[at_uv(100.0, 100.0)]).0.is_empty());
+    }
+
+    #[test]
+    fn a_finger_rising_through_the_hysteresis_ends_its_touch_on_the_frame_it_is_seen_lifted() {
+        let at = |height_mm: f32, touching: bool, lifted: bool| Detection {
+            touching,
+            lifted,
+            height_mm,
+            ..at_uv(100.0, 100.0)
+        };
+        let mut run = Run::<4>::new();
+        down_at(&mut run, at_uv(100.0, 100.0));
+        // Above the touch height, below the release one: still down.
+        let near = at(3.0, false, false);
+        assert_eq!(phases(&run.frame(&[near]).0), [(0, Phase::Move)]);
+        assert_eq!(
+            phases(&run.frame(&[at(8.0, false, true)]).0),
+            [(0, Phase::End)]
+        );
+        // Coasted first: the detection before is not this frame's neighbour,
+        // so the lift gets its frame to come back.
+        down_at(&mut run, at_uv(100.0, 100.0));
+        assert_eq!(phases(&run.frame(&[near]).0), [(1, Phase::Move)]);
+        assert_eq!(phases(&run.frame(&[]).0), [(1, Phase::Move)]);
+        assert_eq!(
+            phases(&run.frame(&[at(8.0, false, true)]).0),
+            [(1, Phase::Move)]
+        );
+        assert_eq!(phases(&run.frame(&[]).0), [(1, Phase::End)]);
     }
 
     fn down_at<const N: usize>(run: &mut Run<N>, d: Detection) {
