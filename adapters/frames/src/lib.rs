@@ -9,7 +9,9 @@ mod live;
 mod stream;
 
 pub use live::{LiveSource, LiveStream, ReopenError};
-pub use stream::{Fault, FaultError, Faulty, FrameStream, Next, Paced, Sequential};
+pub use stream::{
+    BadFrame, Fault, FaultError, Faulty, FrameStream, LostSource, Next, Paced, Sequential,
+};
 
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;

@@ -5,7 +5,7 @@
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::{DepthSource, SourceError};
 
-use crate::stream::{FrameStream, Next};
+use crate::stream::{BadFrame, FrameStream, LostSource, Next};
 
 /// A live [`DepthSource`] the host can reopen.
 pub trait LiveSource: DepthSource + Send {
@@ -83,7 +83,7 @@ impl FrameStream for LiveStream {
             if let Err(e) = self.source.reopen() {
                 // Not back yet: wait a little rather than spin.
                 std::thread::sleep(std::time::Duration::from_millis(250));
-                return Next::Lost(format!("not back yet: {e}"));
+                return Next::Lost(LostSource::NotBack(e));
             }
             self.lost = false;
             self.reopened = self.reopened.saturating_add(1);
@@ -99,9 +99,9 @@ impl FrameStream for LiveStream {
             Err(SourceError::End) => Next::End,
             Err(SourceError::Lost) => {
                 self.lost = true;
-                Next::Lost("the device stopped giving frames".into())
+                Next::Lost(LostSource::Stopped)
             }
-            Err(e) => Next::Bad(e.to_string()),
+            Err(SourceError::BadFrame(e)) => Next::Bad(BadFrame::Damaged(e)),
         }
     }
 
@@ -186,12 +186,16 @@ mod tests {
         assert_eq!(buf, [700; 4]);
         assert!(matches!(stream.next(&mut buf), Next::Lost(_)));
         // Not back on the first try: still lost, and it says why.
-        assert!(matches!(stream.next(&mut buf), Next::Lost(e) if e.contains("not back")));
+        assert!(
+            matches!(stream.next(&mut buf), Next::Lost(e) if e.to_string().contains("not back"))
+        );
         // Back: the damaged frame is bad on its own, then frames again.
-        assert!(matches!(stream.next(&mut buf), Next::Bad(e) if e.contains("bad frame")));
+        assert!(
+            matches!(stream.next(&mut buf), Next::Bad(e) if e.to_string().contains("bad frame"))
+        );
         assert_eq!(stream.reopened(), 1);
         assert!(matches!(stream.next(&mut buf), Next::Frame(i) if i.index == 1));
         assert_eq!(buf, [800; 4]);
-        assert_eq!(stream.next(&mut buf), Next::End);
+        assert!(stream.next(&mut buf).is_end());
     }
 }

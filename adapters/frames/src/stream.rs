@@ -10,19 +10,91 @@ use std::time::{Duration, Instant};
 use omnisurf_camera::CameraInfo;
 use omnisurf_core::io::FrameInfo;
 
-use crate::Frames;
+use omnisurf_core::frame::FrameError;
+
+use crate::{Frames, ReadError, ReopenError};
 
 /// What a source gave.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug)]
 pub enum Next {
     /// A frame, in the buffer.
     Frame(FrameInfo),
-    /// A frame that could not be read (the reason); the next may be fine.
-    Bad(String),
-    /// The device went away (the reason). Asking again tries to reopen it.
-    Lost(String),
+    /// A frame that could not be read (why); the next may be fine.
+    Bad(BadFrame),
+    /// The device went away (why). Asking again tries to reopen it.
+    Lost(LostSource),
     /// No more frames.
     End,
+}
+
+impl Next {
+    /// Whether the source has no more frames.
+    pub fn is_end(&self) -> bool {
+        matches!(self, Self::End)
+    }
+}
+
+/// Why a frame could not be read; the next may be fine.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum BadFrame {
+    /// A stored frame could not be read (the error names the file and
+    /// what is wrong with it).
+    Read(ReadError),
+    /// The device gave a damaged frame (its size or its buffer is wrong).
+    Damaged(FrameError),
+}
+
+impl std::fmt::Display for BadFrame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Read(e) => write!(f, "{e}"),
+            Self::Damaged(e) => write!(f, "bad frame: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for BadFrame {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Read(e) => Some(e),
+            Self::Damaged(e) => Some(e),
+        }
+    }
+}
+
+/// Why a source went away.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum LostSource {
+    /// The device stopped giving frames.
+    Stopped,
+    /// It is still gone: opening it again failed (the driver's error).
+    NotBack(ReopenError),
+    /// A fault was injected (`--fault lost:A[-B]`) at this frame.
+    Injected {
+        /// The frame's index.
+        index: u32,
+    },
+}
+
+impl std::fmt::Display for LostSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Stopped => f.write_str("the device stopped giving frames"),
+            Self::NotBack(e) => write!(f, "not back yet: {e}"),
+            Self::Injected { index } => write!(f, "fault injected at frame {index}"),
+        }
+    }
+}
+
+impl std::error::Error for LostSource {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NotBack(e) => Some(e),
+            Self::Stopped | Self::Injected { .. } => None,
+        }
+    }
 }
 
 /// A source of depth frames, read in order.
@@ -74,7 +146,7 @@ impl<F: Frames + Send> FrameStream for Sequential<F> {
         self.index += 1;
         match self.frames.read(i, buf) {
             Ok(info) => Next::Frame(info),
-            Err(e) => Next::Bad(e.to_string()),
+            Err(e) => Next::Bad(BadFrame::Read(e)),
         }
     }
 }
@@ -223,7 +295,7 @@ impl<S: FrameStream> FrameStream for Faulty<S> {
                 }
             }
             if lost {
-                return Next::Lost(format!("fault injected at frame {}", info.index));
+                return Next::Lost(LostSource::Injected { index: info.index });
             }
             if !stalled {
                 return Next::Frame(info);

@@ -13,7 +13,7 @@
 use std::sync::Arc;
 
 use omnisurf_camera::CameraInfo;
-use omnisurf_frames::{FrameStream, Frames, Next};
+use omnisurf_frames::{BadFrame, FrameStream, Frames, Next};
 use omnisurf_replay::Target;
 
 use crate::guide::Step;
@@ -169,7 +169,7 @@ impl FrameStream for SimUser {
                 info.t_us = t_us;
                 Next::Frame(info)
             }
-            Err(e) => Next::Bad(e.to_string()),
+            Err(e) => Next::Bad(BadFrame::Read(e)),
         }
     }
 }

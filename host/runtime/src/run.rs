@@ -21,7 +21,7 @@ use omnisurf_sinks::Output;
 use crate::jsonl::Status;
 use crate::outputs::{Outputs, HEARTBEAT_INTERVAL_US};
 use crate::sensors::{Events, Sensors};
-use omnisurf_frames::{FrameStream, Next};
+use omnisurf_frames::{BadFrame, FrameStream, Next};
 
 /// JSONL status lines, every second of frame time.
 pub const STATUS_INTERVAL_US: u64 = 1_000_000;
@@ -121,7 +121,7 @@ pub fn run(
             scope.spawn(move || loop {
                 let mut buf = spares.try_recv().unwrap_or_default();
                 let next = source.next(&mut buf);
-                let end = next == Next::End;
+                let end = next.is_end();
                 if tx.send((next, buf)).is_err() || end {
                     break;
                 }
@@ -203,9 +203,8 @@ pub enum RunError {
     },
     /// Writing events, heartbeats or status lines failed.
     Write(std::io::Error),
-    /// A source could not read a frame (strict runs only); the source's
-    /// own message.
-    Source(String),
+    /// A source could not read a frame (strict runs only): why.
+    Source(BadFrame),
     /// A frame does not fit its sensor's camera (strict runs only).
     Frame {
         /// The sensor.
@@ -237,7 +236,7 @@ impl std::fmt::Display for RunError {
                 "{sources} sources for {sensors} calibrated sensors: give one --source per sensor, in order"
             ),
             Self::Write(e) => write!(f, "writing events: {e}"),
-            Self::Source(e) => f.write_str(e),
+            Self::Source(e) => write!(f, "{e}"),
             #[cfg(feature = "zenoh")]
             Self::Subscribe(e) => write!(f, "{e}"),
             Self::Frame {
@@ -261,7 +260,8 @@ impl std::error::Error for RunError {
             Self::Frame { error, .. } | Self::Refused { error, .. } => Some(error),
             #[cfg(feature = "zenoh")]
             Self::Subscribe(e) => Some(e),
-            Self::Sources { .. } | Self::Source(_) => None,
+            Self::Source(e) => Some(e),
+            Self::Sources { .. } => None,
         }
     }
 }
@@ -570,13 +570,13 @@ impl Loop<'_, '_> {
             let Some(s) = self.sources.get_mut(k) else {
                 continue;
             };
-            let head = match &s.head {
-                Some((Next::Frame(_), _)) | None => continue,
-                Some((next, _)) => next.clone(),
-            };
-            if let Some((_, buf)) = s.head.take() {
-                let _ = s.spare.send(buf);
+            if matches!(s.head, Some((Next::Frame(_), _)) | None) {
+                continue;
             }
+            let Some((head, buf)) = s.head.take() else {
+                continue;
+            };
+            let _ = s.spare.send(buf);
             news = true;
             match head {
                 Next::Bad(e) => {
