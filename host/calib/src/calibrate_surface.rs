@@ -33,7 +33,7 @@ mod empty;
 mod map;
 
 pub use empty::{fit_empty_surface, EmptySurface};
-pub use map::{load, load_surface, MapBuffers, MapBuffersError, SurfaceLoadError};
+pub use map::{load_surface, MapBuffers, MapBuffersError, SurfaceLoadError};
 
 /// Spreads of the touches' d* the touch margin is: 2.5 σ, about 99 % of a
 /// normal spread's frames on one side.

@@ -583,7 +583,7 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Arc<Shared>
                     Ok(k) => match shared.view().png(k) {
                         Ok(Some(png)) => reply(200, "image/png", png),
                         Ok(None) => text(204, ""),
-                        Err(e) => text(500, e),
+                        Err(e) => text(500, e.to_string()),
                     },
                 }
             }

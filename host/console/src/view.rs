@@ -16,7 +16,7 @@ use omnisurf_core::zone::ZonePoint;
 
 use omnisurf_core::io::FrameInfo;
 use omnisurf_core::pipeline::LateralDetector;
-use omnisurf_picture::{depth_image, draw_blobs};
+use omnisurf_picture::{depth_image, draw_blobs, EncodeError};
 use omnisurf_runtime::sensors::Sensors;
 
 /// Trail points kept per touch (two seconds at 30 fps).
@@ -259,7 +259,7 @@ impl SensorView {
         self.status.zone_changes = self.status.zone_changes.wrapping_add(1);
     }
 
-    fn png(&mut self) -> Result<Option<Vec<u8>>, String> {
+    fn png(&mut self) -> Result<Option<Vec<u8>>, EncodeError> {
         let Some(p) = &self.picture else {
             return Ok(None);
         };
@@ -428,7 +428,7 @@ impl View {
 
     /// Sensor `k`'s picture as PNG, drawn and encoded once per frame
     /// however many pages ask; asking marks the view watched.
-    pub fn png(&mut self, k: usize) -> Result<Option<Vec<u8>>, String> {
+    pub fn png(&mut self, k: usize) -> Result<Option<Vec<u8>>, EncodeError> {
         self.watched = Some(Instant::now());
         match self.sensors.get_mut(k) {
             Some(s) => s.png(),
@@ -495,7 +495,10 @@ mod tests {
         };
         view.frame_read(0, 0, 0, &[800; 8]);
         view.draw(at(0), None, None);
-        assert_eq!(view.png(0), Ok(None), "nobody asked: nothing drawn");
+        assert!(
+            matches!(view.png(0), Ok(None)),
+            "nobody asked: nothing drawn"
+        );
         view.frame_read(0, 1, 33_333, &[800; 8]);
         view.draw(at(1), None, None);
         assert_eq!(view.status.picture, Some(1));
@@ -532,7 +535,7 @@ mod tests {
         assert_eq!((view.status.frames, view.status.frame), (3, 7));
         assert_eq!(view.status.picture, Some(7));
         assert!(view.png(1).unwrap().is_some());
-        assert_eq!(view.png(2), Ok(None));
+        assert!(matches!(view.png(2), Ok(None)));
         view.ended(0);
         assert!(!view.status.ended);
         view.ended(1);

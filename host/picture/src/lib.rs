@@ -122,7 +122,7 @@ impl Canvas {
     pub fn save(&self, path: &Path) -> Result<(), SaveError> {
         let bytes = self
             .encode(png::Compression::Default)
-            .map_err(SaveError::Encode)?;
+            .map_err(|e| SaveError::Encode(EncodeError(e)))?;
         std::fs::write(path, bytes).map_err(|error| SaveError::Write {
             path: path.to_owned(),
             error,
@@ -130,11 +130,9 @@ impl Canvas {
     }
 
     /// The canvas as 8-bit RGB PNG bytes, compressed fast (the console's
-    /// live view encodes one per frame shown); the encoder's error as text,
-    /// which the console carries as `String`.
-    pub fn png(&self) -> Result<Vec<u8>, String> {
-        self.encode(png::Compression::Fast)
-            .map_err(|e| e.to_string())
+    /// live view encodes one per frame shown).
+    pub fn png(&self) -> Result<Vec<u8>, EncodeError> {
+        self.encode(png::Compression::Fast).map_err(EncodeError)
     }
 
     fn encode(&self, compression: png::Compression) -> Result<Vec<u8>, png::EncodingError> {
@@ -150,12 +148,29 @@ impl Canvas {
     }
 }
 
+/// Why a canvas could not be encoded as PNG: the encoder refused the image
+/// (its own error, kept as the `source()`).
+#[derive(Debug)]
+pub struct EncodeError(png::EncodingError);
+
+impl std::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+impl std::error::Error for EncodeError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
+}
+
 /// Why [`Canvas::save`] wrote no picture.
 #[derive(Debug)]
 #[non_exhaustive]
 pub enum SaveError {
     /// The PNG encoder refused the image.
-    Encode(png::EncodingError),
+    Encode(EncodeError),
     /// The file cannot be written; displays as `<path>: <why>`.
     Write {
         /// The file.

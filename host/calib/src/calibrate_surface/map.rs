@@ -101,21 +101,6 @@ pub fn load_surface(
     Ok((calib, maps))
 }
 
-/// [`load_surface`], its error as text, for callers that carry messages as
-/// `String` (the console's `LoadError::Surface`).
-pub fn load(
-    sensor: &SensorCalibration,
-    path: &Path,
-) -> Result<
-    (
-        omnisurf_core::surface_pipeline::SurfaceCalibration,
-        MapBuffers,
-    ),
-    String,
-> {
-    load_surface(sensor, path).map_err(|e| e.to_string())
-}
-
 /// Why [`load_surface`] cannot use a surface sensor of a loaded file. All
 /// but `Background` display as `<path>: <error>` (the background's error
 /// names its own file).

@@ -76,9 +76,8 @@ pub enum FitError {
     Recording(omnisurf_replay::ReplayError),
     /// The calibration refused the recording and the holds.
     Fit(omnisurf_calib::CalibrateError),
-    /// The empty surface's error map cannot be encoded; the encoder's
-    /// message.
-    Picture(String),
+    /// The empty surface's error map cannot be encoded as PNG.
+    Picture(omnisurf_picture::EncodeError),
 }
 
 impl std::fmt::Display for FitError {
@@ -86,7 +85,7 @@ impl std::fmt::Display for FitError {
         match self {
             Self::Recording(e) => write!(f, "{e}"),
             Self::Fit(e) => write!(f, "{e}"),
-            Self::Picture(e) => f.write_str(e),
+            Self::Picture(e) => write!(f, "{e}"),
         }
     }
 }
@@ -96,7 +95,7 @@ impl std::error::Error for FitError {
         match self {
             Self::Recording(e) => Some(e),
             Self::Fit(e) => Some(e),
-            Self::Picture(_) => None,
+            Self::Picture(e) => Some(e),
         }
     }
 }
