@@ -73,7 +73,7 @@ fn main() {
 }
 
 fn write_all(board: &Path) -> Result<(), String> {
-    let (pipeline, _) = omnisurf_eval::eval::calibrated(RIG, SEED)?;
+    let (pipeline, _) = omnisurf_eval::eval::calibrated(RIG, SEED).map_err(|e| e.to_string())?;
     let calib = pipeline.detector().calibration().clone();
     let zone = pipeline.detector().zone().clone();
     let (width, height) = (calib.intrinsics.width, calib.intrinsics.height);

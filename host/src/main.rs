@@ -67,7 +67,7 @@ fn main() -> ExitCode {
             print!("{}", omnisurf_runtime::live::devices_report());
             Ok(())
         }
-        Command::Demo { out } => omnisurf_eval::demo::demo(&out),
+        Command::Demo { out } => omnisurf_eval::demo::demo(&out).map_err(|e| e.to_string()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,6 +4,7 @@
 //! Timings are medians over batches, and the copy is measured in the same run,
 //! so the ratio holds on a busy machine even when the microseconds do not.
 
+use crate::error::EvalError;
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
@@ -65,13 +66,12 @@ pub fn bench(
     pipeline: &Pipeline,
     batches: usize,
     scratch: &Path,
-) -> Result<BenchReport, String> {
+) -> Result<BenchReport, EvalError> {
     let (w, h) = (camera.intrinsics.width, camera.intrinsics.height);
     let views: Vec<DepthFrame<'_>> = frames
         .iter()
         .map(|f| DepthFrame::new_checked(f, w, h, usize::from(w), camera.depth_unit_mm))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
+        .collect::<Result<_, _>>()?;
 
     // The zone's pixels as runs of image rows: the copy reads exactly what the pipeline reads.
     let zone = pipeline.detector().zone();
@@ -114,16 +114,13 @@ pub fn bench(
     // End to end: PNG files → decode → pipeline → JSONL to nowhere.
     let dir = scratch.join("bench-recording");
     let _ = std::fs::remove_dir_all(&dir);
-    let mut writer = RecordingWriter::create(&dir, camera).map_err(|e| e.to_string())?;
+    let mut writer = RecordingWriter::create(&dir, camera)?;
     for (i, f) in frames.iter().enumerate() {
-        writer
-            .write_frame(f, i as u64 * 33_333)
-            .map_err(|e| e.to_string())?;
+        writer.write_frame(f, i as u64 * 33_333)?;
     }
-    writer.finish().map_err(|e| e.to_string())?;
-    let recording = Recording::open(&dir).map_err(|e| e.to_string())?;
-    let mut sensors =
-        Sensors::single(pipeline.detector().calibration().clone(), 0).map_err(|e| e.to_string())?;
+    writer.finish()?;
+    let recording = Recording::open(&dir)?;
+    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
     let mut out = Outputs {
         jsonl: Some(JsonlWriter::new(Box::new(std::io::sink()))),
         ..Outputs::default()
@@ -135,8 +132,7 @@ pub fn bench(
         &mut out,
         RunOptions::default(),
         |_, _, _| {},
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     let end_to_end_fps = summary.frames as f64 / start.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
 
@@ -152,10 +148,9 @@ pub fn bench(
 
 /// `omnisurf bench`: calibrates the wall rig from its simulated session, then
 /// times three fingers moving on it.
-pub fn command(batches: usize) -> Result<(), String> {
+pub fn command(batches: usize) -> Result<(), EvalError> {
     let (pipeline, _) = crate::eval::calibrated("wall", 1)?;
-    let mut scene =
-        omnisurf_runtime::scenarios::lateral("multi3", 2, 0.0).map_err(|e| e.to_string())?;
+    let mut scene = omnisurf_runtime::scenarios::lateral("multi3", 2, 0.0)?;
     // The frames where all three fingers touch, up to 120 of them.
     let mut frames = Vec::new();
     let mut buf = Vec::new();
@@ -165,7 +160,7 @@ pub fn command(batches: usize) -> Result<(), String> {
             .get(i)
             .map_or(0, |t| t.contacts.iter().filter(|c| c.touching).count());
         if touching == 3 {
-            scene.frames.read(i, &mut buf).map_err(|e| e.to_string())?;
+            scene.frames.read(i, &mut buf)?;
             frames.push(buf.clone());
         }
         if frames.len() == 120 {
@@ -177,7 +172,7 @@ pub fn command(batches: usize) -> Result<(), String> {
     }
     let camera = scene.frames.camera().clone();
     let scratch = std::env::temp_dir().join(format!("omnisurf-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&scratch).map_err(|e| format!("{}: {e}", scratch.display()))?;
+    std::fs::create_dir_all(&scratch).map_err(|e| EvalError::io(&scratch, e))?;
     let report = bench(&camera, &frames, &pipeline, batches, &scratch);
     let _ = std::fs::remove_dir_all(&scratch);
     let r = report?;
@@ -217,8 +212,9 @@ pub fn command(batches: usize) -> Result<(), String> {
 
 /// The Zenoh figures: this program is the subscriber process.
 #[cfg(feature = "zenoh")]
-fn zenoh(pipeline: &Pipeline, frames: &[Vec<u16>], camera: &CameraInfo) -> Result<(), String> {
-    let program = std::env::current_exe().map_err(|e| format!("this program's path: {e}"))?;
+fn zenoh(pipeline: &Pipeline, frames: &[Vec<u16>], camera: &CameraInfo) -> Result<(), EvalError> {
+    let program =
+        std::env::current_exe().map_err(|e| EvalError::from(e).context("this program's path"))?;
     let z = crate::bench_zenoh::zenoh_latency(&program, pipeline, frames, camera)?;
     let (t, d) = (z.touches, z.detections);
     println!(
@@ -234,7 +230,7 @@ fn zenoh(pipeline: &Pipeline, frames: &[Vec<u16>], camera: &CameraInfo) -> Resul
 }
 
 #[cfg(not(feature = "zenoh"))]
-fn zenoh(_: &Pipeline, _: &[Vec<u16>], _: &CameraInfo) -> Result<(), String> {
+fn zenoh(_: &Pipeline, _: &[Vec<u16>], _: &CameraInfo) -> Result<(), EvalError> {
     println!(
         "Zenoh latency: not in this build (cargo build --release -p omnisurf --features zenoh)"
     );

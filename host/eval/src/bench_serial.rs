@@ -5,6 +5,7 @@
 //! Frames come at 30 fps, as from a camera, so the queue is not flooded.
 //! The pacing and the percentiles are shared with `bench_zenoh`.
 
+use crate::error::EvalError;
 use std::io::Read;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
@@ -57,8 +58,8 @@ pub(crate) const FRAME_US: u64 = 33_333;
 /// camera delivers them (the `i`-th: index `i`, time stamp `i` periods).
 pub(crate) fn at_camera_rate<T>(
     frames: &[T],
-    mut frame: impl FnMut(&T, FrameInfo) -> Result<(), String>,
-) -> Result<(), String> {
+    mut frame: impl FnMut(&T, FrameInfo) -> Result<(), EvalError>,
+) -> Result<(), EvalError> {
     let start = Instant::now();
     for (i, f) in frames.iter().enumerate() {
         let due = start + Duration::from_micros(i as u64 * FRAME_US);
@@ -80,14 +81,13 @@ pub fn serial_latency(
     pipeline: &Pipeline,
     frames: &[Vec<u16>],
     camera: &CameraInfo,
-) -> Result<Latency, String> {
+) -> Result<Latency, EvalError> {
     let (mut far, near) =
-        serialport::TTYPort::pair().map_err(|e| format!("making a pty pair: {e}"))?;
+        serialport::TTYPort::pair().map_err(|e| EvalError::from(e).context("making a pty pair"))?;
     let path = near.name().ok_or("the pty has no name")?;
-    far.set_timeout(Duration::from_millis(50))
-        .map_err(|e| e.to_string())?;
+    far.set_timeout(Duration::from_millis(50))?;
     let sink = omnisurf_serial::spawn(SerialConfig::new(&path, 115_200))
-        .map_err(|e| format!("serial:{path}: {e}"))?;
+        .map_err(|e| EvalError::from(e).context(format!("serial:{path}")))?;
 
     let stop = Arc::new(AtomicBool::new(false));
     let (arrived, arrivals) = mpsc::channel::<Instant>();
@@ -123,11 +123,9 @@ pub fn serial_latency(
     std::thread::sleep(Duration::from_millis(300));
     at_camera_rate(frames, |f, info| {
         let arrival = Instant::now();
-        let frame = camera.frame(f).map_err(|e| e.to_string())?;
+        let frame = camera.frame(f)?;
         events.clear();
-        let stats = p
-            .process(&frame, info, &mut events)
-            .map_err(|e| e.to_string())?;
+        let stats = p.process(&frame, info, &mut events)?;
         for e in &events {
             sink.push(Output::Touch {
                 event: *e,
@@ -158,6 +156,7 @@ pub fn serial_latency(
         _ => Err(format!(
             "{measured} of {} touch events arrived on the pty (sink: {stats:?})",
             sent.len()
-        )),
+        )
+        .into()),
     }
 }

@@ -4,6 +4,7 @@
 //! copy of the same frame measured in the same run (a full-frame pass is
 //! bound by memory bandwidth).
 
+use crate::error::EvalError;
 use std::hint::black_box;
 
 use omnisurf_core::camera::Intrinsics;
@@ -37,7 +38,7 @@ pub struct SurfaceBenchRow {
 
 /// Times the surface pipeline on a curved panel seen from above at
 /// `width` x `height` (Xtion optics at 640x480, a RealSense-like 1280x720).
-pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenchRow, String> {
+pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenchRow, EvalError> {
     let mut rig = surface_rig(SurfaceKind::Curved, View::Above);
     if width != rig.intrinsics.width {
         let f = 0.5 * f32::from(width) / 35f32.to_radians().tan();
@@ -52,7 +53,7 @@ pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenc
         rig.name = format!("{}-{width}x{height}", rig.name);
     }
     let (cal, _) = calibrate_rig(&rig, ModelChoice::BSpline, 1)?;
-    let maps = MapBuffers::new(&cal.calib, None, &cal.mask).map_err(|e| e.to_string())?;
+    let maps = MapBuffers::new(&cal.calib, None, &cal.mask)?;
     let session = surface_session(&rig, 12.0, 2);
     let mut frames = Vec::new();
     for i in 0..session.len() {
@@ -71,12 +72,10 @@ pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenc
     let views: Vec<DepthFrame<'_>> = frames
         .iter()
         .map(|f| DepthFrame::new_checked(f, width, height, usize::from(width), 1.0))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
+        .collect::<Result<_, _>>()?;
     let mut copy = vec![0u16; usize::from(width) * usize::from(height)];
-    let mut p: Box<SurfacePipeline> = Box::new(
-        SurfacePipeline::new(cal.calib.clone(), maps.map(), 0).map_err(|e| e.to_string())?,
-    );
+    let mut p: Box<SurfacePipeline> =
+        Box::new(SurfacePipeline::new(cal.calib.clone(), maps.map(), 0)?);
     let mut events: heapless::Vec<TouchEvent, MAX_EVENTS> = heapless::Vec::new();
     let mut tips = 0u64;
     let mut t = 0u64;
@@ -115,7 +114,7 @@ pub fn bench_size(width: u16, height: u16, batches: usize) -> Result<SurfaceBenc
 }
 
 /// Prints the surface rows.
-pub fn command(batches: usize) -> Result<(), String> {
+pub fn command(batches: usize) -> Result<(), EvalError> {
     println!();
     println!("surface method, one hand on a curved panel seen from above, median of {batches} batches, one core");
     println!("| frame | surface pipeline | plain copy of the frame | pipeline / copy (median of batch pairs) | fingertips per frame |");

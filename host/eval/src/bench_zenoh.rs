@@ -11,6 +11,7 @@
 //! sample as it arrives, so no interpreter's overhead is measured. Both
 //! processes stamp with the system clock, which one machine shares.
 
+use crate::error::EvalError;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -60,8 +61,8 @@ fn now_ns() -> u64 {
 /// and stamps it; it says `READY`, and when its standard input closes
 /// prints one line per sample: `NS touches FRAME BYTES` or
 /// `NS detections FRAME BYTES DETECTIONS` (`NS`: the system clock, ns).
-pub fn subscriber(text: &str) -> Result<(), String> {
-    let spec = ZenohSpec::parse(text).map_err(|e| e.to_string())?;
+pub fn subscriber(text: &str) -> Result<(), EvalError> {
+    let spec = ZenohSpec::parse(text)?;
     let got: Samples = Arc::default();
     let listener = {
         let got = Arc::clone(&got);
@@ -70,11 +71,10 @@ pub fn subscriber(text: &str) -> Result<(), String> {
             if let Ok(mut g) = got.lock() {
                 g.push((at, key.to_owned(), payload));
             }
-        })
-        .map_err(|e| e.to_string())?
+        })?
     };
     println!("READY");
-    std::io::stdout().flush().map_err(|e| e.to_string())?;
+    std::io::stdout().flush()?;
     let _ = std::io::stdin().read_to_end(&mut Vec::new());
     drop(listener);
     let got = got.lock().map_err(|_| "the samples' lock is poisoned")?;
@@ -98,7 +98,7 @@ pub fn subscriber(text: &str) -> Result<(), String> {
             None
         };
         if let Some(line) = line {
-            writeln!(out, "{line}").map_err(|e| e.to_string())?;
+            writeln!(out, "{line}")?;
         }
     }
     Ok(())
@@ -122,10 +122,10 @@ pub fn zenoh_latency(
     pipeline: &Pipeline,
     frames: &[Vec<u16>],
     camera: &CameraInfo,
-) -> Result<ZenohLatency, String> {
+) -> Result<ZenohLatency, EvalError> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
-        .map_err(|e| format!("a free loopback port: {e}"))?
+        .map_err(|e| EvalError::from(e).context("a free loopback port"))?
         .port();
     let key = format!("omnisurf/bench{}", std::process::id());
     let mut child = Subscriber(
@@ -135,24 +135,20 @@ pub fn zenoh_latency(
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .spawn()
-            .map_err(|e| format!("{}: {e}", program.display()))?,
+            .map_err(|e| EvalError::io(program, e))?,
     );
     let mut said = BufReader::new(child.0.stdout.take().ok_or("the subscriber's stdout")?);
     let mut line = String::new();
-    said.read_line(&mut line).map_err(|e| e.to_string())?;
+    said.read_line(&mut line)?;
     if line.trim() != "READY" {
-        return Err(format!("the subscriber process said {line:?}"));
+        return Err(format!("the subscriber process said {line:?}").into());
     }
 
     let to = format!("connect=tcp/127.0.0.1:{port},wait=5000");
     let mut touches = ZenohOutputs::default();
-    touches
-        .add(&format!("{key},{to}"))
-        .map_err(|e| e.to_string())?;
-    let mut publisher =
-        SensorPublisher::open(&format!("{key}/sensor/bench,{to}"), 0).map_err(|e| e.to_string())?;
-    let mut sensors =
-        Sensors::single(pipeline.detector().calibration().clone(), 0).map_err(|e| e.to_string())?;
+    touches.add(&format!("{key},{to}"))?;
+    let mut publisher = SensorPublisher::open(&format!("{key}/sensor/bench,{to}"), 0)?;
+    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
     // Both links connected before the first frame, so the sessions'
     // opening is not timed.
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -170,11 +166,11 @@ pub fn zenoh_latency(
     let mut last = None;
     at_camera_rate(frames, |f, info| {
         arrivals.push(now_ns());
-        let frame = camera.frame(f).map_err(|e| e.to_string())?;
+        let frame = camera.frame(f)?;
         events.clear();
         let stats = sensors
             .step(&[(0, frame)], info, &mut events)
-            .map_err(|(_, e)| e.to_string())?;
+            .map_err(|(_, e)| EvalError::from(e))?;
         // As in `omnisurf run`: the step's events to the sinks, then its
         // detections to the fusing node.
         for e in &events {
@@ -191,7 +187,7 @@ pub fn zenoh_latency(
     std::thread::sleep(Duration::from_millis(200));
     drop(child.0.stdin.take());
     let mut rest = String::new();
-    said.read_to_string(&mut rest).map_err(|e| e.to_string())?;
+    said.read_to_string(&mut rest)?;
 
     let mut touch_us = Vec::new();
     let mut detection_us = Vec::new();
@@ -200,10 +196,10 @@ pub fn zenoh_latency(
         let f: Vec<&str> = line.split(' ').collect();
         let number = |k: usize| f.get(k).and_then(|s| s.parse::<u64>().ok());
         let (Some(at), Some(frame)) = (number(0), number(2)) else {
-            return Err(format!("the subscriber said {line:?}"));
+            return Err(format!("the subscriber said {line:?}").into());
         };
         let Some(&arrived) = arrivals.get(frame as usize) else {
-            return Err(format!("the subscriber got frame {frame}, never sent"));
+            return Err(format!("the subscriber got frame {frame}, never sent").into());
         };
         let us = at.saturating_sub(arrived) as f64 / 1e3;
         match f.get(1) {
@@ -223,7 +219,8 @@ pub fn zenoh_latency(
             "the subscriber got {} of {sent} touch events and {messages} of {} detection messages",
             touch_us.len(),
             frames.len()
-        ));
+        )
+        .into());
     }
     Ok(ZenohLatency {
         touches: Latency::of(touch_us).ok_or("no touch events")?,

@@ -4,6 +4,7 @@
 //! written as recording directories, calibrated into `calib.toml`, and run
 //! from disk to `events.jsonl`.
 
+use crate::error::EvalError;
 use std::path::Path;
 
 use omnisurf_core::event::TouchEvent;
@@ -22,48 +23,42 @@ use omnisurf_runtime::scenarios;
 use omnisurf_runtime::sensors::Sensors;
 
 /// Runs the demo into `out`.
-pub fn demo(out: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+pub fn demo(out: &Path) -> Result<(), EvalError> {
+    std::fs::create_dir_all(out).map_err(|e| EvalError::io(out, e))?;
     let seed = 7;
 
     println!("1. simulating a calibration session (wall rig, fingertip traced, 9 targets touched)");
-    let session = scenarios::lateral("calibration-wall", seed, 0.0).map_err(|e| e.to_string())?;
+    let session = scenarios::lateral("calibration-wall", seed, 0.0)?;
     let options = session.calibration_options();
     let calib_dir = out.join("calibration");
     let _ = std::fs::remove_dir_all(&calib_dir);
-    scenarios::write(&session, &calib_dir).map_err(|e| e.to_string())?;
+    scenarios::write(&session, &calib_dir)?;
 
     println!("2. calibrating from {}", calib_dir.display());
-    let mut recording = Recording::open(&calib_dir).map_err(|e| e.to_string())?;
-    let targets =
-        omnisurf_replay::read_targets(&calib_dir.join("targets.csv")).map_err(|e| e.to_string())?;
-    let (calib, plane, report) =
-        calibrate_lateral(&mut recording, &targets, &options).map_err(|e| e.to_string())?;
+    let mut recording = Recording::open(&calib_dir)?;
+    let targets = omnisurf_replay::read_targets(&calib_dir.join("targets.csv"))?;
+    let (calib, plane, report) = calibrate_lateral(&mut recording, &targets, &options)?;
     println!(
         "   plane from {} of {} fingertip samples; H from {} targets, RMS {:.2} px",
         report.plane_inliers, report.plane_samples, report.targets_used, report.homography_rms_px
     );
     let calib_path = out.join("calib.toml");
     CalibrationFile::of_lateral(&calib, plane, &report, recording.camera().depth_unit_mm)
-        .save(&calib_path)
-        .map_err(|e| e.to_string())?;
-    let loaded = CalibrationFile::load(&calib_path).map_err(|e| e.to_string())?;
-    let calib = loaded.sensor[0]
-        .to_lateral_core()
-        .map_err(|e| e.to_string())?;
+        .save(&calib_path)?;
+    let loaded = CalibrationFile::load(&calib_path)?;
+    let calib = loaded.sensor[0].to_lateral_core()?;
 
     println!("3. simulating a session of one to three fingers touching, moving and lifting");
-    let scene = scenarios::lateral("demo", seed + 1, 0.0).map_err(|e| e.to_string())?;
+    let scene = scenarios::lateral("demo", seed + 1, 0.0)?;
     let demo_dir = out.join("demo");
     let _ = std::fs::remove_dir_all(&demo_dir);
-    scenarios::write(&scene, &demo_dir).map_err(|e| e.to_string())?;
+    scenarios::write(&scene, &demo_dir)?;
 
     println!("4. running it; events (also in events.jsonl):");
-    let mut recording = Recording::open(&demo_dir).map_err(|e| e.to_string())?;
-    let mut sensors = Sensors::single(calib, 0).map_err(|e| e.to_string())?;
+    let mut recording = Recording::open(&demo_dir)?;
+    let mut sensors = Sensors::single(calib, 0)?;
     let events_path = out.join("events.jsonl");
-    let file = std::fs::File::create(&events_path)
-        .map_err(|e| format!("{}: {e}", events_path.display()))?;
+    let file = std::fs::File::create(&events_path).map_err(|e| EvalError::io(&events_path, e))?;
     let mut outputs = Outputs {
         jsonl: Some(JsonlWriter::new(Box::new(std::io::BufWriter::new(file)))),
         ..Outputs::default()
@@ -99,8 +94,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
                 ));
             }
         },
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     for e in all
         .iter()
         .filter(|e| e.phase != omnisurf_core::event::Phase::Move)
@@ -125,9 +119,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
 
     println!("5. drawing demo.png (depth, zone, blobs, tracks)");
     let (_, snap) = best.ok_or("the demo recording has no frames")?;
-    recording
-        .read(snap.index, &mut buf)
-        .map_err(|e| e.to_string())?;
+    recording.read(snap.index, &mut buf)?;
     let camera = recording.camera().clone();
     let (w, h) = (
         u32::from(camera.intrinsics.width),
@@ -168,7 +160,7 @@ pub fn demo(out: &Path) -> Result<(), String> {
     canvas.paste(&half, w, 0);
     canvas.paste(&strip, 0, h + 4);
     let png = out.join("demo.png");
-    canvas.save(&png).map_err(|e| e.to_string())?;
+    canvas.save(&png)?;
     let contacts = snap
         .blobs
         .iter()

@@ -5,6 +5,7 @@
 //! calibration session, `calibrate_lateral` fits P, H and Q from it, and the
 //! pipeline runs on a separate session rendered with another seed.
 
+use crate::error::EvalError;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -166,9 +167,8 @@ impl From<&LateralReport> for CalibrationFigures {
 pub(crate) fn events_of(
     scenario: &mut Scenario,
     pipeline: &Pipeline,
-) -> Result<Vec<TouchEvent>, String> {
-    let mut sensors =
-        Sensors::single(pipeline.detector().calibration().clone(), 0).map_err(|e| e.to_string())?;
+) -> Result<Vec<TouchEvent>, EvalError> {
+    let mut sensors = Sensors::single(pipeline.detector().calibration().clone(), 0)?;
     let mut all = Vec::new();
     run(
         vec![Box::new(Sequential::new(scenario.frames.as_mut()))],
@@ -176,19 +176,17 @@ pub(crate) fn events_of(
         &mut Outputs::default(),
         RunOptions::default(),
         |_, _, events| all.extend_from_slice(events),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     Ok(all)
 }
 
 /// Calibrates a rig from its simulated calibration session.
-pub fn calibrated(rig: &str, seed: u64) -> Result<(Pipeline, LateralReport), String> {
-    let mut session =
-        scenarios::lateral(&format!("calibration-{rig}"), seed, 0.0).map_err(|e| e.to_string())?;
+pub fn calibrated(rig: &str, seed: u64) -> Result<(Pipeline, LateralReport), EvalError> {
+    let mut session = scenarios::lateral(&format!("calibration-{rig}"), seed, 0.0)?;
     let options = session.calibration_options();
-    let (calib, _, report) = calibrate_lateral(session.frames.as_mut(), &session.targets, &options)
-        .map_err(|e| e.to_string())?;
-    Ok((Pipeline::new(calib, 0).map_err(|e| e.to_string())?, report))
+    let (calib, _, report) =
+        calibrate_lateral(session.frames.as_mut(), &session.targets, &options)?;
+    Ok((Pipeline::new(calib, 0)?, report))
 }
 
 fn median(values: &mut [f32]) -> Option<f32> {
@@ -203,7 +201,7 @@ pub(crate) fn localisation(
     scenario: &mut Scenario,
     events: &[TouchEvent],
     pictures: &Path,
-) -> Result<Localisation, String> {
+) -> Result<Localisation, EvalError> {
     let mm_per_px = f64::from(scenario.display.mm_per_px);
     let mut errors = Vec::new();
     let mut missed = 0;
@@ -233,9 +231,7 @@ pub(crate) fn localisation(
             _ => missed += 1,
         }
     }
-    canvas
-        .save(&pictures.join("eval-localisation.png"))
-        .map_err(|e| e.to_string())?;
+    canvas.save(&pictures.join("eval-localisation.png"))?;
     let mm: Vec<f64> = errors.iter().map(|e| e * mm_per_px).collect();
     Ok(Localisation {
         targets: scenario.targets.len(),
@@ -487,30 +483,27 @@ pub fn tracks_picture(scenario: &Scenario, events: &[TouchEvent]) -> Canvas {
 }
 
 /// Runs every experiment.
-pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, String> {
-    std::fs::create_dir_all(pictures).map_err(|e| format!("{}: {e}", pictures.display()))?;
+pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, EvalError> {
+    std::fs::create_dir_all(pictures).map_err(|e| EvalError::io(pictures, e))?;
     let (wall, wall_report) = calibrated("wall", seed)?;
     let (bench, bench_report) = calibrated("bench", seed)?;
     let session = seed.wrapping_add(1000);
 
-    let mut grid = scenarios::lateral("grid", session, 0.0).map_err(|e| e.to_string())?;
+    let mut grid = scenarios::lateral("grid", session, 0.0)?;
     let events = events_of(&mut grid, &wall)?;
     let localisation = localisation(&mut grid, &events, pictures)?;
 
-    let mut sens = scenarios::lateral("sensitivity", session, 0.0).map_err(|e| e.to_string())?;
+    let mut sens = scenarios::lateral("sensitivity", session, 0.0)?;
     let events = events_of(&mut sens, &bench)?;
     let sensitivity = sensitivity(&sens, &events);
 
     let match_px = |s: &Scenario| 40.0 / s.display.mm_per_px;
-    let mut ep =
-        scenarios::lateral("episodes", session, minutes * 60.0).map_err(|e| e.to_string())?;
+    let mut ep = scenarios::lateral("episodes", session, minutes * 60.0)?;
     let events = events_of(&mut ep, &wall)?;
     let episodes_figures = episodes(&ep, &events, match_px(&ep));
-    tracks_picture(&ep, &events)
-        .save(&pictures.join("eval-episodes.png"))
-        .map_err(|e| e.to_string())?;
+    tracks_picture(&ep, &events).save(&pictures.join("eval-episodes.png"))?;
 
-    let mut hv = scenarios::lateral("hover", session, minutes * 60.0).map_err(|e| e.to_string())?;
+    let mut hv = scenarios::lateral("hover", session, minutes * 60.0)?;
     let events = events_of(&mut hv, &wall)?;
     let false_touches = tracks(&events).len();
     let hover_minutes = hv.truth.len() as f64 / 30.0 / 60.0;
@@ -520,18 +513,14 @@ pub fn lateral(seed: u64, minutes: f64, pictures: &Path) -> Result<LateralEval, 
         per_minute: false_touches as f64 / hover_minutes.max(1e-9),
     };
 
-    let mut m2 = scenarios::lateral("multi2", session, 20.0).map_err(|e| e.to_string())?;
+    let mut m2 = scenarios::lateral("multi2", session, 20.0)?;
     let events = events_of(&mut m2, &wall)?;
     let two_fingers = episodes(&m2, &events, match_px(&m2) * 0.6);
-    tracks_picture(&m2, &events)
-        .save(&pictures.join("eval-multi2.png"))
-        .map_err(|e| e.to_string())?;
-    let mut m3 = scenarios::lateral("multi3", session, 20.0).map_err(|e| e.to_string())?;
+    tracks_picture(&m2, &events).save(&pictures.join("eval-multi2.png"))?;
+    let mut m3 = scenarios::lateral("multi3", session, 20.0)?;
     let events = events_of(&mut m3, &wall)?;
     let three_fingers = episodes(&m3, &events, match_px(&m3) * 0.6);
-    tracks_picture(&m3, &events)
-        .save(&pictures.join("eval-multi3.png"))
-        .map_err(|e| e.to_string())?;
+    tracks_picture(&m3, &events).save(&pictures.join("eval-multi3.png"))?;
 
     Ok(LateralEval {
         seed,

@@ -6,6 +6,7 @@
 //! switches at hand-over, and the localisation error at the seams against
 //! the middle of a sensor's area.
 
+use crate::error::EvalError;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -70,8 +71,8 @@ pub struct FusionEval {
 }
 
 /// Runs both arrays with `crossings` hand-overs each.
-pub fn fusion(seed: u64, crossings: usize, pictures: &Path) -> Result<FusionEval, String> {
-    std::fs::create_dir_all(pictures).map_err(|e| format!("{}: {e}", pictures.display()))?;
+pub fn fusion(seed: u64, crossings: usize, pictures: &Path) -> Result<FusionEval, EvalError> {
+    std::fs::create_dir_all(pictures).map_err(|e| EvalError::io(pictures, e))?;
     let arrays = [SensorArray::two(), SensorArray::three()]
         .iter()
         .map(|a| array(a, seed, crossings, pictures))
@@ -83,7 +84,7 @@ pub fn fusion(seed: u64, crossings: usize, pictures: &Path) -> Result<FusionEval
 pub fn calibrated(
     array: &SensorArray,
     seed: u64,
-) -> Result<(Sensors<'static>, Vec<CalibrationFigures>), String> {
+) -> Result<(Sensors<'static>, Vec<CalibrationFigures>), EvalError> {
     let mut calibrations = Vec::new();
     let mut figures = Vec::new();
     for (k, rig) in array.sensors.iter().enumerate() {
@@ -93,12 +94,12 @@ pub fn calibrated(
         let options = session.calibration_options();
         let (calib, _, report) =
             calibrate_lateral(session.frames.as_mut(), &session.targets, &options)
-                .map_err(|e| format!("{name}: {e}"))?;
+                .map_err(|e| EvalError::from(e).context(name.as_str()))?;
         calibrations.push((k as u8, calib.into()));
         figures.push(CalibrationFigures::from(&report));
     }
     Ok((
-        Sensors::new(calibrations, FusionConfig::default()).map_err(|e| e.to_string())?,
+        Sensors::new(calibrations, FusionConfig::default())?,
         figures,
     ))
 }
@@ -108,7 +109,7 @@ pub fn fused_events(
     array: &SensorArray,
     script: &SimScenario,
     sensors: &mut Sensors<'_>,
-) -> Result<(Vec<TouchEvent>, u64), String> {
+) -> Result<(Vec<TouchEvent>, u64), EvalError> {
     let streams: Vec<Box<dyn FrameStream>> = array
         .sensors
         .iter()
@@ -126,8 +127,7 @@ pub fn fused_events(
         &mut Outputs::default(),
         RunOptions::default(),
         |_, _, events| all.extend_from_slice(events),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     Ok((all, summary.merged))
 }
 
@@ -136,14 +136,13 @@ fn array(
     seed: u64,
     crossings: usize,
     pictures: &Path,
-) -> Result<ArrayFigures, String> {
+) -> Result<ArrayFigures, EvalError> {
     let (mut sensors, calibration) = calibrated(array, seed)?;
     let script = sim::crossings(array, crossings, seed.wrapping_add(1000));
     let (events, merged) = fused_events(array, &script, &mut sensors)?;
     let score = Score::of(array, &script, &events);
     picture(array, &script, &events)
-        .save(&pictures.join(format!("eval-fusion-{}.png", array.name)))
-        .map_err(|e| e.to_string())?;
+        .save(&pictures.join(format!("eval-fusion-{}.png", array.name)))?;
     let seam = Spread::of(&score.seam_errors);
     let middle = Spread::of(&score.middle_errors);
     Ok(ArrayFigures {

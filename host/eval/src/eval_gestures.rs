@@ -14,6 +14,7 @@
 //! one chunk per core, each run by its own copy of the pipeline and the
 //! recogniser.
 
+use crate::error::EvalError;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -114,7 +115,7 @@ fn run_chunk(
     session: &sim::GestureSession,
     pipeline: &Pipeline,
     range: std::ops::Range<u32>,
-) -> Result<Vec<GestureEvent>, String> {
+) -> Result<Vec<GestureEvent>, EvalError> {
     let scen = &session.scenario;
     let k = scen.rig.intrinsics;
     let mut p = Box::new(pipeline.clone());
@@ -131,14 +132,14 @@ fn run_chunk(
     for i in range {
         scen.render_frame_with(i, &mut buf, &mut scratch);
         let frame = DepthFrame::new_checked(&buf, k.width, k.height, usize::from(k.width), 1.0)
-            .map_err(|e| format!("frame {i}: {e}"))?;
+            .map_err(|e| EvalError::from(e).context(format!("frame {i}")))?;
         let info = FrameInfo {
             index: i,
             t_us: scen.t_us(i),
         };
         events.clear();
         p.process(&frame, info, &mut events)
-            .map_err(|e| format!("frame {i}: {e}"))?;
+            .map_err(|e| EvalError::from(e).context(format!("frame {i}")))?;
         gestures.clear();
         r.update(info, &events, &mut gestures);
         all.extend_from_slice(&gestures);
@@ -157,7 +158,7 @@ fn run_chunk(
 fn run_session(
     session: &sim::GestureSession,
     pipeline: &Pipeline,
-) -> Result<Vec<GestureEvent>, String> {
+) -> Result<Vec<GestureEvent>, EvalError> {
     let n = session.scenario.len();
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
@@ -173,7 +174,7 @@ fn run_session(
         }
     }
     cuts.push(n);
-    let results: Vec<Result<Vec<GestureEvent>, String>> = std::thread::scope(|s| {
+    let results: Vec<Result<Vec<GestureEvent>, EvalError>> = std::thread::scope(|s| {
         let handles: Vec<_> = cuts
             .windows(2)
             .map(|w| {
@@ -292,7 +293,7 @@ fn picture(session: &sim::GestureSession, gestures: &[GestureEvent]) -> Canvas {
 
 /// Calibrates the wall rig, runs [`PER_CLASS`] touching and
 /// [`HOVER_PER_CLASS`] hovering instances of every class, and scores them.
-pub fn gestures(seed: u64, pictures: &Path) -> Result<GestureEval, String> {
+pub fn gestures(seed: u64, pictures: &Path) -> Result<GestureEval, EvalError> {
     gestures_with(seed, PER_CLASS, HOVER_PER_CLASS, pictures)
 }
 
@@ -302,8 +303,8 @@ pub fn gestures_with(
     per_class: usize,
     hover_per_class: usize,
     pictures: &Path,
-) -> Result<GestureEval, String> {
-    std::fs::create_dir_all(pictures).map_err(|e| format!("{}: {e}", pictures.display()))?;
+) -> Result<GestureEval, EvalError> {
+    std::fs::create_dir_all(pictures).map_err(|e| EvalError::io(pictures, e))?;
     let (wall, report) = calibrated("wall", seed)?;
     let session = sim::sequences(
         &Rig::wall(),
@@ -312,9 +313,7 @@ pub fn gestures_with(
         seed.wrapping_add(2000),
     );
     let gestures = run_session(&session, &wall)?;
-    picture(&session, &gestures)
-        .save(&pictures.join("eval-gestures.png"))
-        .map_err(|e| e.to_string())?;
+    picture(&session, &gestures).save(&pictures.join("eval-gestures.png"))?;
     let (classes, hover_gestures, confusion) = score(&session.truth, &gestures);
     let frames = session.scenario.len();
     Ok(GestureEval {

@@ -17,6 +17,7 @@
 //! another one are counted apart, and recall and F1 over every finger,
 //! hidden ones included, are reported too.
 
+use crate::error::EvalError;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
@@ -258,7 +259,7 @@ pub fn calibrate_rig(
     rig: &Rig,
     model: ModelChoice,
     seed: u64,
-) -> Result<(SurfaceCalibrated, Vec<Vec<u16>>), String> {
+) -> Result<(SurfaceCalibrated, Vec<Vec<u16>>), EvalError> {
     let scen = surface_calibration(rig, 30, seed);
     let rec = scen.record();
     let targets = replay_targets(&rec.targets);
@@ -275,7 +276,7 @@ pub fn calibrate_rig(
         t_us: rec.t_us,
     };
     let cal = calibrate_surface(&mut frames, &targets, &options)
-        .map_err(|e| format!("{}: {e}", rig.name))?;
+        .map_err(|e| EvalError::from(e).context(rig.name.clone()))?;
     frames.frames.truncate(30);
     Ok((cal, frames.frames))
 }
@@ -319,7 +320,7 @@ fn run_rig(
     seconds: f32,
     seed: u64,
     pictures: &Path,
-) -> Result<Counts, String> {
+) -> Result<Counts, EvalError> {
     let rig = surface_rig(kind, view);
     let (cal, empty) = calibrate_rig(&rig, model, seed)?;
     eprintln!("{}: {}", rig.name, cal.report);
@@ -338,11 +339,9 @@ pub(crate) fn score_session(
     session: &omnisurf_sim::Scenario,
     pictures: Option<&Path>,
     on_frame: &mut dyn FnMut(u32, &[TouchEvent]),
-) -> Result<Counts, String> {
-    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref(), &cal.mask)
-        .map_err(|e| e.to_string())?;
-    let mut pipeline: SurfacePipeline =
-        SurfacePipeline::new(cal.calib.clone(), buffers.map(), 0).map_err(|e| e.to_string())?;
+) -> Result<Counts, EvalError> {
+    let buffers = MapBuffers::new(&cal.calib, cal.background.as_deref(), &cal.mask)?;
+    let mut pipeline: SurfacePipeline = SurfacePipeline::new(cal.calib.clone(), buffers.map(), 0)?;
     let mm_per_px = rig.display.mm_per_px;
     let (w, h) = (rig.intrinsics.width, rig.intrinsics.height);
     let mut c = Counts {
@@ -362,16 +361,13 @@ pub(crate) fn score_session(
         let frames = session.render_range(start..end);
         for (k, px) in frames.iter().enumerate() {
             let i = start + k as u32;
-            let frame = DepthFrame::new_checked(px, w, h, usize::from(w), rig.depth_unit_mm)
-                .map_err(|e| e.to_string())?;
+            let frame = DepthFrame::new_checked(px, w, h, usize::from(w), rig.depth_unit_mm)?;
             events.clear();
             let info = FrameInfo {
                 index: i,
                 t_us: session.t_us(i),
             };
-            pipeline
-                .process(&frame, info, &mut events)
-                .map_err(|e| e.to_string())?;
+            pipeline.process(&frame, info, &mut events)?;
             on_frame(i, &events);
             let detector = pipeline.detector();
             let dets: Vec<Det> = detector
@@ -527,7 +523,7 @@ fn detections_picture(
     truth: &[(f32, f32, bool)],
     cal: &SurfaceCalibrated,
     dir: &Path,
-) -> Result<(), String> {
+) -> Result<(), EvalError> {
     let (w, h) = (
         u32::from(rig.intrinsics.width),
         u32::from(rig.intrinsics.height),
@@ -582,7 +578,7 @@ fn detections_picture(
     }
     canvas
         .save(&dir.join(format!("surface-{}-detections.png", rig.name)))
-        .map_err(|e| e.to_string())
+        .map_err(EvalError::from)
 }
 
 /// Height error of the fitted surface over the averaged empty frames, per
@@ -592,7 +588,7 @@ fn residual_picture(
     cal: &SurfaceCalibrated,
     empty: &[Vec<u16>],
     dir: &Path,
-) -> Result<(), String> {
+) -> Result<(), EvalError> {
     let (w, h) = (rig.intrinsics.width, rig.intrinsics.height);
     let views: Vec<DepthFrame<'_>> = empty
         .iter()
@@ -608,8 +604,7 @@ fn residual_picture(
         omnisurf_core::nalgebra::Vector2::new(1e5, -1e5),
         omnisurf_core::nalgebra::Vector2::new(1e5, 1e5),
         omnisurf_core::nalgebra::Vector2::new(-1e5, 1e5),
-    ])
-    .map_err(|e| e.to_string())?;
+    ])?;
     full.workspace = everywhere;
     let Ok(maps) = MapBuffers::new(&full, None, &Default::default()) else {
         return Ok(());
@@ -635,7 +630,7 @@ fn residual_picture(
     }
     canvas
         .save(&dir.join(format!("surface-{}-fit-residual.png", rig.name)))
-        .map_err(|e| e.to_string())
+        .map_err(EvalError::from)
 }
 
 /// Runs the evaluation for every surface type and both views.
@@ -645,8 +640,8 @@ pub fn surface(
     model: ModelChoice,
     kinds: &[SurfaceKind],
     pictures: &Path,
-) -> Result<SurfaceEval, String> {
-    std::fs::create_dir_all(pictures).map_err(|e| format!("{}: {e}", pictures.display()))?;
+) -> Result<SurfaceEval, EvalError> {
+    std::fs::create_dir_all(pictures).map_err(|e| EvalError::io(pictures, e))?;
     let mut rows = Vec::new();
     let mut all = Counts::default();
     for &kind in kinds {

@@ -6,8 +6,11 @@ pub mod bench_surface;
 #[cfg(feature = "zenoh")]
 pub mod bench_zenoh;
 pub mod demo;
+mod error;
 pub mod eval;
 pub mod eval_fusion;
 pub mod eval_gestures;
 pub mod eval_robustness;
 pub mod eval_surface;
+
+pub use error::EvalError;

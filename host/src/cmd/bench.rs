@@ -27,17 +27,17 @@ pub fn run(args: Args) -> Result<(), String> {
     }
 
     if method != Some(Method::Surface) {
-        omnisurf_eval::bench::command(batches)?;
+        omnisurf_eval::bench::command(batches).map_err(|e| e.to_string())?;
     }
     if method != Some(Method::Lateral) {
-        omnisurf_eval::bench_surface::command(batches)?;
+        omnisurf_eval::bench_surface::command(batches).map_err(|e| e.to_string())?;
     }
     Ok(())
 }
 
 #[cfg(feature = "zenoh")]
 fn subscriber(text: &str) -> Result<(), String> {
-    omnisurf_eval::bench_zenoh::subscriber(text)
+    omnisurf_eval::bench_zenoh::subscriber(text).map_err(|e| e.to_string())
 }
 
 #[cfg(not(feature = "zenoh"))]

@@ -118,7 +118,8 @@ pub fn run(args: Args) -> Result<(), String> {
                     surfaces: kinds,
                     without,
                 },
-            )?;
+            )
+            .map_err(|e| e.to_string())?;
             let json = serde_json::to_string_pretty(&report);
             println!("{}", report.table());
             let path = dir.join("eval-robustness.json");
@@ -135,7 +136,8 @@ pub fn run(args: Args) -> Result<(), String> {
                 model.into(),
                 &kinds,
                 &pictures,
-            )?;
+            )
+            .map_err(|e| e.to_string())?;
             (
                 serde_json::to_string_pretty(&report),
                 report.table(),
@@ -143,7 +145,8 @@ pub fn run(args: Args) -> Result<(), String> {
             )
         }
         Evaluation::Lateral => {
-            let report = omnisurf_eval::eval::lateral(seed, minutes, &pictures)?;
+            let report = omnisurf_eval::eval::lateral(seed, minutes, &pictures)
+                .map_err(|e| e.to_string())?;
             (
                 serde_json::to_string_pretty(&report),
                 report.table(),
@@ -151,7 +154,8 @@ pub fn run(args: Args) -> Result<(), String> {
             )
         }
         Evaluation::Gestures => {
-            let report = omnisurf_eval::eval_gestures::gestures(seed, &pictures)?;
+            let report = omnisurf_eval::eval_gestures::gestures(seed, &pictures)
+                .map_err(|e| e.to_string())?;
             (
                 serde_json::to_string_pretty(&report),
                 report.table(),
@@ -159,7 +163,8 @@ pub fn run(args: Args) -> Result<(), String> {
             )
         }
         Evaluation::Fusion => {
-            let report = omnisurf_eval::eval_fusion::fusion(seed, crossings, &pictures)?;
+            let report = omnisurf_eval::eval_fusion::fusion(seed, crossings, &pictures)
+                .map_err(|e| e.to_string())?;
             (
                 serde_json::to_string_pretty(&report),
                 report.table(),

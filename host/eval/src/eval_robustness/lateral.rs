@@ -2,6 +2,7 @@
 //! (TR-459's sensitivity protocol and a randomised session).
 
 use super::*;
+use crate::error::EvalError;
 
 /// The sensitivity protocol of TR-459 on a randomised rig: at each of 16
 /// points (a 4x4 grid at 20–80 % of the workspace) the finger comes down
@@ -34,15 +35,15 @@ pub(super) fn lateral_rig_outcome(
         seconds: 0.0,
         calibration_seconds: 0.0,
     };
-    let result = (|| -> Result<(), String> {
+    let result = (|| -> Result<(), EvalError> {
         let scen = random_lateral_calibration(&r, EMPTY_FRAMES, seed ^ 0xCA1);
         let targets = replay_targets(&scen.targets);
         let workspace = workspace_uv(&r);
         calibration_picture(&scen, &out.join("pictures"), &format!("lateral-{index}"))?;
         // The user measures the workspace's nearest and farthest distances.
         let depth_range = r.rig.depth_range_mm;
-        let calibrate = |frames: &mut dyn Frames| -> Result<_, String> {
-            let p = propose_horizon(frames, depth_range).map_err(|e| e.to_string())?;
+        let calibrate = |frames: &mut dyn Frames| -> Result<_, EvalError> {
+            let p = propose_horizon(frames, depth_range)?;
             let options = LateralOptions {
                 horizon: p.line,
                 zone_rows: p.rows,
@@ -50,7 +51,7 @@ pub(super) fn lateral_rig_outcome(
                 workspace_uv: Some(workspace.clone()),
                 ..LateralOptions::default()
             };
-            calibrate_lateral(frames, &targets, &options).map_err(|e| e.to_string())
+            calibrate_lateral(frames, &targets, &options).map_err(EvalError::from)
         };
         let cal = if keep {
             let dir = out.join(format!("lateral-{index}"));
@@ -58,16 +59,14 @@ pub(super) fn lateral_rig_outcome(
             std::fs::write(
                 dir.join("depth_range.txt"),
                 format!("{:.0},{:.0}\n", depth_range.0, depth_range.1),
-            )
-            .map_err(|e| e.to_string())?;
-            let mut frames =
-                omnisurf_replay::Recording::open(&dir.join("rec")).map_err(|e| e.to_string())?;
+            )?;
+            let mut frames = omnisurf_replay::Recording::open(&dir.join("rec"))?;
             calibrate(&mut frames)
         } else {
             calibrate(&mut Rendered::new(&scen))
         };
         o.calibration_seconds = t0.elapsed().as_secs_f64();
-        let (calib, _, report) = cal.map_err(|e| format!("calibration: {e}"))?;
+        let (calib, _, report) = cal.map_err(|e| e.context("calibration"))?;
         o.calibrated = true;
         o.calibration = Some(format!(
             "plane {} of {} samples; H from {} of {} targets, RMS {:.2} px; Q {} vertices",
@@ -83,9 +82,10 @@ pub(super) fn lateral_rig_outcome(
             f64::from(report.homography_rms_px),
         );
         let release_mm = calib.blobs.release_height_mm;
-        let pipeline = Pipeline::new(calib, 0).map_err(|e| format!("session: {e}"))?;
+        let pipeline =
+            Pipeline::new(calib, 0).map_err(|e| EvalError::from(e).context("session"))?;
         let pictures = out.join("pictures").join(format!("lateral-{index}"));
-        std::fs::create_dir_all(&pictures).map_err(|e| e.to_string())?;
+        std::fs::create_dir_all(&pictures)?;
         // Localisation: 9 targets held (3x3 at 10-90 % of the workspace).
         let loc = omnisurf_sim::random::random_targets(&r, 3, 3, seed ^ 0x10C);
         let mut loc = from_sim("targets", loc);
@@ -133,13 +133,11 @@ pub(super) fn lateral_rig_outcome(
         if let Some(t) = separate_taps(&session, &parts, &ev, r.rig.display.mm_per_px) {
             o.figures.insert("taps 120/min 1-2 cm separate".into(), t);
         }
-        crate::eval::tracks_picture(&host, &ev)
-            .save(&pictures.join("tracks.png"))
-            .map_err(|e| e.to_string())?;
+        crate::eval::tracks_picture(&host, &ev).save(&pictures.join("tracks.png"))?;
         Ok(())
     })();
     if let Err(e) = result {
-        o.failure = Some(e);
+        o.failure = Some(e.to_string());
     }
     o.seconds = t0.elapsed().as_secs_f64();
     o

@@ -19,6 +19,7 @@
 //! rigs do worse than or equal to, counted from the bad end: with fewer than
 //! 20 rigs, the worst rig).
 
+use crate::error::EvalError;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -236,24 +237,23 @@ fn keep_recording(
     targets: &[Target],
     workspace: &[(f32, f32)],
     dir: &Path,
-) -> Result<(), String> {
+) -> Result<(), EvalError> {
     let rec = dir.join("rec");
-    let err = |e: omnisurf_replay::ReplayError| e.to_string();
-    let mut writer = RecordingWriter::create(&rec, &camera_info(&scen.rig)).map_err(err)?;
+    let mut writer = RecordingWriter::create(&rec, &camera_info(&scen.rig))?;
     let mut scratch = omnisurf_sim::Scratch::default();
     let mut buf = vec![0u16; scen.frame_len()];
     for i in 0..scen.len() {
         scen.render_frame_with(i, &mut buf, &mut scratch);
-        writer.write_frame(&buf, scen.t_us(i)).map_err(err)?;
+        writer.write_frame(&buf, scen.t_us(i))?;
     }
-    writer.finish().map_err(err)?;
-    omnisurf_replay::write_targets(&dir.join("targets.csv"), targets).map_err(err)?;
+    writer.finish()?;
+    omnisurf_replay::write_targets(&dir.join("targets.csv"), targets)?;
     let ws: Vec<String> = workspace
         .iter()
         .map(|(u, v)| format!("{u:.1},{v:.1}"))
         .collect();
     std::fs::write(dir.join("workspace.txt"), ws.join(";") + "\n")
-        .map_err(|e| format!("{}: {e}", dir.display()))
+        .map_err(|e| EvalError::io(dir, e))
 }
 
 /// Taps of the 120/min, 1–2 cm trains reported as touches of their own: a
@@ -307,7 +307,7 @@ fn separate_taps(
 
 /// The depth of a calibration session's first target hold (the room, the
 /// objects and the hand), as `DIR/NAME-calibration.png`.
-fn calibration_picture(scen: &SimScenario, dir: &Path, name: &str) -> Result<(), String> {
+fn calibration_picture(scen: &SimScenario, dir: &Path, name: &str) -> Result<(), EvalError> {
     let Some(t) = scen.targets.first() else {
         return Ok(());
     };
@@ -327,7 +327,7 @@ fn calibration_picture(scen: &SimScenario, dir: &Path, name: &str) -> Result<(),
         range,
     )
     .save(&dir.join(format!("{name}-calibration.png")))
-    .map_err(|e| e.to_string())
+    .map_err(EvalError::from)
 }
 
 /// Copies the pictures of each kind's worst rig (by its first figure, or
@@ -427,17 +427,17 @@ fn summarise(kind: &str, outcomes: &[&RigOutcome], figures: &[(&str, bool)]) -> 
 }
 
 /// Runs the evaluation on all cores (one rig per core at a time).
-pub fn robustness(options: &RobustOptions) -> Result<RobustEval, String> {
+pub fn robustness(options: &RobustOptions) -> Result<RobustEval, EvalError> {
     let t0 = Instant::now();
     if let Some(w) = options
         .without
         .iter()
         .find(|w| !["room", "objects", "noise"].contains(&w.as_str()))
     {
-        return Err(format!("--without: `{w}` is none of room, objects, noise"));
+        return Err(format!("--without: `{w}` is none of room, objects, noise").into());
     }
     let out = &options.out;
-    std::fs::create_dir_all(out.join("pictures")).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::create_dir_all(out.join("pictures")).map_err(|e| EvalError::io(out, e))?;
     #[derive(Clone, Copy)]
     enum Job {
         Lateral(usize),

@@ -1,6 +1,7 @@
 //! One randomised surface rig: calibrated as a user would, then scored.
 
 use super::*;
+use crate::error::EvalError;
 
 /// Runs one surface rig.
 pub(super) fn surface_rig_outcome(
@@ -25,7 +26,7 @@ pub(super) fn surface_rig_outcome(
         seconds: 0.0,
         calibration_seconds: 0.0,
     };
-    let result = (|| -> Result<(), String> {
+    let result = (|| -> Result<(), EvalError> {
         let scen = random_surface_calibration(&r, EMPTY_FRAMES, seed ^ 0xCA1);
         let targets = replay_targets(&scen.targets);
         let workspace = workspace_uv(&r);
@@ -38,18 +39,17 @@ pub(super) fn surface_rig_outcome(
             workspace_uv: Some(workspace.clone()),
             ..SurfaceOptions::default()
         };
-        let cal: Result<SurfaceCalibrated, String> = if keep {
+        let cal: Result<SurfaceCalibrated, EvalError> = if keep {
             let dir = out.join(format!("{}-{index}", kind.name()));
             keep_recording(&scen, &targets, &workspace, &dir)?;
-            let mut frames =
-                omnisurf_replay::Recording::open(&dir.join("rec")).map_err(|e| e.to_string())?;
-            calibrate_surface(&mut frames, &targets, &options).map_err(|e| e.to_string())
+            let mut frames = omnisurf_replay::Recording::open(&dir.join("rec"))?;
+            calibrate_surface(&mut frames, &targets, &options).map_err(EvalError::from)
         } else {
             calibrate_surface(&mut Rendered::new(&scen), &targets, &options)
-                .map_err(|e| e.to_string())
+                .map_err(EvalError::from)
         };
         o.calibration_seconds = t0.elapsed().as_secs_f64();
-        let cal = cal.map_err(|e| format!("calibration: {e}"))?;
+        let cal = cal.map_err(|e| e.context("calibration"))?;
         o.calibrated = true;
         o.calibration = Some(cal.report.to_string().replace('\n', "; "));
         o.figures
@@ -64,7 +64,7 @@ pub(super) fn surface_rig_outcome(
         let counts = score_session(&r.rig, &cal, &session, Some(&pictures), &mut |_, ev| {
             events.extend_from_slice(ev)
         })
-        .map_err(|e| format!("session: {e}"))?;
+        .map_err(|e| e.context("session"))?;
         let row = counts.row(kind.name());
         o.figures.insert("F1 seen fingertips".into(), row.f1);
         o.figures
@@ -77,7 +77,7 @@ pub(super) fn surface_rig_outcome(
         Ok(())
     })();
     if let Err(e) = result {
-        o.failure = Some(e);
+        o.failure = Some(e.to_string());
     }
     o.seconds = t0.elapsed().as_secs_f64();
     o
