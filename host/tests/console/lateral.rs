@@ -363,41 +363,25 @@ fn the_terminal_guides_a_lateral_calibration_played_by_a_simulated_user() {
     let (_, targets_at, trace) = simulated_user();
     let work = tempfile::tempdir().unwrap();
     let out = work.path().join("desk.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(["calibrate", "--live", "--mode", "lateral"])
-        .args(["--source", "sim:calibration-wall", "--sim-user"])
-        .args(["--targets-at", &targets_at, "--out"])
-        .arg(&out)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let mut stdin = child.stdin.take().unwrap();
-    let stdout = BufReader::new(child.stdout.take().unwrap());
-    let child = Running(child);
-    let mut said = Vec::new();
     let mut entered_done = false;
-    for line in stdout.lines() {
-        let line = line.unwrap();
-        if let Some(n) = line
-            .strip_prefix("step 1: ")
-            .and_then(|r| r.strip_suffix(" frames"))
-            .and_then(|n| n.parse::<u32>().ok())
-        {
-            if n > trace + 5 && !entered_done {
-                stdin.write_all(b"\n").unwrap();
-                entered_done = true;
+    let said = terminal_calibration(
+        "lateral",
+        "sim:calibration-wall",
+        &targets_at,
+        &out,
+        |line, stdin| {
+            if let Some(n) = line
+                .strip_prefix("step 1: ")
+                .and_then(|r| r.strip_suffix(" frames"))
+                .and_then(|n| n.parse::<u32>().ok())
+            {
+                if n > trace + 5 && !entered_done {
+                    stdin.write_all(b"\n").unwrap();
+                    entered_done = true;
+                }
             }
-        }
-        if line.starts_with("(press Enter to save") {
-            stdin.write_all(b"\n").unwrap();
-        }
-        said.push(line);
-    }
-    let said = said.join("\n");
-    let mut child = child;
-    assert!(child.0.wait().unwrap().success(), "{said}");
+        },
+    );
     assert!(said.contains("all targets held"), "{said}");
     assert!(said.contains("H residual"), "{said}");
     assert!(

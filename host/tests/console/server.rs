@@ -12,6 +12,45 @@ impl Drop for Running {
     }
 }
 
+/// `omnisurf calibrate --live` in terminal mode (`--mode MODE`), the
+/// simulated user playing `sim_source` onto the targets at `targets_at`,
+/// saved to `out`: each line it prints goes to `on_line` with its stdin (to
+/// answer), and Enter saves when it asks. What it said, once it exited
+/// successfully.
+pub(crate) fn terminal_calibration(
+    mode: &str,
+    sim_source: &str,
+    targets_at: &str,
+    out: &Path,
+    mut on_line: impl FnMut(&str, &mut ChildStdin),
+) -> String {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
+        .args(["calibrate", "--live", "--mode", mode])
+        .args(["--source", sim_source, "--sim-user"])
+        .args(["--targets-at", targets_at, "--out"])
+        .arg(out)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut child = Running(child);
+    let mut said = Vec::new();
+    for line in stdout.lines() {
+        let line = line.unwrap();
+        on_line(&line, &mut stdin);
+        if line.starts_with("(press Enter to save") {
+            stdin.write_all(b"\n").unwrap();
+        }
+        said.push(line);
+    }
+    let said = said.join("\n");
+    assert!(child.0.wait().unwrap().success(), "{said}");
+    said
+}
+
 /// A console started on `listen`, with the URL it printed.
 pub(crate) struct Console {
     pub(crate) _child: Running,

@@ -266,30 +266,13 @@ fn the_terminal_guides_a_surface_calibration_of_a_curved_surface() {
     let (targets_at, _) = surface_user();
     let work = tempfile::tempdir().unwrap();
     let out = work.path().join("bowl.toml");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_omnisurf"))
-        .args(["calibrate", "--live", "--mode", "surface"])
-        .args(["--source", &format!("sim:{SURFACE_SCENARIO}"), "--sim-user"])
-        .args(["--targets-at", &targets_at, "--out"])
-        .arg(&out)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let mut stdin = child.stdin.take().unwrap();
-    let stdout = BufReader::new(child.stdout.take().unwrap());
-    let child = Running(child);
-    let mut said = Vec::new();
-    for line in stdout.lines() {
-        let line = line.unwrap();
-        if line.starts_with("(press Enter to save") {
-            stdin.write_all(b"\n").unwrap();
-        }
-        said.push(line);
-    }
-    let said = said.join("\n");
-    let mut child = child;
-    assert!(child.0.wait().unwrap().success(), "{said}");
+    let said = terminal_calibration(
+        "surface",
+        &format!("sim:{SURFACE_SCENARIO}"),
+        &targets_at,
+        &out,
+        |_, _| {},
+    );
     assert!(said.contains("step 1: keep the surface clear"), "{said}");
     assert!(said.contains("  empty surface fit: RMS"), "{said}");
     assert!(said.contains("all targets held"), "{said}");
