@@ -519,21 +519,36 @@ fn json(status: u16, value: &impl Serialize) -> Reply {
 
 /// The sensor a picture is asked of (`?sensor=K`, the first without),
 /// one of `sensors`.
-fn sensor_param(query: &str, sensors: usize) -> Result<usize, String> {
+fn sensor_param(query: &str, sensors: usize) -> Result<usize, SensorParamError> {
     match query_param(query, "sensor") {
         None => Ok(0),
         Some(k) => k
             .parse::<usize>()
             .ok()
             .filter(|k| *k < sensors)
-            .ok_or_else(|| {
-                format!(
-                    "`sensor` must be 0 to {}, the sensor's place in --source order",
-                    sensors.saturating_sub(1)
-                )
-            }),
+            .ok_or(SensorParamError { sensors }),
     }
 }
+
+/// A `?sensor=K` that is no sensor's place; its `Display` is the reply's
+/// body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct SensorParamError {
+    /// The sensors there are.
+    sensors: usize,
+}
+
+impl std::fmt::Display for SensorParamError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "`sensor` must be 0 to {}, the sensor's place in --source order",
+            self.sensors.saturating_sub(1)
+        )
+    }
+}
+
+impl std::error::Error for SensorParamError {}
 
 /// The value of `name` in a query string.
 fn query_param<'a>(query: &'a str, name: &str) -> Option<&'a str> {
@@ -579,7 +594,7 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Arc<Shared>
             (tiny_http::Method::Get, "/api/state") => state(shared, page),
             (tiny_http::Method::Get, "/api/frame.png") => {
                 match sensor_param(query, page.ids.len()) {
-                    Err(e) => text(400, e),
+                    Err(e) => text(400, e.to_string()),
                     Ok(k) => match shared.view().png(k) {
                         Ok(Some(png)) => reply(200, "image/png", png),
                         Ok(None) => text(204, ""),
