@@ -146,7 +146,8 @@ pub(super) fn lateral_rig_outcome(
 /// Mean frames from a finger rising above the release height to the end
 /// of its touch: for every touch that ends, the finger nearest its last
 /// position, and the last frame before the end at which it rose above the
-/// release height.
+/// release height (0 for a touch that ends while its finger is on its way
+/// up, at most two frames before it passes the release height).
 fn release_frames(
     scen: &SimScenario,
     events: &[TouchEvent],
@@ -177,27 +178,30 @@ fn release_frames(
                 else {
                     continue;
                 };
-                // Walk back to the frame where it rose above the release height.
-                let mut rise = None;
-                let mut k = end;
-                while k > 0 && end - k < 90 {
-                    let t = scen.truth(k);
-                    let Some(c) = t.contacts.iter().find(|c| c.finger == f) else {
-                        break;
-                    };
-                    let above = c.height_mm > release_mm;
-                    let t0 = scen.truth(k - 1);
-                    let below_before = t0
+                let height = |k: u32| {
+                    scen.truth(k)
                         .contacts
                         .iter()
                         .find(|c| c.finger == f)
-                        .is_some_and(|c| c.height_mm <= release_mm);
-                    if above && below_before {
-                        rise = Some(k);
-                        break;
-                    }
-                    k -= 1;
+                        .map(|c| c.height_mm)
+                };
+                // Whether it rose above the release height at frame `k`.
+                let rose_at = |k: u32| {
+                    k > 0
+                        && height(k).is_some_and(|h| h > release_mm)
+                        && height(k - 1).is_some_and(|h| h <= release_mm)
+                };
+                // Ended on its way up, a frame or two before it passed the
+                // release height: on time, not frames after the lift before.
+                if (end + 1..=end + 2).any(rose_at) {
+                    lat.push(0.0);
+                    continue;
                 }
+                // Walk back to the frame where it rose above the release height.
+                let rise = (end.saturating_sub(89)..=end)
+                    .rev()
+                    .take_while(|&k| height(k).is_some())
+                    .find(|&k| rose_at(k));
                 if let Some(rise) = rise {
                     lat.push(f64::from(end) - f64::from(rise));
                 }
