@@ -8,7 +8,7 @@ const palette = ["#e6194b", "#3cb44b", "#ffe119", "#0082c8", "#f58230", "#911eb4
 const $ = (id) => document.getElementById(id);
 
 // What the page has done, for people and for the browser test.
-window.omnisurf = { picturesShown: 0, lastPicture: null, lastZone: null, lastPictures: [], fitPicture: null, touchIds: [], state: null, horizon: null };
+window.omnisurf = { picturesShown: 0, lastPicture: null, lastZone: null, lastPictures: [], fitPicture: null, touchIds: [], state: null, horizon: null, displayMessage: null };
 
 async function api(path, options) {
   const response = await fetch(path, { ...options, headers: { ...headers, ...(options && options.headers) } });
@@ -95,11 +95,25 @@ function drawDisplay(s) {
     g.font = `${Math.round(18 * scale)}px system-ui, sans-serif`;
     g.fillText(String(t.id), u + 18 * scale, v - 12 * scale);
   }
-  if (!s.method) {
+  const message = displayMessage(s);
+  window.omnisurf.displayMessage = message;
+  if (message) {
     g.fillStyle = "#889";
     g.font = `${Math.round(20 * scale)}px system-ui, sans-serif`;
-    g.fillText("no calibration: start with --calib FILE to see touches", 20 * scale, 40 * scale);
+    g.fillText(message, 20 * scale, 40 * scale);
   }
+}
+
+// Why the display shows no touches, if it shows none: no calibration, or
+// one being made by the guide (touches follow once it is saved).
+function displayMessage(s) {
+  if (s.method) return null;
+  const g = s.guide;
+  if (!g) return "no calibration: start with --calib FILE to see touches";
+  if (g.step === "fitted") return "fitted, not saved yet: Save to see touches here";
+  // Saved: the console takes it from the next frame, or says why not.
+  if (g.step === "saved") return g.message;
+  return "being calibrated: touches show here once the calibration is saved";
 }
 
 // Several sensors (a fused surface): a view of each, side by side, made

@@ -252,6 +252,9 @@ pub struct Guide {
     /// Empty surfaces fitted in this run (numbers their pictures).
     empty_fits: u32,
     saved: Vec<String>,
+    /// Saved, and the frame loop has not yet taken the file for the touch
+    /// feedback.
+    feedback_pending: bool,
 }
 
 /// The hold being made.
@@ -304,6 +307,7 @@ impl Guide {
             empty_fit: EmptyFitState::None,
             empty_fits: 0,
             saved: Vec::new(),
+            feedback_pending: false,
         })
     }
 
@@ -753,7 +757,24 @@ impl Guide {
         ];
         self.step = Step::Saved;
         self.message = format!("saved {}", self.saved.join(", "));
+        self.feedback_pending = true;
         Ok(())
+    }
+
+    /// The calibration file just saved, once: the console's frame loop
+    /// takes it to detect touches with it from the next frame.
+    pub fn take_saved(&mut self) -> Option<PathBuf> {
+        std::mem::take(&mut self.feedback_pending).then(|| self.files.calib.clone())
+    }
+
+    /// Whether the saved calibration detects touches now (the frame loop
+    /// made its detector), or why not; the message says it.
+    pub fn feedback(&mut self, result: Result<(), String>) {
+        let saved = self.saved.join(", ");
+        self.message = match result {
+            Ok(()) => format!("saved {saved}; touches show on the display with it now"),
+            Err(why) => format!("saved {saved}; but the touches cannot be shown with it: {why}"),
+        };
     }
 }
 

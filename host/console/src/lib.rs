@@ -28,7 +28,7 @@ use omnisurf_frames::Frames;
 use omnisurf_frames::{FrameStream, Sequential};
 use omnisurf_runtime::sensors::{load_calibrations, Loaded, Sensors};
 use omnisurf_runtime::spec::SourceSpec;
-use player::{play, Shared};
+use player::{Calibrated, Played, Shared};
 use security::{Access, RequestFacts};
 use view::{Status, TouchView};
 
@@ -273,12 +273,60 @@ fn open_sources(
 }
 
 /// The frame loop of `opened` (one per sensor, in order) into `shared`.
-fn play_all(opened: Vec<Opened>, sensors: Option<&mut Sensors<'_>>, shared: &Arc<Shared>) {
-    play(
-        opened.into_iter().map(Opened::stream).collect(),
-        sensors,
-        shared,
-    );
+/// With `feedback` (the web console's guide), once the guide saved its
+/// calibration it is loaded and made the detector as `--calib` is, and
+/// touches are detected from the next frame; if it cannot be, the guide's
+/// message says why and only pictures go on.
+fn play_all(
+    opened: Vec<Opened>,
+    sensors: Option<&mut Sensors<'_>>,
+    shared: &Arc<Shared>,
+    feedback: bool,
+) {
+    let streams = opened.into_iter().map(Opened::stream).collect();
+    let Played::Saved(path, rest) = player::play(streams, sensors, shared, feedback) else {
+        return;
+    };
+    let said = |result| {
+        if let Some(g) = shared.guide().as_mut() {
+            g.feedback(result);
+        }
+    };
+    let loaded = match load(&path, rest.len()) {
+        Ok(l) => l,
+        Err(e) => {
+            said(Err(e.to_string()));
+            return player::resume(rest, None, shared);
+        }
+    };
+    match detector(&loaded) {
+        Ok(mut sensors) => {
+            shared.set_calibrated(Calibrated {
+                method: method(&loaded),
+                ids: loaded.iter().map(|(id, _)| *id).collect(),
+            });
+            said(Ok(()));
+            player::resume(rest, Some(&mut sensors), shared);
+        }
+        Err(e) => {
+            said(Err(e.to_string()));
+            player::resume(rest, None, shared);
+        }
+    }
+}
+
+/// The detector, fusion and tracker of the loaded sensors (one or more,
+/// in source order), as `--calib` and a saved guide make them.
+fn detector(
+    loaded: &[(u8, Loaded)],
+) -> Result<Sensors<'_>, omnisurf_runtime::sensors::SensorsError> {
+    match loaded {
+        [(id, one)] => Sensors::single(one.calibration(), *id),
+        all => Sensors::new(
+            all.iter().map(|(id, l)| (*id, l.calibration())).collect(),
+            FusionConfig::default(),
+        ),
+    }
 }
 
 /// The kind of source, for the page: never its path.
@@ -373,19 +421,11 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), ServeError> {
             None => (0..n).map(|k| u8::try_from(k).unwrap_or(u8::MAX)).collect(),
         },
     };
-    let mut sensors = match loaded.as_deref() {
-        None => None,
-        Some([(id, one)]) => {
-            Some(Sensors::single(one.calibration(), *id).map_err(ServeError::Sensors)?)
-        }
-        Some(all) => Some(
-            Sensors::new(
-                all.iter().map(|(id, l)| (*id, l.calibration())).collect(),
-                FusionConfig::default(),
-            )
-            .map_err(ServeError::Sensors)?,
-        ),
-    };
+    let mut sensors = loaded
+        .as_deref()
+        .map(detector)
+        .transpose()
+        .map_err(ServeError::Sensors)?;
     let token = match security::open_without_token(options.listen.ip()) {
         true => None,
         false => Some(security::new_token().map_err(ServeError::Token)?),
@@ -410,7 +450,7 @@ pub fn serve(options: &ConsoleOptions) -> Result<(), ServeError> {
     let _ = std::io::stdout().flush();
     std::thread::scope(|scope| {
         let player = Arc::clone(&shared);
-        scope.spawn(move || play_all(opened, sensors.as_mut(), &player));
+        scope.spawn(move || play_all(opened, sensors.as_mut(), &player, true));
         for request in server.incoming_requests() {
             answer(request, &access, &shared, &page);
         }
@@ -669,6 +709,12 @@ fn answer(mut request: tiny_http::Request, access: &Access, shared: &Arc<Shared>
 fn state(shared: &Shared, page: &PageInfo) -> Reply {
     let playback = shared.playback();
     let guide = shared.guide().as_ref().map(guide::Guide::view);
+    // A calibration the guide saved since the start is the page's now.
+    let calibrated = shared.calibrated();
+    let (method, ids) = match &calibrated {
+        Some(c) => (Some(c.method), c.ids.as_slice()),
+        None => (page.method, page.ids.as_slice()),
+    };
     let mut view = shared.view();
     view.touch_watch();
     // The live picture tints the zone the guide would calibrate.
@@ -680,10 +726,9 @@ fn state(shared: &Shared, page: &PageInfo) -> Reply {
         touches: view.touches.values().collect(),
         camera: page.camera,
         display: page.display,
-        method: page.method,
+        method,
         source: &page.source,
-        sensors: page
-            .ids
+        sensors: ids
             .iter()
             .zip(view.sensors())
             .map(|(&id, status)| SensorReply { id, status })

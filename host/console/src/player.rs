@@ -3,6 +3,7 @@
 //! played at its own pace on the page's say, and every frame and step
 //! handed to the shared [`View`].
 
+use std::path::PathBuf;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -40,6 +41,28 @@ pub struct Shared {
     wake: Condvar,
     /// The guided calibration, when `--out` was given.
     guide: Mutex<Option<Guide>>,
+    /// The calibration the guide saved, once the frame loop detects with it.
+    calibrated: Mutex<Option<Calibrated>>,
+}
+
+/// What the page is told of a calibration the console took after it
+/// started (the guide's, saved).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Calibrated {
+    /// Its method, as the page names it.
+    pub method: &'static str,
+    /// Each sensor's id, in source order.
+    pub ids: Vec<u8>,
+}
+
+/// How [`play`] stopped.
+pub enum Played<'a> {
+    /// The sources ended, or the frame loop failed (the view says it).
+    Ended,
+    /// The guide saved a calibration (its file): the source, read up to
+    /// the frame on which it was saved, is to go on through its detector
+    /// ([`resume`]).
+    Saved(PathBuf, Vec<Controlled<'a>>),
 }
 
 /// Locks a mutex; a thread that panicked while holding it left data that is
@@ -72,7 +95,18 @@ impl Shared {
             }),
             wake: Condvar::new(),
             guide: Mutex::new(None),
+            calibrated: Mutex::new(None),
         }
+    }
+
+    /// The calibration taken after the start, if any.
+    pub fn calibrated(&self) -> Option<Calibrated> {
+        lock(&self.calibrated).clone()
+    }
+
+    /// The frame loop detects with `c` now.
+    pub fn set_calibrated(&self, c: Calibrated) {
+        *lock(&self.calibrated) = Some(c);
     }
 
     /// The guided calibration, set once before the frame loop starts.
@@ -251,21 +285,45 @@ impl FrameStream for Controlled<'_> {
 
 /// Reads `streams` (one per sensor) to their end into the view: through
 /// the detectors, fusion and tracker of `sensors` when the console was
-/// given a calibration, else only as pictures.
+/// given a calibration, else only as pictures. With `switch`, one source
+/// and no calibration, it stops after the frame on which the guide saved
+/// its calibration, and hands the source back.
 pub fn play<'a>(
     streams: Vec<Box<dyn FrameStream + 'a>>,
     sensors: Option<&mut Sensors<'_>>,
     shared: &Arc<Shared>,
-) {
+    switch: bool,
+) -> Played<'a> {
     let controlled = streams
         .into_iter()
         .enumerate()
-        .map(|(k, s)| Controlled::new(s, Arc::clone(shared), k));
+        .map(|(k, s)| Controlled::new(s, Arc::clone(shared), k))
+        .collect();
+    read(controlled, sensors, shared, switch)
+}
+
+/// Goes on reading the sources [`play`] handed back, through `sensors`
+/// (none: the saved calibration could not be used; only pictures).
+pub fn resume(
+    streams: Vec<Controlled<'_>>,
+    sensors: Option<&mut Sensors<'_>>,
+    shared: &Arc<Shared>,
+) {
+    read(streams, sensors, shared, false);
+}
+
+fn read<'a>(
+    mut controlled: Vec<Controlled<'a>>,
+    sensors: Option<&mut Sensors<'_>>,
+    shared: &Arc<Shared>,
+    switch: bool,
+) -> Played<'a> {
     let result = match sensors {
         Some(sensors) => {
             let mut outputs = Outputs::default();
             run(
                 controlled
+                    .into_iter()
                     .map(|c| Box::new(c) as Box<dyn FrameStream + 'a>)
                     .collect(),
                 sensors,
@@ -281,19 +339,19 @@ pub fn play<'a>(
             .map(|_| ())
             .map_err(|e| e.to_string())
         }
+        // The guided calibration's one sensor: until the guide saves.
+        None if switch && controlled.len() == 1 => {
+            if let Some(mut one) = controlled.pop() {
+                if let Some(path) = pictures(&mut one, 0, shared, true) {
+                    return Played::Saved(path, vec![one]);
+                }
+            }
+            Ok(())
+        }
         None => {
             std::thread::scope(|scope| {
-                for (k, mut controlled) in controlled.enumerate() {
-                    scope.spawn(move || {
-                        let mut buf = Vec::new();
-                        loop {
-                            match controlled.next(&mut buf) {
-                                Next::Frame(info) => shared.view().draw(info, None, Some(k)),
-                                Next::End => break,
-                                Next::Bad(_) | Next::Lost(_) => {}
-                            }
-                        }
-                    });
+                for (k, mut controlled) in controlled.into_iter().enumerate() {
+                    scope.spawn(move || pictures(&mut controlled, k, shared, false));
                 }
             });
             Ok(())
@@ -303,6 +361,30 @@ pub fn play<'a>(
     view.status.ended = true;
     if let Err(e) = result {
         view.status.error = Some(e);
+    }
+    Played::Ended
+}
+
+/// Reads the `k`th source as pictures only, to its end or (with `switch`)
+/// until the guide saved a calibration, whose file it gives.
+fn pictures(
+    controlled: &mut Controlled<'_>,
+    k: usize,
+    shared: &Shared,
+    switch: bool,
+) -> Option<PathBuf> {
+    let mut buf = Vec::new();
+    loop {
+        match controlled.next(&mut buf) {
+            Next::Frame(info) => shared.view().draw(info, None, Some(k)),
+            Next::End => return None,
+            Next::Bad(_) | Next::Lost(_) => {}
+        }
+        if switch {
+            if let Some(path) = shared.guide().as_mut().and_then(Guide::take_saved) {
+                return Some(path);
+            }
+        }
     }
 }
 

@@ -6,7 +6,9 @@
 //! the console shows a target, the scenario's hold of the target at those
 //! display coordinates plays (the finger comes down on the surface point
 //! the simulator's true display mapping puts there, rests and lifts), and
-//! the empty surface is shown while nothing is asked. The targets the
+//! the empty surface is shown while nothing is asked. Once the
+//! calibration is saved, the user tries the touch feedback: the holds of
+//! the targets again, one after another, round and round. The targets the
 //! console shows reach it only through [`Shared`], a channel the page has
 //! no part in; it is reached with the hidden `--sim-user` option.
 
@@ -66,6 +68,9 @@ pub struct SimUser {
     traced: bool,
     /// The target whose hold was played last, while it is still shown.
     played: Option<usize>,
+    /// Holds played after the save (the next is of target this modulo
+    /// their number).
+    tried: usize,
     emitted: u64,
 }
 
@@ -86,6 +91,7 @@ impl SimUser {
             playing: Playing::Waiting,
             traced: false,
             played: None,
+            tried: 0,
             emitted: 0,
         })
     }
@@ -127,6 +133,15 @@ impl SimUser {
                     }
                     // A target the scenario never touched: the user stays away.
                     None => Playing::Waiting,
+                }
+            }
+            // Saved: touched again, to see the touches on the display.
+            (Step::Saved, _) => {
+                let t = self.targets[self.tried % self.targets.len()];
+                self.tried += 1;
+                Playing::Frames {
+                    next: t.frame_start.saturating_sub(BEFORE_HOLD),
+                    end: t.frame_end + AFTER_HOLD,
                 }
             }
             // Shown again after a refusal or an undo: touched again.

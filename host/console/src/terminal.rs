@@ -59,7 +59,7 @@ pub fn calibrate_live(options: &TerminalOptions) -> Result<PathBuf, LiveCalibrat
         }
     });
     let player = Arc::clone(&shared);
-    let frames = std::thread::spawn(move || crate::play_all(opened, None, &player));
+    let frames = std::thread::spawn(move || crate::play_all(opened, None, &player, false));
     let result = prompt(&shared, &input, &frames);
     // The frame loop ends with the source; a camera's is left to the exit.
     drop(frames);

@@ -13,6 +13,18 @@ use super::*;
 fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
     let work = tempfile::tempdir().unwrap();
     let (c, browser, out, targets, trace) = guided_by_a_simulated_user(work.path(), "wall");
+    // No touches before the calibration is saved, and the display says so.
+    let says = |message: &str| {
+        format!(
+            "return window.omnisurf.state.method === null \
+             && window.omnisurf.displayMessage === {}",
+            json!(message)
+        )
+    };
+    browser.until(
+        &says("being calibrated: touches show here once the calibration is saved"),
+        "the display: being calibrated",
+    );
     // Out of turn: the button is off, and the server refuses it anyway.
     assert_eq!(
         browser.script("return document.getElementById('cal-save').disabled"),
@@ -67,6 +79,10 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
         "return document.querySelectorAll('#guide-checks tbody tr').length === 13",
         "the residual of each target shown",
     );
+    browser.until(
+        &says("fitted, not saved yet: Save to see touches here"),
+        "the display: fitted, not saved",
+    );
     browser.screenshot(&dir.join("calibration-fit.png"));
     browser.click("#cal-save");
     browser.until(
@@ -79,6 +95,48 @@ fn a_browser_guides_a_lateral_calibration_played_by_a_simulated_user() {
         json!(["wall.toml", "wall-session", "wall-targets.csv"]),
         "only names reach the page"
     );
+    // The console detects with the calibration just saved: the simulated
+    // user touches the targets again, and the display shows each touch,
+    // with its id, where the finger is.
+    browser.until(
+        "const s = window.omnisurf.state; return s.method === 'lateral' \
+         && window.omnisurf.displayMessage === null \
+         && s.guide.message.endsWith('touches show on the display with it now')",
+        "the saved calibration taken",
+    );
+    let (scenario, _, _) = simulated_user();
+    let truth: Vec<[f32; 2]> = scenario.targets.iter().map(|t| [t.u, t.v]).collect();
+    let near = format!(
+        "const truth = {}; const s = window.omnisurf.state; \
+         const on = (t) => {{ const [u, v] = t.trail[t.trail.length - 1]; \
+           return truth.some(([x, y]) => Math.hypot(u - x, v - y) < 4); }}; \
+         const t = s.touches.find(on); \
+         return t === undefined ? null : [t.id, t.trail[t.trail.length - 1], s.detected, \
+           window.omnisurf.touchIds.includes(t.id), document.getElementById('touch-list').innerText];",
+        json!(truth)
+    );
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let touch = loop {
+        let found = browser.script(&near);
+        if !found.is_null() {
+            break found;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no touch on a target after the save: {}",
+            browser.script("return window.omnisurf.state")
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    eprintln!("after the save, a touch on a target: {touch}");
+    let id = touch[0].as_u64().unwrap();
+    assert!(touch[2].as_u64().unwrap() > 0, "frames detected: {touch}");
+    assert_eq!(touch[3], Value::Bool(true), "the page drew touch {id}");
+    assert!(
+        touch[4].as_str().unwrap().contains(&format!("touch {id}:")),
+        "the touch list names it: {touch}"
+    );
+    browser.screenshot(&dir.join("calibration-feedback.png"));
 
     let rms = grid_rms(&out, work.path());
     eprintln!(
