@@ -149,6 +149,7 @@ fn nothing_is_saved_before_a_fit_and_commands_out_of_turn_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let mut g = guide(dir.path());
     assert!(g.command(GuideCommand::Save).is_err());
+    assert_eq!(g.take_saved(), None, "nothing saved: no touch feedback");
     assert!(g.command(GuideCommand::Done).is_err());
     g.command(GuideCommand::Start).unwrap();
     assert!(g.command(GuideCommand::Start).is_err());
