@@ -9,10 +9,11 @@ use nalgebra::{Vector2, Vector3};
 use omnisurf_calib::calibrate_surface::ModelChoice;
 use omnisurf_sim::{surface_rig, SurfaceKind, View};
 
-fn main() {
-    let seeds: Vec<u64> = std::env::args().nth(1).map_or(vec![1, 2, 3], |s| {
-        s.split(',').map(|x| x.parse().unwrap()).collect()
-    });
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let seeds: Vec<u64> = match std::env::args().nth(1) {
+        Some(s) => s.split(',').map(str::parse).collect::<Result<_, _>>()?,
+        None => vec![1, 2, 3],
+    };
     let mut all = Vec::new();
     let views: Vec<View> = match std::env::var("VIEW").as_deref() {
         Ok("above") => vec![View::Above],
@@ -24,8 +25,7 @@ fn main() {
             let rig = surface_rig(kind, view);
             for &seed in &seeds {
                 let (cal, _) =
-                    omnisurf_eval::eval_surface::calibrate_rig(&rig, ModelChoice::BSpline, seed)
-                        .unwrap();
+                    omnisurf_eval::eval_surface::calibrate_rig(&rig, ModelChoice::BSpline, seed)?;
                 let t = &cal.calib.to_surface;
                 let truth = |u: f32, v: f32| {
                     let (x, y) = rig.display.from_uv(u, v);
@@ -51,7 +51,11 @@ fn main() {
                 for i in 0..16 {
                     for j in 0..10 {
                         let (u, v) = (w * (i as f32 + 0.5) / 16.0, h * (j as f32 + 0.5) / 10.0);
-                        let q = cal.calib.homography.apply(&truth(u, v)).unwrap();
+                        let q = cal
+                            .calib
+                            .homography
+                            .apply(&truth(u, v))
+                            .ok_or("H maps a grid point to infinity")?;
                         hs += (q - Vector2::new(u, v)).norm_squared();
                         k += 1;
                     }
@@ -74,4 +78,5 @@ fn main() {
             m(&|a| a.2)
         );
     }
+    Ok(())
 }
