@@ -287,7 +287,7 @@ fn play_all(
     let Played::Saved(path, rest) = player::play(streams, sensors, shared, feedback) else {
         return;
     };
-    let said = |result| {
+    let said = |result: Result<(), &dyn std::error::Error>| {
         if let Some(g) = shared.guide().as_mut() {
             g.feedback(result);
         }
@@ -295,7 +295,7 @@ fn play_all(
     let loaded = match load(&path, rest.len()) {
         Ok(l) => l,
         Err(e) => {
-            said(Err(e.to_string()));
+            said(Err(&e));
             return player::resume(rest, None, shared);
         }
     };
@@ -309,7 +309,7 @@ fn play_all(
             player::resume(rest, Some(&mut sensors), shared);
         }
         Err(e) => {
-            said(Err(e.to_string()));
+            said(Err(&e));
             player::resume(rest, None, shared);
         }
     }
